@@ -1,0 +1,1 @@
+"""PPO training, evaluation, metrics, statistics, the report and the CLI."""

@@ -1,0 +1,107 @@
+"""The ``cri-shield`` command line.
+
+Subcommands:
+    risk FILE      Assess JSON scenes (one JSON document, or JSON Lines) and print one JSON
+                   result a line. Bad scenes: a one-line error on stderr naming the field and
+                   the line, exit status 2.
+    rollout        Run a short highway-env rollout and print the CRI and the dominant
+                   direction each step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+
+def _cmd_risk(args: argparse.Namespace) -> int:
+    from shield.io import assess_json_line
+    from shield.params import CRIParams
+    from shield.scene import SceneError
+
+    try:
+        text = sys.stdin.read() if args.file == "-" else open(args.file, encoding="utf-8").read()
+    except OSError as exc:
+        print(f"error: cannot read {args.file}: {exc.strerror}", file=sys.stderr)
+        return 2
+    base = CRIParams(ttc_mode=args.ttc_mode) if args.ttc_mode else CRIParams()
+    stripped = text.strip()
+    # one JSON document (possibly pretty-printed over several lines) or JSON Lines
+    try:
+        json.loads(stripped)
+        lines = [(1, stripped)]
+    except json.JSONDecodeError:
+        lines = [(i, ln) for i, ln in enumerate(text.splitlines(), start=1) if ln.strip()]
+    if not lines:
+        print(f"error: {args.file}: no scene", file=sys.stderr)
+        return 2
+    status = 0
+    for lineno, line in lines:
+        try:
+            out = assess_json_line(line, base)
+        except SceneError as exc:
+            print(f"error: line {lineno}: {exc}", file=sys.stderr)
+            status = 2
+            continue
+        print(out)
+    return status
+
+
+def _cmd_rollout(args: argparse.Namespace) -> int:
+    import warnings
+
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the envs)
+
+    from envs.providers import HIGHWAY_SECTOR_NAMES, highway_scene
+    from shield.assess import assess
+
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
+    env = gym.make(args.env)
+    env.reset(seed=args.seed)
+    env.action_space.seed(args.seed)
+    names = HIGHWAY_SECTOR_NAMES if env.unwrapped.__module__.startswith("highway_env") else None
+    print(f"# {args.env}, seed {args.seed}, random actions; sectors in highway-env (y right)")
+    print(f"{'step':>4} {'speed':>6} {'CRI':>7} {'R_max':>7}  dominant")
+    for t in range(args.steps):
+        a = assess(highway_scene(env))
+        d = a.dominant_sector
+        where = "none" if d < 0 else (names[d] if names and len(names) == len(a.sectors) else str(d))
+        print(f"{t:>4} {env.unwrapped.vehicle.speed:>6.2f} {a.cri:>7.4f} {a.r_max:>7.4f}  {where}")
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            print(f"# episode ended after {t + 1} steps")
+            break
+    env.close()
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``cri-shield``."""
+    p = argparse.ArgumentParser(prog="cri-shield", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("risk", help="assess JSON scenes, print one JSON result a line")
+    r.add_argument("file", help="a JSON scene or JSON Lines file ('-' for stdin)")
+    r.add_argument("--ttc-mode", choices=("paper", "extent", "conflict"), default=None,
+                   help="TTC variant (default: the paper's, or the scene's params)")
+    r.set_defaults(func=_cmd_risk)
+
+    ro = sub.add_parser("rollout", help="short highway-env rollout printing the CRI per step")
+    ro.add_argument("--env", default="highway-fast-v0")
+    ro.add_argument("--steps", type=int, default=15)
+    ro.add_argument("--seed", type=int, default=0)
+    ro.set_defaults(func=_cmd_rollout)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``cri-shield`` console script."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,114 @@
+"""Scene providers: anything that turns a gymnasium env into a :class:`shield.Scene`.
+
+A scene provider is any callable ``env -> Scene``. The default, :func:`highway_scene`, reads
+highway-env's ground truth from ``env.unwrapped``; other gymnasium driving environments supply
+their own callable (see ``tests/test_dropin.py`` for a tiny custom env).
+
+highway-env's y axis points to the right of a car driving along +x. With the project's
+convention (lateral = heading + 90 degrees in the atan2 sense) a positive lateral offset is
+therefore on the ego's *right* there: sector 2 (bearing +90 degrees) is the right side, sector 6
+(-90 degrees) the left, sectors 1 and 3 front-right and rear-right, 7 and 5 front-left and
+rear-left, 0 ahead and 4 behind.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from shield.scene import OBJECT_FIELDS, Ego, Objects, Road, Scene
+
+SceneProvider = Callable[[Any], Scene]
+
+#: Sector names for eight sectors in highway-env, where positive bearings are on the right.
+HIGHWAY_SECTOR_NAMES = (
+    "front",
+    "front-right",
+    "right",
+    "rear-right",
+    "rear",
+    "rear-left",
+    "left",
+    "front-left",
+)
+
+
+class SceneProviderError(TypeError):
+    """The provider cannot read a scene from this env."""
+
+
+def highway_scene(env: Any) -> Scene:
+    """Read the ego, the other road users and the road from a highway-env environment.
+
+    Reads ``env.unwrapped.vehicle`` (the ego), ``road.vehicles`` without the ego,
+    ``road.objects`` that are solid and collidable (obstacles; landmarks such as parking goals
+    are left out), the speed limit of the ego's current lane, the number of lanes of its road
+    (``road.network.all_side_lanes``) and the lane width at the ego.
+
+    Args:
+        env: A highway-env environment, wrapped or not.
+
+    Returns:
+        The scene, in highway-env's world frame (y to the right).
+
+    Raises:
+        SceneProviderError: If the env lacks what the provider reads; the message names it.
+        shield.SceneError: If a value read is invalid (for example a NaN position).
+    """
+    u = getattr(env, "unwrapped", env)
+    name = type(u).__name__
+    ego = getattr(u, "vehicle", None)
+    road = getattr(u, "road", None)
+    if ego is None or road is None:
+        missing = "vehicle (the ego)" if ego is None else "road"
+        raise SceneProviderError(
+            f"the highway-env scene provider cannot read {name}: env.unwrapped has no "
+            f"{missing}. Is it a highway-env env, and was it reset? For other envs pass "
+            "scene_provider=<callable env -> Scene>."
+        )
+    try:
+        network = road.network
+        lane_index = ego.lane_index
+        lane = network.get_lane(lane_index)
+        lanes = len(network.all_side_lanes(lane_index))
+        s_lon, _ = lane.local_coordinates(ego.position)
+        lane_width = float(lane.width_at(s_lon))
+        speed_limit = lane.speed_limit
+    except AttributeError as exc:
+        raise SceneProviderError(
+            f"the highway-env scene provider cannot read the road of {name}: {exc}"
+        ) from None
+    if speed_limit is None:
+        raise SceneProviderError(f"{name}: the ego's lane {lane_index} has no speed_limit")
+
+    others = [v for v in road.vehicles if v is not ego]
+    others += [o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)]
+    state = np.empty((len(OBJECT_FIELDS), len(others)))
+    for i, o in enumerate(others):
+        vel = o.velocity if hasattr(o, "velocity") else o.speed * np.array(
+            [np.cos(o.heading), np.sin(o.heading)]
+        )
+        state[:, i] = (
+            o.position[0],
+            o.position[1],
+            o.heading,
+            vel[0],
+            vel[1],
+            getattr(o, "LENGTH", 5.0),
+            getattr(o, "WIDTH", 2.0),
+        )
+    objects = Objects(*state)  # ids: the order of road.vehicles (without the ego), then obstacles
+    return Scene(
+        ego=Ego(
+            x=float(ego.position[0]),
+            y=float(ego.position[1]),
+            heading=float(ego.heading),
+            speed=float(ego.speed),
+            length=float(getattr(ego, "LENGTH", 5.0)),
+            width=float(getattr(ego, "WIDTH", 2.0)),
+        ),
+        road=Road(speed_limit=float(speed_limit), lanes=lanes, lane_width=lane_width),
+        objects=objects,
+    )
