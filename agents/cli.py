@@ -68,7 +68,9 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     for t in range(args.steps):
         a = assess(highway_scene(env))
         d = a.dominant_sector
-        where = "none" if d < 0 else (names[d] if names and len(names) == len(a.sectors) else str(d))
+        where = (
+            "none" if d < 0 else (names[d] if names and len(names) == len(a.sectors) else str(d))
+        )
         print(f"{t:>4} {env.unwrapped.vehicle.speed:>6.2f} {a.cri:>7.4f} {a.r_max:>7.4f}  {where}")
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
@@ -85,8 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("risk", help="assess JSON scenes, print one JSON result a line")
     r.add_argument("file", help="a JSON scene or JSON Lines file ('-' for stdin)")
-    r.add_argument("--ttc-mode", choices=("paper", "extent", "conflict"), default=None,
-                   help="TTC variant (default: the paper's, or the scene's params)")
+    r.add_argument(
+        "--ttc-mode",
+        choices=("paper", "extent", "conflict"),
+        default=None,
+        help="TTC variant (default: the paper's, or the scene's params)",
+    )
     r.set_defaults(func=_cmd_risk)
 
     ro = sub.add_parser("rollout", help="short highway-env rollout printing the CRI per step")

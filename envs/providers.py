@@ -84,11 +84,15 @@ def highway_scene(env: Any) -> Scene:
         raise SceneProviderError(f"{name}: the ego's lane {lane_index} has no speed_limit")
 
     others = [v for v in road.vehicles if v is not ego]
-    others += [o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)]
+    others += [
+        o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)
+    ]
     state = np.empty((len(OBJECT_FIELDS), len(others)))
     for i, o in enumerate(others):
-        vel = o.velocity if hasattr(o, "velocity") else o.speed * np.array(
-            [np.cos(o.heading), np.sin(o.heading)]
+        vel = (
+            o.velocity
+            if hasattr(o, "velocity")
+            else o.speed * np.array([np.cos(o.heading), np.sin(o.heading)])
         )
         state[:, i] = (
             o.position[0],

@@ -114,7 +114,9 @@ class CRIParams:
                 f"CRIParams.crossing_envelope must be a bool, got {self.crossing_envelope!r}"
             )
         if self.ttc_mode not in TTC_MODES:
-            raise ValueError(f"CRIParams.ttc_mode must be one of {TTC_MODES}, got {self.ttc_mode!r}")
+            raise ValueError(
+                f"CRIParams.ttc_mode must be one of {TTC_MODES}, got {self.ttc_mode!r}"
+            )
 
     @classmethod
     def from_dict(cls, values: dict[str, Any] | None) -> CRIParams:

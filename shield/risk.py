@@ -48,12 +48,12 @@ def d_rss(v_rear, v_front, t_reaction: float, a_max: float, a_min: float):
 
 
 def relative_heading_deg(object_heading, ego_heading):
-    """theta = |object heading - ego heading| wrapped to [0, 180] [deg]; inputs in [rad]."""
+    """Theta = |object heading - ego heading| wrapped to [0, 180] [deg]; inputs in [rad]."""
     return np.degrees(relative_heading(object_heading, ego_heading))
 
 
 def relative_heading(object_heading, ego_heading):
-    """theta = |object heading - ego heading| wrapped to [0, pi] [rad]; inputs in [rad].
+    """Theta = |object heading - ego heading| wrapped to [0, pi] [rad]; inputs in [rad].
 
     Computed as arccos(cos(difference)), which wraps without branches.
     """

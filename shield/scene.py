@@ -230,7 +230,9 @@ class Scene:
             length=e.get("length", 5.0),
             width=e.get("width", 2.0),
         )
-        road = Road(speed_limit=r["speed_limit"], lanes=r["lanes"], lane_width=r.get("lane_width", 4.0))
+        road = Road(
+            speed_limit=r["speed_limit"], lanes=r["lanes"], lane_width=r.get("lane_width", 4.0)
+        )
         objs = data.get("objects", [])
         if not isinstance(objs, list):
             raise SceneError("objects", f"must be a list, got {type(objs).__name__}")
@@ -262,7 +264,7 @@ class Scene:
 
 @dataclass(frozen=True)
 class SceneBatch:
-    """B scenes of up to N objects, padded; arrays of shape (B,) for ego and road, (B, N) for objects.
+    """B scenes of up to N objects, padded: (B,) arrays for ego and road, (B, N) for objects.
 
     Padded slots have ``mask == False`` and harmless finite values (zeros, unit sizes).
     """
@@ -288,8 +290,17 @@ class SceneBatch:
 
     def __post_init__(self) -> None:
         b = np.asarray(self.ego_x).shape[0]
-        for name in ("ego_x", "ego_y", "ego_heading", "ego_speed", "ego_length", "ego_width",
-                     "speed_limit", "lanes", "lane_width"):
+        for name in (
+            "ego_x",
+            "ego_y",
+            "ego_heading",
+            "ego_speed",
+            "ego_length",
+            "ego_width",
+            "speed_limit",
+            "lanes",
+            "lane_width",
+        ):
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != (b,):
                 raise SceneError(name, f"must have shape ({b},), got {arr.shape}")
