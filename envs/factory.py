@@ -1,0 +1,145 @@
+"""``make_env``: gym.make -> CRI wrappers -> Monitor, and vectorised envs for SB3."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from shield.config import ShieldConfig, load_shield_config
+from shield.wrappers import CRIObservation, CRIReward, CRIShield
+
+#: Info keys that SB3's Monitor copies into each episode's record (the shield writes them at the
+#: end of every episode).
+MONITOR_KEYS = (
+    "cri_mean",
+    "intervention_rate",
+    "mode_share_aggressive",
+    "mode_share_neutral",
+    "mode_share_conservative",
+)
+
+
+def _register() -> None:
+    import highway_env  # noqa: F401  (registers highway-env's envs)
+
+    warnings.filterwarnings("ignore", message=".*is out of date.*")
+
+
+def make_env(
+    env_id: str,
+    *,
+    observation: bool = False,
+    shield: bool = False,
+    reward: bool = False,
+    config: ShieldConfig | str | Path | None = None,
+    seed: int | None = None,
+    env_config: dict[str, Any] | None = None,
+    scene_provider: Callable | None = None,
+    action_adapter: Any = None,
+    extended_speeds: bool = False,
+    monitor: bool = True,
+    render_mode: str | None = None,
+    wrappers: Sequence[Callable[[gym.Env], gym.Env]] = (),
+) -> gym.Env:
+    """Make one env: ``gym.make -> [extra wrappers] -> CRIShield -> CRIReward -> CRIObservation -> Monitor``.
+
+    Args:
+        env_id: A registered gymnasium id (highway-env's are registered on import).
+        observation: Append the CRI features to the observation.
+        shield: Apply the CRI shield to every action.
+        reward: Shape the reward with the CRI.
+        config: A :class:`ShieldConfig`, a YAML path, or None for the defaults.
+        seed: Seeds the first reset and the action space.
+        env_config: highway-env config overrides (``gym.make(id, config=...)``).
+        scene_provider: Callable env -> Scene (default: highway-env's).
+        action_adapter: The shield's action adapter (default: highway-env's).
+        extended_speeds: Give the ego's speed grid lower speeds at every reset (the braking
+            authority ablation, no CRI decision).
+        monitor: Wrap in SB3's Monitor with the shield's episode keys.
+        render_mode: Passed to ``gym.make``.
+        wrappers: Callables applied right after ``gym.make`` (for example perception noise).
+    """
+    _register()
+    cfg = (
+        config
+        if isinstance(config, ShieldConfig)
+        else (load_shield_config(config) if config is not None else ShieldConfig())
+    )
+    kwargs: dict[str, Any] = {}
+    if env_config:
+        kwargs["config"] = dict(env_config)
+    if render_mode:
+        kwargs["render_mode"] = render_mode
+    env = gym.make(env_id, **kwargs)
+    for w in wrappers:
+        env = w(env)
+    if extended_speeds:
+        env = ExtendedSpeedsWrapper(env)
+    if shield:
+        env = CRIShield(env, cfg.shield, scene_provider, cfg.cri, action_adapter)
+    if reward:
+        env = CRIReward(env, cfg.reward.k, cfg.reward.form, cfg.reward.gamma,
+                        scene_provider=None if shield else scene_provider,
+                        cri_params=None if shield else cfg.cri)  # fmt: skip
+    if observation:
+        inner_has_state = shield or reward
+        env = CRIObservation(env, None if inner_has_state else scene_provider,
+                             None if inner_has_state else cfg.cri)  # fmt: skip
+    if monitor:
+        from stable_baselines3.common.monitor import Monitor
+
+        keys = MONITOR_KEYS if shield else ()
+        env = Monitor(env, info_keywords=keys)
+    if seed is not None:
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+    return env
+
+
+class ExtendedSpeedsWrapper(gym.Wrapper):
+    """Extend the ego's target speeds down to 0 at every reset (see ``envs.actions.ExtendedSpeeds``)."""
+
+    def __init__(self, env: gym.Env, floor: float = 0.0) -> None:
+        from .actions import ExtendedSpeeds
+
+        super().__init__(env)
+        self._ext = ExtendedSpeeds(floor)
+
+    def reset(self, **kwargs):
+        """Reset, then extend the speed grid."""
+        out = self.env.reset(**kwargs)
+        self._ext.apply(self.env)
+        return out
+
+
+def make_vec_env(
+    env_id: str,
+    n_envs: int = 1,
+    *,
+    seed: int = 0,
+    subproc: bool = False,
+    **kwargs: Any,
+):
+    """SB3 vectorised env of ``n_envs`` copies of :func:`make_env` (seeds seed, seed+1, ...).
+
+    Args:
+        env_id: The env id.
+        n_envs: Number of envs.
+        seed: Base seed.
+        subproc: SubprocVecEnv (one process per env) instead of DummyVecEnv.
+        **kwargs: Passed to :func:`make_env`.
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    def thunk(i: int):
+        def _make():
+            return make_env(env_id, seed=seed + i, **kwargs)
+
+        return _make
+
+    fns = [thunk(i) for i in range(n_envs)]
+    return SubprocVecEnv(fns, start_method="spawn") if subproc else DummyVecEnv(fns)
