@@ -80,6 +80,20 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from agents.train import load_train_config, train
+
+    cfg = load_train_config(args.config)
+    if args.steps is not None:
+        from dataclasses import replace
+
+        cfg = replace(cfg, total_timesteps=args.steps)
+    out = args.out or f"runs/train/{cfg.name}"
+    path = train(cfg, out, progress=not args.no_progress)
+    print(f"policy and manifest in {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cri-shield``."""
     p = argparse.ArgumentParser(prog="cri-shield", description=__doc__.splitlines()[0])
@@ -100,6 +114,13 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--steps", type=int, default=15)
     ro.add_argument("--seed", type=int, default=0)
     ro.set_defaults(func=_cmd_rollout)
+
+    t = sub.add_parser("train", help="train PPO from a YAML config (resumes if interrupted)")
+    t.add_argument("config", help="a configs/train_*.yaml file")
+    t.add_argument("--out", default=None, help="run directory (default runs/train/NAME)")
+    t.add_argument("--steps", type=int, default=None, help="override total_timesteps")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=_cmd_train)
     return p
 
 

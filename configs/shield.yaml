@@ -23,6 +23,7 @@ shield:                    # shield.modes.ShieldParams
   neutral_cri: 0.30        # remembered CRI_final -> neutral
   conservative_cri: 0.60   # remembered CRI_final -> conservative
   side_block: 0.08         # lane change blocked when the target side's risk reaches this
+  lane_change_speed: 3.0   # [m/s] ego lateral speed of the prospective lane-change check
   decay: 0.7               # per-decision decay of the sector memory (risk lingers)
   front_angle: 67.5        # [deg] half-width of the front / rear cones (sectors 7, 0, 1)
   emergency_ttc: 1.5       # [s] front TTC below which the shield brakes fully (0: off)

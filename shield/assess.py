@@ -59,6 +59,7 @@ class Assessment:
         lat: Lateral offset in the ego frame [m] (in highway-env positive is right), (..., N).
         v_lon: Longitudinal relative velocity, object minus ego [m/s], (..., N).
         v_lat: Lateral relative velocity [m/s], (..., N).
+        gap_lon: Bumper-to-bumper gap along the ego heading [m] (negative: overlapping), (..., N).
         sectors: Sector risks R_d, (..., n).
         r_vector: Magnitude of the sector risk vector, (...).
         r_max: Largest sector risk, (...).
@@ -83,6 +84,7 @@ class Assessment:
     lat: np.ndarray
     v_lon: np.ndarray
     v_lat: np.ndarray
+    gap_lon: np.ndarray
     sectors: np.ndarray
     r_vector: np.ndarray
     r_max: np.ndarray
@@ -261,6 +263,7 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
         lat=lat,
         v_lon=v_lon,
         v_lat=v_lat,
+        gap_lon=gap_lon,
         sectors=sectors,
         r_vector=r_vector,
         r_max=r_max,

@@ -15,14 +15,16 @@ Mode with memory. Each decision keeps a sector memory ``mem = max(R_now, decay *
 so risk lingers after a hazard has passed (the paper's case study: the ego resumes
 conservatively). The mode is ``conservative`` if the remembered front risk is at least
 ``conservative_front`` or the remembered CRI_final at least ``conservative_cri``; else
-``neutral`` if they reach ``neutral_front`` / ``neutral_cri``; else ``aggressive``.
+``neutral`` if they reach ``neutral_front`` / ``neutral_cri``; else ``aggressive``. Hysteresis:
+once conservative, the mode stays conservative until both fall below the neutral thresholds.
 
 Discrete meta-actions (gating; names read from the env's action type, never indices):
 
 * An action the env cannot carry out (a lane change with no lane there) is taken as IDLE.
 * Emergency, any mode: the front TTC of an in-envelope front object is below
   ``emergency_ttc`` -> SLOWER, braking target ``speed - emergency_step`` (at least 0).
-* Conservative, the front at risk *now* (current front risk >= ``conservative_front``): SLOWER,
+* Conservative, the front at risk *now* (current front risk >= ``conservative_front``, or
+  >= ``neutral_front`` with the front object still closing in): SLOWER,
   braking target = min(front object's speed along the ego heading - ``brake_margin``,
   speed - ``brake_step``), never below ``speed - emergency_step`` (braking authority beyond the
   policy's own speeds, if the env grants it). The steps bound the deceleration: highway-env's
@@ -31,7 +33,10 @@ Discrete meta-actions (gating; names read from the env's action type, never indi
 * Neutral: FASTER -> IDLE while the remembered front risk is >= ``neutral_front``.
 * Resuming: an ego braked below the policy's own lowest speed may take FASTER whenever the
   front is clear now (current front risk < ``neutral_front``), so it never freezes.
-* Every mode: a lane change toward a side whose current risk is >= ``side_block`` -> IDLE.
+* Every mode: a lane change toward a side whose risk is >= ``side_block`` -> IDLE. The side's
+  risk is the larger of its current risk and its *prospective* risk: the same CRI assessed
+  with the ego moving sideways at ``lane_change_speed`` toward that side (a car alongside at the
+  same speed has no approach now, and scores only f_orientation ~ 0.02, until the ego moves).
 * Rear risk alone never brakes (braking into a follower is the hazard there): the shield only
   brakes for the front.
 
@@ -51,7 +56,9 @@ from typing import Any
 
 import numpy as np
 
-from .assess import Assessment
+from .assess import Assessment, assess
+from .params import CRIParams
+from .scene import Objects, Scene
 
 MODES = ("aggressive", "neutral", "conservative")
 MODE_INDEX = {m: i for i, m in enumerate(MODES)}
@@ -87,7 +94,9 @@ class ShieldParams:
         conservative_front: Front-sector risk for conservative mode, and (current) for braking.
         neutral_cri: Remembered CRI_final that makes the mode neutral [-].
         conservative_cri: Remembered CRI_final that makes the mode conservative [-].
-        side_block: Current risk of the target side that blocks a lane change [-].
+        side_block: Risk of the target side that blocks a lane change [-].
+        lane_change_speed: Lateral speed of the ego assumed by the prospective lane-change
+            assessment [m/s], >= 0 (0: current risk only).
         decay: Per-decision decay of the sector memory, in [0, 1) (0: no memory).
         front_angle: Half-width of the front (and rear) direction cone [deg], in (0, 90].
         emergency_ttc: Front TTC below which the shield brakes fully [s]; 0 disables.
@@ -109,6 +118,7 @@ class ShieldParams:
     neutral_cri: float = 0.30
     conservative_cri: float = 0.60
     side_block: float = 0.08
+    lane_change_speed: float = 3.0
     decay: float = 0.7
     front_angle: float = 67.5
     emergency_ttc: float = 1.5
@@ -129,7 +139,7 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         for name in ("neutral_front", "conservative_front", "neutral_cri", "conservative_cri",
-                     "side_block", "emergency_ttc", "brake_margin", "brake_step",
+                     "side_block", "lane_change_speed", "emergency_ttc", "brake_margin", "brake_step",
                      "emergency_step"):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
@@ -265,11 +275,13 @@ class ModeSelector:
         self.dirs = Directions.for_sectors(n_sectors, params.front_angle)
         self.memory = np.zeros(n_sectors)
         self.cri_memory = 0.0
+        self.mode = "aggressive"
 
     def reset(self) -> None:
         """Forget the memory (new episode)."""
         self.memory[:] = 0.0
         self.cri_memory = 0.0
+        self.mode = "aggressive"
 
     def update(self, a: Assessment) -> str:
         """Fold one assessment into the memory and return the mode."""
@@ -277,31 +289,41 @@ class ModeSelector:
         np.maximum(a.sectors, p.decay * self.memory, out=self.memory)
         self.cri_memory = max(float(a.cri), p.decay * self.cri_memory)
         front = float(self.memory[self.dirs.front].max(initial=0.0))
-        if front >= p.conservative_front or self.cri_memory >= p.conservative_cri:
-            return "conservative"
-        if front >= p.neutral_front or self.cri_memory >= p.neutral_cri:
-            return "neutral"
-        return "aggressive"
+        neutral = front >= p.neutral_front or self.cri_memory >= p.neutral_cri
+        if (
+            front >= p.conservative_front
+            or self.cri_memory >= p.conservative_cri
+            or (self.mode == "conservative" and neutral)
+        ):
+            self.mode = "conservative"
+        elif neutral:
+            self.mode = "neutral"
+        else:
+            self.mode = "aggressive"
+        return self.mode
 
 
 def front_threat(a: Assessment, dirs: Directions) -> tuple[float, float, float | None]:
-    """Front risk now, the smallest front TTC, and the speed of the riskiest front object.
+    """Front risk now, the smallest front gap TTC, and the riskiest front object's speed.
+
+    The TTC here is the shield's own emergency criterion, not a CRI factor: the bumper-to-bumper
+    gap along the ego heading over the closing speed, for in-envelope objects ahead in the
+    front sectors (centre-to-centre TTC, as in the CRI, ignores the cars' lengths, which
+    matters most at the short gaps where emergencies happen).
 
     Returns:
-        (front sector risk [-], min TTC_lon of in-envelope front objects approaching [s] (inf if
-        none), that object's speed along the ego heading [m/s] or None).
+        (front sector risk [-], min gap TTC of closing front objects [s] (inf if none), the
+        relative longitudinal speed of that object (or of the riskiest one) [m/s], or None).
     """
     risk_now = float(a.sectors[dirs.front].max(initial=0.0))
     sel = a.in_envelope & dirs.front[a.sector] & (a.lon > 0.0)
     if not sel.any():
         return risk_now, math.inf, None
-    ttc = np.where(sel, a.ttc_lon, np.inf)
-    i = (
-        int(np.argmin(ttc))
-        if np.isfinite(ttc).any()
-        else int(np.argmax(np.where(sel, a.cri_objects, -1)))
-    )
-    return risk_now, float(ttc.min()), None if a.v_lon is None else float(a.v_lon[i])
+    closing = sel & (a.v_lon < 0.0)
+    with np.errstate(divide="ignore"):
+        ttc = np.where(closing, np.maximum(a.gap_lon, 0.0) / np.maximum(-a.v_lon, 1e-9), np.inf)
+    i = int(np.argmin(ttc)) if closing.any() else int(np.argmax(np.where(sel, a.cri_objects, -1)))
+    return risk_now, float(ttc[i]), float(a.v_lon[i])
 
 
 class ShieldDecider:
@@ -322,7 +344,13 @@ class ShieldDecider:
         self.selector.reset()
 
     def decide(
-        self, action: Any, a: Assessment, ctx: ActionContext, ego_speed: float = 0.0
+        self,
+        action: Any,
+        a: Assessment,
+        ctx: ActionContext,
+        ego_speed: float = 0.0,
+        scene: Scene | None = None,
+        cri_params: CRIParams | None = None,
     ) -> Decision:
         """Adapt one action.
 
@@ -331,19 +359,34 @@ class ShieldDecider:
             a: The assessment of the current scene.
             ctx: The action space's description.
             ego_speed: The ego's speed [m/s] (for braking targets).
+            scene: The scene behind ``a``; enables the prospective lane-change check.
+            cri_params: The parameters ``a`` was assessed with (for that check).
         """
         mode = self.selector.update(a)
         if ctx.kind == "discrete":
-            return self._discrete(int(action), a, ctx, mode, ego_speed)
+            return self._discrete(int(action), a, ctx, mode, ego_speed, scene, cri_params)
         return self._continuous(np.asarray(action, dtype=float), a, ctx, mode)
 
     # -- discrete meta-actions ------------------------------------------------------------
-    def _side_risk(self, a: Assessment, side: int) -> float:
+    def _side_risk(
+        self, a: Assessment, side: int, scene: Scene | None, cri_params: CRIParams | None
+    ) -> float:
         m = self.dirs.positive if side > 0 else self.dirs.negative
-        return float(a.sectors[m].max(initial=0.0))
+        r = float(a.sectors[m].max(initial=0.0))
+        v = self.params.lane_change_speed
+        if scene is not None and v > 0 and len(scene.objects):
+            r = max(r, float(prospective(scene, side * v, cri_params).sectors[m].max(initial=0.0)))
+        return r
 
     def _discrete(
-        self, action: int, a: Assessment, ctx: ActionContext, mode: str, speed: float
+        self,
+        action: int,
+        a: Assessment,
+        ctx: ActionContext,
+        mode: str,
+        speed: float,
+        scene: Scene | None,
+        cri_params: CRIParams | None,
     ) -> Decision:
         p = self.params
         names = ctx.names or {}
@@ -370,7 +413,11 @@ class ShieldDecider:
         if slower is not None and p.emergency_ttc > 0 and ttc_front < p.emergency_ttc:
             target = floor if p.braking_authority else None
             return out(slower, f"emergency: front TTC {ttc_front:.2f} s", target)
-        if mode == "conservative" and front_now >= p.conservative_front and slower is not None:
+        closing = math.isfinite(ttc_front)
+        front_at_risk = front_now >= p.conservative_front or (
+            closing and front_now >= p.neutral_front
+        )
+        if mode == "conservative" and front_at_risk and slower is not None:
             target = None
             if p.braking_authority:
                 ref = v_front_abs - p.brake_margin if v_front_abs is not None else speed
@@ -378,7 +425,7 @@ class ShieldDecider:
             return out(slower, f"conservative: front risk {front_now:.3f}", target)
         side = ctx.lane_change_side.get(name)
         if side is not None:
-            r = self._side_risk(a, side)
+            r = self._side_risk(a, side, scene, cri_params)
             if r >= p.side_block and idle is not None:
                 return out(idle, f"{name} blocked: side risk {r:.3f}")
         braked = ctx.min_speed is not None and speed < ctx.min_speed - 0.5
@@ -432,6 +479,19 @@ class ShieldDecider:
         )
         changed = not np.allclose(out, np.clip(action, low, high))
         return Decision(out, mode, changed, "; ".join(reasons) if changed else "")
+
+
+def prospective(scene: Scene, lateral_speed: float, params: CRIParams | None = None) -> Assessment:
+    """Assess ``scene`` as if the ego also moved sideways at ``lateral_speed`` [m/s].
+
+    Positive is toward the positive lateral side (the ego's heading + 90 degrees). The ego's
+    extra velocity is subtracted from every object's velocity, which gives the same relative
+    motion.
+    """
+    o, h = scene.objects, scene.ego.heading
+    dvx, dvy = -lateral_speed * math.sin(h), lateral_speed * math.cos(h)
+    moved = Objects(o.x, o.y, o.heading, o.vx - dvx, o.vy - dvy, o.length, o.width, o.ids)
+    return assess(Scene(scene.ego, scene.road, moved), params or CRIParams())
 
 
 def discrete_context(

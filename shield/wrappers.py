@@ -62,7 +62,7 @@ class CRIState:
         return self._scene, self._assessment
 
 
-class _CRIWrapper(gym.Wrapper):
+class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Finds or creates the shared :class:`CRIState`."""
 
     def __init__(
@@ -145,6 +145,9 @@ class CRIObservation(_CRIWrapper):
             )
         if direction not in ("cossin", "onehot"):
             raise ValueError(f"direction must be 'cossin' or 'onehot', got {direction!r}")
+        gym.utils.RecordConstructorArgs.__init__(
+            self, scene_provider=scene_provider, cri_params=cri_params, direction=direction
+        )
         super().__init__(env, scene_provider, cri_params)
         self.direction = direction
         n = self.cri_state.params.n_sectors
@@ -217,6 +220,10 @@ class CRIShield(_CRIWrapper):
             )
         if not isinstance(env.action_space, spaces.Discrete | spaces.Box):
             raise TypeError(f"CRIShield supports Discrete and Box actions, got {env.action_space}")
+        gym.utils.RecordConstructorArgs.__init__(
+            self, shield_params=shield_params, scene_provider=scene_provider,
+            cri_params=cri_params, action_adapter=action_adapter,
+        )  # fmt: skip
         super().__init__(env, scene_provider, cri_params)
         self.actions = action_adapter or _default_actions()
         self.shield = ShieldDecider(shield_params, self.cri_state.params.n_sectors)
@@ -237,7 +244,9 @@ class CRIShield(_CRIWrapper):
             np.int64(np.asarray(action).item())
         ):
             raise ValueError(f"action {action!r} is outside the action space {self.action_space}")
-        decision = self.shield.decide(action, a, ctx, ego_speed=scene.ego.speed)
+        decision = self.shield.decide(
+            action, a, ctx, ego_speed=scene.ego.speed, scene=scene, cri_params=self.cri_state.params
+        )
         applied = decision.action
         if ctx.kind == "discrete":
             applied = (
@@ -326,6 +335,9 @@ class CRIReward(_CRIWrapper):
             raise ValueError(f"k must be a finite number >= 0, got {k!r}")
         if not (isinstance(gamma, int | float) and 0.0 <= gamma <= 1.0):
             raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        gym.utils.RecordConstructorArgs.__init__(
+            self, k=k, form=form, gamma=gamma, scene_provider=scene_provider, cri_params=cri_params
+        )
         super().__init__(env, scene_provider, cri_params)
         self.k, self.form, self.gamma = float(k), form, float(gamma)
         self._phi = 0.0
