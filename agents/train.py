@@ -159,7 +159,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
             learning_rate=cfg.ppo.learning_rate, n_steps=cfg.ppo.n_steps,
             batch_size=cfg.ppo.batch_size, n_epochs=cfg.ppo.n_epochs, gamma=cfg.ppo.gamma,
             gae_lambda=cfg.ppo.gae_lambda, clip_range=cfg.ppo.clip_range, ent_coef=cfg.ppo.ent_coef,
-            policy_kwargs={"net_arch": {"pi": list(cfg.ppo.net_arch), "vf": list(cfg.ppo.net_arch)}},
+            policy_kwargs={"net_arch": {"pi": list(cfg.ppo.net_arch),
+                                        "vf": list(cfg.ppo.net_arch)}},
         )  # fmt: skip
 
     class SafetyAndCheckpoints(BaseCallback):

@@ -45,7 +45,7 @@ def make_env(
     render_mode: str | None = None,
     wrappers: Sequence[Callable[[gym.Env], gym.Env]] = (),
 ) -> gym.Env:
-    """Make one env: ``gym.make -> [extra wrappers] -> CRIShield -> CRIReward -> CRIObservation -> Monitor``.
+    """Make one env: gym.make -> [wrappers] -> CRIShield -> CRIReward -> CRIObservation -> Monitor.
 
     Args:
         env_id: A registered gymnasium id (highway-env's are registered on import).
@@ -101,7 +101,7 @@ def make_env(
 
 
 class ExtendedSpeedsWrapper(gym.Wrapper):
-    """Extend the ego's target speeds down to 0 at every reset (see ``envs.actions.ExtendedSpeeds``)."""
+    """Extend the ego's target speeds down to 0 at every reset (``envs.actions.ExtendedSpeeds``)."""
 
     def __init__(self, env: gym.Env, floor: float = 0.0) -> None:
         from .actions import ExtendedSpeeds

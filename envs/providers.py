@@ -87,23 +87,19 @@ def highway_scene(env: Any) -> Scene:
     others += [
         o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)
     ]
-    state = np.empty((len(OBJECT_FIELDS), len(others)))
-    for i, o in enumerate(others):
-        vel = (
-            o.velocity
-            if hasattr(o, "velocity")
-            else o.speed * np.array([np.cos(o.heading), np.sin(o.heading)])
-        )
-        state[:, i] = (
-            o.position[0],
-            o.position[1],
-            o.heading,
-            vel[0],
-            vel[1],
-            getattr(o, "LENGTH", 5.0),
-            getattr(o, "WIDTH", 2.0),
-        )
-    objects = Objects(*state)  # ids: the order of road.vehicles (without the ego), then obstacles
+    n = len(others)
+    if n:
+        pos = np.array([o.position for o in others], dtype=float).reshape(n, 2)
+        heading = np.array([o.heading for o in others], dtype=float)
+        speed = np.array([o.speed for o in others], dtype=float)
+        # highway-env's Vehicle.velocity is speed * (cos h, sin h) (no slip); computed here at once
+        vx, vy = speed * np.cos(heading), speed * np.sin(heading)
+        length = np.array([getattr(o, "LENGTH", 5.0) for o in others], dtype=float)
+        width = np.array([getattr(o, "WIDTH", 2.0) for o in others], dtype=float)
+        objects = Objects(pos[:, 0], pos[:, 1], heading, vx, vy, length, width)
+    else:
+        objects = Objects.empty()
+    # ids: the order of road.vehicles (without the ego), then the obstacles
     return Scene(
         ego=Ego(
             x=float(ego.position[0]),

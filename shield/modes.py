@@ -139,8 +139,8 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         for name in ("neutral_front", "conservative_front", "neutral_cri", "conservative_cri",
-                     "side_block", "lane_change_speed", "emergency_ttc", "brake_margin", "brake_step",
-                     "emergency_step"):  # fmt: skip
+                     "side_block", "lane_change_speed", "emergency_ttc", "brake_margin",
+                     "brake_step", "emergency_step"):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ValueError(f"ShieldParams.{name} must be a finite number, got {v!r}")
@@ -166,7 +166,8 @@ class ShieldParams:
             isinstance(self.conservative_brake, int | float) and 0 <= self.conservative_brake <= 1
         ):
             raise ValueError(
-                f"ShieldParams.conservative_brake must be in [0, 1], got {self.conservative_brake!r}"
+                "ShieldParams.conservative_brake must be in [0, 1], "
+                f"got {self.conservative_brake!r}"
             )
         if not isinstance(self.braking_authority, bool):
             raise TypeError(

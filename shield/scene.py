@@ -138,9 +138,15 @@ class Objects:
 
     def __post_init__(self) -> None:
         n = np.asarray(self.x).reshape(-1).shape[0]
-        state = np.empty((len(OBJECT_FIELDS), n))
-        for k, name in enumerate(OBJECT_FIELDS):
-            state[k] = _as_column(name, getattr(self, name), n)
+        try:
+            state = np.array([getattr(self, k) for k in OBJECT_FIELDS], dtype=float).reshape(7, n)
+        except (ValueError, TypeError):
+            state = None
+        if state is None or not np.isfinite(state).all():
+            # slow path, only to name the bad field
+            state = np.empty((len(OBJECT_FIELDS), n))
+            for k, name in enumerate(OBJECT_FIELDS):
+                state[k] = _as_column(name, getattr(self, name), n)
         state.setflags(write=False)
         # one (7, N) array; the named fields are read-only views of its rows
         object.__setattr__(self, "state", state)
