@@ -94,6 +94,42 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    import time as _time
+
+    from agents.evaluate import CONDITIONS, evaluate, write_run_info
+    from agents.report import build, short_table, write_report
+    from envs.suite import FAMILIES, LEVELS, build_suite
+
+    seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (11 if args.full else 2)
+    fams = tuple(args.families.split(",")) if args.families else tuple(FAMILIES)
+    conds = args.conditions.split(",") if args.conditions else list(CONDITIONS)
+    scenarios = build_suite(args.base_seed, seeds, fams, LEVELS, split=args.split)
+    run = args.run_dir or f"runs/eval/{'full' if args.full else 'quick'}"
+    kind = "full suite" if args.full else "quick subset (use --full for all 220 scenarios)"
+    print(
+        f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {args.jobs} workers -> {run}"
+    )
+    t0 = _time.time()
+    write_run_info(run, sys.argv[1:] if args.argv is None else args.argv,
+                   scenarios=len(scenarios), conditions=conds, split=args.split)  # fmt: skip
+    evaluate(run, scenarios, conds, models=args.models, shield_config=args.shield_config,
+             jobs=args.jobs, progress=not args.no_progress)  # fmt: skip
+    report = write_report(run)
+    print(short_table(build(run)))
+    print(f"# {_time.time() - t0:.0f} s; report: {report}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from agents.report import build, short_table, write_report
+
+    report = write_report(args.run_dir)
+    print(short_table(build(args.run_dir)))
+    print(f"# report: {report}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cri-shield``."""
     p = argparse.ArgumentParser(prog="cri-shield", description=__doc__.splitlines()[0])
@@ -121,6 +157,33 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--steps", type=int, default=None, help="override total_timesteps")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_train)
+
+    e = sub.add_parser("evaluate", help="shielded vs unshielded study on the scenario suite")
+    e.add_argument(
+        "--full", action="store_true", help="all 220 scenarios (default: a quick subset)"
+    )
+    e.add_argument("--run-dir", default=None, help="output folder (default runs/eval/quick|full)")
+    e.add_argument(
+        "--seeds-per-cell",
+        type=int,
+        default=None,
+        help="seeds per (family, visibility) (default 2, or 11 with --full)",
+    )
+    e.add_argument("--base-seed", type=int, default=0)
+    e.add_argument("--split", choices=("evaluation", "calibration"), default="evaluation")
+    e.add_argument("--families", default=None, help="comma-separated subset of families")
+    e.add_argument("--conditions", default=None, help="comma-separated subset of conditions")
+    e.add_argument("--jobs", type=int, default=2, help="worker processes")
+    e.add_argument("--models", default=None, help="models folder (default: the shipped models/)")
+    e.add_argument(
+        "--shield-config", default=None, help="shield YAML (default configs/shield.yaml)"
+    )
+    e.add_argument("--no-progress", action="store_true")
+    e.set_defaults(func=_cmd_evaluate, argv=None)
+
+    rp = sub.add_parser("report", help="write the Markdown report of an evaluation run")
+    rp.add_argument("run_dir")
+    rp.set_defaults(func=_cmd_report)
     return p
 
 

@@ -38,10 +38,13 @@ def make_env(
     config: ShieldConfig | str | Path | None = None,
     seed: int | None = None,
     env_config: dict[str, Any] | None = None,
+    max_episode_steps: int | None = None,
     scene_provider: Callable | None = None,
     action_adapter: Any = None,
+    decider: Any = None,
     extended_speeds: bool = False,
     monitor: bool = True,
+    record: bool = False,
     render_mode: str | None = None,
     wrappers: Sequence[Callable[[gym.Env], gym.Env]] = (),
 ) -> gym.Env:
@@ -55,11 +58,16 @@ def make_env(
         config: A :class:`ShieldConfig`, a YAML path, or None for the defaults.
         seed: Seeds the first reset and the action space.
         env_config: highway-env config overrides (``gym.make(id, config=...)``).
+        max_episode_steps: Time limit in env steps (None: the registered one).
         scene_provider: Callable env -> Scene (default: highway-env's).
         action_adapter: The shield's action adapter (default: highway-env's).
+        decider: The shield's decision object (default: the CRI ``ShieldDecider``; e.g.
+            ``shield.rules.RuleShield()`` for the rule-based comparison).
         extended_speeds: Give the ego's speed grid lower speeds at every reset (the braking
             authority ablation, no CRI decision).
         monitor: Wrap in SB3's Monitor with the shield's episode keys.
+        record: Record the ego's speed and position after every simulation step
+            (``SimRecorder``, for jerk and distance).
         render_mode: Passed to ``gym.make``.
         wrappers: Callables applied right after ``gym.make`` (for example perception noise).
     """
@@ -74,13 +82,15 @@ def make_env(
         kwargs["config"] = dict(env_config)
     if render_mode:
         kwargs["render_mode"] = render_mode
+    if max_episode_steps is not None:
+        kwargs["max_episode_steps"] = int(max_episode_steps)
     env = gym.make(env_id, **kwargs)
     for w in wrappers:
         env = w(env)
     if extended_speeds:
         env = ExtendedSpeedsWrapper(env)
     if shield:
-        env = CRIShield(env, cfg.shield, scene_provider, cfg.cri, action_adapter)
+        env = CRIShield(env, cfg.shield, scene_provider, cfg.cri, action_adapter, decider)
     if reward:
         env = CRIReward(env, cfg.reward.k, cfg.reward.form, cfg.reward.gamma,
                         scene_provider=None if shield else scene_provider,
@@ -89,6 +99,8 @@ def make_env(
         inner_has_state = shield or reward
         env = CRIObservation(env, None if inner_has_state else scene_provider,
                              None if inner_has_state else cfg.cri)  # fmt: skip
+    if record:
+        env = SimRecorder(env)
     if monitor:
         from stable_baselines3.common.monitor import Monitor
 
@@ -98,6 +110,46 @@ def make_env(
         env.reset(seed=seed)
         env.action_space.seed(seed)
     return env
+
+
+class SimRecorder(gym.Wrapper):
+    """Record the ego's speed [m/s] and position [m] after every highway-env simulation step.
+
+    highway-env runs ``simulation_frequency / policy_frequency`` simulation steps per env step;
+    the recorder hooks the road's ``step`` (re-hooked after every reset, which rebuilds the
+    road). ``speeds``, ``positions`` and ``dt`` [s] hold the episode so far.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.speeds: list[float] = []
+        self.positions: list[tuple[float, float]] = []
+        self.dt = 1.0 / float(env.unwrapped.config.get("simulation_frequency", 15))
+
+    def _hook(self) -> None:
+        u = self.env.unwrapped
+        road, ego = u.road, u.vehicle
+        original = type(road).step.__get__(road)
+        speeds, positions = self.speeds, self.positions
+
+        def step(dt: float) -> None:
+            original(dt)
+            speeds.append(float(ego.speed))
+            positions.append((float(ego.position[0]), float(ego.position[1])))
+
+        road.step = step
+
+    def reset(self, **kwargs):
+        """Reset, start a new record, hook the new road."""
+        out = self.env.reset(**kwargs)
+        u = self.env.unwrapped
+        self.dt = 1.0 / float(u.config.get("simulation_frequency", 15))
+        self.speeds.clear()
+        self.positions.clear()
+        self.speeds.append(float(u.vehicle.speed))
+        self.positions.append((float(u.vehicle.position[0]), float(u.vehicle.position[1])))
+        self._hook()
+        return out
 
 
 class ExtendedSpeedsWrapper(gym.Wrapper):

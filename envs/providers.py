@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from shield.scene import OBJECT_FIELDS, Ego, Objects, Road, Scene
+from shield.scene import Ego, Objects, Road, Scene
 
 SceneProvider = Callable[[Any], Scene]
 
@@ -39,7 +39,7 @@ class SceneProviderError(TypeError):
     """The provider cannot read a scene from this env."""
 
 
-def highway_scene(env: Any) -> Scene:
+def highway_scene(env: Any, objects: list | None = None) -> Scene:
     """Read the ego, the other road users and the road from a highway-env environment.
 
     Reads ``env.unwrapped.vehicle`` (the ego), ``road.vehicles`` without the ego,
@@ -49,6 +49,8 @@ def highway_scene(env: Any) -> Scene:
 
     Args:
         env: A highway-env environment, wrapped or not.
+        objects: Road objects to use instead of the road's (for example perceived copies);
+            None reads the road.
 
     Returns:
         The scene, in highway-env's world frame (y to the right).
@@ -83,10 +85,13 @@ def highway_scene(env: Any) -> Scene:
     if speed_limit is None:
         raise SceneProviderError(f"{name}: the ego's lane {lane_index} has no speed_limit")
 
-    others = [v for v in road.vehicles if v is not ego]
-    others += [
-        o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)
-    ]
+    if objects is None:
+        others = [v for v in road.vehicles if v is not ego]
+        others += [
+            o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)
+        ]
+    else:
+        others = [o for o in objects if o is not ego and getattr(o, "solid", True)]
     n = len(others)
     if n:
         pos = np.array([o.position for o in others], dtype=float).reshape(n, 2)

@@ -204,6 +204,9 @@ class CRIShield(_CRIWrapper):
         cri_params: CRI parameters.
         action_adapter: Describes the actions and grants braking authority (default: the
             highway-env adapter; see ``envs.actions``).
+        decider: The decision object (default: ``ShieldDecider(shield_params)``); anything with
+            ``reset()`` and ``decide(action, assessment, ctx, ego_speed, scene, cri_params)``,
+            for example ``shield.rules.RuleShield``.
     """
 
     def __init__(
@@ -213,6 +216,7 @@ class CRIShield(_CRIWrapper):
         scene_provider: SceneProvider | None = None,
         cri_params: CRIParams | None = None,
         action_adapter: Any = None,
+        decider: Any = None,
     ) -> None:
         if shield_params is not None and not isinstance(shield_params, ShieldParams):
             raise TypeError(
@@ -222,11 +226,11 @@ class CRIShield(_CRIWrapper):
             raise TypeError(f"CRIShield supports Discrete and Box actions, got {env.action_space}")
         gym.utils.RecordConstructorArgs.__init__(
             self, shield_params=shield_params, scene_provider=scene_provider,
-            cri_params=cri_params, action_adapter=action_adapter,
+            cri_params=cri_params, action_adapter=action_adapter, decider=decider,
         )  # fmt: skip
         super().__init__(env, scene_provider, cri_params)
         self.actions = action_adapter or _default_actions()
-        self.shield = ShieldDecider(shield_params, self.cri_state.params.n_sectors)
+        self.shield = decider or ShieldDecider(shield_params, self.cri_state.params.n_sectors)
         self._stats = _EpisodeStats()
 
     def reset(self, **kwargs):
@@ -289,7 +293,7 @@ class _EpisodeStats:
         self.n += 1
         self.cri += cri
         self.interventions += int(intervened)
-        self.modes[mode] += 1
+        self.modes[mode] = self.modes.get(mode, 0) + 1
 
     def summary(self) -> dict[str, float]:
         n = max(self.n, 1)

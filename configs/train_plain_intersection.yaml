@@ -1,7 +1,7 @@
-# PPO trained with the CRI variant 'reward' in the loop.
-name: ppo_reward
-env_id: highway-fast-v0
-variant: reward          # plain | observation | reward | shield
+# PPO, no CRI in the loop, on the intersection family (intersection-v0): the unshielded baseline there.
+name: ppo_plain_intersection
+env_id: intersection-v0
+variant: plain            # plain | observation | reward | shield
 seed: 0
 total_timesteps: 20000    # about 7 minutes on 2 cores
 n_envs: 1

@@ -1,7 +1,7 @@
-# PPO trained with the CRI variant 'shield' in the loop.
-name: ppo_shield
-env_id: highway-fast-v0
-variant: shield          # plain | observation | reward | shield
+# PPO, no CRI in the loop, on the merge family (merge-v0): the unshielded baseline there.
+name: ppo_plain_merge
+env_id: merge-v0
+variant: plain            # plain | observation | reward | shield
 seed: 0
 total_timesteps: 20000    # about 7 minutes on 2 cores
 n_envs: 1

@@ -1,5 +1,5 @@
 # PPO trained with the CRI variant 'observation' in the loop.
-name: ppo_observation
+name: ppo_observation_highway
 env_id: highway-fast-v0
 variant: observation          # plain | observation | reward | shield
 seed: 0

@@ -1,6 +1,6 @@
-# PPO, no CRI in the loop: the stand-in for Transfuser++ (the policy the shield plugs into).
-name: ppo_plain
-env_id: highway-fast-v0
+# PPO, no CRI in the loop, on the exit family (exit-v0): the unshielded baseline there.
+name: ppo_plain_exit
+env_id: exit-v0
 variant: plain            # plain | observation | reward | shield
 seed: 0
 total_timesteps: 20000    # about 7 minutes on 2 cores

@@ -1,0 +1,384 @@
+"""``cri-shield evaluate``: policies x conditions x the scenario suite -> one CSV row per episode.
+
+Conditions (the same seeded scenarios for all; paired comparisons are by scenario):
+
+==================  ============================================================================
+baseline            the plain PPO policy of the family, unshielded (the Transfuser++ stand-in)
+cri_paper           the same policy with the CRI shield at test time, paper-exact CRI
+cri_extent          the same, with the project's extent-aware TTC variant of the CRI
+rule                the same policy with the rule-based shield (RSS / TTC brake, safe-gap lane
+                    changes; ``shield.rules``)
+authority           the same policy with the shield's extra braking authority and no CRI
+                    decision: the ego's speed grid extended down to 0 m/s (ablation)
+trained_obs         PPO trained with CRIObservation (highway family only)
+trained_reward      PPO trained with CRIReward (highway family only)
+trained_shield      PPO trained with the CRI shield in the loop, evaluated shielded (highway)
+==================  ============================================================================
+
+Rows are appended to ``RUN_DIR/parts/<family>_<visibility>.csv`` as each episode finishes
+(flushed and synced), so an interrupted run resumes where it stopped and loses no finished
+episode; a failing episode is recorded with ``status = error`` and the run goes on. Each
+(family, visibility) cell runs in a fresh worker process (intersection-v0 changes IDMVehicle
+class attributes for the whole process). At the end the parts are merged into
+``RUN_DIR/episodes.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_MODELS = ROOT / "models"
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One evaluated condition.
+
+    Attributes:
+        name: Condition name.
+        policy: ``"plain"`` (the family's plain policy) or a model directory name.
+        shield: None, ``"cri"`` or ``"rule"``.
+        ttc_mode: CRI TTC variant for the shield.
+        extended_speeds: Braking authority without CRI (the ablation).
+        observation: Append the CRI features to the policy's observation.
+        families: Families it applies to (None: all).
+    """
+
+    name: str
+    policy: str = "plain"
+    shield: str | None = None
+    ttc_mode: str = "paper"
+    extended_speeds: bool = False
+    observation: bool = False
+    families: tuple[str, ...] | None = None
+
+
+CONDITIONS = {
+    c.name: c
+    for c in (
+        Condition("baseline"),
+        Condition("cri_paper", shield="cri", ttc_mode="paper"),
+        Condition("cri_extent", shield="cri", ttc_mode="extent"),
+        Condition("rule", shield="rule"),
+        Condition("authority", extended_speeds=True),
+        Condition("trained_obs", policy="ppo_observation_highway", observation=True,
+                  families=("highway",)),
+        Condition("trained_reward", policy="ppo_reward_highway", families=("highway",)),
+        Condition("trained_shield", policy="ppo_shield_highway", shield="cri",
+                  families=("highway",)),
+    )
+}  # fmt: skip
+TRACE_CONDITIONS = ("baseline", "cri_paper", "cri_extent")
+
+COLUMNS = [
+    "scenario_id", "family", "visibility", "seed", "condition", "status", "error", "steps",
+    "collisions", "collision", "vehicle_collisions", "static_collisions", "cpr", "cpk",
+    "distance_m", "completion", "sp", "cs", "rt", "maj", "saj", "mj", "mean_speed", "duration_s",
+    "cri_mean", "cri_max", "intervention_rate", "mode_share_aggressive", "mode_share_neutral",
+    "mode_share_conservative", "wall_s",
+]  # fmt: skip
+
+
+def _policy_dir(models: Path, family: str, cond: Condition) -> Path:
+    from envs.suite import FAMILIES
+
+    name = FAMILIES[family].policy if cond.policy == "plain" else cond.policy
+    return models / name
+
+
+def _completion(env, family, start_x: float, dist: float, terminated: bool, crashed: bool) -> float:
+    u = env.unwrapped
+    if family.end_x is not None:
+        x = float(u.vehicle.position[0])
+        if terminated and not crashed and x >= family.end_x:
+            return 1.0
+        return float(min(max((x - start_x) / (family.end_x - start_x), 0.0), 1.0))
+    if hasattr(u, "has_arrived"):
+        try:
+            if u.has_arrived(u.vehicle):
+                return 1.0
+        except Exception:  # noqa: BLE001 - arrival is a bonus; distance still counts
+            pass
+        return float(min(dist / family.route_m, 0.99))
+    return float(min(dist / family.route_m, 1.0))
+
+
+def _collision_kind(env) -> tuple[int, int]:
+    """(vehicle collisions, static collisions) of the ego in this episode (0 or 1 each)."""
+    u = env.unwrapped
+    ego = u.vehicle
+    if not ego.crashed:
+        return 0, 0
+    from highway_env.vehicle.kinematics import Vehicle
+
+    partners = [
+        o for o in list(u.road.vehicles) + list(u.road.objects) if o is not ego and o.crashed
+    ]
+    if not partners:
+        return 1, 0
+    near = min(partners, key=lambda o: float(((o.position - ego.position) ** 2).sum()))
+    return (1, 0) if isinstance(near, Vehicle) else (0, 1)
+
+
+def run_episode(
+    scn, cond: Condition, policy, shield_cfg, trace: bool = False
+) -> tuple[dict, dict | None]:
+    """Run one (scenario, condition) episode; returns its row and, if asked, its trace."""
+    import numpy as np
+
+    from agents.metrics import episode_metrics
+    from envs.factory import make_env
+    from envs.perception import DegradedPerception, perceived_scene
+    from envs.suite import FAMILIES
+    from shield import assess
+    from shield.config import ShieldConfig
+    from shield.rules import RuleShield
+
+    fam = FAMILIES[scn.family]
+    cfg = ShieldConfig(cri=shield_cfg.cri.replace(ttc_mode=cond.ttc_mode), shield=shield_cfg.shield,
+                       reward=shield_cfg.reward)  # fmt: skip
+    t0 = time.time()
+    env = make_env(
+        fam.env_id,
+        observation=cond.observation,
+        shield=cond.shield is not None,
+        config=cfg,
+        env_config=fam.env_config or None,
+        max_episode_steps=fam.max_episode_steps,
+        scene_provider=perceived_scene,
+        decider=RuleShield() if cond.shield == "rule" else None,
+        extended_speeds=cond.extended_speeds,
+        monitor=False,
+        record=True,
+        wrappers=[lambda e: DegradedPerception(e, scn.visibility, seed=scn.seed)],
+    )
+    recorder = env
+    while not hasattr(recorder, "speeds"):
+        recorder = recorder.env
+    obs, _ = env.reset(seed=scn.seed)
+    start_x = float(env.unwrapped.vehicle.position[0])
+    passive_params = cfg.cri.replace(ttc_mode="paper")
+    cris, intervened, modes, t_cri, steps = [], 0, {}, [], 0
+    mode_trace = []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        cris.append(float(assess(perceived_scene(env), passive_params).cri))
+        action, _ = policy.predict(np.asarray(obs), deterministic=True)
+        action = (
+            int(np.asarray(action).reshape(-1)[0])
+            if np.asarray(action).size == 1
+            else np.asarray(action)
+        )
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        if "cri_mode" in info:
+            intervened += int(info["shield_intervened"])
+            modes[info["cri_mode"]] = modes.get(info["cri_mode"], 0) + 1
+            mode_trace.append(info["cri_mode"])
+        if steps > 500:
+            raise RuntimeError("episode did not end within 500 steps")
+    veh, static = _collision_kind(env)
+    from agents.metrics import path_length
+
+    dist = path_length(recorder.positions)
+    completion = _completion(env, fam, start_x, dist, terminated, bool(veh or static))
+    m = episode_metrics(speeds=recorder.speeds, positions=recorder.positions, dt=recorder.dt,
+                        vehicle_collisions=veh, static_collisions=static, completion=completion,
+                        truncated=truncated)  # fmt: skip
+    row = {
+        "scenario_id": scn.id, "family": scn.family, "visibility": scn.visibility, "seed": scn.seed,
+        "condition": cond.name, "status": "ok", "error": "", "steps": steps,
+        "vehicle_collisions": veh, "static_collisions": static, **m,
+        "cri_mean": float(np.mean(cris)) if cris else 0.0,
+        "cri_max": float(np.max(cris)) if cris else 0.0,
+        "intervention_rate": intervened / steps if "cri_mode" in info else 0.0,
+        "mode_share_aggressive": modes.get("aggressive", 0) / steps,
+        "mode_share_neutral": modes.get("neutral", 0) / steps,
+        "mode_share_conservative": modes.get("conservative", 0) / steps,
+        "wall_s": round(time.time() - t0, 3),
+    }  # fmt: skip
+    tr = None
+    if trace:
+        tr = {
+            "scenario_id": scn.id, "condition": cond.name, "dt": recorder.dt,
+            "policy_dt": 1.0 / float(env.unwrapped.config.get("policy_frequency", 1)),
+            "speeds": [round(v, 3) for v in recorder.speeds], "cri": [round(c, 5) for c in cris],
+            "modes": mode_trace, "collision": bool(veh or static),
+        }  # fmt: skip
+    env.close()
+    return row, tr
+
+
+def _append_row(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        if new:
+            w.writeheader()
+        w.writerow(row)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _append_json_line(path: Path, data: dict) -> None:
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(json.dumps(data) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _worker(task: dict) -> int:
+    """Run one (family, visibility) cell: every pending (scenario, condition) of it."""
+    import warnings
+
+    warnings.filterwarnings("ignore")
+    import torch
+
+    torch.set_num_threads(1)
+    from agents.train import load_policy
+    from envs.suite import Scenario
+    from shield.config import load_shield_config
+
+    run_dir = Path(task["run_dir"])
+    part = run_dir / "parts" / f"{task['family']}_{task['visibility']}.csv"
+    traces = run_dir / "traces" / f"{task['family']}_{task['visibility']}.jsonl"
+    shield_cfg = load_shield_config(task["shield_config"])
+    policies: dict[str, Any] = {}
+    n = 0
+    for scn_d, cond_name in task["jobs"]:
+        scn = Scenario(**scn_d)
+        cond = CONDITIONS[cond_name]
+        try:
+            pdir = _policy_dir(Path(task["models"]), scn.family, cond)
+            if str(pdir) not in policies:
+                policies[str(pdir)] = load_policy(pdir)
+            row, tr = run_episode(scn, cond, policies[str(pdir)], shield_cfg,
+                                  trace=cond.name in TRACE_CONDITIONS)  # fmt: skip
+            if tr is not None:
+                _append_json_line(traces, tr)
+        except Exception as exc:  # noqa: BLE001 - recorded, the run goes on
+            row = {"scenario_id": scn.id, "family": scn.family, "visibility": scn.visibility,
+                   "seed": scn.seed, "condition": cond.name, "status": "error",
+                   "error": f"{type(exc).__name__}: {exc}"[:300]}  # fmt: skip
+            traceback.print_exc(file=sys.stderr)
+        _append_row(part, row)
+        n += 1
+    return n
+
+
+def read_rows(run_dir: str | Path) -> list[dict]:
+    """All rows written so far (parts, or the merged episodes.csv)."""
+    run = Path(run_dir)
+    files = sorted((run / "parts").glob("*.csv")) if (run / "parts").exists() else []
+    if not files and (run / "episodes.csv").exists():
+        files = [run / "episodes.csv"]
+    rows = []
+    for f in files:
+        with open(f, newline="", encoding="utf-8") as fh:
+            rows.extend(csv.DictReader(fh))
+    return rows
+
+
+def evaluate(
+    run_dir: str | Path,
+    scenarios: list,
+    conditions: list[str],
+    *,
+    models: str | Path | None = None,
+    shield_config: str | Path | None = None,
+    jobs: int = 2,
+    progress: bool = True,
+) -> Path:
+    """Run every pending (scenario, condition) and merge the rows into ``episodes.csv``."""
+    models = Path(models) if models else DEFAULT_MODELS
+    shield_config = Path(shield_config) if shield_config else ROOT / "configs" / "shield.yaml"
+    run = Path(run_dir)
+    (run / "parts").mkdir(parents=True, exist_ok=True)
+    (run / "traces").mkdir(parents=True, exist_ok=True)
+    for c in conditions:
+        if c not in CONDITIONS:
+            raise ValueError(f"unknown condition {c!r}; known: {', '.join(CONDITIONS)}")
+    done = {(r["condition"], r["scenario_id"]) for r in read_rows(run)}
+    cells: dict[tuple[str, str], list] = {}
+    for scn in scenarios:
+        for c in conditions:
+            cond = CONDITIONS[c]
+            if cond.families is not None and scn.family not in cond.families:
+                continue
+            if (c, scn.id) in done:
+                continue
+            cells.setdefault((scn.family, scn.visibility), []).append(
+                ({"family": scn.family, "visibility": scn.visibility, "seed": scn.seed}, c)
+            )
+    total = sum(len(v) for v in cells.values())
+    tasks = [
+        {"family": f, "visibility": v, "jobs": jobs_, "run_dir": str(run), "models": str(models),
+         "shield_config": str(shield_config)}
+        for (f, v), jobs_ in sorted(cells.items())
+    ]  # fmt: skip
+    if total:
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, desc="episodes", unit="ep")
+        ctx = get_context("spawn")
+        with ProcessPoolExecutor(
+            max_workers=max(1, jobs), mp_context=ctx, max_tasks_per_child=1
+        ) as ex:
+            futures = {ex.submit(_worker, t): t for t in tasks}
+            for fut in as_completed(futures):
+                t = futures[fut]
+                try:
+                    n = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a dead worker: its rows so far are kept
+                    print(f"worker {t['family']}/{t['visibility']} failed: {exc}", file=sys.stderr)
+                    n = len(t["jobs"])
+                if bar is not None:
+                    bar.update(n)
+        if bar is not None:
+            bar.close()
+    merge_rows(run)
+    return run
+
+
+def merge_rows(run_dir: str | Path) -> Path:
+    """Merge the part files into ``episodes.csv`` (atomically), sorted by condition and scenario."""
+    run = Path(run_dir)
+    rows = read_rows(run)
+    latest: dict[tuple[str, str], dict] = {}
+    for r in rows:  # a later row (a retried error) supersedes an earlier one
+        latest[(r["condition"], r["scenario_id"])] = r
+    out = run / "episodes.csv"
+    tmp = run / "episodes.csv.tmp"
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for key in sorted(latest):
+            w.writerow(latest[key])
+    os.replace(tmp, out)
+    return out
+
+
+def write_run_info(run_dir: str | Path, argv: list[str], **extra: Any) -> None:
+    """Record how the run was made (``run.json``)."""
+    from agents.train import git_commit
+
+    info = {"command": "cri-shield " + " ".join(argv), "git_commit": git_commit(),
+            "started": time.strftime("%Y-%m-%d %H:%M:%S"), **extra}  # fmt: skip
+    Path(run_dir).mkdir(parents=True, exist_ok=True)
+    path = Path(run_dir) / "run.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(info, indent=2) + "\n")
+    os.replace(tmp, path)

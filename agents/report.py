@@ -1,0 +1,303 @@
+"""``cri-shield report RUN_DIR``: the paper's table, paired tests and plots from the episode rows.
+
+Everything here is derived from ``RUN_DIR/episodes.csv`` (and the traces for the case study):
+the table per condition on the full suite (ALL) and on the failure-prone subset (FP: the
+scenarios where the unshielded baseline collided), relative changes against the baseline,
+paired tests over scenarios (exact McNemar for collision or not, Wilcoxon signed-rank for the
+continuous metrics) with bootstrap 95 % confidence intervals of the mean paired difference,
+and figures (per family, per visibility, and the case study: speed and CRI over time).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .evaluate import CONDITIONS, read_rows
+from .stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
+
+METRICS = ("cpr", "cpk", "cs", "sp", "rt", "maj", "saj", "mj")
+EXTRA = ("distance_m", "mean_speed", "intervention_rate")
+LABELS = {"cpr": "CpR", "cpk": "CpK", "cs": "CS", "sp": "SP", "rt": "RT", "maj": "MAJ", "saj": "SAJ",
+          "mj": "MJ", "distance_m": "dist [m]", "mean_speed": "speed [m/s]",
+          "intervention_rate": "interv."}  # fmt: skip
+CONTINUOUS = ("cpk", "cs", "sp", "maj", "saj", "mj", "distance_m")
+
+
+def load(run_dir: str | Path) -> dict[str, dict[str, dict[str, Any]]]:
+    """Rows with status ok, as {condition: {scenario_id: row}} with numbers parsed."""
+    out: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
+    for r in read_rows(run_dir):
+        if r.get("status") != "ok":
+            continue
+        row = dict(r)
+        for k in (*METRICS, *EXTRA, "collision", "completion", "cri_mean", "cri_max",
+                  "mode_share_conservative", "steps"):  # fmt: skip
+            try:
+                row[k] = float(r[k])
+            except (KeyError, TypeError, ValueError):
+                row[k] = math.nan
+        out[r["condition"]][r["scenario_id"]] = row
+    return out
+
+
+def aggregate(rows: list[dict]) -> dict[str, float]:
+    """Table values of a set of rows: means, and CpK pooled (collisions / km over all rows)."""
+    if not rows:
+        return {k: math.nan for k in (*METRICS, *EXTRA, "n")}
+    agg = {k: float(np.nanmean([r[k] for r in rows])) for k in (*METRICS, *EXTRA)}
+    km = sum(r["distance_m"] for r in rows) / 1000.0
+    agg["cpk"] = sum(r["cpr"] for r in rows) / km if km > 0 else math.nan
+    agg["n"] = len(rows)
+    return agg
+
+
+def paired(base: dict[str, dict], cond: dict[str, dict], ids: list[str]) -> dict[str, Any]:
+    """Paired comparison of a condition with the baseline over common scenario ids."""
+    ids = [i for i in ids if i in base and i in cond]
+    res: dict[str, Any] = {"n": len(ids)}
+    if not ids:
+        return res
+    b = [base[i] for i in ids]
+    c = [cond[i] for i in ids]
+    p, n01, n10 = mcnemar_exact_p([r["collision"] > 0 for r in b], [r["collision"] > 0 for r in c])
+    res["collision"] = {"p": p, "only_condition": n01, "only_baseline": n10}
+    for k in ("cpr", *CONTINUOUS):
+        x = np.array([r[k] for r in c])
+        y = np.array([r[k] for r in b])
+        lo, hi = bootstrap_ci(x - y)
+        res[k] = {"p": wilcoxon_p(x, y) if k != "cpr" else p, "diff": float(np.mean(x - y)),
+                  "ci": [lo, hi]}  # fmt: skip
+    ab, ac = aggregate(b), aggregate(c)
+    res["rel"] = {k: relative_change(ac[k], ab[k]) for k in (*METRICS, "distance_m")}
+    return res
+
+
+def _fmt(v: float, nd: int = 2) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{nd}f}"
+
+
+def _p(p: float) -> str:
+    if p is None or math.isnan(p):
+        return "n/a"
+    return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def build(run_dir: str | Path) -> dict[str, Any]:
+    """All numbers of the report (also written as summary.json)."""
+    data = load(run_dir)
+    if "baseline" not in data:
+        raise ValueError(f"{run_dir}: no baseline rows; run `cri-shield evaluate` first")
+    base = data["baseline"]
+    all_ids = sorted(base)
+    fp_ids = sorted(i for i, r in base.items() if r["collision"] > 0)
+    conds = [c for c in CONDITIONS if c in data]
+    summary: dict[str, Any] = {"n_all": len(all_ids), "n_fp": len(fp_ids), "conditions": {}}
+    for c in conds:
+        rows = data[c]
+        ids_all = [i for i in all_ids if i in rows]
+        ids_fp = [i for i in fp_ids if i in rows]
+        summary["conditions"][c] = {
+            "ALL": aggregate([rows[i] for i in ids_all]),
+            "FP": aggregate([rows[i] for i in ids_fp]),
+            "baseline_ALL": aggregate([base[i] for i in ids_all]),
+            "baseline_FP": aggregate([base[i] for i in ids_fp]),
+            "paired_ALL": paired(base, rows, ids_all) if c != "baseline" else None,
+            "paired_FP": paired(base, rows, ids_fp) if c != "baseline" else None,
+            "families": sorted({rows[i]["family"] for i in ids_all}),
+        }
+    summary["per_family"] = _breakdown(data, "family")
+    summary["per_visibility"] = _breakdown(data, "visibility")
+    return summary
+
+
+def _breakdown(data, key: str) -> dict[str, dict[str, dict[str, float]]]:
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for c, rows in data.items():
+        groups: dict[str, list] = defaultdict(list)
+        for r in rows.values():
+            groups[r[key]].append(r)
+        out[c] = {g: aggregate(v) for g, v in sorted(groups.items())}
+    return out
+
+
+def markdown(summary: dict[str, Any], command: str | None = None) -> str:
+    """The report as Markdown."""
+    lines = ["# CRI shield study", ""]
+    if command:
+        lines += [f"Produced by `{command}`.", ""]
+    lines += [
+        f"Scenarios: {summary['n_all']} (ALL); failure-prone (FP, the baseline collided): "
+        f"{summary['n_fp']}. Conditions restricted to some families are compared with the "
+        "baseline on those families only (column `n`).",
+        "",
+        "## The paper's table",
+        "",
+        "| condition | n | " + " | ".join(LABELS[k] for k in (*METRICS, *EXTRA)) + " |",
+        "|---|---:|" + "---:|" * (len(METRICS) + len(EXTRA)),
+    ]
+    for subset in ("FP", "ALL"):
+        for c, s in summary["conditions"].items():
+            a = s[subset]
+            if not a.get("n"):
+                continue
+            vals = [_fmt(a[k], 3 if k in ("cpr", "sp", "rt", "intervention_rate") else 2)
+                    for k in (*METRICS, *EXTRA)]  # fmt: skip
+            lines.append(f"| {c}_{subset} | {a['n']} | " + " | ".join(vals) + " |")
+    lines += ["", "## Against the baseline (paired over scenarios)", "",
+              "Relative change of the condition's value against the baseline's on the same "
+              "scenarios; p: exact McNemar (collision or not) for CpR, Wilcoxon signed-rank "
+              "otherwise; [CI]: bootstrap 95 % interval of the mean paired difference.", ""]  # fmt: skip
+    keys = ("cpr", "cpk", "cs", "sp", "maj", "saj", "mj", "distance_m")
+    lines += ["| condition | subset | n | " + " | ".join(LABELS[k] for k in keys) + " |",
+              "|---|---|---:|" + "---|" * len(keys)]  # fmt: skip
+    for c, s in summary["conditions"].items():
+        for subset in ("ALL", "FP"):
+            pr = s.get(f"paired_{subset}")
+            if not pr or not pr.get("n"):
+                continue
+            cells = []
+            for k in keys:
+                rel = pr["rel"].get(k, math.nan)
+                d = pr[k]
+                cells.append(
+                    f"{_fmt(rel, 1)}% (p {_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]"
+                )
+            lines.append(f"| {c} | {subset} | {pr['n']} | " + " | ".join(cells) + " |")
+    lines += ["", "## Collisions per route by family and by visibility", ""]
+    for key in ("per_family", "per_visibility"):
+        groups = sorted({g for c in summary[key].values() for g in c})
+        lines += ["| condition | " + " | ".join(groups) + " |", "|---|" + "---:|" * len(groups)]
+        for c, by in summary[key].items():
+            lines.append(f"| {c} | " + " | ".join(_fmt(by.get(g, {}).get("cpr", math.nan), 3)
+                                                 for g in groups) + " |")  # fmt: skip
+        lines.append("")
+    lines += ["## Figures", "", "![per family](figures/per_family.png)",
+              "![per visibility](figures/per_visibility.png)", "![case study](figures/case_study.png)", ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def plots(summary: dict[str, Any], run_dir: Path) -> list[Path]:
+    """Per-family and per-visibility bars of CpR and CS."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figs = run_dir / "figures"
+    figs.mkdir(exist_ok=True)
+    out = []
+    for key, name in (("per_family", "per_family"), ("per_visibility", "per_visibility")):
+        by = summary[key]
+        conds = list(by)
+        groups = sorted({g for c in by.values() for g in c})
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+        w = 0.8 / max(len(conds), 1)
+        for ax, metric, label in (
+            (axes[0], "cpr", "collisions per route"),
+            (axes[1], "cs", "composed score"),
+        ):
+            for j, c in enumerate(conds):
+                vals = [by[c].get(g, {}).get(metric, np.nan) for g in groups]
+                ax.bar(np.arange(len(groups)) + j * w, vals, w, label=c)
+            ax.set_xticks(np.arange(len(groups)) + 0.4 - w / 2, groups, rotation=20)
+            ax.set_ylabel(label)
+        axes[0].legend(fontsize=7)
+        fig.tight_layout()
+        path = figs / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        out.append(path)
+    return out
+
+
+def case_study(run_dir: Path, shielded: str = "cri_paper") -> Path | None:
+    """Speed and CRI over time for one FP scenario where the shielded run avoided the collision.
+
+    Prefers an intersection scenario (the paper's case study), then any family. The moment of
+    the hazard is the baseline's collision (the end of its trace).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    traces: dict[tuple[str, str], dict] = {}
+    for f in sorted((run_dir / "traces").glob("*.jsonl")):
+        for line in f.read_text().splitlines():
+            if line.strip():
+                t = json.loads(line)
+                traces[(t["condition"], t["scenario_id"])] = t
+    cands = [sid for (c, sid), t in traces.items()
+             if c == "baseline" and t["collision"] and (shielded, sid) in traces
+             and not traces[(shielded, sid)]["collision"]]  # fmt: skip
+    if not cands:
+        return None
+    cands.sort(key=lambda s: (not s.startswith("intersection"), s))
+    sid = cands[0]
+    b, s = traces[("baseline", sid)], traces[(shielded, sid)]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for t, label, style in ((b, "baseline (unshielded)", "-"), (s, f"{shielded} (shielded)", "-")):
+        ts = np.arange(len(t["speeds"])) * t["dt"]
+        ax1.plot(ts, t["speeds"], style, label=label)
+        tc = np.arange(len(t["cri"])) * t["policy_dt"]
+        ax2.step(tc, t["cri"], where="post", label=label)
+    hazard = (len(b["speeds"]) - 1) * b["dt"]
+    for ax in (ax1, ax2):
+        ax.axvline(hazard, color="red", ls="--", lw=1)
+    ax1.text(
+        hazard, ax1.get_ylim()[1] * 0.95, " baseline collision", color="red", fontsize=8, va="top"
+    )
+    ax1.set_ylabel("ego speed [m/s]")
+    ax2.set_ylabel("CRI_final")
+    ax2.set_xlabel("time [s]")
+    ax1.legend(fontsize=8)
+    ax1.set_title(f"case study: {sid}")
+    fig.tight_layout()
+    path = run_dir / "figures" / "case_study.png"
+    path.parent.mkdir(exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(run_dir: str | Path) -> Path:
+    """Write RUN_DIR/report.md, RUN_DIR/summary.json and the figures; returns the report path."""
+    run = Path(run_dir)
+    summary = build(run)
+    command = None
+    if (run / "run.json").exists():
+        command = json.loads((run / "run.json").read_text()).get("command")
+    plots(summary, run)
+    cs = case_study(run)
+    text = markdown(summary, command)
+    if cs is None:
+        text = text.replace("![case study](figures/case_study.png)", "(no case study: no FP scenario "
+                            "with a trace where the shield avoided the collision)")  # fmt: skip
+    tmp = run / "report.md.tmp"
+    tmp.write_text(text)
+    os.replace(tmp, run / "report.md")
+    tmp = run / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    os.replace(tmp, run / "summary.json")
+    return run / "report.md"
+
+
+def short_table(summary: dict[str, Any]) -> str:
+    """The paper's table for the terminal."""
+    head = f"{'condition':<20}{'n':>5}" + "".join(f"{LABELS[k]:>9}" for k in METRICS)
+    lines = [head]
+    for subset in ("FP", "ALL"):
+        for c, s in summary["conditions"].items():
+            a = s[subset]
+            if a.get("n"):
+                lines.append(
+                    f"{c + '_' + subset:<20}{a['n']:>5}" + "".join(f"{a[k]:>9.3f}" for k in METRICS)
+                )
+    return "\n".join(lines)

@@ -1,0 +1,55 @@
+"""Paired statistics over scenarios (scipy): Wilcoxon signed-rank, exact McNemar, bootstrap CIs."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import stats
+
+
+def wilcoxon_p(x: Sequence[float], y: Sequence[float]) -> float:
+    """Two-sided Wilcoxon signed-rank p-value of paired samples (1.0 when all pairs tie)."""
+    d = np.asarray(x, dtype=float) - np.asarray(y, dtype=float)
+    d = d[np.isfinite(d)]
+    if d.size == 0 or np.all(d == 0):
+        return 1.0
+    return float(stats.wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
+
+
+def mcnemar_exact_p(a: Sequence[bool], b: Sequence[bool]) -> tuple[float, int, int]:
+    """Exact McNemar test of paired binary outcomes.
+
+    Returns:
+        (two-sided p, n01 = pairs with a false and b true, n10 = a true and b false).
+    """
+    a = np.asarray(a, dtype=bool)
+    b = np.asarray(b, dtype=bool)
+    n10 = int(np.sum(a & ~b))
+    n01 = int(np.sum(~a & b))
+    n = n01 + n10
+    if n == 0:
+        return 1.0, n01, n10
+    return float(stats.binomtest(min(n01, n10), n, 0.5).pvalue), n01, n10
+
+
+def bootstrap_ci(
+    diff: Sequence[float], confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
+) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of the mean of paired differences."""
+    d = np.asarray(diff, dtype=float)
+    d = d[np.isfinite(d)]
+    if d.size < 2 or np.all(d == d[0]):
+        m = float(d.mean()) if d.size else math.nan
+        return m, m
+    res = stats.bootstrap((d,), np.mean, n_resamples=n_resamples, confidence_level=confidence,
+                          method="percentile", random_state=seed)  # fmt: skip
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def relative_change(new: float, old: float) -> float:
+    """(new - old) / |old| in percent (nan when old is 0)."""
+    if old == 0 or not math.isfinite(old) or not math.isfinite(new):
+        return math.nan
+    return 100.0 * (new - old) / abs(old)

@@ -1,0 +1,20 @@
+# PPO trained with the CRI variant 'reward' in the loop.
+name: ppo_reward_highway
+env_id: highway-fast-v0
+variant: reward          # plain | observation | reward | shield
+seed: 0
+total_timesteps: 20000    # about 7 minutes on 2 cores
+n_envs: 1
+subproc: false
+checkpoint_every: 5000    # a resumable checkpoint every this many steps
+env_config: {}            # highway-env config overrides
+ppo:                      # stable-baselines3 PPO hyperparameters (highway-env's PPO example)
+  learning_rate: 0.0005
+  n_steps: 256
+  batch_size: 64
+  n_epochs: 10
+  gamma: 0.8
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  net_arch: [256, 256]

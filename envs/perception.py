@@ -1,0 +1,167 @@
+"""Perception degradation: visibility levels that hit the policy's observation and the shield alike.
+
+Each step, :class:`DegradedPerception` draws one perceived copy ("ghost") of every other road
+user: it is missed with probability ``miss_prob``, dropped beyond ``range_m``, and otherwise
+seen with Gaussian position noise (``pos_sigma`` per axis) and speed noise (``vel_sigma``).
+The policy's highway-env Kinematics observation is recomputed from the ghosts (highway-env's own
+``observe`` with the road's object query answered by ghosts), and :func:`perceived_scene` gives
+the shield the same ghosts, so both see the same degraded world. The ego's own state is exact.
+
+Levels (Bench2Drive's visibility classes as perception degradation; documented choices):
+
+============  ========  ===========  ===========  =========
+level         range     position σ   speed σ      missed
+============  ========  ===========  ===========  =========
+good          200 m     0            0            0
+moderate      100 m     0.3 m        0.3 m/s      2 %
+poor          60 m      0.8 m        0.8 m/s      8 %
+very_poor     35 m      1.5 m        1.5 m/s      15 %
+============  ========  ===========  ===========  =========
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from shield.scene import Scene
+
+
+@dataclass(frozen=True)
+class Visibility:
+    """One visibility level.
+
+    Attributes:
+        name: Level name.
+        range_m: Perception range [m].
+        pos_sigma: Position noise standard deviation per axis [m].
+        vel_sigma: Speed noise standard deviation [m/s].
+        miss_prob: Probability that an object in range is missed in a step, in [0, 1].
+    """
+
+    name: str
+    range_m: float
+    pos_sigma: float
+    vel_sigma: float
+    miss_prob: float
+
+    def __post_init__(self) -> None:
+        if not self.range_m > 0:
+            raise ValueError(f"Visibility.range_m must be > 0, got {self.range_m!r}")
+        if self.pos_sigma < 0 or self.vel_sigma < 0:
+            raise ValueError("Visibility noise levels must be >= 0")
+        if not 0 <= self.miss_prob <= 1:
+            raise ValueError(f"Visibility.miss_prob must be in [0, 1], got {self.miss_prob!r}")
+
+
+VISIBILITY = {
+    "good": Visibility("good", 200.0, 0.0, 0.0, 0.0),
+    "moderate": Visibility("moderate", 100.0, 0.3, 0.3, 0.02),
+    "poor": Visibility("poor", 60.0, 0.8, 0.8, 0.08),
+    "very_poor": Visibility("very_poor", 35.0, 1.5, 1.5, 0.15),
+}
+
+
+class DegradedPerception(gym.Wrapper):
+    """Degrade what the policy and the shield perceive (highway-env Kinematics observations).
+
+    Args:
+        env: A highway-env env.
+        visibility: A :class:`Visibility` or a level name.
+        seed: Seed of the perception noise (independent of the env's own randomness).
+    """
+
+    def __init__(self, env: gym.Env, visibility: Visibility | str, seed: int = 0) -> None:
+        if isinstance(visibility, str):
+            if visibility not in VISIBILITY:
+                raise ValueError(f"unknown visibility {visibility!r}; known: {sorted(VISIBILITY)}")
+            visibility = VISIBILITY[visibility]
+        super().__init__(env)
+        self.visibility = visibility
+        self.rng = np.random.default_rng(seed)
+        self.ghosts: list[Any] = []
+
+    def _perceive(self) -> None:
+        u = self.env.unwrapped
+        ego = u.vehicle
+        v = self.visibility
+        ghosts = []
+        for o in list(u.road.vehicles) + list(u.road.objects):
+            if o is ego:
+                continue
+            dist = float(np.linalg.norm(np.asarray(o.position) - ego.position))
+            missed = self.rng.random() < v.miss_prob
+            noise = self.rng.normal(size=3)
+            if missed or dist > v.range_m:
+                continue
+            if v.pos_sigma == 0 and v.vel_sigma == 0:
+                ghosts.append(o)
+                continue
+            g = copy.copy(o)
+            g.position = np.asarray(o.position, dtype=float) + v.pos_sigma * noise[:2]
+            g.speed = float(o.speed) + v.vel_sigma * noise[2]
+            g._real = o
+            ghosts.append(g)
+        self.ghosts = ghosts
+
+    def _observe(self, obs):
+        u = self.env.unwrapped
+        road = u.road
+        obs_type = getattr(u, "observation_type", None)
+        if obs_type is None or not hasattr(obs_type, "vehicles_count"):
+            return obs  # only Kinematics observations are degraded
+        ghosts = self.ghosts
+        real_of = {id(getattr(g, "_real", g)): g for g in ghosts}
+        original = road.close_objects_to
+
+        def perceived_close_objects_to(vehicle, distance, count=None, see_behind=True,
+                                       sort=True, vehicles_only=False):  # fmt: skip
+            found = original(vehicle, distance, None, see_behind, sort, vehicles_only)
+            seen = [real_of[id(o)] for o in found if id(o) in real_of]
+            return seen[:count] if count else seen
+
+        road.close_objects_to = perceived_close_objects_to
+        try:
+            return obs_type.observe()
+        finally:
+            del road.close_objects_to  # back to the class method
+
+    def reset(self, **kwargs):
+        """Reset and perceive."""
+        obs, info = self.env.reset(**kwargs)
+        self._perceive()
+        return self._observe(obs), info
+
+    def step(self, action):
+        """Step and perceive."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._perceive()
+        return self._observe(obs), reward, terminated, truncated, info
+
+
+def find_perception(env: Any) -> DegradedPerception | None:
+    """The :class:`DegradedPerception` wrapper in ``env``'s chain, if any."""
+    e = env
+    while e is not None:
+        if isinstance(e, DegradedPerception):
+            return e
+        e = getattr(e, "env", None)
+    return None
+
+
+def perceived_scene(env: Any) -> Scene:
+    """Scene provider: the highway-env scene as perceived through :class:`DegradedPerception`.
+
+    Falls back to ground truth (:func:`envs.providers.highway_scene`) when the env has no
+    perception wrapper.
+    """
+    from .providers import highway_scene
+
+    p = find_perception(env)
+    if p is None:
+        return highway_scene(env)
+    return highway_scene(env, objects=p.ghosts)

@@ -1,0 +1,133 @@
+"""The scenario suite: the Bench2Drive analogue on highway-env.
+
+220 scenarios by default: five families x four visibility levels x 11 seeds. A scenario is
+``(family, visibility, seed)``; its id is ``family/visibility/seed``. Seeds come from a base seed
+given on the command line: the evaluation split uses ``base + i``, the calibration split
+(for tuning thresholds, never the evaluation) ``base + 100000 + i``.
+
+Families (highway-env envs; the route is what "route completion" measures; where the env has
+no destination, the route is the distance at 16 m/s over the episode's duration, so a driver
+slower than that on average times out):
+
+=============  ====================================================  ==========================
+family         env and config                                        route
+=============  ====================================================  ==========================
+highway        highway-fast-v0, dense traffic (vehicles_density 1.25) 480 m (16 m/s for 30 s)
+merge          merge-v0, time limit 40 s                             to x = 370 m (the end)
+roundabout     roundabout-v0                                         80 m
+intersection   intersection-v0                                       arrival (highway-env's
+                                                                     ``has_arrived``), else 75 m
+exit           exit-v0                                               288 m (16 m/s for 18 s)
+=============  ====================================================  ==========================
+
+Creating intersection-v0 changes IDMVehicle class attributes for the whole process, so the
+evaluation runs each family in its own worker process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from .perception import VISIBILITY
+
+
+@dataclass(frozen=True)
+class Family:
+    """One scenario family.
+
+    Attributes:
+        name: Family name.
+        env_id: highway-env id.
+        env_config: Config overrides.
+        max_episode_steps: Time limit in env steps (None: the env's own).
+        route_m: Route length for route completion [m] (distance driven / route_m, capped at 1).
+        end_x: If set, the route ends at this x [m] (completion by x progress).
+        policy: Shipped plain policy for this family (``models/<policy>``).
+    """
+
+    name: str
+    env_id: str
+    env_config: dict = field(default_factory=dict)
+    max_episode_steps: int | None = None
+    route_m: float = 100.0
+    end_x: float | None = None
+    policy: str = ""
+
+
+FAMILIES = {
+    "highway": Family("highway", "highway-fast-v0", {"vehicles_density": 1.25}, None, 480.0, None,
+                      "ppo_plain_highway"),
+    "merge": Family("merge", "merge-v0", {}, 40, 340.0, 370.0, "ppo_plain_merge"),
+    "roundabout": Family("roundabout", "roundabout-v0", {}, None, 80.0, None, "ppo_plain_roundabout"),
+    "intersection": Family("intersection", "intersection-v0", {}, None, 75.0, None,
+                           "ppo_plain_intersection"),
+    "exit": Family("exit", "exit-v0", {}, None, 288.0, None, "ppo_plain_exit"),
+}  # fmt: skip
+
+LEVELS = tuple(VISIBILITY)
+CALIBRATION_OFFSET = 100000
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario of the suite."""
+
+    family: str
+    visibility: str
+    seed: int
+
+    @property
+    def id(self) -> str:
+        """``family/visibility/seed``."""
+        return f"{self.family}/{self.visibility}/{self.seed}"
+
+
+def build_suite(
+    base_seed: int = 0,
+    seeds_per_cell: int = 11,
+    families: tuple[str, ...] | None = None,
+    levels: tuple[str, ...] | None = None,
+    split: str = "evaluation",
+) -> list[Scenario]:
+    """The scenarios of the suite (default 5 x 4 x 11 = 220).
+
+    Args:
+        base_seed: Base seed.
+        seeds_per_cell: Seeds per (family, visibility) cell.
+        families: Families to include (default all).
+        levels: Visibility levels to include (default all).
+        split: ``"evaluation"`` or ``"calibration"`` (disjoint seeds).
+    """
+    if split not in ("evaluation", "calibration"):
+        raise ValueError(f"split must be evaluation or calibration, got {split!r}")
+    fams = families or tuple(FAMILIES)
+    lv = levels or LEVELS
+    for f in fams:
+        if f not in FAMILIES:
+            raise ValueError(f"unknown family {f!r}; known: {', '.join(FAMILIES)}")
+    for v in lv:
+        if v not in VISIBILITY:
+            raise ValueError(f"unknown visibility {v!r}; known: {', '.join(VISIBILITY)}")
+    if seeds_per_cell < 1:
+        raise ValueError(f"seeds_per_cell must be >= 1, got {seeds_per_cell}")
+    offset = base_seed + (CALIBRATION_OFFSET if split == "calibration" else 0)
+    fam_index = {f: i for i, f in enumerate(FAMILIES)}
+    lv_index = {v: i for i, v in enumerate(LEVELS)}
+    # a scenario's seed depends on its family and level, not on which subset was asked for
+    return [
+        Scenario(f, v, offset + fam_index[f] * 1000 + lv_index[v] * 100 + i)
+        for f in fams
+        for v in lv
+        for i in range(seeds_per_cell)
+    ]
+
+
+def family_env_kwargs(family: Family) -> dict[str, Any]:
+    """Keyword arguments of ``gym.make`` for a family."""
+    kw: dict[str, Any] = {}
+    if family.env_config:
+        kw["config"] = dict(family.env_config)
+    if family.max_episode_steps is not None:
+        kw["max_episode_steps"] = family.max_episode_steps
+    return kw
