@@ -143,6 +143,10 @@ class HighwayActions(GenericActions):
         speeds = getattr(ego, "target_speeds", None)
         if speeds is None or target_speed >= float(np.min(speeds)):
             return None  # the policy's own range already reaches it
+        if getattr(env.unwrapped, "action_type", None) is None or not hasattr(
+            ego, "speed_to_index"
+        ):
+            return None
         original = np.array(speeds, dtype=float)
         ego.target_speeds = np.array([max(float(target_speed), 0.0), float(original.max())])
 

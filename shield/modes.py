@@ -31,8 +31,11 @@ Discrete meta-actions (gating; names read from the env's action type, never indi
   speed controller does not clip it (a = (target - speed) / 0.6 s).
 * Conservative otherwise: FASTER -> IDLE (no acceleration while risk lingers).
 * Neutral: FASTER -> IDLE while the remembered front risk is >= ``neutral_front``.
-* Resuming: an ego braked below the policy's own lowest speed may take FASTER whenever the
-  front is clear now (current front risk < ``neutral_front``), so it never freezes.
+* Below the policy's speed grid (after the shield braked it there), the shield keeps the speed
+  target itself, since the policy's meta-actions mean other things there: SLOWER lowers it by
+  ``brake_step``, IDLE / FASTER hold it while the front is not clear, and once the front is
+  clear (current front risk < ``neutral_front``) ramp it up by ``resume_step`` a decision
+  back to the grid, so the ego never freezes and never jumps back to speed.
 * Every mode: a lane change toward a side whose risk is >= ``side_block`` -> IDLE. The side's
   risk is the larger of its current risk and its *prospective* risk: the same CRI assessed
   with the ego moving sideways at ``lane_change_speed`` toward that side (a car alongside at the
@@ -102,6 +105,8 @@ class ShieldParams:
         emergency_ttc: Front TTC below which the shield brakes fully [s]; 0 disables.
         brake_margin: Braking target below the front object's speed [m/s], >= 0.
         brake_step: Smallest speed drop of a conservative braking target [m/s], >= 0.
+        resume_step: Speed increase per decision when resuming below the policy's speed
+            grid [m/s], > 0.
         emergency_step: Speed drop of an emergency braking target, and the largest drop of
             any braking target [m/s], >= 0.
         braking_authority: Whether the shield may set braking targets below the policy's own
@@ -124,6 +129,7 @@ class ShieldParams:
     emergency_ttc: float = 1.5
     brake_margin: float = 2.0
     brake_step: float = 5.0
+    resume_step: float = 3.0
     emergency_step: float = 10.0
     braking_authority: bool = True
     conservative_brake: float = 0.5
@@ -140,7 +146,7 @@ class ShieldParams:
     def __post_init__(self) -> None:
         for name in ("neutral_front", "conservative_front", "neutral_cri", "conservative_cri",
                      "side_block", "lane_change_speed", "emergency_ttc", "brake_margin",
-                     "brake_step", "emergency_step"):  # fmt: skip
+                     "brake_step", "emergency_step", "resume_step"):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ValueError(f"ShieldParams.{name} must be a finite number, got {v!r}")
@@ -430,7 +436,21 @@ class ShieldDecider:
             if r >= p.side_block and idle is not None:
                 return out(idle, f"{name} blocked: side risk {r:.3f}")
         braked = ctx.min_speed is not None and speed < ctx.min_speed - 0.5
-        if name == "FASTER" and idle is not None and not (braked and front_now < p.neutral_front):
+        if braked and slower is not None and p.braking_authority:
+            # below the policy's own speed grid its SLOWER / IDLE / FASTER mean something else
+            # (SLOWER would jump back up to the grid's lowest speed): the shield keeps the speed
+            # target itself until the ego is back in the grid
+            if name == "SLOWER":
+                return out(slower, "braked: policy SLOWER below its grid",
+                           max(speed - p.brake_step, 0.0))  # fmt: skip
+            if front_now < p.neutral_front and name in ("IDLE", "FASTER"):
+                target = speed + p.resume_step
+                if target < ctx.min_speed:
+                    return out(slower, f"resume: ramp to {target:.1f} m/s", target)
+                return out(slower if name == "IDLE" else policy, "resume: back to the grid")
+            if name in ("IDLE", "FASTER"):
+                return out(slower, "braked: hold speed", speed)
+        if name == "FASTER" and idle is not None:
             if mode == "conservative":
                 return out(idle, "conservative: no acceleration")
             if mode == "neutral":

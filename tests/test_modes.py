@@ -132,10 +132,21 @@ def test_resume_after_brake_when_front_clear():
     d = ShieldDecider()
     ctx = ActionContext(kind="discrete", names=NAMES, min_speed=20.0)
     d.decide(1, assess(SLOW_AHEAD), ctx, ego_speed=25.0)
+    # braked to 8 m/s, below the policy's grid [20, 25, 30]; front clear: ramp by resume_step,
+    # realised as SLOWER with a speed target (SLOWER alone would jump to 20 m/s)
     dec = d.decide(3, assess(scene([], speed=8.0)), ctx, ego_speed=8.0)
-    assert dec.mode in ("conservative", "neutral") and dec.action == 3  # braked: may resume
-    dec = d.decide(3, assess(EMPTY), ctx, ego_speed=25.0)
-    assert dec.action == 1  # in range: lingering risk blocks FASTER
+    assert dec.action == 4 and dec.brake_speed == pytest.approx(11.0) and "resume" in dec.reason
+    dec = d.decide(1, assess(scene([], speed=18.0)), ctx, ego_speed=18.0)
+    assert dec.action == 4 and dec.brake_speed is None  # 18 + 3 >= 20: SLOWER gives 20 m/s
+    dec = d.decide(3, assess(scene([], speed=18.0)), ctx, ego_speed=18.0)
+    assert dec.action == 3  # FASTER back into the grid
+    # the policy's SLOWER below the grid lowers the target instead of jumping up to 20 m/s
+    dec = d.decide(4, assess(scene([], speed=12.0)), ctx, ego_speed=12.0)
+    assert dec.action == 4 and dec.brake_speed == pytest.approx(7.0)
+    d2 = ShieldDecider()
+    d2.decide(1, assess(SLOW_AHEAD), ctx, ego_speed=25.0)
+    dec = d2.decide(3, assess(EMPTY), ctx, ego_speed=25.0)
+    assert dec.action == 1  # in the grid: lingering risk blocks FASTER
 
 
 def test_bad_discrete_action():

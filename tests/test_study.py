@@ -1,0 +1,263 @@
+"""Metrics, statistics, the suite, perception, and small end-to-end runs of train / evaluate / report."""
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from agents.metrics import episode_metrics, jerk_stats, path_length, score_penalty
+from agents.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
+from envs.perception import VISIBILITY, DegradedPerception, perceived_scene
+from envs.providers import highway_scene
+from envs.suite import FAMILIES, build_suite
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ---- metrics ------------------------------------------------------------------------------------
+
+
+def test_jerk_known_values():
+    # speeds 0, 1, 4, 9 at dt = 0.5: second differences 2, 2 -> jerk = 2 / 0.25 = 8 m/s^3
+    assert jerk_stats([0, 1, 4, 9], 0.5) == pytest.approx((8.0, 0.0, 8.0))
+    # constant acceleration has zero jerk
+    assert jerk_stats([0, 1, 2, 3, 4], 0.1) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    # one kink: v = 0, 0, 1, 1 -> second differences 1, -1 -> |jerk| = 1/dt^2 = 100 at dt 0.1
+    maj, saj, mj = jerk_stats([0, 0, 1, 1], 0.1)
+    assert (maj, saj, mj) == pytest.approx((100.0, 0.0, 100.0))
+    assert jerk_stats([1.0, 2.0], 0.1) == (0.0, 0.0, 0.0)
+
+
+def test_score_penalty_and_composed_score():
+    assert score_penalty(0, 0) == 1.0
+    assert score_penalty(1, 0) == pytest.approx(0.6)
+    assert score_penalty(1, 1) == pytest.approx(0.6 * 0.65)
+    m = episode_metrics(
+        speeds=[10, 10, 10],
+        positions=[(0, 0), (3, 4), (6, 8)],
+        dt=0.5,
+        vehicle_collisions=1,
+        static_collisions=0,
+        completion=0.5,
+        truncated=False,
+    )
+    assert m["distance_m"] == pytest.approx(10.0)  # two steps of 5 m
+    assert m["cs"] == pytest.approx(100 * 0.5 * 0.6)
+    assert m["cpk"] == pytest.approx(1 / 0.01)  # one collision in 10 m = 100 per km
+    assert m["rt"] == 0.0
+    t = episode_metrics(
+        speeds=[1, 1],
+        positions=[(0, 0), (1, 0)],
+        dt=1,
+        vehicle_collisions=0,
+        static_collisions=0,
+        completion=0.4,
+        truncated=True,
+    )
+    assert t["rt"] == 1.0 and t["cs"] == pytest.approx(40.0)
+    with pytest.raises(ValueError, match="route completion"):
+        episode_metrics(
+            speeds=[1],
+            positions=[(0, 0)],
+            dt=1,
+            vehicle_collisions=0,
+            static_collisions=0,
+            completion=1.5,
+            truncated=False,
+        )
+    assert path_length([(0, 0)]) == 0.0
+
+
+# ---- statistics ---------------------------------------------------------------------------------
+
+
+def test_mcnemar_exact():
+    # 10 scenarios collide only under the baseline, 0 only under the condition: p = 2 * 0.5^10
+    base = [True] * 10 + [False] * 5
+    cond = [False] * 15
+    p, n01, n10 = mcnemar_exact_p(base, cond)
+    assert (n01, n10) == (0, 10)
+    assert p == pytest.approx(2 * 0.5**10)
+    assert mcnemar_exact_p([True, False], [True, False])[0] == 1.0
+
+
+def test_wilcoxon_and_bootstrap():
+    x = np.arange(1, 11, dtype=float)
+    # every difference positive, n = 10, no ties: exact two-sided p = 2 / 2^10
+    assert wilcoxon_p(x + 1.0 * np.arange(1, 11), x) == pytest.approx(2 / 2**10)
+    assert wilcoxon_p(x, x) == 1.0
+    lo, hi = bootstrap_ci(np.ones(20) * 3.0)
+    assert lo == hi == 3.0
+    lo, hi = bootstrap_ci(np.random.default_rng(0).normal(1.0, 0.1, 200))
+    assert lo < 1.0 < hi and hi - lo < 0.1
+    assert relative_change(0.8, 1.0) == pytest.approx(-20.0)
+    assert math.isnan(relative_change(1.0, 0.0))
+
+
+# ---- suite and perception -----------------------------------------------------------------------
+
+
+def test_suite_default_size_and_splits():
+    suite = build_suite()
+    assert len(suite) == 220
+    assert len({s.id for s in suite}) == 220
+    assert {s.family for s in suite} == set(FAMILIES)
+    assert {s.visibility for s in suite} == set(VISIBILITY)
+    cal = build_suite(split="calibration")
+    assert not {s.seed for s in suite} & {s.seed for s in cal}
+    # a scenario's seed does not depend on the subset asked for
+    sub = build_suite(families=("merge",), levels=("poor",))
+    full = {s.id: s.seed for s in suite}
+    assert all(full[s.id] == s.seed for s in sub)
+    assert build_suite(base_seed=7)[0].seed == suite[0].seed + 7
+    with pytest.raises(ValueError, match="unknown family"):
+        build_suite(families=("moon",))
+
+
+def test_perception_degrades_policy_and_shield_alike():
+    env = DegradedPerception(gym.make("highway-fast-v0"), "very_poor", seed=0)
+    obs, _ = env.reset(seed=1)
+    truth = gym.make("highway-fast-v0")
+    obs_truth, _ = truth.reset(seed=1)
+    assert not np.array_equal(obs, obs_truth)
+    scene = perceived_scene(env)
+    assert len(scene.objects) == len(env.ghosts) < len(highway_scene(env).objects)
+    ego = env.unwrapped.vehicle.position
+    for g in env.ghosts:
+        assert np.linalg.norm(g._real.position - ego) <= VISIBILITY["very_poor"].range_m
+    # the policy sees exactly the perceived vehicles: as many present rows as ghosts in its query
+    present = int(obs[1:, 0].sum())
+    assert present <= len(env.ghosts)
+    good = DegradedPerception(gym.make("highway-fast-v0"), "good", seed=0)
+    obs_good, _ = good.reset(seed=1)
+    np.testing.assert_array_equal(obs_good, obs_truth)
+    with pytest.raises(ValueError, match="unknown visibility"):
+        DegradedPerception(gym.make("highway-fast-v0"), "foggy")
+
+
+def test_perception_same_seed_same_noise():
+    def first_obs():
+        env = DegradedPerception(gym.make("highway-fast-v0"), "poor", seed=5)
+        obs, _ = env.reset(seed=2)
+        return obs
+
+    np.testing.assert_array_equal(first_obs(), first_obs())
+
+
+# ---- end-to-end: train, evaluate, report --------------------------------------------------------
+
+
+def cli(*args, timeout=600):
+    r = subprocess.run(
+        [sys.executable, "-m", "agents.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=timeout,
+    )
+    return r
+
+
+def test_train_tiny_and_resume(tmp_path):
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(
+        "name: tiny\nenv_id: highway-fast-v0\nvariant: shield\nseed: 3\ntotal_timesteps: 64\n"
+        "checkpoint_every: 32\nppo: {n_steps: 32, batch_size: 16, n_epochs: 1, net_arch: [16]}\n"
+    )
+    out = tmp_path / "run"
+    r = cli("train", str(cfg), "--out", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr[-2000:]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["steps"] >= 64 and manifest["variant"] == "shield" and manifest["seed"] == 3
+    assert (out / "policy.pth").exists()
+    assert list((out / "tb").rglob("events.out.tfevents*"))
+    # resume: a longer run starts from the newest checkpoint
+    r = cli("train", str(cfg), "--out", str(out), "--steps", "96", "--no-progress")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "resuming from" in r.stdout
+    assert json.loads((out / "manifest.json").read_text())["steps"] >= 96
+
+
+def test_train_config_rejects_unknown_keys(tmp_path):
+    from agents.train import load_train_config
+    from shield.config import ConfigError
+
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("name: x\nlearning_rat: 0.1\n")
+    with pytest.raises(ConfigError, match="learning_rat"):
+        load_train_config(cfg)
+    cfg.write_text("name: x\nppo: {n_stepz: 3}\n")
+    with pytest.raises(ConfigError, match="n_stepz"):
+        load_train_config(cfg)
+    cfg.write_text("name: x\ncri: {shield: {side_blok: 1}}\n")
+    with pytest.raises(ConfigError, match="side_blok"):
+        load_train_config(cfg)
+
+
+def test_shipped_configs_load():
+    from agents.train import load_train_config
+    from shield.config import load_shield_config
+
+    load_shield_config(ROOT / "configs" / "shield.yaml")
+    for f in sorted((ROOT / "configs").glob("train_*.yaml")):
+        cfg = load_train_config(f)
+        assert cfg.name == f.stem.replace("train_", "ppo_")
+
+
+def test_evaluate_resume_and_report(tmp_path):
+    run = tmp_path / "eval"
+    args = [
+        "evaluate",
+        "--families",
+        "highway",
+        "--seeds-per-cell",
+        "1",
+        "--conditions",
+        "baseline,cri_paper",
+        "--run-dir",
+        str(run),
+        "--no-progress",
+        "--jobs",
+        "1",
+    ]
+    r = cli(*args)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = list(csv.DictReader(open(run / "episodes.csv")))
+    assert len(rows) == 4 * 2  # 4 visibility levels x 1 seed x 2 conditions
+    assert all(row["status"] == "ok" for row in rows), [row["error"] for row in rows]
+    # resume: nothing left to run, no duplicates
+    r = cli(*args)
+    assert r.returncode == 0
+    assert len(list(csv.DictReader(open(run / "episodes.csv")))) == 8
+    report = (run / "report.md").read_text()
+    assert "baseline_ALL" in report and "cri_paper_ALL" in report
+    assert (run / "figures" / "per_family.png").exists()
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["n_all"] == 4
+    r = cli("report", str(run))
+    assert r.returncode == 0 and "CpR" in r.stdout
+
+
+def test_failing_episode_is_recorded(tmp_path):
+    from agents.evaluate import _worker
+
+    run = tmp_path / "eval"
+    (run / "parts").mkdir(parents=True)
+    (run / "traces").mkdir()
+    task = {
+        "family": "highway",
+        "visibility": "good",
+        "run_dir": str(run),
+        "models": str(tmp_path / "no_models"),
+        "shield_config": str(ROOT / "configs/shield.yaml"),
+        "jobs": [({"family": "highway", "visibility": "good", "seed": 0}, "baseline")],
+    }
+    assert _worker(task) == 1
+    rows = list(csv.DictReader(open(run / "parts" / "highway_good.csv")))
+    assert rows[0]["status"] == "error" and "no policy weights" in rows[0]["error"]
