@@ -68,9 +68,7 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     for t in range(args.steps):
         a = assess(highway_scene(env))
         d = a.dominant_sector
-        where = (
-            "none" if d < 0 else (names[d] if names and len(names) == len(a.sectors) else str(d))
-        )
+        where = "none" if d < 0 else (names[d] if names and len(names) == len(a.sectors) else str(d))
         print(f"{t:>4} {env.unwrapped.vehicle.speed:>6.2f} {a.cri:>7.4f} {a.r_max:>7.4f}  {where}")
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
@@ -107,9 +105,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     scenarios = build_suite(args.base_seed, seeds, fams, LEVELS, split=args.split)
     run = args.run_dir or f"runs/eval/{'full' if args.full else 'quick'}"
     kind = "full suite" if args.full else "quick subset (use --full for all 220 scenarios)"
-    print(
-        f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {args.jobs} workers -> {run}"
-    )
+    print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {args.jobs} workers -> {run}")
     t0 = _time.time()
     write_run_info(run, sys.argv[1:] if args.argv is None else args.argv,
                    scenarios=len(scenarios), conditions=conds, split=args.split)  # fmt: skip
@@ -159,9 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_cmd_train)
 
     e = sub.add_parser("evaluate", help="shielded vs unshielded study on the scenario suite")
-    e.add_argument(
-        "--full", action="store_true", help="all 220 scenarios (default: a quick subset)"
-    )
+    e.add_argument("--full", action="store_true", help="all 220 scenarios (default: a quick subset)")
     e.add_argument("--run-dir", default=None, help="output folder (default runs/eval/quick|full)")
     e.add_argument(
         "--seeds-per-cell",
@@ -175,9 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--conditions", default=None, help="comma-separated subset of conditions")
     e.add_argument("--jobs", type=int, default=2, help="worker processes")
     e.add_argument("--models", default=None, help="models folder (default: the shipped models/)")
-    e.add_argument(
-        "--shield-config", default=None, help="shield YAML (default configs/shield.yaml)"
-    )
+    e.add_argument("--shield-config", default=None, help="shield YAML (default configs/shield.yaml)")
     e.add_argument("--no-progress", action="store_true")
     e.set_defaults(func=_cmd_evaluate, argv=None)
 

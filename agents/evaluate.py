@@ -6,6 +6,7 @@ Conditions (the same seeded scenarios for all; paired comparisons are by scenari
 baseline            the plain PPO policy of the family, unshielded (the Transfuser++ stand-in)
 cri_paper           the same policy with the CRI shield at test time, paper-exact CRI
 cri_extent          the same, with the project's extent-aware TTC variant of the CRI
+cri_conflict        the same, with the project's conflict-aware (time to first contact) variant
 rule                the same policy with the rule-based shield (RSS / TTC brake, safe-gap lane
                     changes; ``shield.rules``)
 authority           the same policy with the shield's extra braking authority and no CRI
@@ -70,6 +71,7 @@ CONDITIONS = {
         Condition("baseline"),
         Condition("cri_paper", shield="cri", ttc_mode="paper"),
         Condition("cri_extent", shield="cri", ttc_mode="extent"),
+        Condition("cri_conflict", shield="cri", ttc_mode="conflict"),
         Condition("rule", shield="rule"),
         Condition("authority", extended_speeds=True),
         Condition("trained_obs", policy="ppo_observation_highway", observation=True,
@@ -79,7 +81,7 @@ CONDITIONS = {
                   families=("highway",)),
     )
 }  # fmt: skip
-TRACE_CONDITIONS = ("baseline", "cri_paper", "cri_extent")
+TRACE_CONDITIONS = ("baseline", "cri_paper", "cri_extent", "cri_conflict")
 
 COLUMNS = [
     "scenario_id", "family", "visibility", "seed", "condition", "status", "error", "steps",
@@ -122,18 +124,14 @@ def _collision_kind(env) -> tuple[int, int]:
         return 0, 0
     from highway_env.vehicle.kinematics import Vehicle
 
-    partners = [
-        o for o in list(u.road.vehicles) + list(u.road.objects) if o is not ego and o.crashed
-    ]
+    partners = [o for o in list(u.road.vehicles) + list(u.road.objects) if o is not ego and o.crashed]
     if not partners:
         return 1, 0
     near = min(partners, key=lambda o: float(((o.position - ego.position) ** 2).sum()))
     return (1, 0) if isinstance(near, Vehicle) else (0, 1)
 
 
-def run_episode(
-    scn, cond: Condition, policy, shield_cfg, trace: bool = False
-) -> tuple[dict, dict | None]:
+def run_episode(scn, cond: Condition, policy, shield_cfg, trace: bool = False) -> tuple[dict, dict | None]:
     """Run one (scenario, condition) episode; returns its row and, if asked, its trace."""
     import numpy as np
 
@@ -169,16 +167,14 @@ def run_episode(
     obs, _ = env.reset(seed=scn.seed)
     start_x = float(env.unwrapped.vehicle.position[0])
     passive_params = cfg.cri.replace(ttc_mode="paper")
-    cris, intervened, modes, t_cri, steps = [], 0, {}, [], 0
+    cris, intervened, modes, steps = [], 0, {}, 0
     mode_trace = []
     terminated = truncated = False
     while not (terminated or truncated):
         cris.append(float(assess(perceived_scene(env), passive_params).cri))
         action, _ = policy.predict(np.asarray(obs), deterministic=True)
         action = (
-            int(np.asarray(action).reshape(-1)[0])
-            if np.asarray(action).size == 1
-            else np.asarray(action)
+            int(np.asarray(action).reshape(-1)[0]) if np.asarray(action).size == 1 else np.asarray(action)
         )
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
@@ -334,9 +330,7 @@ def evaluate(
 
             bar = tqdm(total=total, desc="episodes", unit="ep")
         ctx = get_context("spawn")
-        with ProcessPoolExecutor(
-            max_workers=max(1, jobs), mp_context=ctx, max_tasks_per_child=1
-        ) as ex:
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, max_tasks_per_child=1) as ex:
             futures = {ex.submit(_worker, t): t for t in tasks}
             for fut in as_completed(futures):
                 t = futures[fut]

@@ -166,9 +166,7 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
             for k in keys:
                 rel = pr["rel"].get(k, math.nan)
                 d = pr[k]
-                cells.append(
-                    f"{_fmt(rel, 1)}% (p {_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]"
-                )
+                cells.append(f"{_fmt(rel, 1)}% (p {_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]")
             lines.append(f"| {c} | {subset} | {pr['n']} | " + " | ".join(cells) + " |")
     lines += ["", "## Collisions per route by family and by visibility", ""]
     for key in ("per_family", "per_visibility"):
@@ -179,7 +177,8 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
                                                  for g in groups) + " |")  # fmt: skip
         lines.append("")
     lines += ["## Figures", "", "![per family](figures/per_family.png)",
-              "![per visibility](figures/per_visibility.png)", "![case study](figures/case_study.png)", ""]  # fmt: skip
+              "![per visibility](figures/per_visibility.png)",
+              "![case study](figures/case_study.png)", ""]  # fmt: skip
     return "\n".join(lines)
 
 
@@ -251,9 +250,7 @@ def case_study(run_dir: Path, shielded: str = "cri_paper") -> Path | None:
     hazard = (len(b["speeds"]) - 1) * b["dt"]
     for ax in (ax1, ax2):
         ax.axvline(hazard, color="red", ls="--", lw=1)
-    ax1.text(
-        hazard, ax1.get_ylim()[1] * 0.95, " baseline collision", color="red", fontsize=8, va="top"
-    )
+    ax1.text(hazard, ax1.get_ylim()[1] * 0.95, " baseline collision", color="red", fontsize=8, va="top")
     ax1.set_ylabel("ego speed [m/s]")
     ax2.set_ylabel("CRI_final")
     ax2.set_xlabel("time [s]")
@@ -297,7 +294,5 @@ def short_table(summary: dict[str, Any]) -> str:
         for c, s in summary["conditions"].items():
             a = s[subset]
             if a.get("n"):
-                lines.append(
-                    f"{c + '_' + subset:<20}{a['n']:>5}" + "".join(f"{a[k]:>9.3f}" for k in METRICS)
-                )
+                lines.append(f"{c + '_' + subset:<20}{a['n']:>5}" + "".join(f"{a[k]:>9.3f}" for k in METRICS))
     return "\n".join(lines)

@@ -61,21 +61,11 @@ class GenericActions:
                 )
             if set(self.names) != set(range(int(space.start), int(space.start) + int(space.n))):
                 raise ActionAdapterError(f"names {self.names} do not cover the space {space}")
-            return ActionContext(
-                kind="discrete", names=self.names, lane_change_side=self.lane_change_side
-            )
+            return ActionContext(kind="discrete", names=self.names, lane_change_side=self.lane_change_side)
         if isinstance(space, spaces.Box) and space.shape is not None and len(space.shape) == 1:
             size = space.shape[0]
-            acc = (
-                self.accel_index
-                if self.accel_index is not None and self.accel_index < size
-                else None
-            )
-            steer = (
-                self.steer_index
-                if self.steer_index is not None and self.steer_index < size
-                else None
-            )
+            acc = self.accel_index if self.accel_index is not None and self.accel_index < size else None
+            steer = self.steer_index if self.steer_index is not None and self.steer_index < size else None
             return ActionContext(
                 kind="continuous",
                 accel_index=acc,
@@ -143,9 +133,7 @@ class HighwayActions(GenericActions):
         speeds = getattr(ego, "target_speeds", None)
         if speeds is None or target_speed >= float(np.min(speeds)):
             return None  # the policy's own range already reaches it
-        if getattr(env.unwrapped, "action_type", None) is None or not hasattr(
-            ego, "speed_to_index"
-        ):
+        if getattr(env.unwrapped, "action_type", None) is None or not hasattr(ego, "speed_to_index"):
             return None
         original = np.array(speeds, dtype=float)
         ego.target_speeds = np.array([max(float(target_speed), 0.0), float(original.max())])

@@ -87,9 +87,7 @@ def highway_scene(env: Any, objects: list | None = None) -> Scene:
 
     if objects is None:
         others = [v for v in road.vehicles if v is not ego]
-        others += [
-            o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)
-        ]
+        others += [o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)]
     else:
         others = [o for o in objects if o is not ego and getattr(o, "solid", True)]
     n = len(others)

@@ -1,4 +1,4 @@
-"""Calibrate shield thresholds on the calibration split (never on the evaluation suite).
+r"""Calibrate shield thresholds on the calibration split (never on the evaluation suite).
 
 Evaluates the CRI shield condition(s) for each candidate setting (overrides of
 ``configs/shield.yaml``) on calibration seeds, next to the unshielded baseline, and prints
@@ -62,13 +62,9 @@ def main() -> None:
             a = summary["conditions"][c]["ALL"]
             rows.append((name, c, a["n"], a["cpr"], a["cs"], a["maj"], a["distance_m"], a["rt"]))
         print(f"done {name}", flush=True)
-    print(
-        f"\n{'setting':<48}{'condition':<12}{'n':>4}{'CpR':>7}{'CS':>8}{'MAJ':>7}{'dist':>8}{'RT':>6}"
-    )
+    print(f"\n{'setting':<48}{'condition':<12}{'n':>4}{'CpR':>7}{'CS':>8}{'MAJ':>7}{'dist':>8}{'RT':>6}")
     for r in rows:
-        print(
-            f"{r[0]:<48}{r[1]:<12}{r[2]:>4}{r[3]:>7.3f}{r[4]:>8.2f}{r[5]:>7.2f}{r[6]:>8.1f}{r[7]:>6.2f}"
-        )
+        print(f"{r[0]:<48}{r[1]:<12}{r[2]:>4}{r[3]:>7.3f}{r[4]:>8.2f}{r[5]:>7.2f}{r[6]:>8.1f}{r[7]:>6.2f}")
 
 
 if __name__ == "__main__":

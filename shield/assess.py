@@ -194,9 +194,7 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
             half_lat = 0.5 * (length * sin_t + width * cos_t + ew)
             closing = np.maximum(-np.sign(lat) * v_lat, 0.0)
             d_cross = risk.d_rss(closing, 0.0, p.t_reaction, p.a_max, p.a_min)
-            in_lat = in_lat | (
-                crossing & ((np.abs(lat) - half_lat) <= np.maximum(d_cross, p.min_reach))
-            )
+            in_lat = in_lat | (crossing & ((np.abs(lat) - half_lat) <= np.maximum(d_cross, p.min_reach)))
     in_env = in_lon & in_lat
     if mask is not None:
         in_env = in_env & mask
@@ -210,9 +208,7 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
         if half_lat is None:
             half_lat = 0.5 * (length * sin_t + width * cos_t + ew)
         if p.ttc_mode == "extent":
-            f_lon, f_lat = _extent_factors(
-                lon, lat, v_lon, v_lat, gap_lon, np.abs(lat) - half_lat, p.epsilon
-            )
+            f_lon, f_lat = _extent_factors(lon, lat, v_lon, v_lat, gap_lon, np.abs(lat) - half_lat, p.epsilon)
         else:
             f_lon, f_lat, hit = _conflict_factors(
                 lon, lat, v_lon, v_lat, half_lon, half_lat, p.conflict_horizon

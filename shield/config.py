@@ -31,9 +31,7 @@ class RewardParams:
 
     def __post_init__(self) -> None:
         if self.form not in ("penalty", "potential", "bonus"):
-            raise ValueError(
-                f"RewardParams.form must be penalty, potential or bonus, got {self.form!r}"
-            )
+            raise ValueError(f"RewardParams.form must be penalty, potential or bonus, got {self.form!r}")
         if not (isinstance(self.k, int | float) and math.isfinite(self.k) and self.k >= 0):
             raise ValueError(f"RewardParams.k must be a finite number >= 0, got {self.k!r}")
         if not (isinstance(self.gamma, int | float) and 0 <= self.gamma <= 1):
@@ -57,9 +55,7 @@ def _build(cls, values: Any, where: str):
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(values) - known)
     if unknown:
-        raise ConfigError(
-            f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
-        )
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
     try:
         return cls(**values)
     except (TypeError, ValueError) as exc:
@@ -73,9 +69,7 @@ def shield_config_from_dict(data: dict[str, Any] | None, where: str = "config") 
         raise ConfigError(f"{where}: must be a mapping")
     unknown = sorted(set(data) - {"cri", "shield", "reward"})
     if unknown:
-        raise ConfigError(
-            f"{where}: unknown section(s) {', '.join(unknown)}; known: cri, shield, reward"
-        )
+        raise ConfigError(f"{where}: unknown section(s) {', '.join(unknown)}; known: cri, shield, reward")
     return ShieldConfig(
         cri=_build(CRIParams, data.get("cri"), f"{where}: cri"),
         shield=_build(ShieldParams, data.get("shield"), f"{where}: shield"),

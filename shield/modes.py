@@ -74,8 +74,7 @@ def _per_mode(name: str, value: Any, lo: float, hi: float) -> dict[str, float]:
     missing = sorted(set(MODES) - set(value))
     if unknown or missing:
         raise ValueError(
-            f"ShieldParams.{name} must have exactly the keys {MODES}; "
-            f"unknown {unknown}, missing {missing}"
+            f"ShieldParams.{name} must have exactly the keys {MODES}; unknown {unknown}, missing {missing}"
         )
     out = {}
     for m in MODES:
@@ -136,12 +135,8 @@ class ShieldParams:
     throttle_cap: dict = field(
         default_factory=lambda: {"aggressive": 1.0, "neutral": 0.5, "conservative": 0.0}
     )
-    brake_gain: dict = field(
-        default_factory=lambda: {"aggressive": 1.0, "neutral": 1.2, "conservative": 1.5}
-    )
-    steer_gain: dict = field(
-        default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3}
-    )
+    brake_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 1.2, "conservative": 1.5})
+    steer_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3})
 
     def __post_init__(self) -> None:
         for name in ("neutral_front", "conservative_front", "neutral_cri", "conservative_cri",
@@ -165,20 +160,13 @@ class ShieldParams:
         if not (isinstance(self.decay, int | float) and 0.0 <= self.decay < 1.0):
             raise ValueError(f"ShieldParams.decay must be in [0, 1), got {self.decay!r}")
         if not (isinstance(self.front_angle, int | float) and 0.0 < self.front_angle <= 90.0):
+            raise ValueError(f"ShieldParams.front_angle must be in (0, 90], got {self.front_angle!r}")
+        if not (isinstance(self.conservative_brake, int | float) and 0 <= self.conservative_brake <= 1):
             raise ValueError(
-                f"ShieldParams.front_angle must be in (0, 90], got {self.front_angle!r}"
-            )
-        if not (
-            isinstance(self.conservative_brake, int | float) and 0 <= self.conservative_brake <= 1
-        ):
-            raise ValueError(
-                "ShieldParams.conservative_brake must be in [0, 1], "
-                f"got {self.conservative_brake!r}"
+                f"ShieldParams.conservative_brake must be in [0, 1], got {self.conservative_brake!r}"
             )
         if not isinstance(self.braking_authority, bool):
-            raise TypeError(
-                f"ShieldParams.braking_authority must be a bool, got {self.braking_authority!r}"
-            )
+            raise TypeError(f"ShieldParams.braking_authority must be a bool, got {self.braking_authority!r}")
         object.__setattr__(self, "throttle_cap", _per_mode("throttle_cap", self.throttle_cap, 0, 1))
         object.__setattr__(self, "brake_gain", _per_mode("brake_gain", self.brake_gain, 1, 5))
         object.__setattr__(self, "steer_gain", _per_mode("steer_gain", self.steer_gain, 0, 1))
@@ -237,9 +225,7 @@ class ActionContext:
     kind: str
     names: Mapping[int, str] | None = None
     available: frozenset | None = None
-    lane_change_side: Mapping[str, int] = field(
-        default_factory=lambda: {"LANE_LEFT": -1, "LANE_RIGHT": +1}
-    )
+    lane_change_side: Mapping[str, int] = field(default_factory=lambda: {"LANE_LEFT": -1, "LANE_RIGHT": +1})
     accel_index: int | None = None
     steer_index: int | None = None
     low: np.ndarray | None = None
@@ -421,9 +407,7 @@ class ShieldDecider:
             target = floor if p.braking_authority else None
             return out(slower, f"emergency: front TTC {ttc_front:.2f} s", target)
         closing = math.isfinite(ttc_front)
-        front_at_risk = front_now >= p.conservative_front or (
-            closing and front_now >= p.neutral_front
-        )
+        front_at_risk = front_now >= p.conservative_front or (closing and front_now >= p.neutral_front)
         if mode == "conservative" and front_at_risk and slower is not None:
             target = None
             if p.braking_authority:
@@ -458,9 +442,7 @@ class ShieldDecider:
         return out(policy, "")
 
     # -- continuous actions ---------------------------------------------------------------
-    def _continuous(
-        self, action: np.ndarray, a: Assessment, ctx: ActionContext, mode: str
-    ) -> Decision:
+    def _continuous(self, action: np.ndarray, a: Assessment, ctx: ActionContext, mode: str) -> Decision:
         p = self.params
         low = np.asarray(ctx.low, dtype=float) if ctx.low is not None else -np.ones_like(action)
         high = np.asarray(ctx.high, dtype=float) if ctx.high is not None else np.ones_like(action)
@@ -515,9 +497,7 @@ def prospective(scene: Scene, lateral_speed: float, params: CRIParams | None = N
     return assess(Scene(scene.ego, scene.road, moved), params or CRIParams())
 
 
-def discrete_context(
-    names: Mapping[int, str], available: Sequence[int] | None = None
-) -> ActionContext:
+def discrete_context(names: Mapping[int, str], available: Sequence[int] | None = None) -> ActionContext:
     """An :class:`ActionContext` for meta-actions."""
     return ActionContext(
         kind="discrete",

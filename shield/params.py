@@ -91,8 +91,7 @@ class CRIParams:
         v = _check_finite("speed_ref", self.speed_ref)
         if v < 0.5:
             raise ValueError(
-                f"CRIParams.speed_ref must be >= 0.5 (below it the speed modulation exceeds 1), "
-                f"got {v!r}"
+                f"CRIParams.speed_ref must be >= 0.5 (below it the speed modulation exceeds 1), got {v!r}"
             )
         for name in ("epsilon", "a_min", "conflict_horizon"):
             v = _check_finite(name, getattr(self, name))
@@ -110,13 +109,9 @@ class CRIParams:
         if self.n_sectors < 1:
             raise ValueError(f"CRIParams.n_sectors must be >= 1, got {self.n_sectors!r}")
         if not isinstance(self.crossing_envelope, bool):
-            raise TypeError(
-                f"CRIParams.crossing_envelope must be a bool, got {self.crossing_envelope!r}"
-            )
+            raise TypeError(f"CRIParams.crossing_envelope must be a bool, got {self.crossing_envelope!r}")
         if self.ttc_mode not in TTC_MODES:
-            raise ValueError(
-                f"CRIParams.ttc_mode must be one of {TTC_MODES}, got {self.ttc_mode!r}"
-            )
+            raise ValueError(f"CRIParams.ttc_mode must be one of {TTC_MODES}, got {self.ttc_mode!r}")
 
     @classmethod
     def from_dict(cls, values: dict[str, Any] | None) -> CRIParams:

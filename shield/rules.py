@@ -78,11 +78,7 @@ class RuleShield:
         speed = max(ego_speed, 0.0)
         v_abs = speed + a.v_lon  # objects' speeds along the ego heading
         ahead_in_lane = (np.abs(a.lat) < lane_w / 2) & (a.lon > 0)
-        lead = (
-            int(np.argmin(np.where(ahead_in_lane, a.gap_lon, np.inf)))
-            if ahead_in_lane.any()
-            else -1
-        )
+        lead = int(np.argmin(np.where(ahead_in_lane, a.gap_lon, np.inf))) if ahead_in_lane.any() else -1
         emergency = brake = slow_down = False
         target = None
         if lead >= 0:
@@ -90,9 +86,7 @@ class RuleShield:
             closing = -float(a.v_lon[lead])
             ttc = gap / closing if closing > 1e-9 else math.inf
             need = max(
-                float(
-                    d_rss(speed, max(float(v_abs[lead]), 0.0), cp.t_reaction, cp.a_max, cp.a_min)
-                ),
+                float(d_rss(speed, max(float(v_abs[lead]), 0.0), cp.t_reaction, cp.a_max, cp.a_min)),
                 p.min_gap,
             )
             emergency = ttc < p.ttc_brake
@@ -122,11 +116,7 @@ class RuleShield:
             why = "rule: emergency TTC" if emergency else "rule: RSS gap violated"
             return Decision(slower, "rule", True, why, target if p.braking_authority else None)
         side = ctx.lane_change_side.get(name)
-        if (
-            side is not None
-            and idle is not None
-            and not self._lane_free(a, side, lane_w, speed, v_abs, cp)
-        ):
+        if side is not None and idle is not None and not self._lane_free(a, side, lane_w, speed, v_abs, cp):
             return Decision(idle, "rule", True, f"rule: {name} gap too small")
         if name == "FASTER" and slow_down and idle is not None:
             return Decision(idle, "rule", True, "rule: RSS gap")

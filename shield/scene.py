@@ -236,9 +236,7 @@ class Scene:
             length=e.get("length", 5.0),
             width=e.get("width", 2.0),
         )
-        road = Road(
-            speed_limit=r["speed_limit"], lanes=r["lanes"], lane_width=r.get("lane_width", 4.0)
-        )
+        road = Road(speed_limit=r["speed_limit"], lanes=r["lanes"], lane_width=r.get("lane_width", 4.0))
         objs = data.get("objects", [])
         if not isinstance(objs, list):
             raise SceneError("objects", f"must be a list, got {type(objs).__name__}")
@@ -262,8 +260,7 @@ class Scene:
                 "lane_width": self.road.lane_width,
             },
             "objects": [
-                {"id": o.ids[i], **{k: float(getattr(o, k)[i]) for k in OBJECT_FIELDS}}
-                for i in range(len(o))
+                {"id": o.ids[i], **{k: float(getattr(o, k)[i]) for k in OBJECT_FIELDS}} for i in range(len(o))
             ],
         }
 

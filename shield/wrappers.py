@@ -83,9 +83,7 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 raise ValueError("stacked CRI wrappers must share one CRIParams")
             self.cri_state, self._owner = inner, False
         else:
-            self.cri_state = CRIState(
-                scene_provider or _default_provider(), cri_params or CRIParams()
-            )
+            self.cri_state = CRIState(scene_provider or _default_provider(), cri_params or CRIParams())
             self._owner = True
 
     def _inner_step(self, action):
@@ -178,9 +176,7 @@ class CRIObservation(_CRIWrapper):
 
     def _extend(self, obs) -> np.ndarray:
         _, a = self.cri_state.get(self.env)
-        out = np.concatenate(
-            [np.ravel(obs).astype(np.float32), self.features(a).astype(np.float32)]
-        )
+        out = np.concatenate([np.ravel(obs).astype(np.float32), self.features(a).astype(np.float32)])
         return np.clip(out, self.observation_space.low, self.observation_space.high)
 
     def reset(self, **kwargs):
@@ -219,9 +215,7 @@ class CRIShield(_CRIWrapper):
         decider: Any = None,
     ) -> None:
         if shield_params is not None and not isinstance(shield_params, ShieldParams):
-            raise TypeError(
-                f"shield_params must be ShieldParams, got {type(shield_params).__name__}"
-            )
+            raise TypeError(f"shield_params must be ShieldParams, got {type(shield_params).__name__}")
         if not isinstance(env.action_space, spaces.Discrete | spaces.Box):
             raise TypeError(f"CRIShield supports Discrete and Box actions, got {env.action_space}")
         gym.utils.RecordConstructorArgs.__init__(
@@ -244,18 +238,14 @@ class CRIShield(_CRIWrapper):
         """Decide, apply, and report in ``info``."""
         scene, a = self.cri_state.get(self.env)
         ctx = self.actions.context(self.env)
-        if ctx.kind == "discrete" and not self.action_space.contains(
-            np.int64(np.asarray(action).item())
-        ):
+        if ctx.kind == "discrete" and not self.action_space.contains(np.int64(np.asarray(action).item())):
             raise ValueError(f"action {action!r} is outside the action space {self.action_space}")
         decision = self.shield.decide(
             action, a, ctx, ego_speed=scene.ego.speed, scene=scene, cri_params=self.cri_state.params
         )
         applied = decision.action
         if ctx.kind == "discrete":
-            applied = (
-                type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
-            )
+            applied = type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
         restore = None
         if decision.brake_speed is not None:
             restore = self.actions.brake(self.env, decision.brake_speed)

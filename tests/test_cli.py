@@ -13,9 +13,7 @@ EXAMPLE = ROOT / "configs" / "examples" / "scenes.jsonl"
 GOOD = {
     "ego": {"x": 0, "y": 0, "heading": 0, "speed": 25},
     "road": {"speed_limit": 30, "lanes": 3, "lane_width": 4},
-    "objects": [
-        {"id": "lead", "x": 30, "y": 0, "heading": 0, "vx": 15, "vy": 0, "length": 5, "width": 2}
-    ],
+    "objects": [{"id": "lead", "x": 30, "y": 0, "heading": 0, "vx": 15, "vy": 0, "length": 5, "width": 2}],
 }
 
 

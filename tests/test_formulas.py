@@ -11,9 +11,7 @@ P = CRIParams()
 
 
 def scene(objs, speed=25.0, heading=0.0, limit=30.0, lanes=3, lane_width=4.0):
-    return Scene(
-        Ego(0.0, 0.0, heading, speed), Road(limit, lanes, lane_width), Objects.from_records(objs)
-    )
+    return Scene(Ego(0.0, 0.0, heading, speed), Road(limit, lanes, lane_width), Objects.from_records(objs))
 
 
 def car(x, y, heading=0.0, vx=0.0, vy=0.0, **kw):

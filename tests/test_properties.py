@@ -55,9 +55,7 @@ def test_batch_equals_single(scene_list, m):
         a = assess(s, p)
         n = len(s.objects)
         for name in FACTORS + ("in_envelope", "sector", "d_rss"):
-            np.testing.assert_allclose(
-                getattr(b, name)[i, :n], getattr(a, name), rtol=1e-12, atol=1e-15
-            )
+            np.testing.assert_allclose(getattr(b, name)[i, :n], getattr(a, name), rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(b.sectors[i], a.sectors, rtol=1e-12, atol=1e-15)
         assert b.cri[i] == np.float64(a.cri) or math.isclose(b.cri[i], a.cri, rel_tol=1e-12)
         assert b.dominant_sector[i] == a.dominant_sector
@@ -81,9 +79,7 @@ def test_f_dir_faster_approach_never_lower(d, v1, v2):
 
 
 @settings(max_examples=150, deadline=None)
-@given(
-    st.floats(6, 150), st.floats(6, 150), st.floats(0, 40), st.floats(0, 40), st.floats(-1.5, 1.5)
-)
+@given(st.floats(6, 150), st.floats(6, 150), st.floats(0, 40), st.floats(0, 40), st.floats(-1.5, 1.5))
 def test_scene_risk_monotone_in_gap_and_closing_speed(g1, g2, ego_v, lead_v, lat):
     # a car ahead in (or near) the ego's lane, approaching: closer -> CRI never lower
     ego_v, lead_v = max(ego_v, lead_v), min(ego_v, lead_v)
@@ -92,9 +88,7 @@ def test_scene_risk_monotone_in_gap_and_closing_speed(g1, g2, ego_v, lead_v, lat
     ego = Ego(0, 0, 0, ego_v)
 
     def cri(x, v):
-        return assess(
-            Scene(ego, road, Objects.from_records([dict(x=x, y=lat, heading=0, vx=v, vy=0)]))
-        )
+        return assess(Scene(ego, road, Objects.from_records([dict(x=x, y=lat, heading=0, vx=v, vy=0)])))
 
     a_near, a_far = cri(near, lead_v), cri(far, lead_v)
     assert a_near.cri_objects[0] >= a_far.cri_objects[0] - 1e-15

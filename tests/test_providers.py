@@ -22,9 +22,7 @@ def test_provider_reads_every_traffic_env(env_id):
         s = highway_scene(env)
         u = env.unwrapped
         ego = u.vehicle
-        assert s.ego.x == pytest.approx(ego.position[0]) and s.ego.y == pytest.approx(
-            ego.position[1]
-        )
+        assert s.ego.x == pytest.approx(ego.position[0]) and s.ego.y == pytest.approx(ego.position[1])
         assert s.ego.heading == pytest.approx(ego.heading)
         assert s.ego.speed == pytest.approx(ego.speed)
         others = [v for v in u.road.vehicles if v is not ego]

@@ -23,10 +23,7 @@ def run(*args, timeout=600):
 def test_bench_cri():
     out = run("scripts/bench_cri.py", "--repeats", "20", "--batch", "16")
     assert "objects" in out and "M objects/s" in out
-    assert (
-        len([ln for ln in out.splitlines() if ln.strip().split(" ")[0] in ("1", "10", "50", "200")])
-        == 4
-    )
+    assert len([ln for ln in out.splitlines() if ln.strip().split(" ")[0] in ("1", "10", "50", "200")]) == 4
 
 
 def test_bench_wrapper():

@@ -56,9 +56,7 @@ def test_params_frozen():
         ),
         (lambda: Objects.from_records([{"x": 0, "y": 0, "heading": 0, "vx": 1}]), "objects[0].vy"),
         (
-            lambda: Objects.from_records(
-                [{"x": 0, "y": 0, "heading": 0, "vx": 1, "vy": 0, "length": -1}]
-            ),
+            lambda: Objects.from_records([{"x": 0, "y": 0, "heading": 0, "vx": 1, "vy": 0, "length": -1}]),
             "objects[0].length",
         ),
     ],
@@ -72,9 +70,7 @@ def test_scene_rejects(build, field):
 
 def test_scene_from_dict_missing():
     with pytest.raises(SceneError, match="ego.heading: is missing"):
-        Scene.from_dict(
-            {"ego": {"x": 0, "y": 0, "speed": 1}, "road": {"speed_limit": 1, "lanes": 1}}
-        )
+        Scene.from_dict({"ego": {"x": 0, "y": 0, "speed": 1}, "road": {"speed_limit": 1, "lanes": 1}})
     with pytest.raises(SceneError, match="road: is missing"):
         Scene.from_dict({"ego": {"x": 0, "y": 0, "heading": 0, "speed": 1}})
 

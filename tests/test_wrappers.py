@@ -216,9 +216,7 @@ def one_lane_scene(env):
     return Scene(
         Ego(u.ego_x, 0.0, 0.0, u.ego_v),
         Road(25.0, 2, 4.0),
-        Objects.from_records(
-            [{"x": u.lead_x, "y": 0.0, "heading": 0.0, "vx": u.lead_v, "vy": 0.0}]
-        ),
+        Objects.from_records([{"x": u.lead_x, "y": 0.0, "heading": 0.0, "vx": u.lead_v, "vy": 0.0}]),
     )
 
 
