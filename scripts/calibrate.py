@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import shutil
 from pathlib import Path
 
 import yaml
@@ -44,8 +45,10 @@ def main() -> None:
     values = [grid[k] for k in grid] + [cri_grid[k] for k in cri_grid]
     scenarios = build_suite(0, args.seeds_per_cell, tuple(args.families.split(",")), LEVELS,
                             split="calibration")  # fmt: skip
-    conds = ["baseline", *args.conditions.split(",")]
+    conds = args.conditions.split(",")
     out = Path(args.out)
+    # the unshielded baseline does not depend on the shield settings: run it once, share its rows
+    evaluate(out / "baseline", scenarios, ["baseline"], jobs=args.jobs, progress=False)
     rows = []
     for combo in itertools.product(*values) if values else [()]:
         cfg = json.loads(json.dumps(base_cfg))
@@ -55,10 +58,13 @@ def main() -> None:
         run = out / name
         run.mkdir(parents=True, exist_ok=True)
         (run / "shield.yaml").write_text(yaml.safe_dump(cfg))
+        (run / "parts").mkdir(exist_ok=True)
+        for part in (out / "baseline" / "parts").glob("*.csv"):
+            shutil.copyfile(part, run / "parts" / f"baseline__{part.name}")
         evaluate(run, scenarios, conds, shield_config=run / "shield.yaml", jobs=args.jobs,
                  progress=False)  # fmt: skip
         summary = build(run)
-        for c in conds:
+        for c in ["baseline", *conds]:
             a = summary["conditions"][c]["ALL"]
             rows.append((name, c, a["n"], a["cpr"], a["cs"], a["maj"], a["distance_m"], a["rt"]))
         print(f"done {name}", flush=True)

@@ -232,6 +232,20 @@ class ActionContext:
     high: np.ndarray | None = None
     min_speed: float | None = None
 
+    def effective(self, action: int) -> int:
+        """The meta-action the env will carry out: an unavailable one is taken as IDLE.
+
+        Raises:
+            ValueError: If ``action`` is not one of the env's actions.
+        """
+        names = self.names or {}
+        if action not in names:
+            raise ValueError(f"action {action!r} is not one of the env's actions {sorted(names)}")
+        idle = self.index_of("IDLE")
+        if self.available is not None and action not in self.available and idle is not None:
+            return idle
+        return action
+
     def index_of(self, name: str) -> int | None:
         """The index of a meta-action name, or None if the env has no such action."""
         for i, n in (self.names or {}).items():
@@ -382,14 +396,9 @@ class ShieldDecider:
         cri_params: CRIParams | None,
     ) -> Decision:
         p = self.params
-        names = ctx.names or {}
-        if action not in names:
-            raise ValueError(f"action {action!r} is not one of the env's actions {sorted(names)}")
+        policy = ctx.effective(action)
+        name = ctx.names[policy]
         idle, slower = ctx.index_of("IDLE"), ctx.index_of("SLOWER")
-        policy = action
-        if ctx.available is not None and action not in ctx.available and idle is not None:
-            policy = idle  # the env would carry it out as IDLE
-        name = names[policy]
         front_now, ttc_front, v_front = front_threat(a, self.dirs)
         v_front_abs = None if v_front is None else max(speed + v_front, 0.0)
 

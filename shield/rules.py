@@ -103,15 +103,9 @@ class RuleShield:
                 out[ctx.accel_index] = ctx.low[ctx.accel_index]
                 return Decision(out, "rule", True, "rule: emergency brake")
             return Decision(out, "rule", False, "")
-        names = ctx.names or {}
-        action = int(action)
-        if action not in names:
-            raise ValueError(f"action {action!r} is not one of the env's actions {sorted(names)}")
+        policy = ctx.effective(int(action))
+        name = ctx.names[policy]
         idle, slower = ctx.index_of("IDLE"), ctx.index_of("SLOWER")
-        policy = action
-        if ctx.available is not None and action not in ctx.available and idle is not None:
-            policy = idle
-        name = names[policy]
         if (emergency or brake) and slower is not None:
             why = "rule: emergency TTC" if emergency else "rule: RSS gap violated"
             return Decision(slower, "rule", True, why, target if p.braking_authority else None)

@@ -224,3 +224,28 @@ def test_shield_params_validation():
         ShieldParams(throttle_cap={"aggressive": 1.0})
     with pytest.raises(ValueError, match="unknown ShieldParams"):
         ShieldParams.from_dict({"nope": 1})
+
+
+# ---- the rule-based comparison shield -----------------------------------------------------------
+
+
+def test_rule_shield_brakes_and_checks_gaps():
+    from shield.rules import RuleShield
+
+    r = RuleShield()
+
+    def rdec(s, action, speed=25.0):
+        return r.decide(action, assess(s), CTX, ego_speed=speed, scene=s)
+
+    dec = rdec(STOPPED_AHEAD, 3)
+    assert dec.action == 4 and "emergency" in dec.reason and dec.brake_speed == pytest.approx(15.0)
+    assert rdec(LEFT_CAR, 0).action == 1  # a car alongside in the target lane: gap too small
+    assert rdec(LEFT_CAR, 2).action == 2  # the right lane is free
+    assert rdec(EMPTY, 3).action == 3 and not rdec(EMPTY, 3).intervened
+    # 40 m ahead at the same speed: RSS gap 22.5 m is kept, FASTER passes
+    assert rdec(scene([car(40.0, 4.0, 25.0)]), 3).action == 3
+    # 25 m ahead at the same speed: bumper gap 20 m < d_rss(25, 25) = 22.53 m -> FASTER -> IDLE
+    assert rdec(scene([car(25.0, 4.0, 25.0)]), 3).action == 1
+    # 15 m ahead: gap 10 m < half of d_rss -> brake
+    dec = rdec(scene([car(15.0, 4.0, 25.0)]), 1)
+    assert dec.action == 4 and "RSS" in dec.reason
