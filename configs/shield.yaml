@@ -29,7 +29,7 @@ shield:                    # shield.modes.ShieldParams
   emergency_ttc: 1.5       # [s] front TTC below which the shield brakes fully (0: off)
   brake_margin: 2.0        # [m/s] braking target below the front object's speed
   brake_step: 5.0          # [m/s] smallest speed drop of a conservative braking target
-  emergency_step: 10.0     # [m/s] drop of an emergency target; the largest drop of any target
+  emergency_step: 6.0      # [m/s] drop of an emergency target; the largest drop of any target
   resume_step: 3.0         # [m/s] speed ramp per decision when resuming below the policy's grid
   braking_authority: true  # may brake below the policy's own speed range
   conservative_brake: 0.5  # continuous: minimum braking when conservative and front at risk

@@ -129,7 +129,7 @@ class ShieldParams:
     brake_margin: float = 2.0
     brake_step: float = 5.0
     resume_step: float = 3.0
-    emergency_step: float = 10.0
+    emergency_step: float = 6.0
     braking_authority: bool = True
     conservative_brake: float = 0.5
     throttle_cap: dict = field(

@@ -61,7 +61,7 @@ def test_stopped_car_ahead_brakes_with_authority():
     dec = decide(STOPPED_AHEAD, 3)  # FASTER toward a stopped car
     assert dec.action == 4 and dec.intervened
     assert "emergency" in dec.reason
-    assert dec.brake_speed == pytest.approx(15.0)  # 25 - emergency_step 10
+    assert dec.brake_speed == pytest.approx(19.0)  # 25 - emergency_step 6
     no_auth = decide(STOPPED_AHEAD, 3, params=ShieldParams(braking_authority=False))
     assert no_auth.action == 4 and no_auth.brake_speed is None
 
@@ -72,8 +72,8 @@ def test_slow_car_ahead_conservative_brake_target():
     assert front >= ShieldParams().conservative_front  # ~0.128 at TTC 2 s
     dec = decide(SLOW_AHEAD, 1)
     assert dec.mode == "conservative" and dec.action == 4
-    # min(front speed 10 - margin 2, 25 - brake_step 5) = 8, floored at 25 - 10 = 15
-    assert dec.brake_speed == pytest.approx(15.0)
+    # min(front speed 10 - margin 2, 25 - brake_step 5) = 8, floored at 25 - emergency_step 6
+    assert dec.brake_speed == pytest.approx(19.0)
 
 
 def test_neutral_blocks_faster_only():
