@@ -88,8 +88,9 @@ class HighwayActions(GenericActions):
 
     Braking authority: for the coming step the ego's ``target_speeds`` become
     ``[target, top speed]``, so the SLOWER the shield issues sets exactly ``target`` as the
-    speed to track; afterwards the original speeds are restored (the vehicle keeps tracking the
-    lower target until its next FASTER or SLOWER).
+    speed to track (the shield also uses it to hold and to ramp the speed back up); afterwards
+    the original speeds are restored (the vehicle keeps tracking the target until its next
+    FASTER or SLOWER).
     """
 
     def __init__(self) -> None:
@@ -131,12 +132,11 @@ class HighwayActions(GenericActions):
         """Let the shield's SLOWER track ``target_speed`` for the coming step."""
         ego = getattr(env.unwrapped, "vehicle", None)
         speeds = getattr(ego, "target_speeds", None)
-        if speeds is None or target_speed >= float(np.min(speeds)):
-            return None  # the policy's own range already reaches it
-        if getattr(env.unwrapped, "action_type", None) is None or not hasattr(ego, "speed_to_index"):
+        if speeds is None or not hasattr(ego, "speed_to_index"):
             return None
         original = np.array(speeds, dtype=float)
-        ego.target_speeds = np.array([max(float(target_speed), 0.0), float(original.max())])
+        target = max(float(target_speed), 0.0)
+        ego.target_speeds = np.array([target, max(float(original.max()), target + 1.0)])
 
         def restore() -> None:
             ego.target_speeds = original

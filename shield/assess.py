@@ -60,6 +60,7 @@ class Assessment:
         v_lon: Longitudinal relative velocity, object minus ego [m/s], (..., N).
         v_lat: Lateral relative velocity [m/s], (..., N).
         gap_lon: Bumper-to-bumper gap along the ego heading [m] (negative: overlapping), (..., N).
+        gap_lat: Side-to-side gap across the ego heading [m] (negative: overlapping), (..., N).
         sectors: Sector risks R_d, (..., n).
         r_vector: Magnitude of the sector risk vector, (...).
         r_max: Largest sector risk, (...).
@@ -85,6 +86,7 @@ class Assessment:
     v_lon: np.ndarray
     v_lat: np.ndarray
     gap_lon: np.ndarray
+    gap_lat: np.ndarray
     sectors: np.ndarray
     r_vector: np.ndarray
     r_max: np.ndarray
@@ -115,7 +117,7 @@ def _ttc_of(f: np.ndarray) -> np.ndarray:
         return -np.log(f)
 
 
-def _interval(dp, v, s):
+def contact_interval(dp, v, s):
     """Time interval during which |dp + v t| < s (constant velocity); (enter, exit) [s]."""
     moving = np.abs(v) > 1e-9
     safe_v = np.where(moving, v, 1.0)
@@ -184,17 +186,17 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
     v_rear = vo_pos + (lon >= 0.0) * (ev_pos - vo_pos)  # ego if the object is ahead, else object
     v_front = (ev_pos + vo_pos) - v_rear
     d = risk.d_rss(v_rear, v_front, p.t_reaction, p.a_max, p.a_min)
+    half_lat = 0.5 * (length * sin_t + width * cos_t + ew)
     gap_lon = np.abs(lon) - half_lon
+    gap_lat = np.abs(lat) - half_lat
     in_lon = gap_lon <= np.maximum(d, p.min_reach)
     in_lat = np.abs(lat) <= lat_reach
-    half_lat = None
     if p.crossing_envelope:
         crossing = np.abs(theta - 0.5 * np.pi) <= math.radians(p.crossing_angle)
         if crossing.any():
-            half_lat = 0.5 * (length * sin_t + width * cos_t + ew)
             closing = np.maximum(-np.sign(lat) * v_lat, 0.0)
             d_cross = risk.d_rss(closing, 0.0, p.t_reaction, p.a_max, p.a_min)
-            in_lat = in_lat | (crossing & ((np.abs(lat) - half_lat) <= np.maximum(d_cross, p.min_reach)))
+            in_lat = in_lat | (crossing & (gap_lat <= np.maximum(d_cross, p.min_reach)))
     in_env = in_lon & in_lat
     if mask is not None:
         in_env = in_env & mask
@@ -205,10 +207,8 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
         f_lon = risk.f_dir(lon, v_lon, p.epsilon)
         f_lat = risk.f_dir(lat, v_lat, p.epsilon)
     else:
-        if half_lat is None:
-            half_lat = 0.5 * (length * sin_t + width * cos_t + ew)
         if p.ttc_mode == "extent":
-            f_lon, f_lat = _extent_factors(lon, lat, v_lon, v_lat, gap_lon, np.abs(lat) - half_lat, p.epsilon)
+            f_lon, f_lat = _extent_factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, p.epsilon)
         else:
             f_lon, f_lat, hit = _conflict_factors(
                 lon, lat, v_lon, v_lat, half_lon, half_lat, p.conflict_horizon
@@ -260,6 +260,7 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
         v_lon=v_lon,
         v_lat=v_lat,
         gap_lon=gap_lon,
+        gap_lat=gap_lat,
         sectors=sectors,
         r_vector=r_vector,
         r_max=r_max,
@@ -291,8 +292,8 @@ def _conflict_factors(lon, lat, v_lon, v_lat, half_lon, half_lat, horizon):
     Returns (f_lon, f_lat, hit): exp(-TTC_contact) on the axis that closes last, 0 elsewhere,
     and whether contact happens within ``horizon`` seconds.
     """
-    en_lon, ex_lon = _interval(lon, v_lon, half_lon)
-    en_lat, ex_lat = _interval(lat, v_lat, half_lat)
+    en_lon, ex_lon = contact_interval(lon, v_lon, half_lon)
+    en_lat, ex_lat = contact_interval(lat, v_lat, half_lat)
     enter = np.maximum(en_lon, en_lat)
     leave = np.minimum(ex_lon, ex_lat)
     hit = (enter <= leave) & (leave >= 0.0) & (enter <= horizon)

@@ -31,11 +31,13 @@ Discrete meta-actions (gating; names read from the env's action type, never indi
   speed controller does not clip it (a = (target - speed) / 0.6 s).
 * Conservative otherwise: FASTER -> IDLE (no acceleration while risk lingers).
 * Neutral: FASTER -> IDLE while the remembered front risk is >= ``neutral_front``.
-* Below the policy's speed grid (after the shield braked it there), the shield keeps the speed
-  target itself, since the policy's meta-actions mean other things there: SLOWER lowers it by
-  ``brake_step``, IDLE / FASTER hold it while the front is not clear, and once the front is
-  clear (current front risk < ``neutral_front``) ramp it up by ``resume_step`` a decision
-  back to the grid, so the ego never freezes and never jumps back to speed.
+* After the shield braked (the braking authority), it keeps the speed target itself until it
+  has brought the ego back to the speed it had before, since the policy's meta-actions are
+  relative to its own speed grid (from below the grid SLOWER would jump up to the grid's lowest
+  speed, and IDLE would keep the ego stopped): IDLE / FASTER hold the speed while the front
+  risk is >= ``neutral_front``, and once it is clear ramp it up by ``resume_step`` a decision;
+  the policy's own SLOWER hands control back to the policy. So the ego never freezes and never
+  jumps back to speed.
 * Every mode: a lane change toward a side whose risk is >= ``side_block`` -> IDLE. The side's
   risk is the larger of its current risk and its *prospective* risk: the same CRI assessed
   with the ego moving sideways at ``lane_change_speed`` toward that side (a car alongside at the
@@ -59,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from .assess import Assessment, assess
+from .assess import Assessment, assess, contact_interval
 from .params import CRIParams
 from .scene import Objects, Scene
 
@@ -311,25 +313,29 @@ class ModeSelector:
 
 
 def front_threat(a: Assessment, dirs: Directions) -> tuple[float, float, float | None]:
-    """Front risk now, the smallest front gap TTC, and the riskiest front object's speed.
+    """Front risk now, the time to contact with a front object, and that object's speed.
 
-    The TTC here is the shield's own emergency criterion, not a CRI factor: the bumper-to-bumper
-    gap along the ego heading over the closing speed, for in-envelope objects ahead in the
-    front sectors (centre-to-centre TTC, as in the CRI, ignores the cars' lengths, which
-    matters most at the short gaps where emergencies happen).
+    The time to contact is the shield's own emergency criterion, not a CRI factor: the two
+    bodies (boxes in the ego frame) moved at constant relative velocity, first contact time, for
+    in-envelope objects ahead in the front sectors. For a lead car in the ego's lane it is the
+    bumper gap over the closing speed; a car crossing well ahead or behind the ego's path has no
+    contact (centre-to-centre TTC, as in the CRI, ignores both the cars' lengths and whether the
+    paths meet, which matters most at the short gaps where emergencies happen).
 
     Returns:
-        (front sector risk [-], min gap TTC of closing front objects [s] (inf if none), the
-        relative longitudinal speed of that object (or of the riskiest one) [m/s], or None).
+        (front sector risk [-], time to contact [s] (inf if none), the relative longitudinal
+        speed of that object (or of the riskiest front object) [m/s], or None).
     """
     risk_now = float(a.sectors[dirs.front].max(initial=0.0))
     sel = a.in_envelope & dirs.front[a.sector] & (a.lon > 0.0)
     if not sel.any():
         return risk_now, math.inf, None
-    closing = sel & (a.v_lon < 0.0)
-    with np.errstate(divide="ignore"):
-        ttc = np.where(closing, np.maximum(a.gap_lon, 0.0) / np.maximum(-a.v_lon, 1e-9), np.inf)
-    i = int(np.argmin(ttc)) if closing.any() else int(np.argmax(np.where(sel, a.cri_objects, -1)))
+    en_lon, ex_lon = contact_interval(a.lon, a.v_lon, np.abs(a.lon) - a.gap_lon)
+    en_lat, ex_lat = contact_interval(a.lat, a.v_lat, np.abs(a.lat) - a.gap_lat)
+    enter = np.maximum(en_lon, en_lat)
+    hit = sel & (enter <= np.minimum(ex_lon, ex_lat)) & (np.minimum(ex_lon, ex_lat) >= 0.0)
+    ttc = np.where(hit, np.maximum(enter, 0.0), np.inf)
+    i = int(np.argmin(ttc)) if hit.any() else int(np.argmax(np.where(sel, a.cri_objects, -1)))
     return risk_now, float(ttc[i]), float(a.v_lon[i])
 
 
@@ -345,10 +351,12 @@ class ShieldDecider:
         self.params = params or ShieldParams()
         self.selector = ModeSelector(self.params, n_sectors)
         self.dirs = self.selector.dirs
+        self.restore_speed: float | None = None
 
     def reset(self) -> None:
         """Start a new episode."""
         self.selector.reset()
+        self.restore_speed = None
 
     def decide(
         self,
@@ -412,37 +420,47 @@ class ShieldDecider:
             )
 
         floor = max(speed - p.emergency_step, 0.0)
+        authority = p.braking_authority and slower is not None
+
+        def brake(reason: str, target: float) -> Decision:
+            if authority:  # remember where to come back to once the hazard has passed
+                self.restore_speed = max(self.restore_speed or 0.0, speed)
+            return out(slower, reason, target if authority else None)
+
         if slower is not None and p.emergency_ttc > 0 and ttc_front < p.emergency_ttc:
-            target = floor if p.braking_authority else None
-            return out(slower, f"emergency: front TTC {ttc_front:.2f} s", target)
-        closing = math.isfinite(ttc_front)
+            return brake(f"emergency: contact in {ttc_front:.2f} s", floor)
+        closing = v_front is not None and v_front < 0.0
         front_at_risk = front_now >= p.conservative_front or (closing and front_now >= p.neutral_front)
         if mode == "conservative" and front_at_risk and slower is not None:
-            target = None
-            if p.braking_authority:
-                ref = v_front_abs - p.brake_margin if v_front_abs is not None else speed
-                target = max(min(ref, speed - p.brake_step), floor)
-            return out(slower, f"conservative: front risk {front_now:.3f}", target)
+            ref = v_front_abs - p.brake_margin if v_front_abs is not None else speed
+            return brake(
+                f"conservative: front risk {front_now:.3f}", max(min(ref, speed - p.brake_step), floor)
+            )
         side = ctx.lane_change_side.get(name)
         if side is not None:
             r = self._side_risk(a, side, scene, cri_params)
             if r >= p.side_block and idle is not None:
                 return out(idle, f"{name} blocked: side risk {r:.3f}")
-        braked = ctx.min_speed is not None and speed < ctx.min_speed - 0.5
-        if braked and slower is not None and p.braking_authority:
-            # below the policy's own speed grid its SLOWER / IDLE / FASTER mean something else
-            # (SLOWER would jump back up to the grid's lowest speed): the shield keeps the speed
-            # target itself until the ego is back in the grid
+        if authority and self.restore_speed is not None:
+            # the shield braked the ego below where the policy had it: the shield keeps the speed
+            # target until it has brought the ego back (the policy's meta-actions are relative
+            # to its own speed grid, and SLOWER or IDLE from here would freeze or jump)
             if name == "SLOWER":
-                return out(slower, "braked: policy SLOWER below its grid",
-                           max(speed - p.brake_step, 0.0))  # fmt: skip
-            if front_now < p.neutral_front and name in ("IDLE", "FASTER"):
-                target = speed + p.resume_step
-                if target < ctx.min_speed:
-                    return out(slower, f"resume: ramp to {target:.1f} m/s", target)
-                return out(slower if name == "IDLE" else policy, "resume: back to the grid")
+                self.restore_speed = None  # the policy itself wants to be slower
+                below_grid = ctx.min_speed is not None and speed < ctx.min_speed - 0.5
+                if below_grid:
+                    return out(slower, "braked: policy SLOWER below its grid", max(speed - p.brake_step, 0.0))
+                return out(policy, "")
             if name in ("IDLE", "FASTER"):
-                return out(slower, "braked: hold speed", speed)
+                if front_now >= p.neutral_front:
+                    return out(slower, "braked: hold speed", speed)
+                target, restore = speed + p.resume_step, self.restore_speed
+                if target >= restore:
+                    self.restore_speed = None
+                    if name == "FASTER":
+                        return out(policy, "")
+                    return out(slower, f"resume: back to {restore:.1f} m/s", restore)
+                return out(slower, f"resume: ramp to {target:.1f} m/s", target)
         if name == "FASTER" and idle is not None:
             if mode == "conservative":
                 return out(idle, "conservative: no acceleration")

@@ -129,24 +129,37 @@ def test_memory_lingers_then_decays():
 
 
 def test_resume_after_brake_when_front_clear():
-    d = ShieldDecider()
     ctx = ActionContext(kind="discrete", names=NAMES, min_speed=20.0)
-    d.decide(1, assess(SLOW_AHEAD), ctx, ego_speed=25.0)
+    d = ShieldDecider()
+    dec = d.decide(1, assess(SLOW_AHEAD), ctx, ego_speed=25.0)
+    assert dec.action == 4 and d.restore_speed == 25.0  # braked from 25 m/s
     # braked to 8 m/s, below the policy's grid [20, 25, 30]; front clear: ramp by resume_step,
     # realised as SLOWER with a speed target (SLOWER alone would jump to 20 m/s)
     dec = d.decide(3, assess(scene([], speed=8.0)), ctx, ego_speed=8.0)
     assert dec.action == 4 and dec.brake_speed == pytest.approx(11.0) and "resume" in dec.reason
     dec = d.decide(1, assess(scene([], speed=18.0)), ctx, ego_speed=18.0)
-    assert dec.action == 4 and dec.brake_speed is None  # 18 + 3 >= 20: SLOWER gives 20 m/s
-    dec = d.decide(3, assess(scene([], speed=18.0)), ctx, ego_speed=18.0)
-    assert dec.action == 3  # FASTER back into the grid
+    assert dec.action == 4 and dec.brake_speed == pytest.approx(21.0)  # IDLE ramps too
+    dec = d.decide(1, assess(scene([], speed=23.0)), ctx, ego_speed=23.0)
+    assert dec.brake_speed == pytest.approx(25.0) and d.restore_speed is None  # back, done
     # the policy's SLOWER below the grid lowers the target instead of jumping up to 20 m/s
+    d = ShieldDecider()
+    d.decide(1, assess(SLOW_AHEAD), ctx, ego_speed=25.0)
     dec = d.decide(4, assess(scene([], speed=12.0)), ctx, ego_speed=12.0)
-    assert dec.action == 4 and dec.brake_speed == pytest.approx(7.0)
-    d2 = ShieldDecider()
+    assert dec.action == 4 and dec.brake_speed == pytest.approx(7.0) and d.restore_speed is None
+    # while the front is still at risk, IDLE / FASTER hold the speed
+    d = ShieldDecider()
+    d.decide(1, assess(SLOW_AHEAD), ctx, ego_speed=25.0)
+    # a car 10 m ahead, 2.5 m to the right, same speed, drifting toward the ego's lane at 1 m/s:
+    # R_0 ~ 0.05, neither closing in nor on a collision course
+    drifting = scene([car(10.0, 6.5, 12.0, vy=-1.0)], speed=12.0)
+    assert ShieldParams().neutral_front <= assess(drifting).sectors[0] < ShieldParams().conservative_front
+    dec = d.decide(3, assess(drifting), ctx, ego_speed=12.0)
+    assert dec.action == 4 and dec.brake_speed == pytest.approx(12.0), dec.reason
+    # in the grid, with no braking to undo: lingering risk blocks FASTER
+    d2 = ShieldDecider(ShieldParams(braking_authority=False))
     d2.decide(1, assess(SLOW_AHEAD), ctx, ego_speed=25.0)
     dec = d2.decide(3, assess(EMPTY), ctx, ego_speed=25.0)
-    assert dec.action == 1  # in the grid: lingering risk blocks FASTER
+    assert dec.action == 1
 
 
 def test_bad_discrete_action():
