@@ -262,3 +262,20 @@ def test_rule_shield_brakes_and_checks_gaps():
     # 15 m ahead: gap 10 m < half of d_rss -> brake
     dec = rdec(scene([car(15.0, 4.0, 25.0)]), 1)
     assert dec.action == 4 and "RSS" in dec.reason
+
+
+def test_emergency_uses_contact_time_not_axis_ttc():
+    from shield.modes import front_threat
+
+    dirs = Directions.for_sectors(8, 67.5)
+    # lead 12 m ahead (bumper gap 7 m) closing at 10 m/s: contact in 0.7 s
+    _, t, _ = front_threat(assess(scene([car(12.0, 4.0, 15.0)])), dirs)
+    assert t == pytest.approx(0.7)
+    # a car crossing 8 m ahead, already past the ego's path and moving away from it: no contact
+    crossing = scene([car(8.0, 1.0, 0.0, vy=-8.0, heading=-math.pi / 2)], speed=10.0)
+    a = assess(crossing)
+    assert a.in_envelope[0]
+    _, t, _ = front_threat(a, dirs)
+    assert t == math.inf
+    dec = decide(crossing, 1, speed=10.0)
+    assert "emergency" not in dec.reason
