@@ -26,7 +26,8 @@ shield:                    # shield.modes.ShieldParams
   lane_change_speed: 3.0   # [m/s] ego lateral speed of the prospective lane-change check
   decay: 0.7               # per-decision decay of the sector memory (risk lingers)
   front_angle: 67.5        # [deg] half-width of the front / rear cones (sectors 7, 0, 1)
-  emergency_ttc: 1.5       # [s] front TTC below which the shield brakes fully (0: off)
+  emergency_ttc: 2.5       # [s] front time to contact below which the shield brakes (0: off)
+  caution_ttc: 4.0         # [s] front time to contact below which the ego never speeds up
   brake_margin: 2.0        # [m/s] braking target below the front object's speed
   brake_step: 5.0          # [m/s] smallest speed drop of a conservative braking target
   emergency_step: 6.0      # [m/s] drop of an emergency target; the largest drop of any target

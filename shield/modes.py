@@ -31,6 +31,10 @@ Discrete meta-actions (gating; names read from the env's action type, never indi
   speed controller does not clip it (a = (target - speed) / 0.6 s).
 * Conservative otherwise: FASTER -> IDLE (no acceleration while risk lingers).
 * Neutral: FASTER -> IDLE while the remembered front risk is >= ``neutral_front``.
+* Caution, any mode: no speeding up (FASTER -> IDLE, no resume ramp) while a front object is
+  less than ``caution_ttc`` from contact. At 1 Hz decisions the CRI of a slow car ahead stays
+  near its co-directional floor (~0.02) until the time to contact is about 3 s, too late to
+  resume toward it.
 * After the shield braked (the braking authority), it keeps the speed target itself until it
   has brought the ego back to the speed it had before, since the policy's meta-actions are
   relative to its own speed grid (from below the grid SLOWER would jump up to the grid's lowest
@@ -103,7 +107,10 @@ class ShieldParams:
             assessment [m/s], >= 0 (0: current risk only).
         decay: Per-decision decay of the sector memory, in [0, 1) (0: no memory).
         front_angle: Half-width of the front (and rear) direction cone [deg], in (0, 90].
-        emergency_ttc: Front TTC below which the shield brakes fully [s]; 0 disables.
+        emergency_ttc: Front time to contact below which the shield brakes [s]; 0 disables.
+        caution_ttc: Front time to contact below which the shield never lets the ego speed up
+            (FASTER -> IDLE, no resume after braking) [s]; 0 disables. The CRI itself is
+            nearly blind there: exp(-TTC) is below 0.02 beyond 4 s.
         brake_margin: Braking target below the front object's speed [m/s], >= 0.
         brake_step: Smallest speed drop of a conservative braking target [m/s], >= 0.
         resume_step: Speed increase per decision when resuming below the policy's speed
@@ -127,7 +134,8 @@ class ShieldParams:
     lane_change_speed: float = 3.0
     decay: float = 0.7
     front_angle: float = 67.5
-    emergency_ttc: float = 1.5
+    emergency_ttc: float = 2.5
+    caution_ttc: float = 4.0
     brake_margin: float = 2.0
     brake_step: float = 5.0
     resume_step: float = 3.0
@@ -142,7 +150,7 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         for name in ("neutral_front", "conservative_front", "neutral_cri", "conservative_cri",
-                     "side_block", "lane_change_speed", "emergency_ttc", "brake_margin",
+                     "side_block", "lane_change_speed", "emergency_ttc", "caution_ttc", "brake_margin",
                      "brake_step", "emergency_step", "resume_step"):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
@@ -452,7 +460,7 @@ class ShieldDecider:
                     return out(slower, "braked: policy SLOWER below its grid", max(speed - p.brake_step, 0.0))
                 return out(policy, "")
             if name in ("IDLE", "FASTER"):
-                if front_now >= p.neutral_front:
+                if front_now >= p.neutral_front or ttc_front < p.caution_ttc:
                     return out(slower, "braked: hold speed", speed)
                 target, restore = speed + p.resume_step, self.restore_speed
                 if target >= restore:
@@ -462,6 +470,8 @@ class ShieldDecider:
                     return out(slower, f"resume: back to {restore:.1f} m/s", restore)
                 return out(slower, f"resume: ramp to {target:.1f} m/s", target)
         if name == "FASTER" and idle is not None:
+            if ttc_front < p.caution_ttc:
+                return out(idle, f"no acceleration: contact in {ttc_front:.1f} s")
             if mode == "conservative":
                 return out(idle, "conservative: no acceleration")
             if mode == "neutral":

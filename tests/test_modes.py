@@ -77,7 +77,7 @@ def test_slow_car_ahead_conservative_brake_target():
 
 
 def test_neutral_blocks_faster_only():
-    p = ShieldParams(neutral_front=0.01, conservative_front=0.9, conservative_cri=2.0)
+    p = ShieldParams(neutral_front=0.01, conservative_front=0.9, conservative_cri=2.0, emergency_ttc=1.0)
     dec = decide(SLOW_AHEAD, 3, params=p)
     assert dec.mode == "neutral" and dec.action == 1 and dec.intervened
     assert decide(SLOW_AHEAD, 4, params=p).action == 4  # SLOWER passes
