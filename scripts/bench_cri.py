@@ -1,6 +1,6 @@
 """Benchmark of the CRI core: single-scene latency and batched throughput.
 
-Prints a table: the median latency of one full assessment (``shield.assess`` on an already
+Prints a table: the median (over blocks of 50 calls) latency of one full assessment (``shield.assess`` on an already
 validated scene) for 1, 10, 50 and 200 objects, in two kinds of scene (highway-like traffic,
 and random headings, where the crossing-envelope branch runs), and the batched throughput
 (objects per second) of ``shield.assess_batch`` for B scenes of 16 objects.
@@ -42,13 +42,16 @@ def make_objects(rng: np.random.Generator, n: int, kind: str) -> Objects:
     )
 
 
-def median_latency(scene: Scene, params: CRIParams, repeats: int) -> float:
-    assess(scene, params)  # warm up
+def median_latency(scene: Scene, params: CRIParams, repeats: int, block: int = 50) -> float:
+    """Median over blocks of ``block`` calls of the mean time per call [s]."""
+    for _ in range(block):
+        assess(scene, params)  # warm up
     times = []
-    for _ in range(repeats):
+    for _ in range(max(repeats // block, 1)):
         t0 = time.perf_counter()
-        assess(scene, params)
-        times.append(time.perf_counter() - t0)
+        for _ in range(block):
+            assess(scene, params)
+        times.append((time.perf_counter() - t0) / block)
     return statistics.median(times)
 
 
