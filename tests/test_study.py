@@ -261,3 +261,10 @@ def test_failing_episode_is_recorded(tmp_path):
     assert _worker(task) == 1
     rows = list(csv.DictReader(open(run / "parts" / "highway_good.csv")))
     assert rows[0]["status"] == "error" and "no policy weights" in rows[0]["error"]
+
+
+def test_evaluate_rejects_unknown_condition(tmp_path):
+    from agents.evaluate import evaluate
+
+    with pytest.raises(ValueError, match="unknown condition 'nope'"):
+        evaluate(tmp_path / "x", build_suite(seeds_per_cell=1)[:1], ["nope"])

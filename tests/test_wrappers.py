@@ -260,3 +260,14 @@ def test_default_provider_on_foreign_env_is_a_clear_error():
     env = CRIObservation(gym.make("CartPole-v1"))
     with pytest.raises(SceneProviderError, match="scene_provider"):
         env.reset(seed=0)
+
+
+def test_subproc_vec_env():
+    venv = make_vec_env("highway-fast-v0", 2, seed=0, shield=True, subproc=True)
+    try:
+        obs = venv.reset()
+        assert obs.shape[0] == 2
+        _, _, _, infos = venv.step(np.array([1, 3]))
+        assert all("cri" in i for i in infos)
+    finally:
+        venv.close()
