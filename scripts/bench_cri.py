@@ -1,9 +1,10 @@
 """Benchmark of the CRI core: single-scene latency and batched throughput.
 
 Prints a table: the median (over blocks of 50 calls) latency of one full assessment
-(``shield.assess`` on an already validated scene) for 1, 10, 50 and 200 objects, in two kinds of scene (highway-like traffic,
-and random headings, where the crossing-envelope branch runs), and the batched throughput
-(objects per second) of ``shield.assess_batch`` for B scenes of 16 objects.
+(``shield.assess`` on an already validated scene) for 1, 10, 50 and 200 objects, in two
+kinds of scene (highway-like traffic, and random headings, where the crossing-envelope
+branch runs), and the batched throughput (objects per second) of ``shield.assess_batch``
+for B scenes of 16 objects.
 
 Usage:
     python scripts/bench_cri.py [--repeats 2000] [--batch 1024] [--ttc-mode paper]
