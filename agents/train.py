@@ -143,7 +143,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(
         cfg.env_id, cfg.n_envs, seed=cfg.seed, subproc=cfg.subproc, config=cfg.cri,
-        env_config=cfg.env_config or None, **variant_flags(cfg.variant),
+        env_config=cfg.env_config or None, cri_info=True, **variant_flags(cfg.variant),
     )  # fmt: skip
 
     ckpts = sorted(ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))

@@ -10,7 +10,7 @@ from typing import Any
 import gymnasium as gym
 
 from shield.config import ShieldConfig, load_shield_config
-from shield.wrappers import CRIObservation, CRIReward, CRIShield
+from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 
 #: Info keys that SB3's Monitor copies into each episode's record (the shield writes them at the
 #: end of every episode).
@@ -44,6 +44,7 @@ def make_env(
     decider: Any = None,
     extended_speeds: bool = False,
     monitor: bool = True,
+    cri_info: bool = False,
     record: bool = False,
     render_mode: str | None = None,
     wrappers: Sequence[Callable[[gym.Env], gym.Env]] = (),
@@ -66,6 +67,8 @@ def make_env(
         extended_speeds: Give the ego's speed grid lower speeds at every reset (the braking
             authority ablation, no CRI decision).
         monitor: Wrap in SB3's Monitor with the shield's episode keys.
+        cri_info: Without the shield, report the CRI in ``info`` anyway (``CRIInfo``), so
+            episode statistics include ``cri_mean``.
         record: Record the ego's speed and position after every simulation step
             (``SimRecorder``, for jerk and distance).
         render_mode: Passed to ``gym.make``.
@@ -99,12 +102,16 @@ def make_env(
         inner_has_state = shield or reward
         env = CRIObservation(env, None if inner_has_state else scene_provider,
                              None if inner_has_state else cfg.cri)  # fmt: skip
+    if cri_info and not shield:
+        inner_has_state = reward or observation
+        env = CRIInfo(env, None if inner_has_state else scene_provider,
+                      None if inner_has_state else cfg.cri)  # fmt: skip
     if record:
         env = SimRecorder(env)
     if monitor:
         from stable_baselines3.common.monitor import Monitor
 
-        keys = MONITOR_KEYS if shield else ()
+        keys = MONITOR_KEYS if shield else (("cri_mean",) if cri_info else ())
         env = Monitor(env, info_keywords=keys)
     if seed is not None:
         env.reset(seed=seed)

@@ -360,3 +360,41 @@ class CRIReward(_CRIWrapper):
         _put(info, "cri_reward_shaping", shaping)
         _put(info, "reward_original", float(reward))
         return obs, float(reward) + shaping, terminated, truncated, info
+
+
+class CRIInfo(_CRIWrapper):
+    """Report the CRI without acting on it: ``info["cri"]`` each step, ``cri_mean`` at the end.
+
+    For monitoring unshielded runs (training logs, evaluation of a plain policy) with the same
+    index the shield uses. Writes nothing that exists already.
+
+    Args:
+        env: The env.
+        scene_provider: Callable env -> Scene (default: highway-env's).
+        cri_params: CRI parameters.
+    """
+
+    def __init__(
+        self, env: gym.Env, scene_provider: SceneProvider | None = None, cri_params: CRIParams | None = None
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, scene_provider=scene_provider, cri_params=cri_params)
+        super().__init__(env, scene_provider, cri_params)
+        self._sum, self._n = 0.0, 0
+
+    def reset(self, **kwargs):
+        """Reset the episode's CRI statistics."""
+        self._sum, self._n = 0.0, 0
+        return self._inner_reset(**kwargs)
+
+    def step(self, action):
+        """Step, and report the CRI of the state the action was taken in."""
+        _, a = self.cri_state.get(self.env)
+        cri = float(a.cri)
+        obs, reward, terminated, truncated, info = self._inner_step(action)
+        self._sum += cri
+        self._n += 1
+        info = dict(info)
+        _put(info, "cri", cri)
+        if terminated or truncated:
+            _put(info, "cri_mean", self._sum / max(self._n, 1))
+        return obs, reward, terminated, truncated, info

@@ -184,6 +184,23 @@ def test_train_tiny_and_resume(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["steps"] >= 96
 
 
+def test_plain_training_logs_safety_scalars(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    cfg = tmp_path / "plain.yaml"
+    cfg.write_text(
+        "name: plain\nenv_id: highway-fast-v0\nvariant: plain\nseed: 1\ntotal_timesteps: 96\n"
+        "checkpoint_every: 96\nppo: {n_steps: 48, batch_size: 16, n_epochs: 1, net_arch: [16]}\n"
+    )
+    out = tmp_path / "run"
+    r = cli("train", str(cfg), "--out", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr[-2000:]
+    ea = EventAccumulator(str(next((out / "tb").iterdir())))
+    ea.Reload()
+    tags = ea.Tags()["scalars"]
+    assert "safety/collision_rate" in tags and "safety/cri_mean" in tags
+
+
 def test_train_config_rejects_unknown_keys(tmp_path):
     from agents.train import load_train_config
     from shield.config import ConfigError

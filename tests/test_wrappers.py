@@ -271,3 +271,18 @@ def test_subproc_vec_env():
         assert all("cri" in i for i in infos)
     finally:
         venv.close()
+
+
+def test_cri_info_reports_without_acting():
+    from shield.wrappers import CRIInfo
+
+    env = CRIInfo(gym.make("highway-fast-v0"))
+    check_env(env, skip_render_check=True)
+    plain = gym.make("highway-fast-v0")
+    o1, _ = env.reset(seed=3)
+    o2, _ = plain.reset(seed=3)
+    for _ in range(3):
+        o1, r1, *_, info = env.step(3)
+        o2, r2, *_ = plain.step(3)
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2 and 0 <= info["cri"]
