@@ -33,6 +33,7 @@ shield:                    # shield.modes.ShieldParams
   emergency_step: 6.0      # [m/s] drop of an emergency target; the largest drop of any target
   resume_step: 3.0         # [m/s] speed ramp per decision when resuming below the policy's grid
   braking_authority: true  # may brake below the policy's own speed range
+  ramp_targets: true       # approach non-emergency speed targets gradually over the step
   conservative_brake: 0.5  # continuous: minimum braking when conservative and front at risk
   throttle_cap: {aggressive: 1.0, neutral: 0.5, conservative: 0.0}   # continuous
   brake_gain: {aggressive: 1.0, neutral: 1.2, conservative: 1.5}     # continuous

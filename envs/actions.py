@@ -78,7 +78,7 @@ class GenericActions:
             f"spaces, got {space}"
         )
 
-    def brake(self, env: Any, target_speed: float) -> Callable[[], None] | None:
+    def brake(self, env: Any, target_speed: float, ramp: bool = False) -> Callable[[], None] | None:
         """No braking authority for a generic env."""
         return None
 
@@ -128,17 +128,42 @@ class HighwayActions(GenericActions):
             )
         raise ActionAdapterError(f"unsupported highway-env action type {type(at).__name__}")
 
-    def brake(self, env: Any, target_speed: float) -> Callable[[], None] | None:
-        """Let the shield's SLOWER track ``target_speed`` for the coming step."""
-        ego = getattr(env.unwrapped, "vehicle", None)
+    def brake(self, env: Any, target_speed: float, ramp: bool = False) -> Callable[[], None] | None:
+        """Let the shield's SLOWER track ``target_speed`` for the coming step.
+
+        With ``ramp`` the tracked target moves from the ego's current speed to ``target_speed``
+        in equal parts over the step's simulation frames (the road's ``act`` is hooked for the
+        step), so the acceleration builds up instead of jumping.
+        """
+        u = env.unwrapped
+        ego = getattr(u, "vehicle", None)
         speeds = getattr(ego, "target_speeds", None)
         if speeds is None or not hasattr(ego, "speed_to_index"):
             return None
         original = np.array(speeds, dtype=float)
         target = max(float(target_speed), 0.0)
         ego.target_speeds = np.array([target, max(float(original.max()), target + 1.0)])
+        road = u.road
+        hooked = False
+        if ramp:
+            cfg = getattr(u, "config", {})
+            frames = max(int(cfg.get("simulation_frequency", 15) // cfg.get("policy_frequency", 1)), 1)
+            start = float(ego.speed)
+            road_act = type(road).act.__get__(road)
+            count = [0]
+
+            def act() -> None:
+                count[0] = min(count[0] + 1, frames)
+                ego.target_speed = start + (target - start) * count[0] / frames
+                road_act()
+
+            road.act = act
+            hooked = True
 
         def restore() -> None:
+            if hooked and "act" in road.__dict__:
+                del road.act
+            ego.target_speed = target
             ego.target_speeds = original
             ego.speed_index = int(ego.speed_to_index(ego.target_speed))
 

@@ -60,7 +60,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -119,6 +119,8 @@ class ShieldParams:
             any braking target [m/s], >= 0.
         braking_authority: Whether the shield may set braking targets below the policy's own
             speed range (discrete actions; the env adapter must support it).
+        ramp_targets: Let the env adapter approach a non-emergency speed target gradually over
+            the step instead of at once (smoother; highway-env's controller is a plain P-law).
         conservative_brake: Minimum normalised braking in conservative mode with the front at
             risk (continuous actions), in [0, 1].
         throttle_cap: Per-mode cap on normalised throttle, in [0, 1].
@@ -141,6 +143,7 @@ class ShieldParams:
     resume_step: float = 3.0
     emergency_step: float = 6.0
     braking_authority: bool = True
+    ramp_targets: bool = True
     conservative_brake: float = 0.5
     throttle_cap: dict = field(
         default_factory=lambda: {"aggressive": 1.0, "neutral": 0.5, "conservative": 0.0}
@@ -275,6 +278,8 @@ class Decision:
             unavailable lane change as IDLE).
         reason: Why, in a few words ("" when not intervening).
         brake_speed: Braking target [m/s] for the env's braking authority, or None.
+        ramp: Whether the env adapter may approach ``brake_speed`` gradually over the step
+            (``ShieldParams.ramp_targets``, never for an emergency).
     """
 
     action: Any
@@ -282,6 +287,7 @@ class Decision:
     intervened: bool
     reason: str
     brake_speed: float | None = None
+    ramp: bool = False
 
 
 class ModeSelector:
@@ -425,6 +431,7 @@ class ShieldDecider:
                 act != policy or brake is not None,
                 reason if (act != policy or brake is not None) else "",
                 brake,
+                p.ramp_targets and brake is not None,
             )
 
         floor = max(speed - p.emergency_step, 0.0)
@@ -436,7 +443,7 @@ class ShieldDecider:
             return out(slower, reason, target if authority else None)
 
         if slower is not None and p.emergency_ttc > 0 and ttc_front < p.emergency_ttc:
-            return brake(f"emergency: contact in {ttc_front:.2f} s", floor)
+            return replace(brake(f"emergency: contact in {ttc_front:.2f} s", floor), ramp=False)
         closing = v_front is not None and v_front < 0.0
         front_at_risk = front_now >= p.conservative_front or (closing and front_now >= p.neutral_front)
         if mode == "conservative" and front_at_risk and slower is not None:

@@ -248,7 +248,7 @@ class CRIShield(_CRIWrapper):
             applied = type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
         restore = None
         if decision.brake_speed is not None:
-            restore = self.actions.brake(self.env, decision.brake_speed)
+            restore = self.actions.brake(self.env, decision.brake_speed, ramp=decision.ramp)
         try:
             obs, reward, terminated, truncated, info = self._inner_step(applied)
         finally:

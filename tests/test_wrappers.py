@@ -286,3 +286,21 @@ def test_cri_info_reports_without_acting():
         o2, r2, *_ = plain.step(3)
         np.testing.assert_array_equal(o1, o2)
         assert r1 == r2 and 0 <= info["cri"]
+
+
+def test_ramped_braking_target_is_smoother():
+    from envs.actions import HighwayActions
+
+    def decel_profile(ramp):
+        env = make_env("highway-fast-v0", monitor=False, record=True)
+        env.reset(seed=0)
+        ego = env.unwrapped.vehicle
+        restore = HighwayActions().brake(env.unwrapped, ego.speed - 6.0, ramp=ramp)
+        slower = next(i for i, n in env.unwrapped.action_type.actions.items() if n == "SLOWER")
+        env.step(slower)
+        restore()
+        assert ego.target_speed == pytest.approx(25.0 - 6.0)
+        v = np.array(env.speeds)
+        return np.abs(np.diff(v, 2)).max()
+
+    assert decel_profile(True) < decel_profile(False)
