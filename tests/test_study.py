@@ -221,7 +221,9 @@ def test_shipped_configs_load():
     from agents.train import load_train_config
     from shield.config import load_shield_config
 
-    load_shield_config(ROOT / "configs" / "shield.yaml")
+    for f in sorted((ROOT / "configs").glob("shield*.yaml")):
+        load_shield_config(f)
+    assert not load_shield_config(ROOT / "configs" / "shield_no_ramp.yaml").shield.ramp_targets
     for f in sorted((ROOT / "configs").glob("train_*.yaml")):
         cfg = load_train_config(f)
         assert cfg.name == f.stem.replace("train_", "ppo_")
