@@ -287,3 +287,12 @@ def test_evaluate_rejects_unknown_condition(tmp_path):
 
     with pytest.raises(ValueError, match="unknown condition 'nope'"):
         evaluate(tmp_path / "x", build_suite(seeds_per_cell=1)[:1], ["nope"])
+
+
+def test_cli_bad_input_is_one_clear_line(tmp_path):
+    r = cli("evaluate", "--families", "moon", "--run-dir", str(tmp_path / "x"), "--no-progress")
+    assert r.returncode == 2 and "unknown family 'moon'" in r.stderr and "Traceback" not in r.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nvariant: sideways\n")
+    r = cli("train", str(bad))
+    assert r.returncode == 2 and "variant" in r.stderr and "Traceback" not in r.stderr
