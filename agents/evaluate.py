@@ -135,7 +135,7 @@ def run_episode(scn, cond: Condition, policy, shield_cfg, trace: bool = False) -
     """Run one (scenario, condition) episode; returns its row and, if asked, its trace."""
     import numpy as np
 
-    from agents.metrics import episode_metrics
+    from agents.metrics import episode_metrics, path_length
     from envs.factory import make_env
     from envs.perception import DegradedPerception, perceived_scene
     from envs.suite import FAMILIES
@@ -185,8 +185,6 @@ def run_episode(scn, cond: Condition, policy, shield_cfg, trace: bool = False) -
         if steps > 500:
             raise RuntimeError("episode did not end within 500 steps")
     veh, static = _collision_kind(env)
-    from agents.metrics import path_length
-
     dist = path_length(recorder.positions)
     completion = _completion(env, fam, start_x, dist, terminated, bool(veh or static))
     m = episode_metrics(speeds=recorder.speeds, positions=recorder.positions, dt=recorder.dt,

@@ -92,20 +92,16 @@ def make_env(
         env = w(env)
     if extended_speeds:
         env = ExtendedSpeedsWrapper(env)
+    # stacked CRI wrappers share the innermost one's state; passing the same provider and
+    # parameters to each is accepted (only a different one is an error)
     if shield:
         env = CRIShield(env, cfg.shield, scene_provider, cfg.cri, action_adapter, decider)
     if reward:
-        env = CRIReward(env, cfg.reward.k, cfg.reward.form, cfg.reward.gamma,
-                        scene_provider=None if shield else scene_provider,
-                        cri_params=None if shield else cfg.cri)  # fmt: skip
+        env = CRIReward(env, cfg.reward.k, cfg.reward.form, cfg.reward.gamma, scene_provider, cfg.cri)
     if observation:
-        inner_has_state = shield or reward
-        env = CRIObservation(env, None if inner_has_state else scene_provider,
-                             None if inner_has_state else cfg.cri)  # fmt: skip
+        env = CRIObservation(env, scene_provider, cfg.cri)
     if cri_info and not shield:
-        inner_has_state = reward or observation
-        env = CRIInfo(env, None if inner_has_state else scene_provider,
-                      None if inner_has_state else cfg.cri)  # fmt: skip
+        env = CRIInfo(env, scene_provider, cfg.cri)
     if record:
         env = SimRecorder(env)
     if monitor:
