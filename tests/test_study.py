@@ -164,15 +164,22 @@ def cli(*args, timeout=600):
     return r
 
 
-def test_train_tiny_and_resume(tmp_path):
-    cfg = tmp_path / "tiny.yaml"
+def train_tiny(tmp_path, variant, seed, steps, n_steps):
+    """Write a tiny training config and train it; returns (config path, run dir)."""
+    cfg = tmp_path / f"{variant}.yaml"
     cfg.write_text(
-        "name: tiny\nenv_id: highway-fast-v0\nvariant: shield\nseed: 3\ntotal_timesteps: 64\n"
-        "checkpoint_every: 32\nppo: {n_steps: 32, batch_size: 16, n_epochs: 1, net_arch: [16]}\n"
+        f"name: {variant}\nenv_id: highway-fast-v0\nvariant: {variant}\nseed: {seed}\n"
+        f"total_timesteps: {steps}\ncheckpoint_every: {n_steps}\n"
+        f"ppo: {{n_steps: {n_steps}, batch_size: 16, n_epochs: 1, net_arch: [16]}}\n"
     )
     out = tmp_path / "run"
     r = cli("train", str(cfg), "--out", str(out), "--no-progress")
     assert r.returncode == 0, r.stderr[-2000:]
+    return cfg, out
+
+
+def test_train_tiny_and_resume(tmp_path):
+    cfg, out = train_tiny(tmp_path, "shield", seed=3, steps=64, n_steps=32)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["steps"] >= 64 and manifest["variant"] == "shield" and manifest["seed"] == 3
     assert (out / "policy.pth").exists()
@@ -187,14 +194,7 @@ def test_train_tiny_and_resume(tmp_path):
 def test_plain_training_logs_safety_scalars(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    cfg = tmp_path / "plain.yaml"
-    cfg.write_text(
-        "name: plain\nenv_id: highway-fast-v0\nvariant: plain\nseed: 1\ntotal_timesteps: 96\n"
-        "checkpoint_every: 96\nppo: {n_steps: 48, batch_size: 16, n_epochs: 1, net_arch: [16]}\n"
-    )
-    out = tmp_path / "run"
-    r = cli("train", str(cfg), "--out", str(out), "--no-progress")
-    assert r.returncode == 0, r.stderr[-2000:]
+    _, out = train_tiny(tmp_path, "plain", seed=1, steps=96, n_steps=48)
     ea = EventAccumulator(str(next((out / "tb").iterdir())))
     ea.Reload()
     tags = ea.Tags()["scalars"]
