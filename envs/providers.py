@@ -99,10 +99,16 @@ def highway_scene(env: Any, objects: list | None = None) -> Scene:
         vx, vy = speed * np.cos(heading), speed * np.sin(heading)
         length = np.array([getattr(o, "LENGTH", 5.0) for o in others], dtype=float)
         width = np.array([getattr(o, "WIDTH", 2.0) for o in others], dtype=float)
-        objects = Objects(pos[:, 0], pos[:, 1], heading, vx, vy, length, width)
+        # ids: stable per road user while it exists (a perceived copy carries its original's),
+        # so that the shield can follow objects from one control tick to the next
+        ids = tuple(id(getattr(o, "_real", o)) for o in others)
+        objects = Objects(pos[:, 0], pos[:, 1], heading, vx, vy, length, width, ids)
     else:
         objects = Objects.empty()
-    # ids: the order of road.vehicles (without the ego), then the obstacles
+    cfg = getattr(u, "config", None) or {}
+    frames = getattr(u, "steps", None)
+    sim_hz = cfg.get("simulation_frequency") if isinstance(cfg, dict) else None
+    time = float(frames) / float(sim_hz) if frames is not None and sim_hz else None
     return Scene(
         ego=Ego(
             x=float(ego.position[0]),
@@ -114,4 +120,5 @@ def highway_scene(env: Any, objects: list | None = None) -> Scene:
         ),
         road=Road(speed_limit=float(speed_limit), lanes=lanes, lane_width=lane_width),
         objects=objects,
+        time=time,
     )

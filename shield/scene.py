@@ -196,13 +196,24 @@ class Objects:
 
 @dataclass(frozen=True)
 class Scene:
-    """One scene: the ego, its objects and its road."""
+    """One scene: the ego, its objects and its road.
+
+    Attributes:
+        ego: The ego vehicle.
+        road: The road at the ego.
+        objects: The other road users.
+        time: When the scene was observed [s] (any fixed origin), or None when the provider
+            does not know; the shield's object permanence and rate limits use it.
+    """
 
     ego: Ego
     road: Road
     objects: Objects = field(default_factory=Objects.empty)
+    time: float | None = None
 
     def __post_init__(self) -> None:
+        if self.time is not None:
+            object.__setattr__(self, "time", _finite("time", self.time))
         if not isinstance(self.ego, Ego):
             raise SceneError("ego", f"must be an Ego, got {type(self.ego).__name__}")
         if not isinstance(self.road, Road):
