@@ -1,19 +1,41 @@
-"""Gymnasium wrappers: CRIObservation, CRIShield, CRIReward (the only gymnasium code in shield/).
+"""Gymnasium wrappers: CRIObservation, CRIShield, CRIReward, CRIInfo (the only gymnasium code in shield/).
 
 They are thin: each reads the one assessment of the current step from a shared
 :class:`CRIState` (the innermost CRI wrapper owns it and refreshes it after every env step or
-reset), so stacking the three computes the CRI once per step.
+reset), so stacking them computes the CRI once per step.
 
-Info keys written by :class:`CRIShield` (an existing key is never overwritten):
-``cri`` (CRI_final of the scene the decision saw), ``cri_sectors``, ``cri_dominant_sector``,
-``cri_mode``, ``shield_intervened``, ``shield_reason``, ``action_original``, ``action_applied``,
-``cost`` (= ``cri``, for safe-RL code that reads ``info["cost"]``), and at the end of an episode
-``cri_mean``, ``intervention_rate``, ``mode_share_<mode>``.
+Configuration: every wrapper takes ``config=`` (a :class:`~shield.config.ShieldConfig`, a YAML
+path such as ``configs/shield.yaml``, or a mapping with the YAML's sections ``cri`` /
+``shield`` / ``reward``) and ``cri_params=`` as a :class:`~shield.params.CRIParams` or a plain
+mapping of its fields (see :func:`shield.config.resolve_config`). A wrapper stacked on another
+CRI wrapper without ``config`` or ``cri_params`` uses the inner one's CRI parameters; given
+ones must agree with them. The constructor arguments are recorded
+(``gymnasium.utils.RecordConstructorArgs``), so ``gym.make(env.spec)`` rebuilds a stack.
+
+Safe-RL costs (Safety-Gymnasium / OmniSafe convention), written by the innermost CRI wrapper
+of a stack once per step, never over a key the env already wrote:
+
+* ``info["cost"]``: CRI_final of the state reached by the step (the post-step state, the one
+  ``CRIReward`` shapes with) [-], in [0, ``CRIParams.cri_final_bound``] (2.13 with the
+  defaults; a single risky object gives at most 1).
+* ``info["cost_collision"]``: 1.0 on a step that ends in a collision, else 0.0 (the
+  indicator convention). Collision: highway-env's ``env.unwrapped.vehicle.crashed``; for other
+  envs ``info["crashed"]`` (the hook: an env reports its collisions there, or writes
+  ``cost_collision`` itself).
+* At the end of an episode ``episode_cost`` and ``episode_cost_collision``: the two summed over
+  the episode.
+
+Other info keys written by :class:`CRIShield`: ``cri`` (CRI_final of the scene the decision
+saw), ``cri_sectors``, ``cri_dominant_sector``, ``cri_mode``, ``shield_intervened``,
+``shield_reason``, ``action_original``, ``action_applied``, and at the end of an episode
+``cri_mean``, ``cri_max``, ``intervention_rate``, ``mode_share_<mode>``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -21,11 +43,16 @@ import numpy as np
 from gymnasium import spaces
 
 from .assess import Assessment, assess
-from .modes import MODES, ShieldDecider, ShieldParams
+from .chain import find_wrapper
+from .config import RewardParams, ShieldConfig, resolve_config
+from .episode import EpisodeStats
+from .modes import ShieldDecider, ShieldParams
 from .params import CRIParams
 from .scene import Scene
 
 SceneProvider = Callable[[Any], Scene]
+ConfigLike = ShieldConfig | str | os.PathLike | Mapping[str, Any] | None
+CRIParamsLike = CRIParams | Mapping[str, Any] | None
 
 
 def _default_provider() -> SceneProvider:
@@ -63,28 +90,45 @@ class CRIState:
 
 
 class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """Finds or creates the shared :class:`CRIState`."""
+    """Resolves the config, finds or creates the shared :class:`CRIState`, writes the costs.
+
+    Subclasses record their constructor arguments first, then call this ``__init__``. The
+    resolved settings are in ``self.config`` (a :class:`ShieldConfig` whose ``cri`` section is
+    the shared state's parameters).
+    """
 
     def __init__(
-        self, env: gym.Env, scene_provider: SceneProvider | None, cri_params: CRIParams | None
+        self,
+        env: gym.Env,
+        scene_provider: SceneProvider | None = None,
+        cri_params: CRIParamsLike = None,
+        *,
+        config: ConfigLike = None,
+        shield_params: ShieldParams | Mapping[str, Any] | None = None,
+        reward_params: RewardParams | Mapping[str, Any] | None = None,
     ) -> None:
         if not isinstance(env, gym.Env):
             raise TypeError(f"expected a gymnasium.Env, got {type(env).__name__}")
         if scene_provider is not None and not callable(scene_provider):
             raise TypeError(f"scene_provider must be callable env -> Scene, got {scene_provider!r}")
-        if cri_params is not None and not isinstance(cri_params, CRIParams):
-            raise TypeError(f"cri_params must be CRIParams, got {type(cri_params).__name__}")
+        cfg = resolve_config(
+            config, cri_params=cri_params, shield_params=shield_params, reward_params=reward_params
+        )
+        explicit_cri = config is not None or cri_params is not None
         inner = _find_state(env)
         super().__init__(env)
         if inner is not None:
             if scene_provider is not None and scene_provider is not inner.provider:
                 raise ValueError("stacked CRI wrappers must share one scene provider")
-            if cri_params is not None and cri_params != inner.params:
+            if explicit_cri and cfg.cri != inner.params:
                 raise ValueError("stacked CRI wrappers must share one CRIParams")
             self.cri_state, self._owner = inner, False
         else:
-            self.cri_state = CRIState(scene_provider or _default_provider(), cri_params or CRIParams())
+            self.cri_state = CRIState(scene_provider or _default_provider(), cfg.cri)
             self._owner = True
+        self.config = replace(cfg, cri=self.cri_state.params)
+        self._cost_sum = 0.0
+        self._collision_sum = 0.0
 
     def _inner_step(self, action):
         out = self.env.step(action)
@@ -96,16 +140,51 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         out = self.env.reset(**kwargs)
         if self._owner:
             self.cri_state.invalidate()
+            self._cost_sum = 0.0
+            self._collision_sum = 0.0
         return out
+
+    def _collided(self, info: Mapping[str, Any]) -> bool:
+        """Whether the step just taken ended in a collision.
+
+        highway-env: ``env.unwrapped.vehicle.crashed``; any other env: ``info["crashed"]``
+        (False when absent). Override in a subclass for another convention.
+        """
+        crashed = getattr(getattr(self.env.unwrapped, "vehicle", None), "crashed", None)
+        if isinstance(crashed, bool | np.bool_):
+            return bool(crashed)
+        return bool(info.get("crashed", False))
+
+    def _write_safety_info(self, info: dict, done: bool) -> None:
+        """Write the safe-RL costs of the step just taken into ``info`` (in place).
+
+        Only the innermost CRI wrapper (the state's owner) writes, so each is written once per
+        step; an existing key is never overwritten. Call it after the env step, with ``info``
+        already copied to a dict.
+
+        Args:
+            info: The step's info dict.
+            done: Whether the episode ended (terminated or truncated) with this step.
+        """
+        if not self._owner:
+            return
+        _, a = self.cri_state.get(self.env)
+        _put(info, "cost", float(a.cri))
+        _put(info, "cost_collision", 1.0 if self._collided(info) else 0.0)
+        self._cost_sum += float(info["cost"]) if _is_number(info["cost"]) else 0.0
+        self._collision_sum += float(info["cost_collision"]) if _is_number(info["cost_collision"]) else 0.0
+        if done:
+            _put(info, "episode_cost", self._cost_sum)
+            _put(info, "episode_cost_collision", self._collision_sum)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float | np.number) and not isinstance(v, bool) and np.isfinite(v)
 
 
 def _find_state(env: gym.Env) -> CRIState | None:
-    e = env
-    while isinstance(e, gym.Wrapper):
-        if isinstance(e, _CRIWrapper):
-            return e.cri_state
-        e = e.env
-    return None
+    w = find_wrapper(env, _CRIWrapper)
+    return None if w is None else w.cri_state
 
 
 def _put(info: dict, key: str, value: Any) -> None:
@@ -124,16 +203,18 @@ class CRIObservation(_CRIWrapper):
     Args:
         env: The env (Box observation space).
         scene_provider: Callable env -> Scene (default: highway-env's).
-        cri_params: CRI parameters.
+        cri_params: CRI parameters (``CRIParams`` or a mapping of its fields).
         direction: ``"cossin"`` or ``"onehot"``.
+        config: A ``ShieldConfig``, a YAML path or a mapping (its ``cri`` section is used).
     """
 
     def __init__(
         self,
         env: gym.Env,
         scene_provider: SceneProvider | None = None,
-        cri_params: CRIParams | None = None,
+        cri_params: CRIParamsLike = None,
         direction: str = "cossin",
+        config: ConfigLike = None,
     ) -> None:
         space = env.observation_space
         if not isinstance(space, spaces.Box):
@@ -144,9 +225,9 @@ class CRIObservation(_CRIWrapper):
         if direction not in ("cossin", "onehot"):
             raise ValueError(f"direction must be 'cossin' or 'onehot', got {direction!r}")
         gym.utils.RecordConstructorArgs.__init__(
-            self, scene_provider=scene_provider, cri_params=cri_params, direction=direction
+            self, scene_provider=scene_provider, cri_params=cri_params, direction=direction, config=config
         )
-        super().__init__(env, scene_provider, cri_params)
+        super().__init__(env, scene_provider, cri_params, config=config)
         self.direction = direction
         n = self.cri_state.params.n_sectors
         k = 2 if direction == "cossin" else n
@@ -185,9 +266,12 @@ class CRIObservation(_CRIWrapper):
         return self._extend(obs), info
 
     def step(self, action):
-        """Step and extend the observation."""
+        """Step and extend the observation; write the safe-RL costs."""
         obs, reward, terminated, truncated, info = self._inner_step(action)
-        return self._extend(obs), reward, terminated, truncated, info
+        obs = self._extend(obs)
+        info = dict(info)
+        self._write_safety_info(info, terminated or truncated)
+        return obs, reward, terminated, truncated, info
 
 
 class CRIShield(_CRIWrapper):
@@ -272,24 +356,8 @@ class CRIShield(_CRIWrapper):
         return obs, reward, terminated, truncated, info
 
 
-class _EpisodeStats:
-    def __init__(self) -> None:
-        self.n = 0
-        self.cri = 0.0
-        self.interventions = 0
-        self.modes = dict.fromkeys(MODES, 0)
-
-    def add(self, cri: float, intervened: bool, mode: str) -> None:
-        self.n += 1
-        self.cri += cri
-        self.interventions += int(intervened)
-        self.modes[mode] = self.modes.get(mode, 0) + 1
-
-    def summary(self) -> dict[str, float]:
-        n = max(self.n, 1)
-        out = {"cri_mean": self.cri / n, "intervention_rate": self.interventions / n}
-        out.update({f"mode_share_{m}": c / n for m, c in self.modes.items()})
-        return out
+#: The episode accumulator (shared with the training callback and the study).
+_EpisodeStats = EpisodeStats
 
 
 class CRIReward(_CRIWrapper):
@@ -303,13 +371,18 @@ class CRIReward(_CRIWrapper):
     * ``"bonus"`` (recommended for highway-env, whose docs warn that negative rewards teach
       agents to end episodes early): r + k * (1 - min(CRI(s'), 1)), never negative.
 
+    ``k``, ``form`` and ``gamma`` given here override ``reward_params``, which overrides the
+    config's ``reward`` section (default :class:`~shield.config.RewardParams`: 0.5, bonus, 0.99).
+
     Args:
         env: The env.
         k: Shaping weight, >= 0.
         form: ``"penalty"``, ``"potential"`` or ``"bonus"``.
         gamma: Discount of the potential form, in [0, 1].
         scene_provider: Callable env -> Scene.
-        cri_params: CRI parameters.
+        cri_params: CRI parameters (``CRIParams`` or a mapping of its fields).
+        config: A ``ShieldConfig``, a YAML path or a mapping (``cri`` and ``reward`` are used).
+        reward_params: ``RewardParams`` or a mapping of its fields.
     """
 
     FORMS = ("penalty", "potential", "bonus")
@@ -317,23 +390,23 @@ class CRIReward(_CRIWrapper):
     def __init__(
         self,
         env: gym.Env,
-        k: float = 0.5,
-        form: str = "bonus",
-        gamma: float = 0.99,
+        k: float | None = None,
+        form: str | None = None,
+        gamma: float | None = None,
         scene_provider: SceneProvider | None = None,
-        cri_params: CRIParams | None = None,
+        cri_params: CRIParamsLike = None,
+        config: ConfigLike = None,
+        reward_params: RewardParams | Mapping[str, Any] | None = None,
     ) -> None:
-        if form not in self.FORMS:
-            raise ValueError(f"form must be one of {self.FORMS}, got {form!r}")
-        if not (isinstance(k, int | float) and np.isfinite(k) and k >= 0):
-            raise ValueError(f"k must be a finite number >= 0, got {k!r}")
-        if not (isinstance(gamma, int | float) and 0.0 <= gamma <= 1.0):
-            raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
+        explicit = {n: v for n, v in (("k", k), ("form", form), ("gamma", gamma)) if v is not None}
+        reward = resolve_config(resolve_config(config, reward_params=reward_params), reward_params=explicit)
         gym.utils.RecordConstructorArgs.__init__(
-            self, k=k, form=form, gamma=gamma, scene_provider=scene_provider, cri_params=cri_params
-        )
-        super().__init__(env, scene_provider, cri_params)
-        self.k, self.form, self.gamma = float(k), form, float(gamma)
+            self, k=k, form=form, gamma=gamma, scene_provider=scene_provider, cri_params=cri_params,
+            config=config, reward_params=reward_params,
+        )  # fmt: skip
+        super().__init__(env, scene_provider, cri_params, config=config, reward_params=reward.reward)
+        r = self.config.reward
+        self.k, self.form, self.gamma = float(r.k), r.form, float(r.gamma)
         self._phi = 0.0
 
     def reset(self, **kwargs):
@@ -344,7 +417,7 @@ class CRIReward(_CRIWrapper):
         return obs, info
 
     def step(self, action):
-        """Step and shape the reward."""
+        """Step and shape the reward; write the safe-RL costs."""
         obs, reward, terminated, truncated, info = self._inner_step(action)
         _, a = self.cri_state.get(self.env)
         cri = float(a.cri)
@@ -359,6 +432,7 @@ class CRIReward(_CRIWrapper):
         info = dict(info)
         _put(info, "cri_reward_shaping", shaping)
         _put(info, "reward_original", float(reward))
+        self._write_safety_info(info, terminated or truncated)
         return obs, float(reward) + shaping, terminated, truncated, info
 
 
@@ -366,24 +440,34 @@ class CRIInfo(_CRIWrapper):
     """Report the CRI without acting on it: ``info["cri"]`` each step, ``cri_mean`` at the end.
 
     For monitoring unshielded runs (training logs, evaluation of a plain policy) with the same
-    index the shield uses. Writes nothing that exists already.
+    index the shield uses: ``info["cri"]`` is the CRI of the state the action was taken in (as
+    the shield's), the episode's ``cri_mean`` and ``cri_max`` come at its end, and the safe-RL
+    costs (module docstring) are written as by every CRI wrapper. Writes nothing that exists
+    already.
 
     Args:
         env: The env.
         scene_provider: Callable env -> Scene (default: highway-env's).
-        cri_params: CRI parameters.
+        cri_params: CRI parameters (``CRIParams`` or a mapping of its fields).
+        config: A ``ShieldConfig``, a YAML path or a mapping (its ``cri`` section is used).
     """
 
     def __init__(
-        self, env: gym.Env, scene_provider: SceneProvider | None = None, cri_params: CRIParams | None = None
+        self,
+        env: gym.Env,
+        scene_provider: SceneProvider | None = None,
+        cri_params: CRIParamsLike = None,
+        config: ConfigLike = None,
     ) -> None:
-        gym.utils.RecordConstructorArgs.__init__(self, scene_provider=scene_provider, cri_params=cri_params)
-        super().__init__(env, scene_provider, cri_params)
-        self._sum, self._n = 0.0, 0
+        gym.utils.RecordConstructorArgs.__init__(
+            self, scene_provider=scene_provider, cri_params=cri_params, config=config
+        )
+        super().__init__(env, scene_provider, cri_params, config=config)
+        self._stats = EpisodeStats()
 
     def reset(self, **kwargs):
         """Reset the episode's CRI statistics."""
-        self._sum, self._n = 0.0, 0
+        self._stats = EpisodeStats()
         return self._inner_reset(**kwargs)
 
     def step(self, action):
@@ -391,10 +475,11 @@ class CRIInfo(_CRIWrapper):
         _, a = self.cri_state.get(self.env)
         cri = float(a.cri)
         obs, reward, terminated, truncated, info = self._inner_step(action)
-        self._sum += cri
-        self._n += 1
+        self._stats.add(cri)
         info = dict(info)
         _put(info, "cri", cri)
+        self._write_safety_info(info, terminated or truncated)
         if terminated or truncated:
-            _put(info, "cri_mean", self._sum / max(self._n, 1))
+            for k, v in self._stats.summary().items():
+                _put(info, k, v)
         return obs, reward, terminated, truncated, info
