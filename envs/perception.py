@@ -145,12 +145,9 @@ class DegradedPerception(gym.Wrapper):
 
 def find_perception(env: Any) -> DegradedPerception | None:
     """The :class:`DegradedPerception` wrapper in ``env``'s chain, if any."""
-    e = env
-    while e is not None:
-        if isinstance(e, DegradedPerception):
-            return e
-        e = getattr(e, "env", None)
-    return None
+    from shield.chain import find_wrapper
+
+    return find_wrapper(env, DegradedPerception)
 
 
 def perceived_scene(env: Any) -> Scene:
