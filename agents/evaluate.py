@@ -136,12 +136,13 @@ def run_episode(scn, cond: Condition, policy, shield_cfg, trace: bool = False) -
     import numpy as np
 
     from agents.metrics import episode_metrics, path_length
-    from envs.factory import make_env
+    from envs.factory import SimRecorder, StackSpec, make_env
     from envs.perception import DegradedPerception, perceived_scene
     from envs.suite import FAMILIES
     from shield import assess
+    from shield.chain import find_wrapper
     from shield.config import ShieldConfig
-    from shield.rules import RuleShield
+    from shield.episode import EpisodeStats
 
     fam = FAMILIES[scn.family]
     cfg = ShieldConfig(cri=shield_cfg.cri.replace(ttc_mode=cond.ttc_mode), shield=shield_cfg.shield,
@@ -149,26 +150,18 @@ def run_episode(scn, cond: Condition, policy, shield_cfg, trace: bool = False) -
     t0 = time.time()
     env = make_env(
         fam.env_id,
-        observation=cond.observation,
-        shield=cond.shield is not None,
+        StackSpec.from_condition(cond),
         config=cfg,
         env_config=fam.env_config or None,
         max_episode_steps=fam.max_episode_steps,
         scene_provider=perceived_scene,
-        decider=RuleShield() if cond.shield == "rule" else None,
-        extended_speeds=cond.extended_speeds,
-        monitor=False,
-        record=True,
         wrappers=[lambda e: DegradedPerception(e, scn.visibility, seed=scn.seed)],
     )
-    recorder = env
-    while not hasattr(recorder, "speeds"):
-        recorder = recorder.env
+    recorder = find_wrapper(env, SimRecorder)
     obs, _ = env.reset(seed=scn.seed)
     start_x = float(env.unwrapped.vehicle.position[0])
     passive_params = cfg.cri.replace(ttc_mode="paper")
-    cris, intervened, modes, steps = [], 0, {}, 0
-    mode_trace = []
+    stats, cris, mode_trace, steps = EpisodeStats(), [], [], 0
     terminated = truncated = False
     while not (terminated or truncated):
         cris.append(float(assess(perceived_scene(env), passive_params).cri))
@@ -178,9 +171,8 @@ def run_episode(scn, cond: Condition, policy, shield_cfg, trace: bool = False) -
         )
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
+        stats.add(cris[-1], info.get("shield_intervened"), info.get("cri_mode"))
         if "cri_mode" in info:
-            intervened += int(info["shield_intervened"])
-            modes[info["cri_mode"]] = modes.get(info["cri_mode"], 0) + 1
             mode_trace.append(info["cri_mode"])
         if steps > 500:
             raise RuntimeError("episode did not end within 500 steps")
@@ -190,16 +182,13 @@ def run_episode(scn, cond: Condition, policy, shield_cfg, trace: bool = False) -
     m = episode_metrics(speeds=recorder.speeds, positions=recorder.positions, dt=recorder.dt,
                         vehicle_collisions=veh, static_collisions=static, completion=completion,
                         truncated=truncated)  # fmt: skip
+    summary = stats.summary()
     row = {
         "scenario_id": scn.id, "family": scn.family, "visibility": scn.visibility, "seed": scn.seed,
         "condition": cond.name, "status": "ok", "error": "", "steps": steps,
         "vehicle_collisions": veh, "static_collisions": static, **m,
-        "cri_mean": float(np.mean(cris)) if cris else 0.0,
-        "cri_max": float(np.max(cris)) if cris else 0.0,
-        "intervention_rate": intervened / steps if "cri_mode" in info else 0.0,
-        "mode_share_aggressive": modes.get("aggressive", 0) / steps,
-        "mode_share_neutral": modes.get("neutral", 0) / steps,
-        "mode_share_conservative": modes.get("conservative", 0) / steps,
+        **{k: summary.get(k, 0.0) for k in ("cri_mean", "cri_max", "intervention_rate",
+           "mode_share_aggressive", "mode_share_neutral", "mode_share_conservative")},
         "wall_s": round(time.time() - t0, 3),
     }  # fmt: skip
     tr = None

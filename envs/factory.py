@@ -1,26 +1,167 @@
-"""``make_env``: gym.make -> CRI wrappers -> Monitor, and vectorised envs for SB3."""
+"""``make_env``: gym.make -> the CRI stack a :class:`StackSpec` describes; vectorised envs for SB3.
+
+One frozen :class:`StackSpec` says what the stack does (shield the actions, shape the reward,
+extend the observation, report the CRI, record the ego, SB3's Monitor, the braking-authority
+ablation); training variants and study conditions are translated to it in one place each
+(:meth:`StackSpec.from_variant`, :meth:`StackSpec.from_condition`). Every wrapper
+:func:`make_env` adds records its constructor arguments, so ``gym.make(env.spec)`` rebuilds the
+stack, and the env pickles.
+
+SB3's ``Monitor`` is off unless ``StackSpec(monitor=True)`` (training variants turn it on, for
+SB3's ``rollout/ep_rew_mean``): Monitor and gymnasium's ``RecordEpisodeStatistics`` both write
+``info["episode"]``, so a stack under ``RecordEpisodeStatistics`` must leave it off. The CRI
+wrappers' episode keys (``cri_mean``, ``episode_cost``, ...) are top-level info keys, not
+Monitor ``info_keywords``, so nothing downstream depends on Monitor being there.
+"""
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
-from shield.config import ShieldConfig, load_shield_config
+from shield.config import ShieldConfig, resolve_config
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 
-#: Info keys that SB3's Monitor copies into each episode's record (the shield writes them at the
-#: end of every episode).
-MONITOR_KEYS = (
-    "cri_mean",
-    "intervention_rate",
-    "mode_share_aggressive",
-    "mode_share_neutral",
-    "mode_share_conservative",
-)
+#: Training variants (``agents.train``): which CRI wrappers are in the training loop.
+VARIANTS = ("plain", "observation", "reward", "shield")
+
+
+class ShieldKind(str, Enum):  # noqa: UP042 - enum.StrEnum is 3.11+, the project supports 3.10
+    """Which decider a shielded stack uses (``_decider_for``)."""
+
+    CRI = "cri"  # the CRI shield (CRIShield's default decider)
+    RULE = "rule"  # the rule-based comparison shield (shield.rules.RuleShield)
+    FLOOR = "floor"  # the kinematic floor alone (shield.decide.FloorDecider)
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+
+@dataclass(frozen=True)
+class StackSpec:
+    """What :func:`make_env` wraps around the env, innermost first.
+
+    Order: [``extended_speeds``] -> [``shield``] -> [``reward``] -> [``observation``] ->
+    [``info``] -> [``record``] -> [``monitor``].
+
+    Attributes:
+        shield: Shield every action with this decider (None: unshielded). A str is taken as a
+            :class:`ShieldKind` value.
+        reward: Shape the reward with the CRI (``CRIReward``).
+        observation: Append the CRI features to the observation (``CRIObservation``).
+        info: Report the CRI in ``info`` without acting (``CRIInfo``): ``cri`` each step,
+            ``cri_mean`` at the end. Only without a shield (which reports them itself);
+            together they are an error, not a silently dropped flag.
+        record: Record the ego's speed and position after every simulation step
+            (``SimRecorder``, for jerk and distance).
+        monitor: SB3's Monitor outermost (``info["episode"]``; off under gymnasium's
+            ``RecordEpisodeStatistics``, which writes the same key).
+        extended_speeds: Give the ego's speed grid lower speeds at every reset (the braking
+            authority ablation, no CRI decision).
+    """
+
+    shield: ShieldKind | None = None
+    reward: bool = False
+    observation: bool = False
+    info: bool = False
+    record: bool = False
+    monitor: bool = False
+    extended_speeds: bool = False
+
+    def __post_init__(self) -> None:
+        if self.shield is not None and not isinstance(self.shield, ShieldKind):
+            try:
+                object.__setattr__(self, "shield", ShieldKind(self.shield))
+            except ValueError:
+                known = ", ".join(k.value for k in ShieldKind)
+                raise ValueError(
+                    f"StackSpec.shield must be None or one of {known}, got {self.shield!r}"
+                ) from None
+        for f in fields(self):
+            if f.name != "shield" and not isinstance(getattr(self, f.name), bool):
+                raise ValueError(f"StackSpec.{f.name} must be a bool, got {getattr(self, f.name)!r}")
+        if self.info and self.shield is not None:
+            raise ValueError(
+                f"StackSpec: info=True with shield={self.shield.value!r}: the shield reports the CRI "
+                "itself; set info=False"
+            )
+
+    @property
+    def any_cri(self) -> bool:
+        """Whether the stack has at least one CRI wrapper."""
+        return self.shield is not None or self.reward or self.observation or self.info
+
+    @classmethod
+    def from_variant(cls, variant: str) -> StackSpec:
+        """The training stack of a variant (``agents.train``): SB3's Monitor, the CRI reported.
+
+        Args:
+            variant: One of :data:`VARIANTS`.
+        """
+        if variant not in VARIANTS:
+            raise ValueError(f"unknown training variant {variant!r}; known: {', '.join(VARIANTS)}")
+        if variant == "shield":
+            return cls(shield=ShieldKind.CRI, monitor=True)
+        return cls(observation=variant == "observation", reward=variant == "reward", info=True, monitor=True)
+
+    @classmethod
+    def from_condition(cls, cond: Any) -> StackSpec:
+        """The evaluation stack of a study condition (``agents.evaluate.Condition``).
+
+        Reads the condition's ``shield`` (None or a :class:`ShieldKind` value),
+        ``observation`` and ``extended_speeds``; the ego is recorded, no Monitor.
+        """
+        return cls(
+            shield=getattr(cond, "shield", None),
+            observation=bool(getattr(cond, "observation", False)),
+            extended_speeds=bool(getattr(cond, "extended_speeds", False)),
+            record=True,
+        )
+
+    @classmethod
+    def from_flags(cls, **flags: bool) -> StackSpec:
+        """The spec of ``make_env``'s former boolean keywords (``shield``, ``cri_info``, ...).
+
+        Kept for callers not yet moved to ``StackSpec``; the former default ``monitor=True``
+        holds here.
+        """
+        names = {"shield", "observation", "reward", "cri_info", "record", "monitor", "extended_speeds"}
+        unknown = sorted(set(flags) - names)
+        if unknown:
+            raise TypeError(f"make_env: unknown keyword argument(s) {', '.join(unknown)}")
+        shield = flags.pop("shield", False)
+        info = flags.pop("cri_info", False)
+        return cls(shield=ShieldKind.CRI if shield else None, info=bool(info), **{"monitor": True, **flags})
+
+
+def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
+    """The decider object of a shield kind (None: CRIShield's own default, the CRI decider).
+
+    Args:
+        kind: The shield kind.
+        cfg: The resolved shield config (for deciders that take parameters).
+    """
+    if kind is ShieldKind.CRI:
+        return None
+    if kind is ShieldKind.RULE:
+        from shield.rules import RuleShield
+
+        return RuleShield()
+    if kind is ShieldKind.FLOOR:
+        try:
+            from shield.decide import FloorDecider
+        except ImportError:
+            raise NotImplementedError(
+                "shield kind 'floor' needs shield.decide.FloorDecider, which is not there yet"
+            ) from None
+        return FloorDecider()
+    raise ValueError(f"unknown shield kind {kind!r}")
 
 
 def _register() -> None:
@@ -29,57 +170,61 @@ def _register() -> None:
     warnings.filterwarnings("ignore", message=".*is out of date.*")
 
 
+_LEGACY_FLAGS = ("shield", "observation", "reward", "cri_info", "record", "monitor", "extended_speeds")
+
+
 def make_env(
     env_id: str,
+    stack: StackSpec | None = None,
     *,
-    observation: bool = False,
-    shield: bool = False,
-    reward: bool = False,
-    config: ShieldConfig | str | Path | None = None,
+    config: ShieldConfig | str | Path | Mapping[str, Any] | None = None,
     seed: int | None = None,
     env_config: dict[str, Any] | None = None,
     max_episode_steps: int | None = None,
     scene_provider: Callable | None = None,
     action_adapter: Any = None,
     decider: Any = None,
-    extended_speeds: bool = False,
-    monitor: bool = True,
-    cri_info: bool = False,
-    record: bool = False,
     render_mode: str | None = None,
     wrappers: Sequence[Callable[[gym.Env], gym.Env]] = (),
+    **legacy_flags: bool,
 ) -> gym.Env:
-    """Make one env: gym.make -> [wrappers] -> CRIShield -> CRIReward -> CRIObservation -> Monitor.
+    """Make one env: gym.make -> [wrappers] -> the stack ``stack`` describes.
 
     Args:
         env_id: A registered gymnasium id (highway-env's are registered on import).
-        observation: Append the CRI features to the observation.
-        shield: Apply the CRI shield to every action.
-        reward: Shape the reward with the CRI.
-        config: A :class:`ShieldConfig`, a YAML path, or None for the defaults.
+        stack: What to wrap (default ``StackSpec()``: nothing, the bare env).
+        config: Shield settings: a ``ShieldConfig``, a YAML path or a mapping
+            (``shield.config.resolve_config``); None for the defaults.
         seed: Seeds the first reset and the action space.
         env_config: highway-env config overrides (``gym.make(id, config=...)``).
         max_episode_steps: Time limit in env steps (None: the registered one).
         scene_provider: Callable env -> Scene (default: highway-env's).
         action_adapter: The shield's action adapter (default: highway-env's).
-        decider: The shield's decision object (default: the CRI ``ShieldDecider``; e.g.
-            ``shield.rules.RuleShield()`` for the rule-based comparison).
-        extended_speeds: Give the ego's speed grid lower speeds at every reset (the braking
-            authority ablation, no CRI decision).
-        monitor: Wrap in SB3's Monitor with the shield's episode keys.
-        cri_info: Without the shield, report the CRI in ``info`` anyway (``CRIInfo``), so
-            episode statistics include ``cri_mean``.
-        record: Record the ego's speed and position after every simulation step
-            (``SimRecorder``, for jerk and distance).
+        decider: A decision object replacing the one of ``stack.shield`` (needs a shield).
         render_mode: Passed to ``gym.make``.
-        wrappers: Callables applied right after ``gym.make`` (for example perception noise).
+        wrappers: Callables applied right after ``gym.make`` (for example perception noise);
+            for ``gym.make(env.spec)`` they must record their arguments too.
+        **legacy_flags: The former booleans (``shield=True``, ``cri_info=True``, ...), mapped
+            by :meth:`StackSpec.from_flags` with a ``DeprecationWarning``; not with ``stack``.
     """
+    if legacy_flags:
+        if stack is not None:
+            raise TypeError(
+                f"make_env: give stack= or the former flags ({', '.join(legacy_flags)}), not both"
+            )
+        warnings.warn(
+            "make_env(shield=..., observation=..., ...) is deprecated: pass stack=StackSpec(...)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        stack = StackSpec.from_flags(**legacy_flags)
+    stack = StackSpec() if stack is None else stack
+    if not isinstance(stack, StackSpec):
+        raise TypeError(f"make_env: stack must be a StackSpec, got {type(stack).__name__}")
+    if decider is not None and stack.shield is None:
+        raise ValueError("make_env: decider= needs a shielded stack (StackSpec(shield=...))")
     _register()
-    cfg = (
-        config
-        if isinstance(config, ShieldConfig)
-        else (load_shield_config(config) if config is not None else ShieldConfig())
-    )
+    cfg = resolve_config(config)
     kwargs: dict[str, Any] = {}
     if env_config:
         kwargs["config"] = dict(env_config)
@@ -90,32 +235,98 @@ def make_env(
     env = gym.make(env_id, **kwargs)
     for w in wrappers:
         env = w(env)
-    if extended_speeds:
+    return _wrap(env, stack, cfg, scene_provider, action_adapter, decider, seed)
+
+
+def _wrap(env, stack: StackSpec, cfg: ShieldConfig, provider, adapter, decider, seed) -> gym.Env:
+    if stack.extended_speeds:
         env = ExtendedSpeedsWrapper(env)
     # stacked CRI wrappers share the innermost one's state; passing the same provider and
     # parameters to each is accepted (only a different one is an error)
-    if shield:
-        env = CRIShield(env, cfg.shield, scene_provider, cfg.cri, action_adapter, decider)
-    if reward:
-        env = CRIReward(env, cfg.reward.k, cfg.reward.form, cfg.reward.gamma, scene_provider, cfg.cri)
-    if observation:
-        env = CRIObservation(env, scene_provider, cfg.cri)
-    if cri_info and not shield:
-        env = CRIInfo(env, scene_provider, cfg.cri)
-    if record:
+    if stack.shield is not None:
+        if decider is None:
+            decider = _decider_for(stack.shield, cfg)
+        env = CRIShield(env, cfg.shield, provider, cfg.cri, adapter, decider)
+    if stack.reward:
+        env = CRIReward(env, scene_provider=provider, cri_params=cfg.cri, reward_params=cfg.reward)
+    if stack.observation:
+        env = CRIObservation(env, provider, cfg.cri)
+    if stack.info:
+        env = CRIInfo(env, provider, cfg.cri)
+    if stack.record:
         env = SimRecorder(env)
-    if monitor:
-        from stable_baselines3.common.monitor import Monitor
-
-        keys = MONITOR_KEYS if shield else (("cri_mean",) if cri_info else ())
-        env = Monitor(env, info_keywords=keys)
+    if stack.monitor:
+        env = _spec_monitor_cls()(env)
     if seed is not None:
         env.reset(seed=seed)
         env.action_space.seed(seed)
     return env
 
 
-class SimRecorder(gym.Wrapper):
+def _spec_monitor_cls() -> type:
+    """``SpecMonitor``, built on first use (importing SB3 pulls in torch)."""
+    global _SPEC_MONITOR
+    if _SPEC_MONITOR is None:
+        from stable_baselines3.common.monitor import Monitor
+
+        class SpecMonitor(Monitor, gym.utils.RecordConstructorArgs):
+            """SB3's ``Monitor`` that records its constructor arguments (``gym.make(env.spec)``).
+
+            Args:
+                env: The env.
+                filename: Monitor CSV path (None: no file).
+                info_keywords: Info keys copied into each episode's record (each must be
+                    there at every episode end).
+                allow_early_resets: As in SB3.
+            """
+
+            def __init__(
+                self,
+                env: gym.Env,
+                filename: str | None = None,
+                info_keywords: tuple[str, ...] = (),
+                allow_early_resets: bool = True,
+            ) -> None:
+                keys = tuple(info_keywords)
+                gym.utils.RecordConstructorArgs.__init__(
+                    self, filename=filename, info_keywords=keys, allow_early_resets=allow_early_resets
+                )
+                super().__init__(
+                    env, filename=filename, info_keywords=keys, allow_early_resets=allow_early_resets
+                )
+
+        SpecMonitor.__module__ = __name__
+        SpecMonitor.__qualname__ = "SpecMonitor"
+        _SPEC_MONITOR = SpecMonitor
+    return _SPEC_MONITOR
+
+
+_SPEC_MONITOR: type | None = None
+
+
+def __getattr__(name: str) -> Any:
+    # ``envs.factory:SpecMonitor`` is the wrapper's entry point in env specs and pickles
+    if name == "SpecMonitor":
+        return _spec_monitor_cls()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class _RecordingStep:
+    """Replaces ``road.step``: the road's own step, then the ego's speed and position.
+
+    A plain class (not a closure), so a recording env pickles.
+    """
+
+    def __init__(self, road: Any, ego: Any, speeds: list, positions: list) -> None:
+        self.road, self.ego, self.speeds, self.positions = road, ego, speeds, positions
+
+    def __call__(self, dt: float) -> None:
+        type(self.road).step(self.road, dt)
+        self.speeds.append(float(self.ego.speed))
+        self.positions.append((float(self.ego.position[0]), float(self.ego.position[1])))
+
+
+class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Record the ego's speed [m/s] and position [m] after every highway-env simulation step.
 
     highway-env runs ``simulation_frequency / policy_frequency`` simulation steps per env step;
@@ -124,23 +335,11 @@ class SimRecorder(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
         super().__init__(env)
         self.speeds: list[float] = []
         self.positions: list[tuple[float, float]] = []
         self.dt = 1.0 / float(env.unwrapped.config.get("simulation_frequency", 15))
-
-    def _hook(self) -> None:
-        u = self.env.unwrapped
-        road, ego = u.road, u.vehicle
-        original = type(road).step.__get__(road)
-        speeds, positions = self.speeds, self.positions
-
-        def step(dt: float) -> None:
-            original(dt)
-            speeds.append(float(ego.speed))
-            positions.append((float(ego.position[0]), float(ego.position[1])))
-
-        road.step = step
 
     def reset(self, **kwargs):
         """Reset, start a new record, hook the new road."""
@@ -151,16 +350,20 @@ class SimRecorder(gym.Wrapper):
         self.positions.clear()
         self.speeds.append(float(u.vehicle.speed))
         self.positions.append((float(u.vehicle.position[0]), float(u.vehicle.position[1])))
-        self._hook()
+        u.road.step = _RecordingStep(u.road, u.vehicle, self.speeds, self.positions)
         return out
 
 
-class ExtendedSpeedsWrapper(gym.Wrapper):
-    """Extend the ego's target speeds down to 0 at every reset (``envs.actions.ExtendedSpeeds``)."""
+class ExtendedSpeedsWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Extend the ego's target speeds down to ``floor`` [m/s] at every reset.
+
+    See ``envs.actions.ExtendedSpeeds``.
+    """
 
     def __init__(self, env: gym.Env, floor: float = 0.0) -> None:
         from .actions import ExtendedSpeeds
 
+        gym.utils.RecordConstructorArgs.__init__(self, floor=floor)
         super().__init__(env)
         self._ext = ExtendedSpeeds(floor)
 
@@ -169,6 +372,16 @@ class ExtendedSpeedsWrapper(gym.Wrapper):
         out = self.env.reset(**kwargs)
         self._ext.apply(self.env)
         return out
+
+
+class _EnvThunk:
+    """``make_env(env_id, seed=seed, **kwargs)`` as a picklable callable (SubprocVecEnv)."""
+
+    def __init__(self, env_id: str, seed: int, kwargs: dict[str, Any]) -> None:
+        self.env_id, self.seed, self.kwargs = env_id, seed, kwargs
+
+    def __call__(self) -> gym.Env:
+        return make_env(self.env_id, seed=self.seed, **self.kwargs)
 
 
 def make_vec_env(
@@ -186,15 +399,9 @@ def make_vec_env(
         n_envs: Number of envs.
         seed: Base seed.
         subproc: SubprocVecEnv (one process per env) instead of DummyVecEnv.
-        **kwargs: Passed to :func:`make_env`.
+        **kwargs: Passed to :func:`make_env` (``stack=StackSpec(...)``, ``config=``, ...).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    def thunk(i: int):
-        def _make():
-            return make_env(env_id, seed=seed + i, **kwargs)
-
-        return _make
-
-    fns = [thunk(i) for i in range(n_envs)]
+    fns = [_EnvThunk(env_id, seed + i, kwargs) for i in range(n_envs)]
     return SubprocVecEnv(fns, start_method="spawn") if subproc else DummyVecEnv(fns)
