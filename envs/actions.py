@@ -1,30 +1,49 @@
-"""Action adapters: what the shield must know about an env's actions, and braking authority.
+"""Action adapters: describe an env's actions and apply the shield's envelope to its controls.
 
-An action adapter has two methods:
+An adapter (``shield.contracts.ActionAdapter``) has four methods:
 
-* ``context(env) -> shield.modes.ActionContext``: the action kind, meta-action names and which
-  are available now (discrete), or where acceleration and steering sit (continuous).
-* ``brake(env, target_speed) -> restore``: give the ego a braking target below the policy's
-  own speed range for the coming step; returns a callable that restores the env afterwards,
-  or None when the env grants no such authority.
+* ``spec(env) -> ActionSpec``: the action kind, meta-action names, what each asks for
+  (acceleration [m/s^2]) and which are available now (discrete), or where acceleration and
+  steering sit and what acceleration the bounds mean (continuous).
+* ``lane_change_of(action, spec) -> +1 / -1 / 0``: the side a lane change goes to.
+* ``apply(env, action, envelope, spec) -> (action, changed)``: the action to send this step.
+* ``attach(env, frame_tick) -> FrameControl | None``: bound the env's controls in every
+  simulation frame (highway-env), or None when one env step is one control tick.
 
-:class:`HighwayActions` reads highway-env's action types; :class:`GenericActions` serves other
-gymnasium envs from the action space alone (meta-action names must then be given).
+:class:`GenericActions` serves any gymnasium env from the action space and the declarations
+the user gives; :class:`HighwayActions` reads highway-env's action types and bounds the ego's
+controller in every simulation frame.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import math
+import warnings
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
-from shield.modes import ActionContext
+from shield.apply import apply_continuous, apply_discrete
+from shield.contracts import ActionKind, ActionSpec, Envelope, FrameTick
+
+#: What a meta-action asks for when the adapter is given no ``accelerations`` [m/s^2].
+DEFAULT_ACCELERATIONS = {"IDLE": 0.0, "FASTER": 2.0, "SLOWER": -4.0, "LANE_LEFT": 0.0, "LANE_RIGHT": 0.0}
 
 
 class ActionAdapterError(TypeError):
     """The adapter cannot describe this env's actions."""
+
+
+def _check_limits(limits: Any) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in limits)
+    except (TypeError, ValueError):
+        raise ValueError(f"accel_limits must be (negative, positive) in m/s^2, got {limits!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
+        raise ValueError(f"accel_limits must be (negative, positive) in m/s^2, got {limits!r}")
+    return lo, hi
 
 
 class GenericActions:
@@ -32,71 +51,175 @@ class GenericActions:
 
     Args:
         names: For Discrete spaces: index -> meta-action name (``IDLE``, ``FASTER``,
-            ``SLOWER``, ``LANE_LEFT``, ``LANE_RIGHT``); required for gating.
+            ``SLOWER``, ``LANE_LEFT``, ``LANE_RIGHT``, or any other name); required.
+        accelerations: For Discrete spaces: name -> the longitudinal acceleration that action
+            asks for [m/s^2]. Names left out use :data:`DEFAULT_ACCELERATIONS` (0 for unknown
+            names); without any declaration the adapter warns once.
         accel_index: For Box spaces: position of the acceleration (None: absent).
-        steer_index: For Box spaces: position of the steering (None: absent).
-        lane_change_side: Name -> +1 if that lane change moves toward positive lateral.
+        steer_index: For Box spaces: position of the steering (None: absent); positive
+            steering turns toward positive lateral.
+        accel_limits: (most negative, most positive) acceleration [m/s^2]: what the
+            acceleration action means at the space's low and high bound (0 at 0, linear on each
+            side), and the ego's braking and acceleration capability for discrete actions.
+        lane_change_side: Name -> +1 if that lane change moves toward positive lateral, -1 if
+            toward negative (default: LANE_RIGHT +1, LANE_LEFT -1, as in highway-env).
     """
 
     def __init__(
         self,
         names: Mapping[int, str] | None = None,
+        accelerations: Mapping[str, float] | None = None,
         accel_index: int | None = 0,
         steer_index: int | None = 1,
+        accel_limits: tuple[float, float] = (-9.0, 3.0),
         lane_change_side: Mapping[str, int] | None = None,
     ) -> None:
-        self.names = dict(names) if names is not None else None
+        if names is not None:
+            if not isinstance(names, Mapping) or not all(isinstance(v, str) for v in names.values()):
+                raise ValueError(f"names must map action indices to names, got {names!r}")
+            names = {int(k): str(v) for k, v in names.items()}
+        self.names = names
+        self.declared = accelerations is not None
+        acc = dict(DEFAULT_ACCELERATIONS)
+        for k, v in (accelerations or {}).items():
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"accelerations[{k!r}] must be a finite number in m/s^2, got {v!r}")
+            acc[str(k)] = float(v)
+        if names is not None and accelerations is not None:
+            unknown = sorted(set(accelerations) - set(names.values()))
+            if unknown:
+                raise ValueError(f"accelerations name actions that are not in names: {unknown}")
+        self.accelerations = acc
+        for name, idx in (("accel_index", accel_index), ("steer_index", steer_index)):
+            if idx is not None and (isinstance(idx, bool) or not isinstance(idx, int) or idx < 0):
+                raise ValueError(f"{name} must be a non-negative int or None, got {idx!r}")
         self.accel_index = accel_index
         self.steer_index = steer_index
+        self.accel_limits = _check_limits(accel_limits)
         self.lane_change_side = dict(lane_change_side or {"LANE_LEFT": -1, "LANE_RIGHT": +1})
+        self._warned = False
 
-    def context(self, env: Any) -> ActionContext:
+    def _discrete_spec(self, env: Any, space: spaces.Discrete) -> ActionSpec:
+        if self.names is None:
+            raise ActionAdapterError(
+                f"{type(env.unwrapped).__name__}: a Discrete action space needs meta-action "
+                "names; pass GenericActions(names={0: 'IDLE', ...})"
+            )
+        if set(self.names) != set(range(int(space.start), int(space.start) + int(space.n))):
+            raise ActionAdapterError(f"names {self.names} do not cover the space {space}")
+        if not self.declared and not self._warned:
+            warnings.warn(
+                "GenericActions: no accelerations declared for the meta-actions; assuming "
+                f"{ {n: self.accelerations.get(n, 0.0) for n in self.names.values()} } m/s^2",
+                stacklevel=3,
+            )
+            self._warned = True
+        return ActionSpec(
+            kind=ActionKind.DISCRETE, names=self.names,
+            accelerations={n: self.accelerations.get(n, 0.0) for n in self.names.values()},
+            lane_change_side=self.lane_change_side, accel_limits=self.accel_limits,
+        )  # fmt: skip
+
+    def spec(self, env: Any) -> ActionSpec:
         """Describe ``env.action_space``."""
         space = env.action_space
         if isinstance(space, spaces.Discrete):
-            if self.names is None:
-                raise ActionAdapterError(
-                    f"{type(env.unwrapped).__name__}: a Discrete action space needs meta-action "
-                    "names; pass GenericActions(names={0: 'IDLE', ...})"
-                )
-            if set(self.names) != set(range(int(space.start), int(space.start) + int(space.n))):
-                raise ActionAdapterError(f"names {self.names} do not cover the space {space}")
-            return ActionContext(kind="discrete", names=self.names, lane_change_side=self.lane_change_side)
+            return self._discrete_spec(env, space)
         if isinstance(space, spaces.Box) and space.shape is not None and len(space.shape) == 1:
             size = space.shape[0]
             acc = self.accel_index if self.accel_index is not None and self.accel_index < size else None
             steer = self.steer_index if self.steer_index is not None and self.steer_index < size else None
-            return ActionContext(
-                kind="continuous",
-                accel_index=acc,
-                steer_index=steer,
-                low=np.asarray(space.low, dtype=float),
-                high=np.asarray(space.high, dtype=float),
-            )
+            return ActionSpec(
+                kind=ActionKind.CONTINUOUS, accel_index=acc, steer_index=steer,
+                low=np.asarray(space.low, dtype=float), high=np.asarray(space.high, dtype=float),
+                dtype=space.dtype, accel_limits=self.accel_limits,
+            )  # fmt: skip
         raise ActionAdapterError(
             f"{type(env.unwrapped).__name__}: the shield supports Discrete and 1-D Box action "
             f"spaces, got {space}"
         )
 
-    def brake(self, env: Any, target_speed: float, ramp: bool = False) -> Callable[[], None] | None:
-        """No braking authority for a generic env."""
+    def lane_change_of(self, action: Any, spec: ActionSpec) -> int:
+        """+1 / -1 for a lane change toward that lateral side, else 0."""
+        if spec.kind != ActionKind.DISCRETE:
+            return 0
+        name = (spec.names or {}).get(int(np.asarray(action).reshape(-1)[0]))
+        return int(spec.lane_change_side.get(name, 0)) if name is not None else 0
+
+    def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:
+        """The action to send this step and whether the shield changed it."""
+        if spec.kind == ActionKind.DISCRETE:
+            return apply_discrete(int(np.asarray(action).reshape(-1)[0]), envelope, spec)
+        return apply_continuous(action, envelope, spec)
+
+    def frame_key(self, env: Any) -> Any:
+        """No simulation frames below the env step."""
+        return None
+
+    def attach(self, env: Any, frame_tick: FrameTick):
+        """One env step is one control tick: nothing to attach."""
         return None
 
 
-class HighwayActions(GenericActions):
-    """Action adapter for highway-env: meta-action names from the action type, braking authority.
+class _EgoFrameHook:
+    """Bounds the ego's acceleration in every highway-env simulation frame (picklable).
 
-    Braking authority: for the coming step the ego's ``target_speeds`` become
-    ``[target, top speed]``, so the SLOWER the shield issues sets exactly ``target`` as the
-    speed to track (the shield also uses it to hold and to ramp the speed back up); afterwards
-    the original speeds are restored (the vehicle keeps tracking the target until its next
-    FASTER or SLOWER).
+    Installed as the ego vehicle's ``act``: it runs the vehicle's own ``act`` (highway-env's
+    controllers recompute steering and acceleration every frame; a continuous-action vehicle
+    repeats the last command, kept here so that a bound never sticks), asks the shield for the
+    frame's envelope and clips ``vehicle.action["acceleration"]`` into it.
     """
 
-    def __init__(self) -> None:
-        super().__init__()
+    def __init__(self, vehicle: Any, frame_tick: FrameTick) -> None:
+        self.vehicle = vehicle
+        self.frame_tick = frame_tick
+        self.frames_bounded = 0
+        self.command: dict | None = None
+        self.controlled = hasattr(vehicle, "speed_control")
 
-    def context(self, env: Any) -> ActionContext:
+    def __call__(self, action: Any = None) -> None:
+        v = self.vehicle
+        type(v).act(v, action)
+        if not self.controlled:
+            if action:
+                self.command = dict(v.action)
+            elif self.command is not None:
+                v.action = dict(self.command)
+        if getattr(v, "crashed", False):
+            return
+        env = self.frame_tick()
+        acc = float(v.action["acceleration"])
+        new = env.clip(acc)
+        if new != acc:
+            v.action["acceleration"] = new
+            if abs(new - acc) > 0.1:
+                self.frames_bounded += 1
+
+    def detach(self) -> None:
+        """Give the vehicle its own ``act`` back."""
+        if self.vehicle.__dict__.get("act") is self:
+            del self.vehicle.act
+
+
+class HighwayActions(GenericActions):
+    """Action adapter for highway-env: bounds the ego's controller in every simulation frame.
+
+    Discrete meta-actions: the policy still picks them at its own rate; a lane change the
+    envelope refuses becomes IDLE; speed changes pass (the ego's controller is bounded frame by
+    frame, so there is no speed-grid trick, nothing to restore, and the ego never freezes).
+    Continuous actions: clipped into the envelope at the decision, and the repeated command
+    bounded again in every frame.
+
+    Args:
+        accel_limits: The ego's braking and acceleration capability [m/s^2] for meta-actions
+            (highway-env's speed controller itself is unbounded). Continuous actions use the
+            action type's ``acceleration_range``.
+    """
+
+    def __init__(self, accel_limits: tuple[float, float] = (-8.0, 5.0)) -> None:
+        super().__init__(accel_limits=accel_limits)
+
+    def spec(self, env: Any) -> ActionSpec:
         """Read the action type of a highway-env env."""
         u = env.unwrapped
         at = getattr(u, "action_type", None)
@@ -108,66 +231,45 @@ class HighwayActions(GenericActions):
                 available = frozenset(int(i) for i in at.get_available_actions())
             except Exception:  # noqa: BLE001 - some action types cannot tell; then all count
                 available = None
-            speeds = getattr(getattr(u, "vehicle", None), "target_speeds", None)
-            return ActionContext(
-                kind="discrete",
-                names=dict(actions),
-                available=available,
-                lane_change_side=self.lane_change_side,
-                min_speed=float(np.min(speeds)) if speeds is not None else None,
-            )
+            return ActionSpec(
+                kind=ActionKind.DISCRETE, names=dict(actions), available=available,
+                accelerations={n: 0.0 for n in actions.values()}, lane_change_side=self.lane_change_side,
+                accel_limits=self.accel_limits,
+            )  # fmt: skip
         if hasattr(at, "acceleration_range"):  # ContinuousAction
             lon, lat = bool(getattr(at, "longitudinal", True)), bool(getattr(at, "lateral", True))
             space = env.action_space
-            return ActionContext(
-                kind="continuous",
-                accel_index=0 if lon else None,
-                steer_index=(1 if lon else 0) if lat else None,
-                low=np.asarray(space.low, dtype=float),
-                high=np.asarray(space.high, dtype=float),
-            )
+            lo, hi = (float(x) for x in at.acceleration_range)
+            return ActionSpec(
+                kind=ActionKind.CONTINUOUS, accel_index=0 if lon else None,
+                steer_index=(1 if lon else 0) if lat else None, low=np.asarray(space.low, dtype=float),
+                high=np.asarray(space.high, dtype=float), dtype=space.dtype, accel_limits=(lo, hi),
+            )  # fmt: skip
         raise ActionAdapterError(f"unsupported highway-env action type {type(at).__name__}")
 
-    def brake(self, env: Any, target_speed: float, ramp: bool = False) -> Callable[[], None] | None:
-        """Let the shield's SLOWER track ``target_speed`` for the coming step.
+    def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:
+        """Discrete: refuse lane changes the envelope refuses; continuous: clip."""
+        if spec.kind == ActionKind.CONTINUOUS:
+            return apply_continuous(action, envelope, spec)
+        a = spec.effective(int(np.asarray(action).reshape(-1)[0]))
+        side = spec.lane_change_side.get(spec.names[a])
+        idle = spec.index_of("IDLE")
+        if side is not None and not envelope.lane_change_allowed(side) and idle is not None:
+            return idle, True
+        return a, False
 
-        With ``ramp`` the tracked target moves from the ego's current speed to ``target_speed``
-        in equal parts over the step's simulation frames (the road's ``act`` is hooked for the
-        step), so the acceleration builds up instead of jumping.
-        """
-        u = env.unwrapped
-        ego = getattr(u, "vehicle", None)
-        speeds = getattr(ego, "target_speeds", None)
-        if speeds is None or not hasattr(ego, "speed_to_index"):
+    def frame_key(self, env: Any) -> Any:
+        """The simulation frame counter (``env.unwrapped.steps``)."""
+        return getattr(env.unwrapped, "steps", None)
+
+    def attach(self, env: Any, frame_tick: FrameTick) -> _EgoFrameHook | None:
+        """Install the per-frame hook on the ego vehicle (after every reset: a new vehicle)."""
+        ego = getattr(env.unwrapped, "vehicle", None)
+        if ego is None or not hasattr(ego, "action"):
             return None
-        original = np.array(speeds, dtype=float)
-        target = max(float(target_speed), 0.0)
-        ego.target_speeds = np.array([target, max(float(original.max()), target + 1.0)])
-        road = u.road
-        hooked = False
-        if ramp:
-            cfg = getattr(u, "config", {})
-            frames = max(int(cfg.get("simulation_frequency", 15) // cfg.get("policy_frequency", 1)), 1)
-            start = float(ego.speed)
-            road_act = type(road).act.__get__(road)
-            count = [0]
-
-            def act() -> None:
-                count[0] = min(count[0] + 1, frames)
-                ego.target_speed = start + (target - start) * count[0] / frames
-                road_act()
-
-            road.act = act
-            hooked = True
-
-        def restore() -> None:
-            if hooked and "act" in road.__dict__:
-                del road.act
-            ego.target_speed = target
-            ego.target_speeds = original
-            ego.speed_index = int(ego.speed_to_index(ego.target_speed))
-
-        return restore
+        hook = _EgoFrameHook(ego, frame_tick)
+        ego.act = hook
+        return hook
 
 
 class ExtendedSpeeds:

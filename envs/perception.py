@@ -1,11 +1,17 @@
 """Perception degradation: visibility levels that hit the policy's observation and the shield alike.
 
-Each step, :class:`DegradedPerception` draws one perceived copy ("ghost") of every other road
+Each tick, :class:`DegradedPerception` draws one perceived copy ("ghost") of every other road
 user: it is missed with probability ``miss_prob``, dropped beyond ``range_m``, and otherwise
 seen with Gaussian position noise (``pos_sigma`` per axis) and speed noise (``vel_sigma``).
 The policy's highway-env Kinematics observation is recomputed from the ghosts (highway-env's own
 ``observe`` with the road's object query answered by ghosts), and :func:`perceived_scene` gives
 the shield the same ghosts, so both see the same degraded world. The ego's own state is exact.
+
+Per tick. The policy's observation is drawn once per env step (it decides once per step). The
+shield works at the control rate: within a step, in every simulation frame, :func:`perceived_scene`
+draws the frame's own ghosts from the ground truth of that frame (same visibility level, an
+independent noise stream seeded from the same seed, so the policy's draws are the same whether
+or not a shield reads frames). At a step boundary the shield sees the policy's own ghosts.
 
 Levels (Bench2Drive's visibility classes as perception degradation; documented choices):
 
@@ -83,9 +89,26 @@ class DegradedPerception(gym.Wrapper):
         super().__init__(env)
         self.visibility = visibility
         self.rng = np.random.default_rng(seed)
+        self.frame_rng = np.random.default_rng([seed, 1])
         self.ghosts: list[Any] = []
+        self._ghost_frame: Any = None
+
+    def _frame(self) -> Any:
+        return getattr(self.env.unwrapped, "steps", None)
 
     def _perceive(self) -> None:
+        self.ghosts = self._draw(self.rng)
+        self._ghost_frame = self._frame()
+
+    def tick_ghosts(self) -> list[Any]:
+        """The ghosts of the current simulation frame (drawn anew in each new frame)."""
+        frame = self._frame()
+        if frame is not None and frame != self._ghost_frame:
+            self.ghosts = self._draw(self.frame_rng)
+            self._ghost_frame = frame
+        return self.ghosts
+
+    def _draw(self, rng: np.random.Generator) -> list[Any]:
         u = self.env.unwrapped
         ego = u.vehicle
         v = self.visibility
@@ -94,8 +117,8 @@ class DegradedPerception(gym.Wrapper):
             if o is ego:
                 continue
             dist = float(np.linalg.norm(np.asarray(o.position) - ego.position))
-            missed = self.rng.random() < v.miss_prob
-            noise = self.rng.normal(size=3)
+            missed = rng.random() < v.miss_prob
+            noise = rng.normal(size=3)
             if missed or dist > v.range_m:
                 continue
             if v.pos_sigma == 0 and v.vel_sigma == 0:
@@ -106,7 +129,7 @@ class DegradedPerception(gym.Wrapper):
             g.speed = float(o.speed) + v.vel_sigma * noise[2]
             g._real = o
             ghosts.append(g)
-        self.ghosts = ghosts
+        return ghosts
 
     def _observe(self, obs):
         u = self.env.unwrapped
@@ -161,4 +184,4 @@ def perceived_scene(env: Any) -> Scene:
     p = find_perception(env)
     if p is None:
         return highway_scene(env)
-    return highway_scene(env, objects=p.ghosts)
+    return highway_scene(env, objects=p.tick_ghosts())

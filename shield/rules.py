@@ -1,16 +1,16 @@
-"""A rule-based comparison shield: RSS / TTC emergency braking and safe-gap lane-change checks.
+"""A rule-based comparison shield: RSS / TTC braking and safe-gap lane-change checks.
 
 This is the usual highway-env safety shield, kept beside the CRI shield so the study can tell
-what CRI's decisions add. It uses only geometry of the assessment (offsets, gaps, relative
-speeds), none of the CRI factors:
+what CRI's decisions add. It runs through the same adapters at the same control rate as the CRI
+shield and returns the same :class:`~shield.contracts.Envelope`, built from the geometry of the
+assessment (offsets, gaps, relative speeds), none of the CRI factors:
 
 * Lead: the nearest in-lane object ahead (|lateral| < half a lane width).
-* Emergency: the lead's gap TTC < ``ttc_brake`` -> SLOWER with a braking target
-  ``speed - emergency_step``.
-* RSS: the lead's bumper gap < d_rss(ego speed, lead speed) -> FASTER becomes IDLE, and below
-  ``rss_brake_fraction`` of it -> SLOWER with braking target (lead speed - margin).
-* Lane change: blocked (IDLE) unless, in the target lane, the gap to the nearest object ahead
-  is >= d_rss(ego, it) and the gap to the nearest one behind is >= d_rss(it, ego), both at least
+* Emergency: the lead's gap TTC < ``ttc_brake`` -> full braking (``TTC_BRAKE``).
+* RSS: the lead's bumper gap < d_rss(ego speed, lead speed) -> no acceleration, and below
+  ``rss_brake_fraction`` of it -> braking at ``rss_brake`` (``RSS_GAP``).
+* Lane change: refused unless, in the target lane, the gap to the nearest object ahead is
+  >= d_rss(ego, it) and the gap to the nearest one behind is >= d_rss(it, ego), both at least
   ``min_gap``.
 """
 
@@ -18,70 +18,69 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from .assess import Assessment
-from .modes import ActionContext, Decision
+from .contracts import Envelope, Mode, RuleCode, Tick
+from .envelope_rules import EnvelopeBuilder, RateLimit
 from .params import CRIParams
 from .risk import d_rss
-from .scene import Scene
+from .shield_params import ShieldParams
 
 
 @dataclass(frozen=True)
 class RuleParams:
-    """Thresholds of the rule shield."""
+    """Thresholds of the rule shield.
+
+    Attributes:
+        ttc_brake: Gap TTC to the lead below which it brakes fully [s].
+        rss_brake_fraction: Fraction of the RSS distance below which it brakes, in [0, 1].
+        rss_brake: Deceleration when the RSS gap is violated [m/s^2].
+        min_gap: Smallest gap counted as RSS-safe [m].
+    """
 
     ttc_brake: float = 2.0
     rss_brake_fraction: float = 0.5
+    rss_brake: float = 4.0
     min_gap: float = 5.0
-    brake_margin: float = 2.0
-    emergency_step: float = 10.0
-    braking_authority: bool = True
 
     def __post_init__(self) -> None:
-        for name in (
-            "ttc_brake",
-            "rss_brake_fraction",
-            "min_gap",
-            "brake_margin",
-            "emergency_step",
-        ):
+        for name in ("ttc_brake", "rss_brake_fraction", "rss_brake", "min_gap"):
             v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"RuleParams.{name} must be a finite number >= 0, got {v!r}")
 
 
 class RuleShield:
-    """Decision with the same interface as :class:`shield.modes.ShieldDecider`."""
+    """The rule shield's decider (same protocol as :class:`shield.decide.CRIDecider`).
 
-    def __init__(self, params: RuleParams | None = None, n_sectors: int = 8) -> None:
+    Args:
+        params: Thresholds.
+        n_sectors: Unused (a common signature).
+        shield_params: For the shared jerk bound (``jerk_brake``, ``jerk_release``).
+    """
+
+    def __init__(
+        self, params: RuleParams | None = None, n_sectors: int = 8, shield_params: ShieldParams | None = None
+    ) -> None:
         self.params = params or RuleParams()
+        self.rate = RateLimit(shield_params or ShieldParams())
 
     def reset(self) -> None:
-        """No memory."""
+        """No memory but the jerk bound's."""
+        self.rate.reset()
 
-    def decide(
-        self,
-        action: Any,
-        a: Assessment,
-        ctx: ActionContext,
-        ego_speed: float = 0.0,
-        scene: Scene | None = None,
-        cri_params: CRIParams | None = None,
-    ) -> Decision:
-        """Adapt one action (discrete meta-actions; continuous actions get the emergency brake)."""
-        p = self.params
-        cp = cri_params or CRIParams()
-        lane_w = scene.road.lane_width if scene is not None else 4.0
-        speed = max(ego_speed, 0.0)
+    def decide(self, tick: Tick) -> Envelope:
+        """The envelope of one tick."""
+        p, a = self.params, tick.assessment
+        cp = tick.cri_params or CRIParams()
+        lane_w = tick.scene.road.lane_width
+        speed = max(float(tick.scene.ego.speed), 0.0)
         v_abs = speed + a.v_lon  # objects' speeds along the ego heading
+        b = EnvelopeBuilder(-tick.spec.max_brake, tick.spec.max_accel, Mode.FIXED)
         ahead_in_lane = (np.abs(a.lat) < lane_w / 2) & (a.lon > 0)
-        lead = int(np.argmin(np.where(ahead_in_lane, a.gap_lon, np.inf))) if ahead_in_lane.any() else -1
-        emergency = brake = slow_down = False
-        target = None
-        if lead >= 0:
+        if ahead_in_lane.any():
+            lead = int(np.argmin(np.where(ahead_in_lane, a.gap_lon, np.inf)))
             gap = max(float(a.gap_lon[lead]), 0.0)
             closing = -float(a.v_lon[lead])
             ttc = gap / closing if closing > 1e-9 else math.inf
@@ -89,32 +88,17 @@ class RuleShield:
                 float(d_rss(speed, max(float(v_abs[lead]), 0.0), cp.t_reaction, cp.a_max, cp.a_min)),
                 p.min_gap,
             )
-            emergency = ttc < p.ttc_brake
-            brake = gap < p.rss_brake_fraction * need
-            slow_down = gap < need
-            floor = max(speed - p.emergency_step, 0.0)
-            if emergency:
-                target = floor
-            elif brake:
-                target = max(min(float(v_abs[lead]) - p.brake_margin, speed - 1.0), floor)
-        if ctx.kind != "discrete":
-            out = np.clip(np.asarray(action, dtype=float), ctx.low, ctx.high)
-            if emergency and ctx.accel_index is not None:
-                out[ctx.accel_index] = ctx.low[ctx.accel_index]
-                return Decision(out, "rule", True, "rule: emergency brake")
-            return Decision(out, "rule", False, "")
-        policy = ctx.effective(int(action))
-        name = ctx.names[policy]
-        idle, slower = ctx.index_of("IDLE"), ctx.index_of("SLOWER")
-        if (emergency or brake) and slower is not None:
-            why = "rule: emergency TTC" if emergency else "rule: RSS gap violated"
-            return Decision(slower, "rule", True, why, target if p.braking_authority else None)
-        side = ctx.lane_change_side.get(name)
-        if side is not None and idle is not None and not self._lane_free(a, side, lane_w, speed, v_abs, cp):
-            return Decision(idle, "rule", True, f"rule: {name} gap too small")
-        if name == "FASTER" and slow_down and idle is not None:
-            return Decision(idle, "rule", True, "rule: RSS gap")
-        return Decision(policy, "rule", False, "")
+            if ttc < p.ttc_brake:
+                b.cap(-tick.spec.max_brake, RuleCode.TTC_BRAKE, f"rule: lead TTC {ttc:.2f} s")
+                b.emergency = True
+            elif gap < p.rss_brake_fraction * need:
+                b.cap(-p.rss_brake, RuleCode.RSS_GAP, f"rule: RSS gap {gap:.1f} < {need:.1f} m")
+            elif gap < need:
+                b.cap(0.0, RuleCode.RSS_GAP, "rule: within the RSS distance")
+        for side in (+1, -1):
+            if not self._lane_free(a, side, lane_w, speed, v_abs, cp):
+                b.block_lane(side, RuleCode.LANE_BLOCKED, f"rule: lane change {side:+d} gap too small")
+        return self.rate.apply(b.build(), tick.dt, b.emergency)
 
     def _lane_free(self, a, side, lane_w, speed, v_abs, cp) -> bool:
         p = self.params
