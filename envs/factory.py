@@ -152,7 +152,7 @@ def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
     if kind is ShieldKind.RULE:
         from shield.rules import RuleShield
 
-        return RuleShield()
+        return RuleShield(shield_params=cfg.shield)
     if kind is ShieldKind.FLOOR:
         try:
             from shield.decide import FloorDecider
@@ -160,7 +160,7 @@ def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
             raise NotImplementedError(
                 "shield kind 'floor' needs shield.decide.FloorDecider, which is not there yet"
             ) from None
-        return FloorDecider()
+        return FloorDecider(cfg.shield, cfg.cri.n_sectors)
     raise ValueError(f"unknown shield kind {kind!r}")
 
 

@@ -42,13 +42,18 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .assess import Assessment, assess
+from .apply import is_finite_action
+from .assess import Assessment
 from .chain import find_wrapper
 from .config import RewardParams, ShieldConfig, resolve_config
+from .contracts import ActionSpec, Decider, Envelope, Tick
+from .decide import CRIDecider
 from .episode import EpisodeStats
-from .modes import ShieldDecider, ShieldParams
 from .params import CRIParams
 from .scene import Scene
+from .shield_params import ShieldParams
+from .state import CRIState
+from .tracks import TrackMemory, TrackParams
 
 SceneProvider = Callable[[Any], Scene]
 ConfigLike = ShieldConfig | str | os.PathLike | Mapping[str, Any] | None
@@ -65,28 +70,6 @@ def _default_actions():
     from envs.actions import HighwayActions
 
     return HighwayActions()
-
-
-class CRIState:
-    """One assessment per step, shared by the CRI wrappers of one env."""
-
-    def __init__(self, provider: SceneProvider, params: CRIParams) -> None:
-        self.provider = provider
-        self.params = params
-        self._assessment: Assessment | None = None
-        self._scene: Scene | None = None
-
-    def invalidate(self) -> None:
-        """The env moved: the next request assesses anew."""
-        self._assessment = None
-        self._scene = None
-
-    def get(self, env: gym.Env) -> tuple[Scene, Assessment]:
-        """The scene and assessment of the env's current state (computed at most once a step)."""
-        if self._assessment is None:
-            self._scene = self.provider(env)
-            self._assessment = assess(self._scene, self.params)
-        return self._scene, self._assessment
 
 
 class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -275,85 +258,148 @@ class CRIObservation(_CRIWrapper):
 
 
 class CRIShield(_CRIWrapper):
-    """Apply the CRI shield's decision to every action (gating or rescaling).
+    """The control-rate CRI shield: an action envelope every control tick, applied by an adapter.
+
+    Every control tick (one env step for most envs; every simulation frame in highway-env, whose
+    adapter bounds the ego's controller frame by frame) the decider turns the tick's scene and
+    assessment into an :class:`~shield.contracts.Envelope` (acceleration bounds, steering bound,
+    allowed lane changes, a rule code and a reason); the adapter applies it to the policy's
+    action. The shield installs object permanence (a track memory) in the stack's shared state.
 
     Args:
-        env: The env.
-        shield_params: Thresholds and rules (default: ``ShieldParams()``).
+        env: The env (Discrete or 1-D Box actions).
+        shield_params: Thresholds and rules (``ShieldParams`` or a mapping of its fields).
         scene_provider: Callable env -> Scene (default: highway-env's).
-        cri_params: CRI parameters.
-        action_adapter: Describes the actions and grants braking authority (default: the
-            highway-env adapter; see ``envs.actions``).
-        decider: The decision object (default: ``ShieldDecider(shield_params)``); anything with
-            ``reset()`` and ``decide(action, assessment, ctx, ego_speed, scene, cri_params)``,
-            for example ``shield.rules.RuleShield``.
+        cri_params: CRI parameters (``CRIParams`` or a mapping).
+        action_adapter: Describes the actions and applies envelopes (default: the highway-env
+            adapter ``envs.actions.HighwayActions``; ``envs.actions.GenericActions`` for other
+            envs).
+        decider: The decider (default: ``shield.decide.CRIDecider``); anything with ``reset()``
+            and ``decide(tick) -> Envelope``: ``shield.decide.FloorDecider``,
+            ``shield.rules.RuleShield``.
+        config: A ``ShieldConfig``, a YAML path or a mapping (sections ``cri``, ``shield``).
     """
 
     def __init__(
         self,
         env: gym.Env,
-        shield_params: ShieldParams | None = None,
+        shield_params: ShieldParams | Mapping[str, Any] | None = None,
         scene_provider: SceneProvider | None = None,
-        cri_params: CRIParams | None = None,
+        cri_params: CRIParamsLike = None,
         action_adapter: Any = None,
         decider: Any = None,
+        config: ConfigLike = None,
     ) -> None:
-        if shield_params is not None and not isinstance(shield_params, ShieldParams):
-            raise TypeError(f"shield_params must be ShieldParams, got {type(shield_params).__name__}")
         if not isinstance(env.action_space, spaces.Discrete | spaces.Box):
             raise TypeError(f"CRIShield supports Discrete and Box actions, got {env.action_space}")
+        if decider is not None and not isinstance(decider, Decider):
+            raise TypeError(f"decider must have reset() and decide(tick), got {type(decider).__name__}")
         gym.utils.RecordConstructorArgs.__init__(
-            self, shield_params=shield_params, scene_provider=scene_provider,
-            cri_params=cri_params, action_adapter=action_adapter, decider=decider,
+            self, shield_params=shield_params, scene_provider=scene_provider, cri_params=cri_params,
+            action_adapter=action_adapter, decider=decider, config=config,
         )  # fmt: skip
-        super().__init__(env, scene_provider, cri_params)
+        super().__init__(env, scene_provider, cri_params, config=config, shield_params=shield_params)
+        sp = self.config.shield
         self.actions = action_adapter or _default_actions()
-        self.shield = decider or ShieldDecider(shield_params, self.cri_state.params.n_sectors)
-        self._stats = _EpisodeStats()
+        self.decider = decider or CRIDecider(sp, self.cri_state.params.n_sectors)
+        self.tracker = TrackMemory(TrackParams(sp.track_horizon, sp.track_window, sp.control_dt))
+        self.cri_state.set_tracker(self.tracker)
+        self.cri_state.clock = getattr(self.actions, "frame_key", None)
+        self._control: Any = None
+        self._spec: ActionSpec | None = None
+        self._last: tuple[Any, Envelope] | None = None
+        self._last_time: float | None = None
+        self._stats = EpisodeStats()
+
+    @property
+    def shield(self):
+        """The decider (older name)."""
+        return self.decider
+
+    def _envelope(self, lane_change: int = 0) -> Envelope:
+        """The current tick's envelope (decided once per tick)."""
+        scene, a = self.cri_state.get(self.env)
+        t = self.cri_state.time
+        if self._last is not None and t is not None and t == self._last[0]:
+            return self._last[1]
+        if t is not None and self._last_time is not None and t > self._last_time:
+            dt = t - self._last_time
+        else:
+            dt = self.config.shield.control_dt
+        self._last_time = t
+        accel = self.cri_state.object_accel()
+        tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel)
+        env = self.decider.decide(tick)
+        self._last = (t, env)
+        return env
+
+    def _frame_tick(self) -> Envelope:
+        return self._envelope()
 
     def reset(self, **kwargs):
-        """Reset the env and the shield's memory."""
+        """Reset the env, the decider, the track memory; attach the per-frame control."""
+        if self._control is not None:
+            self._control.detach()
         out = self._inner_reset(**kwargs)
-        self.shield.reset()
-        self._stats = _EpisodeStats()
+        self.cri_state.reset()
+        self.decider.reset()
+        self._last, self._last_time = None, None
+        self._stats = EpisodeStats()
+        self._spec = self.actions.spec(self.env)
+        self._control = self.actions.attach(self.env, self._frame_tick)
         return out
 
+    def _check_action(self, action: Any) -> None:
+        if isinstance(self.action_space, spaces.Discrete):
+            a = np.asarray(action)
+            if a.size != 1 or not self.action_space.contains(np.int64(a.reshape(-1)[0])):
+                raise ValueError(f"action {action!r} is outside the action space {self.action_space}")
+        elif not is_finite_action(action) or np.size(action) != int(np.prod(self.action_space.shape)):
+            raise ValueError(f"action {action!r} does not fit the action space {self.action_space}")
+
     def step(self, action):
-        """Decide, apply, and report in ``info``."""
-        scene, a = self.cri_state.get(self.env)
-        ctx = self.actions.context(self.env)
-        if ctx.kind == "discrete" and not self.action_space.contains(np.int64(np.asarray(action).item())):
-            raise ValueError(f"action {action!r} is outside the action space {self.action_space}")
-        decision = self.shield.decide(
-            action, a, ctx, ego_speed=scene.ego.speed, scene=scene, cri_params=self.cri_state.params
-        )
-        applied = decision.action
-        if ctx.kind == "discrete":
+        """Decide this tick's envelope, apply it, step (per-frame control inside), report."""
+        self._check_action(action)
+        if self._spec is None:
+            raise RuntimeError("CRIShield.step called before reset")
+        self._spec = self.actions.spec(self.env)
+        lane_of = getattr(self.actions, "lane_change_of", None)
+        lane = lane_of(action, self._spec) if lane_of is not None else 0
+        _, a = self.cri_state.get(self.env)
+        env = self._envelope(lane)
+        applied, changed = self.actions.apply(self.env, action, env, self._spec)
+        if isinstance(self.action_space, spaces.Discrete):
             applied = type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
-        restore = None
-        if decision.brake_speed is not None:
-            restore = self.actions.brake(self.env, decision.brake_speed, ramp=decision.ramp)
-        try:
-            obs, reward, terminated, truncated, info = self._inner_step(applied)
-        finally:
-            if restore is not None:
-                restore()
+        before = getattr(self._control, "frames_bounded", 0)
+        obs, reward, terminated, truncated, info = self._inner_step(applied)
+        bounded = getattr(self._control, "frames_bounded", 0) - before
+        intervened = bool(changed or bounded > 0)
         info = dict(info)
         _put(info, "cri", float(a.cri))
         _put(info, "cri_sectors", np.array(a.sectors, dtype=float))
         _put(info, "cri_dominant_sector", int(a.dominant_sector))
-        _put(info, "cri_mode", decision.mode)
-        _put(info, "shield_intervened", bool(decision.intervened))
-        _put(info, "shield_reason", decision.reason)
-        _put(info, "shield_brake_speed", decision.brake_speed)
+        _put(info, "cri_mode", str(env.mode))
+        _put(info, "shield_intervened", intervened)
+        _put(info, "shield_code", str(env.code))
+        _put(info, "shield_reason", env.reason)
+        _put(info, "shield_a_low", float(env.a_low))
+        _put(info, "shield_a_high", float(env.a_high))
+        _put(info, "shield_frames_bounded", int(bounded))
         _put(info, "action_original", action)
         _put(info, "action_applied", applied)
-        _put(info, "cost", float(a.cri))
-        self._stats.add(float(a.cri), decision.intervened, decision.mode)
+        self._write_safety_info(info, terminated or truncated)
+        self._stats.add(float(a.cri), intervened, str(env.mode))
         if terminated or truncated:
             for k, v in self._stats.summary().items():
                 _put(info, k, v)
         return obs, reward, terminated, truncated, info
+
+    def close(self):
+        """Detach the per-frame control and close the env."""
+        if self._control is not None:
+            self._control.detach()
+            self._control = None
+        return super().close()
 
 
 #: The episode accumulator (shared with the training callback and the study).
