@@ -1,6 +1,6 @@
 """The scenario suite: the Bench2Drive analogue on highway-env.
 
-220 scenarios by default: five families x four visibility levels x 11 seeds. A scenario is
+216 scenarios by default: six families x four visibility levels x 9 seeds. A scenario is
 ``(family, visibility, seed)``; its id is ``family/visibility/seed``. Seeds come from a base seed
 given on the command line: the evaluation split uses ``base + i``, the calibration split
 (for tuning thresholds, never the evaluation) ``base + 100000 + i``.
@@ -18,7 +18,11 @@ roundabout     roundabout-v0                                         80 m
 intersection   intersection-v0                                       arrival (highway-env's
                                                                      ``has_arrived``), else 75 m
 exit           exit-v0                                               288 m (16 m/s for 18 s)
+two_way        two-way-v0 (Kinematics observation), 15 s             240 m (16 m/s for 15 s)
 =============  ====================================================  ==========================
+
+``exit`` measures what the shield costs in benign traffic; ``two_way`` (overtaking against
+oncoming traffic) is where the paper's f_orientation is weakest (0.036 head-on).
 
 Creating intersection-v0 changes IDMVehicle class attributes for the whole process, so the
 evaluation runs each family in its own worker process.
@@ -63,7 +67,11 @@ FAMILIES = {
     "intersection": Family("intersection", "intersection-v0", {}, None, 75.0, None,
                            "ppo_plain_intersection"),
     "exit": Family("exit", "exit-v0", {}, None, 288.0, None, "ppo_plain_exit"),
+    "two_way": Family("two_way", "two-way-v0", {"observation": {"type": "Kinematics"}}, 15, 240.0, None,
+                      "ppo_plain_twoway"),
 }  # fmt: skip
+#: Seeds per (family, visibility) cell of the full suite (6 x 4 x 9 = 216 scenarios).
+SEEDS_PER_CELL = 9
 
 LEVELS = tuple(VISIBILITY)
 CALIBRATION_OFFSET = 100000
@@ -85,12 +93,12 @@ class Scenario:
 
 def build_suite(
     base_seed: int = 0,
-    seeds_per_cell: int = 11,
+    seeds_per_cell: int = SEEDS_PER_CELL,
     families: tuple[str, ...] | None = None,
     levels: tuple[str, ...] | None = None,
     split: str = "evaluation",
 ) -> list[Scenario]:
-    """The scenarios of the suite (default 5 x 4 x 11 = 220).
+    """The scenarios of the suite (default 6 x 4 x 9 = 216).
 
     Args:
         base_seed: Base seed.
