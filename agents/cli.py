@@ -6,6 +6,12 @@ Subcommands:
                    the line, exit status 2.
     rollout        Run a short highway-env rollout and print the CRI and the dominant
                    direction each step.
+    train CONFIG   Train PPO from a YAML config (resumes from the newest checkpoint).
+    evaluate       The shielded-versus-unshielded study; resumes a run folder with the same
+                   settings only, retries failed episodes.
+    report RUN_DIR The Markdown report, statistics and figures of a run.
+
+Bad input anywhere is one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -59,7 +65,12 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     from shield.assess import assess
 
     warnings.filterwarnings("ignore", category=DeprecationWarning)
-    env = gym.make(args.env)
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    try:
+        env = gym.make(args.env)
+    except gym.error.Error as exc:  # unknown id, bad version: one line
+        raise ValueError(f"--env {args.env}: {exc}") from None
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
     names = HIGHWAY_SECTOR_NAMES if env.unwrapped.__module__.startswith("highway_env") else None
@@ -92,25 +103,38 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _split_list(text: str | None, what: str) -> list[str] | None:
+    if text is None:
+        return None
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise ValueError(f"--{what}: empty list")
+    return items
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import time as _time
 
-    from agents.evaluate import CONDITIONS, evaluate, write_run_info
+    from agents.evaluate import CONDITIONS, plan_run, run_plan
     from agents.report import build, short_table, write_report
-    from envs.suite import FAMILIES, LEVELS, build_suite
+    from envs.suite import FAMILIES, LEVELS, SEEDS_PER_CELL, build_suite
 
-    seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (11 if args.full else 2)
-    fams = tuple(args.families.split(",")) if args.families else tuple(FAMILIES)
-    conds = args.conditions.split(",") if args.conditions else list(CONDITIONS)
+    seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (SEEDS_PER_CELL if args.full else 2)
+    fams = tuple(_split_list(args.families, "families") or FAMILIES)
+    conds = _split_list(args.conditions, "conditions") or list(CONDITIONS)
     scenarios = build_suite(args.base_seed, seeds, fams, LEVELS, split=args.split)
     run = args.run_dir or f"runs/eval/{'full' if args.full else 'quick'}"
-    kind = "full suite" if args.full else "quick subset (use --full for all 220 scenarios)"
+    suite = {"split": args.split, "base_seed": args.base_seed, "seeds_per_cell": seeds,
+             "families": list(fams), "levels": list(LEVELS)}  # fmt: skip
+    # everything is validated (and the folder's settings checked) before anything is written
+    plan = plan_run(run, scenarios, conds, models=args.models, shield_config=args.shield_config,
+                    suite=suite, new=args.new)  # fmt: skip
+    kind = "full suite" if args.full else "quick subset (use --full for all 216 scenarios)"
     print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {args.jobs} workers -> {run}")
+    print(plan.describe())
     t0 = _time.time()
-    write_run_info(run, sys.argv[1:] if args.argv is None else args.argv,
-                   scenarios=len(scenarios), conditions=conds, split=args.split)  # fmt: skip
-    evaluate(run, scenarios, conds, models=args.models, shield_config=args.shield_config,
-             jobs=args.jobs, progress=not args.no_progress)  # fmt: skip
+    run_plan(plan, jobs=args.jobs, progress=not args.no_progress,
+             argv=sys.argv[1:] if args.argv is None else args.argv)  # fmt: skip
     report = write_report(run)
     print(short_table(build(run)))
     print(f"# {_time.time() - t0:.0f} s; report: {report}")
@@ -142,9 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_risk)
 
     ro = sub.add_parser("rollout", help="short highway-env rollout printing the CRI per step")
-    ro.add_argument("--env", default="highway-fast-v0")
-    ro.add_argument("--steps", type=int, default=15)
-    ro.add_argument("--seed", type=int, default=0)
+    ro.add_argument("--env", default="highway-fast-v0", help="a gymnasium env id (default highway-fast-v0)")
+    ro.add_argument("--steps", type=int, default=15, help="steps to run, >= 1 (default 15)")
+    ro.add_argument("--seed", type=int, default=0, help="seed of the reset and the random actions")
     ro.set_defaults(func=_cmd_rollout)
 
     t = sub.add_parser("train", help="train PPO from a YAML config (resumes if interrupted)")
@@ -154,27 +178,40 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_train)
 
-    e = sub.add_parser("evaluate", help="shielded vs unshielded study on the scenario suite")
-    e.add_argument("--full", action="store_true", help="all 220 scenarios (default: a quick subset)")
+    from agents.evaluate import CONDITIONS
+    from envs.suite import FAMILIES
+
+    e = sub.add_parser(
+        "evaluate",
+        help="shielded vs unshielded study on the scenario suite",
+        description="The study. A run folder resumes only with the same settings "
+        "(RUN_DIR/settings.json); episodes that failed are run again.",
+    )
+    e.add_argument("--full", action="store_true", help="all 216 scenarios (default: a quick subset)")
     e.add_argument("--run-dir", default=None, help="output folder (default runs/eval/quick|full)")
     e.add_argument(
         "--seeds-per-cell",
         type=int,
         default=None,
-        help="seeds per (family, visibility) (default 2, or 11 with --full)",
+        help="seeds per (family, visibility) (default 2, or 9 with --full)",
     )
-    e.add_argument("--base-seed", type=int, default=0)
-    e.add_argument("--split", choices=("evaluation", "calibration"), default="evaluation")
-    e.add_argument("--families", default=None, help="comma-separated subset of families")
-    e.add_argument("--conditions", default=None, help="comma-separated subset of conditions")
+    e.add_argument("--base-seed", type=int, default=0, help="base seed of the suite (default 0)")
+    e.add_argument("--split", choices=("evaluation", "calibration"), default="evaluation",
+                   help="scenario seeds: evaluation (default) or the disjoint calibration split")  # fmt: skip
+    e.add_argument("--families", default=None,
+                   help=f"comma-separated subset of: {','.join(FAMILIES)} (default all)")  # fmt: skip
+    e.add_argument("--conditions", default=None,
+                   help=f"comma-separated subset of: {','.join(CONDITIONS)} (default all)")  # fmt: skip
     e.add_argument("--jobs", type=int, default=2, help="worker processes")
     e.add_argument("--models", default=None, help="models folder (default: the shipped models/)")
     e.add_argument("--shield-config", default=None, help="shield YAML (default configs/shield.yaml)")
-    e.add_argument("--no-progress", action="store_true")
+    e.add_argument("--new", action="store_true",
+                   help="start afresh: move an existing run folder aside (RUN_DIR.old-<time>)")  # fmt: skip
+    e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.set_defaults(func=_cmd_evaluate, argv=None)
 
     rp = sub.add_parser("report", help="write the Markdown report of an evaluation run")
-    rp.add_argument("run_dir")
+    rp.add_argument("run_dir", help="an evaluation run folder (with episodes.csv or parts/)")
     rp.set_defaults(func=_cmd_report)
     return p
 

@@ -8,7 +8,9 @@ cri_paper           the same policy with the CRI shield at test time, paper-exac
 cri_extent          the same, with the project's extent-aware TTC variant of the CRI
 cri_conflict        the same, with the project's conflict-aware (time to first contact) variant
 rule                the same policy with the rule-based shield (RSS / TTC brake, safe-gap lane
-                    changes; ``shield.rules``)
+                    changes; ``shield.rules``), through the same adapters at the same rate
+floor               the same policy with the kinematic floor alone (``shield.decide.FloorDecider``:
+                    in-path braking, crossing yield/clear, fixed comfort; no CRI modes)
 authority           the same policy with the shield's extra braking authority and no CRI
                     decision: the ego's speed grid extended down to 0 m/s (ablation)
 trained_obs         PPO trained with CRIObservation (highway family only)
@@ -18,7 +20,9 @@ trained_shield      PPO trained with the CRI shield in the loop, evaluated shiel
 
 Rows are appended to ``RUN_DIR/parts/<family>_<visibility>.csv`` as each episode finishes
 (flushed and synced), so an interrupted run resumes where it stopped and loses no finished
-episode; a failing episode is recorded with ``status = error`` and the run goes on. Each
+episode; a failing episode is recorded with ``status = error``, the run goes on, and a resumed
+run retries it. A run folder resumes only with the same settings (``RUN_DIR/settings.json``,
+see :mod:`agents.runs`); every input is validated before anything is written. Each
 (family, visibility) cell runs in a fresh worker process (intersection-v0 changes IDMVehicle
 class attributes for the whole process). At the end the parts are merged into
 ``RUN_DIR/episodes.csv``.
@@ -27,16 +31,28 @@ class attributes for the whole process). At the end the parts are merged into
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import sys
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
+
+from .fsutil import atomic_write_text
+from .runs import (
+    RunSettings,
+    check_folder,
+    config_hash,
+    model_hash,
+    move_aside,
+    scenarios_hash,
+    write_settings,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_MODELS = ROOT / "models"
@@ -49,7 +65,7 @@ class Condition:
     Attributes:
         name: Condition name.
         policy: ``"plain"`` (the family's plain policy) or a model directory name.
-        shield: None, ``"cri"`` or ``"rule"``.
+        shield: None, ``"cri"``, ``"rule"`` or ``"floor"`` (the kinematic floor alone).
         ttc_mode: CRI TTC variant for the shield.
         extended_speeds: Braking authority without CRI (the ablation).
         observation: Append the CRI features to the policy's observation.
@@ -73,6 +89,7 @@ CONDITIONS = {
         Condition("cri_extent", shield="cri", ttc_mode="extent"),
         Condition("cri_conflict", shield="cri", ttc_mode="conflict"),
         Condition("rule", shield="rule"),
+        Condition("floor", shield="floor"),
         Condition("authority", extended_speeds=True),
         Condition("trained_obs", policy="ppo_observation_highway", observation=True,
                   families=("highway",)),
@@ -236,7 +253,10 @@ def _worker(task: dict) -> int:
     run_dir = Path(task["run_dir"])
     part = run_dir / "parts" / f"{task['family']}_{task['visibility']}.csv"
     traces = run_dir / "traces" / f"{task['family']}_{task['visibility']}.jsonl"
-    shield_cfg = load_shield_config(task["shield_config"])
+    # the parsed config the run's settings were hashed from (a path: loaded here)
+    shield_cfg = task["shield_config"]
+    if isinstance(shield_cfg, str | Path):
+        shield_cfg = load_shield_config(shield_cfg)
     policies: dict[str, Any] = {}
     n = 0
     for scn_d, cond_name in task["jobs"]:
@@ -273,52 +293,161 @@ def read_rows(run_dir: str | Path) -> list[dict]:
     return rows
 
 
-def evaluate(
+def latest_rows(rows: list[dict]) -> dict[tuple[str, str], dict]:
+    """The latest row of each (condition, scenario_id): a retried error's new row supersedes it."""
+    latest: dict[tuple[str, str], dict] = {}
+    for r in rows:  # rows of one key live in one part file, in the order they were written
+        latest[(r["condition"], r["scenario_id"])] = r
+    return latest
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """A validated evaluation run, ready to start (see :func:`plan_run`).
+
+    Attributes:
+        run: The run folder.
+        settings: Its settings fingerprint (``settings.json``).
+        action: ``"fresh"``, ``"resume"`` or ``"replace"`` (``--new``: move the old folder aside).
+        tasks: One worker task per (family, visibility) cell with episodes to run.
+        done: Episodes already finished (status ok).
+        retry: Episodes that errored before and run again.
+        pending: Episodes to run in all (``retry`` included).
+    """
+
+    run: Path
+    settings: RunSettings
+    action: str
+    tasks: tuple[dict, ...]
+    done: int
+    retry: int
+    pending: int
+
+    def describe(self) -> str:
+        """One line on what the run will do."""
+        if self.action == "resume":
+            return (f"# resuming {self.run}: {self.done} episodes done, retrying {self.retry} that "
+                    f"failed, {self.pending} to run")  # fmt: skip
+        if self.action == "replace":
+            return f"# --new: the old {self.run} is moved aside; {self.pending} episodes to run"
+        return f"# {self.pending} episodes to run"
+
+
+def _check_conditions(conditions: list[str]) -> None:
+    if not conditions:
+        raise ValueError(f"no condition given; known: {', '.join(CONDITIONS)}")
+    for c in conditions:
+        if c not in CONDITIONS:
+            raise ValueError(f"unknown condition {c!r}; known: {', '.join(CONDITIONS)}")
+
+
+def _used_models(models: Path, scenarios: list, conditions: list[str]) -> dict[str, str]:
+    """Hash of every policy the run needs; a missing one is a ValueError naming it."""
+    out: dict[str, str] = {}
+    for fam in dict.fromkeys(s.family for s in scenarios):  # in the suite's order
+        for c in conditions:
+            cond = CONDITIONS[c]
+            if cond.families is not None and fam not in cond.families:
+                continue
+            pdir = _policy_dir(models, fam, cond)
+            if pdir.name in out:
+                continue
+            if not (pdir / "policy.pth").is_file():
+                raise ValueError(f"models folder {models}: no policy weights {pdir.name}/policy.pth "
+                                 f"(condition {c}, family {fam})")  # fmt: skip
+            out[pdir.name] = model_hash(pdir)
+    return out
+
+
+def plan_run(
     run_dir: str | Path,
     scenarios: list,
     conditions: list[str],
     *,
     models: str | Path | None = None,
     shield_config: str | Path | None = None,
-    jobs: int = 2,
-    progress: bool = True,
-) -> Path:
-    """Run every pending (scenario, condition) and merge the rows into ``episodes.csv``."""
+    suite: dict[str, Any] | None = None,
+    new: bool = False,
+) -> RunPlan:
+    """Validate every input and the run folder, and list what is to run; writes nothing.
+
+    Raises:
+        ValueError: An unknown condition, a shield config that does not load (ConfigError), a
+            missing policy, no scenario, or a folder holding rows made with other settings
+            (:class:`~agents.runs.SettingsMismatch`), each with one line naming it.
+    """
+    from shield.config import load_shield_config
+
+    _check_conditions(conditions)
+    if not scenarios:
+        raise ValueError("no scenario to run")
     models = Path(models) if models else DEFAULT_MODELS
     shield_config = Path(shield_config) if shield_config else ROOT / "configs" / "shield.yaml"
+    cfg = load_shield_config(shield_config)
+    if not models.is_dir():
+        raise ValueError(f"models folder {models}: no such directory")
+    settings = RunSettings(
+        scenarios=scenarios_hash(scenarios), n_scenarios=len(scenarios),
+        conditions=tuple(sorted(set(conditions))), shield_config=config_hash(cfg),
+        models=_used_models(models, scenarios, conditions), suite=suite,
+        info={"shield_config_path": str(shield_config), "models_dir": str(models)},
+    )  # fmt: skip
     run = Path(run_dir)
-    (run / "parts").mkdir(parents=True, exist_ok=True)
-    (run / "traces").mkdir(parents=True, exist_ok=True)
-    for c in conditions:
-        if c not in CONDITIONS:
-            raise ValueError(f"unknown condition {c!r}; known: {', '.join(CONDITIONS)}")
-    done = {(r["condition"], r["scenario_id"]) for r in read_rows(run)}
+    action = check_folder(run, settings, new=new)
+    latest = latest_rows(read_rows(run)) if action == "resume" else {}
     cells: dict[tuple[str, str], list] = {}
+    done = retry = 0
     for scn in scenarios:
         for c in conditions:
             cond = CONDITIONS[c]
             if cond.families is not None and scn.family not in cond.families:
                 continue
-            if (c, scn.id) in done:
+            prev = latest.get((c, scn.id))
+            if prev is not None and prev.get("status") == "ok":
+                done += 1
                 continue
+            retry += prev is not None
             cells.setdefault((scn.family, scn.visibility), []).append(
                 ({"family": scn.family, "visibility": scn.visibility, "seed": scn.seed}, c)
             )
-    total = sum(len(v) for v in cells.values())
-    tasks = [
+    tasks = tuple(
         {"family": f, "visibility": v, "jobs": jobs_, "run_dir": str(run), "models": str(models),
-         "shield_config": str(shield_config)}
+         "shield_config": cfg}
         for (f, v), jobs_ in sorted(cells.items())
-    ]  # fmt: skip
-    if total:
+    )  # fmt: skip
+    pending = sum(len(t["jobs"]) for t in tasks)
+    return RunPlan(run, settings, action, tasks, done, retry, pending)
+
+
+def _run_cell(task: dict) -> int:
+    """One cell in a fresh spawned process (works on Python 3.10: no ``max_tasks_per_child``)."""
+    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as ex:
+        return ex.submit(_worker, task).result()
+
+
+def run_plan(plan: RunPlan, *, jobs: int = 2, progress: bool = True, argv: list[str] | None = None) -> Path:
+    """Start a planned run: claim the folder, record it, run every pending episode, merge.
+
+    Each (family, visibility) cell runs in its own fresh process (highway-env's intersection
+    changes class attributes for the whole process); ``jobs`` cells at a time.
+    """
+    run = plan.run
+    if plan.action == "replace":
+        print(f"# moved the old run folder to {move_aside(run)}")
+    (run / "parts").mkdir(parents=True, exist_ok=True)
+    (run / "traces").mkdir(parents=True, exist_ok=True)
+    write_settings(run, plan.settings)
+    if argv is not None:
+        write_run_info(run, argv, scenarios=plan.settings.n_scenarios,
+                       conditions=list(plan.settings.conditions), suite=plan.settings.suite)  # fmt: skip
+    if plan.pending:
         bar = None
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=total, desc="episodes", unit="ep")
-        ctx = get_context("spawn")
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=ctx, max_tasks_per_child=1) as ex:
-            futures = {ex.submit(_worker, t): t for t in tasks}
+            bar = tqdm(total=plan.pending, desc="episodes", unit="ep")
+        with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+            futures = {pool.submit(_run_cell, t): t for t in plan.tasks}
             for fut in as_completed(futures):
                 t = futures[fut]
                 try:
@@ -334,32 +463,57 @@ def evaluate(
     return run
 
 
+def evaluate(
+    run_dir: str | Path,
+    scenarios: list,
+    conditions: list[str],
+    *,
+    models: str | Path | None = None,
+    shield_config: str | Path | None = None,
+    jobs: int = 2,
+    progress: bool = True,
+    suite: dict[str, Any] | None = None,
+    new: bool = False,
+    argv: list[str] | None = None,
+) -> Path:
+    """Run every pending (scenario, condition) and merge the rows into ``episodes.csv``.
+
+    :func:`plan_run` (validation, settings check) then :func:`run_plan`; see them.
+    """
+    plan = plan_run(run_dir, scenarios, conditions, models=models, shield_config=shield_config,
+                    suite=suite, new=new)  # fmt: skip
+    return run_plan(plan, jobs=jobs, progress=progress, argv=argv)
+
+
 def merge_rows(run_dir: str | Path) -> Path:
     """Merge the part files into ``episodes.csv`` (atomically), sorted by condition and scenario."""
     run = Path(run_dir)
-    rows = read_rows(run)
-    latest: dict[tuple[str, str], dict] = {}
-    for r in rows:  # a later row (a retried error) supersedes an earlier one
-        latest[(r["condition"], r["scenario_id"])] = r
-    out = run / "episodes.csv"
-    tmp = run / "episodes.csv.tmp"
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for key in sorted(latest):
-            w.writerow(latest[key])
-    os.replace(tmp, out)
-    return out
+    latest = latest_rows(read_rows(run))
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore")
+    w.writeheader()
+    for key in sorted(latest):
+        w.writerow(latest[key])
+    return atomic_write_text(run / "episodes.csv", buf.getvalue())
 
 
 def write_run_info(run_dir: str | Path, argv: list[str], **extra: Any) -> None:
-    """Record how the run was made (``run.json``)."""
+    """Record how the run was made (``run.json``); a resumed run's commands are added to it.
+
+    The first command stays ``command`` (it made the rows, and a resumed run has the same
+    settings, see :mod:`agents.runs`); each later one is appended to ``resumed``.
+    """
     from agents.train import git_commit
 
-    info = {"command": "cri-shield " + " ".join(argv), "git_commit": git_commit(),
-            "started": time.strftime("%Y-%m-%d %H:%M:%S"), **extra}  # fmt: skip
-    Path(run_dir).mkdir(parents=True, exist_ok=True)
     path = Path(run_dir) / "run.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(info, indent=2) + "\n")
-    os.replace(tmp, path)
+    now = {"command": "cri-shield " + " ".join(argv), "git_commit": git_commit(),
+           "started": time.strftime("%Y-%m-%d %H:%M:%S")}  # fmt: skip
+    info = {**now, **extra, "resumed": []}
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError:
+            old = None
+        if isinstance(old, dict) and "command" in old:
+            info = {**old, "resumed": [*old.get("resumed", []), now]}
+    atomic_write_text(path, json.dumps(info, indent=2) + "\n")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .evaluate import CONDITIONS, read_rows
+from .fsutil import atomic_write_text
 from .stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
 
 METRICS = ("cpr", "cpk", "cs", "sp", "rt", "maj", "saj", "mj")
@@ -89,9 +89,21 @@ def _p(p: float) -> str:
     return "<0.001" if p < 0.001 else f"{p:.3f}"
 
 
+def _run_folder(run_dir: str | Path) -> Path:
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise FileNotFoundError(f"{run_dir}: no such directory")
+    return run
+
+
 def build(run_dir: str | Path) -> dict[str, Any]:
-    """All numbers of the report (also written as summary.json)."""
-    data = load(run_dir)
+    """All numbers of the report (also written as summary.json).
+
+    Raises:
+        FileNotFoundError: ``run_dir`` is not a directory.
+        ValueError: It holds no baseline rows.
+    """
+    data = load(_run_folder(run_dir))
     if "baseline" not in data:
         raise ValueError(f"{run_dir}: no baseline rows; run `cri-shield evaluate` first")
     base = data["baseline"]
@@ -266,7 +278,7 @@ def case_study(run_dir: Path, shielded: str = "cri_paper") -> Path | None:
 
 def write_report(run_dir: str | Path) -> Path:
     """Write RUN_DIR/report.md, RUN_DIR/summary.json and the figures; returns the report path."""
-    run = Path(run_dir)
+    run = _run_folder(run_dir)
     summary = build(run)
     command = None
     if (run / "run.json").exists():
@@ -277,13 +289,8 @@ def write_report(run_dir: str | Path) -> Path:
     if cs is None:
         text = text.replace("![case study](figures/case_study.png)", "(no case study: no FP scenario "
                             "with a trace where the shield avoided the collision)")  # fmt: skip
-    tmp = run / "report.md.tmp"
-    tmp.write_text(text)
-    os.replace(tmp, run / "report.md")
-    tmp = run / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1, default=float) + "\n")
-    os.replace(tmp, run / "summary.json")
-    return run / "report.md"
+    atomic_write_text(run / "summary.json", json.dumps(summary, indent=1, default=float) + "\n")
+    return atomic_write_text(run / "report.md", text)
 
 
 def short_table(summary: dict[str, Any]) -> str:

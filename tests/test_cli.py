@@ -1,11 +1,11 @@
-"""The ``cri-shield risk`` command: JSON in, JSON out, one-line errors with exit status 2."""
+"""The ``cri-shield`` commands: JSON in, JSON out, help texts, one-line errors with exit status 2."""
 
+import argparse
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import one_error_line, run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "configs" / "examples" / "scenes.jsonl"
@@ -18,24 +18,20 @@ GOOD = {
 
 
 def run(args, stdin=None):
-    return subprocess.run(
-        [sys.executable, "-m", "agents.cli", *args],
-        input=stdin,
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=120,
-    )
+    return run_cli(*args, stdin=stdin, timeout=120)
 
 
 def test_example_file():
     r = run(["risk", str(EXAMPLE)])
     assert r.returncode == 0, r.stderr
     lines = r.stdout.strip().splitlines()
-    assert len(lines) == len(EXAMPLE.read_text().strip().splitlines())
-    for line in lines:
+    scenes = [json.loads(ln) for ln in EXAMPLE.read_text().strip().splitlines()]
+    assert len(lines) == len(scenes)
+    for line, scene in zip(lines, scenes):
         res = json.loads(line)
+        assert res["name"] == scene["name"]  # the scene's label is echoed
         assert set(res) == {
+            "name",
             "cri",
             "r_vector",
             "r_max",
@@ -127,3 +123,88 @@ def test_invalid_json_and_missing_file(tmp_path):
     assert r.returncode == 2 and "invalid JSON" in r.stderr
     r = run(["risk", str(tmp_path / "missing.json")])
     assert r.returncode == 2 and "cannot read" in r.stderr
+
+
+@pytest.mark.parametrize(
+    "old,new,field",
+    [
+        ('"speed": 25', '"speed": NaN', "ego.speed"),
+        ('"vx": 15', '"vx": Infinity', "objects[0].vx"),
+        ('"vy": 0', '"vy": -Infinity', "objects[0].vy"),
+        ('"lanes": 3', '"lanes": 1e999', "road.lanes"),
+    ],
+)
+def test_non_finite_number_names_the_field(old, new, field):
+    text = json.dumps(GOOD)
+    assert old in text
+    r = run(["risk", "-"], stdin=text.replace(old, new) + "\n" + json.dumps(GOOD) + "\n")
+    line = one_error_line(r, "line 1", field + ": non-finite number")
+    assert "json:" not in line
+    assert len(r.stdout.strip().splitlines()) == 1  # the good line still runs
+
+
+def test_params_non_finite_named():
+    text = json.dumps({**GOOD, "params": {"alpha": 0.5}}).replace('"alpha": 0.5', '"alpha": NaN')
+    one_error_line(run(["risk", "-"], stdin=text), "params.alpha", "NaN")
+
+
+def test_scene_name_and_id_echoed():
+    r = run(["risk", "-"], stdin=json.dumps({"id": 7, "name": "lead car", **GOOD}))
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout)
+    assert (res["id"], res["name"]) == (7, "lead car")
+    assert list(res)[:2] == ["name", "id"]
+    assert "name" not in json.loads(run(["risk", "-"], stdin=json.dumps(GOOD)).stdout)
+    one_error_line(run(["risk", "-"], stdin=json.dumps({"name": [1], **GOOD})), "line 1", "name")
+
+
+def test_rollout_unknown_env_is_one_line():
+    one_error_line(run(["rollout", "--env", "nope-v0"]), "--env nope-v0")
+    one_error_line(run(["rollout", "--steps", "0"]), "--steps")
+
+
+def test_report_of_missing_folder(tmp_path):
+    one_error_line(run(["report", str(tmp_path / "nonexistent")]), "no such directory")
+
+
+def test_evaluate_bad_shield_config_is_one_line_before_anything_is_written(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("shield:\n  decey: 0.7\n")
+    out = tmp_path / "run"
+    r = run(["evaluate", "--shield-config", str(bad), "--run-dir", str(out), "--no-progress"])
+    one_error_line(r, "decey")
+    assert r.stdout == ""  # not even the header
+    assert not out.exists()  # no run.json, no settings, no rows
+    r = run(["evaluate", "--conditions", "baseline,nope", "--run-dir", str(out), "--no-progress"])
+    one_error_line(r, "unknown condition 'nope'", "known: baseline, cri_paper")
+    defaults = tmp_path / "defaults.yaml"
+    defaults.write_text("{}\n")  # every shield setting at its default
+    args = ["evaluate", "--models", str(tmp_path / "empty"), "--shield-config", str(defaults),
+            "--run-dir", str(out), "--no-progress"]  # fmt: skip
+    one_error_line(run(args), "models folder", "no such directory")
+    (tmp_path / "empty").mkdir()
+    one_error_line(run(args), "no policy weights", "ppo_plain_highway/policy.pth")
+    assert not out.exists()
+
+
+def _subparsers(parser):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices
+    raise AssertionError("no subcommands")
+
+
+def test_every_argument_has_help_and_lists_valid_values():
+    from agents.cli import build_parser
+    from agents.evaluate import CONDITIONS
+    from envs.suite import FAMILIES
+
+    subs = _subparsers(build_parser())
+    for name, sub in subs.items():
+        for action in sub._actions:
+            if not isinstance(action, argparse._HelpAction):
+                assert action.help, f"{name} {action.dest}: no help"
+    text = " ".join(subs["evaluate"].format_help().split())
+    assert ",".join(FAMILIES) in text
+    # argparse wraps long words; compare without the wrapping
+    assert ",".join(CONDITIONS) in subs["evaluate"].format_help().replace("\n", "").replace(" ", "")

@@ -3,13 +3,12 @@
 import csv
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import one_error_line, run_cli
 
 from agents.metrics import episode_metrics, jerk_stats, path_length, score_penalty
 from agents.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
@@ -131,9 +130,22 @@ def test_perception_degrades_policy_and_shield_alike():
     ego = env.unwrapped.vehicle.position
     for g in env.ghosts:
         assert np.linalg.norm(g._real.position - ego) <= VISIBILITY["very_poor"].range_m
-    # the policy sees exactly the perceived vehicles: as many present rows as ghosts in its query
-    present = int(obs[1:, 0].sum())
-    assert present <= len(env.ghosts)
+    # the policy sees exactly the perceived vehicles: its rows are the ghosts that highway-env's
+    # own observation query returns (same distance, side and count rules), no more, no fewer
+    for level in ("very_poor", "poor"):
+        env = DegradedPerception(gym.make("highway-fast-v0"), level, seed=0)
+        for seed in range(4):
+            obs, _ = env.reset(seed=seed)
+            u = env.unwrapped
+            ot = u.observation_type
+            query = u.road.close_objects_to(u.vehicle, u.PERCEPTION_DISTANCE, count=None,
+                                            see_behind=ot.see_behind, sort=ot.order == "sorted",
+                                            vehicles_only=not ot.include_obstacles)  # fmt: skip
+            seen = {id(getattr(g, "_real", g)) for g in env.ghosts}
+            perceived = [o for o in query if id(o) in seen]
+            rows = ot.vehicles_count - 1
+            assert int(obs[1:, 0].sum()) == min(len(perceived), rows), (level, seed)
+            assert len(perceived) < min(len(query), rows)  # degraded: fewer than the truth shows
     good = DegradedPerception(gym.make("highway-fast-v0"), "good", seed=0)
     obs_good, _ = good.reset(seed=1)
     np.testing.assert_array_equal(obs_good, obs_truth)
@@ -154,14 +166,7 @@ def test_perception_same_seed_same_noise():
 
 
 def cli(*args, timeout=600):
-    r = subprocess.run(
-        [sys.executable, "-m", "agents.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=timeout,
-    )
-    return r
+    return run_cli(*args, timeout=timeout)
 
 
 def train_tiny(tmp_path, variant, seed, steps, n_steps):
@@ -229,6 +234,7 @@ def test_shipped_configs_load():
         assert cfg.name == f.stem.replace("train_", "ppo_")
 
 
+@pytest.mark.slow
 def test_evaluate_resume_and_report(tmp_path):
     run = tmp_path / "eval"
     args = [
@@ -250,9 +256,13 @@ def test_evaluate_resume_and_report(tmp_path):
     rows = list(csv.DictReader(open(run / "episodes.csv")))
     assert len(rows) == 4 * 2  # 4 visibility levels x 1 seed x 2 conditions
     assert all(row["status"] == "ok" for row in rows), [row["error"] for row in rows]
+    settings = json.loads((run / "settings.json").read_text())
+    assert settings["conditions"] == ["baseline", "cri_paper"] and settings["n_scenarios"] == 4
+    assert set(settings["models"]) == {"ppo_plain_highway"}
     # resume: nothing left to run, no duplicates
     r = cli(*args)
     assert r.returncode == 0
+    assert "8 episodes done, retrying 0 that failed, 0 to run" in r.stdout
     assert len(list(csv.DictReader(open(run / "episodes.csv")))) == 8
     report = (run / "report.md").read_text()
     assert "baseline_ALL" in report and "cri_paper_ALL" in report
@@ -261,6 +271,172 @@ def test_evaluate_resume_and_report(tmp_path):
     assert summary["n_all"] == 4
     r = cli("report", str(run))
     assert r.returncode == 0 and "CpR" in r.stdout
+    # other settings into the same folder: one line naming the difference, nothing written
+    before = (run / "episodes.csv").read_bytes(), (run / "run.json").read_bytes()
+    r = cli(*[a if a != "baseline,cri_paper" else "baseline" for a in args])
+    one_error_line(r, "conditions", "baseline,cri_paper", "--new")
+    assert ((run / "episodes.csv").read_bytes(), (run / "run.json").read_bytes()) == before
+    # an episode that errored is run again on resume, and the CLI says so
+    part = run / "parts" / "highway_good.csv"
+    lines = part.read_text().splitlines()
+    head, first = lines[0].split(","), lines[1].split(",")
+    first[head.index("status")], first[head.index("error")] = "error", "RuntimeError: injected"
+    part.write_text("\n".join([lines[0], ",".join(first), *lines[2:]]) + "\n")
+    r = cli(*args)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "7 episodes done, retrying 1 that failed, 1 to run" in r.stdout
+    rows = list(csv.DictReader(open(run / "episodes.csv")))
+    assert len(rows) == 8 and all(row["status"] == "ok" for row in rows)
+    assert len(json.loads((run / "run.json").read_text())["resumed"]) == 2
+    # --new: the old folder is moved aside whole, the new run starts afresh
+    r = cli(*[a if a != "baseline,cri_paper" else "baseline" for a in args], "--new")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "moved the old run folder" in r.stdout
+    assert len(list(csv.DictReader(open(run / "episodes.csv")))) == 4
+    (old,) = tmp_path.glob("eval.old-*")
+    assert len(list(csv.DictReader(open(old / "episodes.csv")))) == 8
+
+
+# ---- run folders: settings fingerprint, validation before writing, retries ----------------------
+
+
+@pytest.fixture
+def defaults_yaml(tmp_path):
+    path = tmp_path / "defaults.yaml"
+    path.write_text("{}\n")  # every shield setting at its default
+    return path
+
+
+def _row(scn, cond, status):
+    return {"scenario_id": scn.id, "family": scn.family, "visibility": scn.visibility,
+            "seed": scn.seed, "condition": cond, "status": status, "error": ""}  # fmt: skip
+
+
+def test_plan_counts_done_and_retries_errors(tmp_path, defaults_yaml):
+    from agents.evaluate import _append_row, merge_rows, plan_run, read_rows
+    from agents.runs import write_settings
+
+    run = tmp_path / "run"
+    scns = build_suite(0, 1, ("highway",))
+    plan = plan_run(run, scns, ["baseline", "cri_paper"], shield_config=defaults_yaml)
+    assert (plan.action, plan.done, plan.retry, plan.pending) == ("fresh", 0, 0, 8)
+    assert not run.exists()  # planning writes nothing
+    write_settings(run, plan.settings)
+    part = run / "parts" / "highway_good.csv"
+    part.parent.mkdir()
+    _append_row(part, _row(scns[0], "baseline", "ok"))
+    _append_row(part, _row(scns[0], "cri_paper", "error"))
+    plan = plan_run(run, scns, ["cri_paper", "baseline"], shield_config=defaults_yaml)
+    assert (plan.action, plan.done, plan.retry, plan.pending) == ("resume", 1, 1, 7)
+    jobs = [(j[0]["seed"], j[1]) for t in plan.tasks for j in t["jobs"]]
+    assert (scns[0].seed, "cri_paper") in jobs and (scns[0].seed, "baseline") not in jobs
+    assert "retrying 1 that failed" in plan.describe()
+    # the retried episode's new row supersedes the error in episodes.csv
+    _append_row(part, _row(scns[0], "cri_paper", "ok"))
+    merge_rows(run)
+    assert len(read_rows(run)) == 3
+    merged = list(csv.DictReader(open(run / "episodes.csv")))
+    assert [r["status"] for r in merged] == ["ok", "ok"]
+    plan = plan_run(run, scns, ["baseline", "cri_paper"], shield_config=defaults_yaml)
+    assert (plan.done, plan.retry, plan.pending) == (2, 0, 6)
+
+
+def _copy_models(src, dst, names):
+    import shutil
+
+    for n in names:
+        shutil.copytree(src / n, dst / n)
+    return dst
+
+
+@pytest.mark.parametrize("change", ["conditions", "shield", "scenarios", "models", "suite", "copy"])
+def test_other_settings_are_refused(tmp_path, defaults_yaml, change):
+    from agents.evaluate import plan_run
+    from agents.runs import SettingsMismatch, write_settings
+
+    models = _copy_models(ROOT / "models", tmp_path / "models", ["ppo_plain_highway"])
+    run = tmp_path / "run"
+    scns = build_suite(0, 1, ("highway",))
+    suite = {"seeds_per_cell": 1}
+    kw = {"models": models, "shield_config": defaults_yaml, "suite": suite}
+    write_settings(run, plan_run(run, scns, ["baseline"], **kw).settings)
+    conds = ["baseline"]
+    if change == "conditions":
+        conds, named = ["baseline", "authority"], "conditions: the folder's rows have baseline, this command"
+    elif change == "shield":
+        other = tmp_path / "other.yaml"
+        other.write_text("shield:\n  decay: 0.5\n")
+        kw["shield_config"], named = other, "shield config"
+    elif change == "scenarios":
+        scns, named = build_suite(0, 1, ("highway",), split="calibration"), "scenarios"
+    elif change == "models":
+        manifest = models / "ppo_plain_highway" / "manifest.json"
+        manifest.write_text(manifest.read_text() + " ")
+        named = "models: ppo_plain_highway is not the policy"
+    elif change == "suite":
+        kw["suite"], named = {"seeds_per_cell": 2}, "seeds_per_cell: the folder's rows have 1, this command 2"
+    else:  # the same models in another folder: the same settings
+        kw["models"] = _copy_models(ROOT / "models", tmp_path / "models2", ["ppo_plain_highway"])
+        assert plan_run(run, scns, conds, **kw).action == "resume"
+        return
+    with pytest.raises(SettingsMismatch, match="--new") as info:
+        plan_run(run, scns, conds, **kw)
+    assert named in str(info.value) and "\n" not in str(info.value)
+    assert plan_run(run, scns, conds, new=True, **kw).action == "replace"
+
+
+def test_rows_without_settings_are_refused(tmp_path, defaults_yaml):
+    from agents.evaluate import _append_row, plan_run
+    from agents.runs import SettingsMismatch, move_aside
+
+    run = tmp_path / "run"
+    scns = build_suite(0, 1, ("highway",))
+    (run / "parts").mkdir(parents=True)
+    _append_row(run / "parts" / "highway_good.csv", _row(scns[0], "baseline", "ok"))
+    with pytest.raises(SettingsMismatch, match="without a settings.json"):
+        plan_run(run, scns, ["baseline"], shield_config=defaults_yaml)
+    moved = move_aside(run)
+    assert not run.exists() and (moved / "parts" / "highway_good.csv").exists()
+    assert moved.name.startswith("run.old-")
+    assert move_aside(_mk(run)) != moved  # the same second: a new name, nothing overwritten
+
+
+def _mk(path):
+    path.mkdir()
+    return path
+
+
+def test_validation_before_anything_is_written(tmp_path, defaults_yaml):
+    from agents.evaluate import plan_run
+    from shield.config import ConfigError
+
+    run = tmp_path / "run"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("shield:\n  decey: 0.7\n")
+    scns = build_suite(0, 1, ("highway",))
+    with pytest.raises(ConfigError, match="decey"):
+        plan_run(run, scns, ["baseline"], shield_config=bad)
+    with pytest.raises(ValueError, match="no policy weights ppo_observation_highway"):
+        plan_run(run, scns, ["trained_obs"], models=_mk(tmp_path / "m"), shield_config=defaults_yaml)
+    with pytest.raises(ValueError, match="no scenario"):
+        plan_run(run, [], ["baseline"], shield_config=defaults_yaml)
+    with pytest.raises(ValueError, match="no condition"):
+        plan_run(run, scns, [], shield_config=defaults_yaml)
+    assert not run.exists()
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
+    from agents.fsutil import atomic_path, atomic_write_text
+
+    path = atomic_write_text(tmp_path / "sub" / "a.json", "old")
+    assert path.read_text() == "old"
+    with pytest.raises(RuntimeError), atomic_path(path) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("interrupted")
+    assert path.read_text() == "old" and not tmp.exists()
+    assert sorted(p.name for p in path.parent.iterdir()) == ["a.json"]
+    atomic_write_text(path, "new")
+    assert path.read_text() == "new"
 
 
 def test_failing_episode_is_recorded(tmp_path):

@@ -1,0 +1,45 @@
+"""Shared test helpers: one way to run the project's commands and scripts in a subprocess."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_python(*args: str, stdin: str | None = None, timeout: float = 600, env: dict | None = None):
+    """``python ARGS`` from the repository root (PYTHONPATH = root); returns the CompletedProcess."""
+    return subprocess.run(
+        [sys.executable, *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=timeout,
+        env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})},
+    )
+
+
+def run_cli(*args: str, **kw):
+    """``cri-shield ARGS`` (as ``python -m agents.cli``); returns the CompletedProcess."""
+    return run_python("-m", "agents.cli", *args, **kw)
+
+
+def run_ok(*args: str, **kw) -> str:
+    """``python ARGS`` that must exit 0; returns its stdout."""
+    r = run_python(*args, **kw)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r.stdout
+
+
+def one_error_line(r, *needles: str) -> str:
+    """Assert a command failed as bad input: exit 2, one stderr line, no traceback, naming ``needles``."""
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
