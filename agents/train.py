@@ -1,10 +1,12 @@
 """PPO training from a YAML config: ``cri-shield train CONFIG``.
 
 A training config (see ``configs/train_*.yaml``) names the env, the variant (``plain``,
-``observation``, ``reward``, ``shield``: which CRI wrappers are in the loop), the seed, the number
-of steps and envs, and PPO's hyperparameters. A run directory gets TensorBoard logs (SB3's
-scalars plus ``safety/cri_mean``, ``safety/collision_rate``, ``safety/intervention_rate`` and
-``safety/mode_share_<mode>``), checkpoints every ``checkpoint_every`` steps, and at the end the
+``observation``, ``reward``, ``shield``: which CRI wrappers are in the loop, see
+``envs.factory.StackSpec.from_variant``), the seed, the number of steps and envs, and PPO's
+hyperparameters. A run directory gets TensorBoard logs (SB3's scalars plus the ``safety/*``
+scalars of :class:`agents.callbacks.SafetyCallback`: ``safety/cri_mean``,
+``safety/collision_rate``, ``safety/intervention_rate``, ``safety/mode_share_<mode>``, the
+safe-RL cost sums), checkpoints every ``checkpoint_every`` steps, and at the end the
 policy weights (``policy.pth``) with a ``manifest.json``. Running the same command again resumes
 from the newest checkpoint.
 """
@@ -15,14 +17,12 @@ import json
 import math
 import os
 import subprocess
-import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from envs.factory import VARIANTS, StackSpec
 from shield.config import ConfigError, ShieldConfig, load_yaml, shield_config_from_dict
-
-VARIANTS = ("plain", "observation", "reward", "shield")
 
 
 @dataclass(frozen=True)
@@ -110,19 +110,15 @@ def git_commit() -> str:
         return "unknown"
 
 
-def variant_flags(variant: str) -> dict[str, bool]:
-    """make_env flags of a variant."""
-    return {
-        "observation": variant == "observation",
-        "reward": variant == "reward",
-        "shield": variant == "shield",
-    }
-
-
 def _atomic_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
     os.replace(tmp, path)
+
+
+def _save_state(path: Path, state: dict[str, Any], wall_s: float) -> None:
+    state["wall_s"] += wall_s
+    _atomic_json(path, state)
 
 
 def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Path:
@@ -133,8 +129,9 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
     """
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import CallbackList
 
+    from agents.callbacks import SafetyCallback, TrainCheckpoints
     from envs.factory import make_vec_env
 
     torch.set_num_threads(1)
@@ -143,7 +140,7 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(
         cfg.env_id, cfg.n_envs, seed=cfg.seed, subproc=cfg.subproc, config=cfg.cri,
-        env_config=cfg.env_config or None, cri_info=True, **variant_flags(cfg.variant),
+        env_config=cfg.env_config or None, stack=StackSpec.from_variant(cfg.variant),
     )  # fmt: skip
 
     ckpts = sorted(ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
@@ -163,67 +160,14 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
                                         "vf": list(cfg.ppo.net_arch)}},
         )  # fmt: skip
 
-    class SafetyAndCheckpoints(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.bar = None
-            self.episodes: list[dict[str, float]] = []
-            self.t0 = time.time()
-
-        def _on_training_start(self) -> None:
-            if progress:
-                from tqdm import tqdm
-
-                self.bar = tqdm(total=cfg.total_timesteps, initial=self.model.num_timesteps,
-                                desc=cfg.name, unit="step")  # fmt: skip
-
-        def _on_step(self) -> bool:
-            for info in self.locals.get("infos", []):
-                ep = info.get("episode")
-                if ep is not None:
-                    self.episodes.append({
-                        "collision": float(bool(info.get("crashed", False))),
-                        "cri_mean": float(info.get("cri_mean", math.nan)),
-                        "intervention_rate": float(info.get("intervention_rate", math.nan)),
-                        **{k: float(info[k]) for k in info if k.startswith("mode_share_")},
-                    })  # fmt: skip
-            if self.bar is not None:
-                self.bar.update(self.training_env.num_envs)
-            n = self.model.num_timesteps
-            if n % cfg.checkpoint_every < self.training_env.num_envs and n > 0:
-                self._checkpoint()
-            return True
-
-        def _on_rollout_end(self) -> None:
-            if not self.episodes:
-                return
-            eps = self.episodes
-            self.logger.record("safety/collision_rate", sum(e["collision"] for e in eps) / len(eps))
-            for key in ("cri_mean", "intervention_rate"):
-                vals = [e[key] for e in eps if not math.isnan(e[key])]
-                if vals:
-                    self.logger.record(f"safety/{key}", sum(vals) / len(vals))
-            for key in sorted({k for e in eps for k in e if k.startswith("mode_share_")}):
-                self.logger.record(f"safety/{key}", sum(e.get(key, 0.0) for e in eps) / len(eps))
-            self.episodes = []
-
-        def _checkpoint(self) -> None:
-            path = ckpt_dir / f"step_{self.model.num_timesteps}.zip"
-            tmp = ckpt_dir / f"tmp_{self.model.num_timesteps}"
-            self.model.save(tmp)
-            os.replace(tmp.with_suffix(".zip"), path)
-            state["wall_s"] += time.time() - self.t0
-            self.t0 = time.time()
-            _atomic_json(state_path, state)
-
-        def _on_training_end(self) -> None:
-            if self.bar is not None:
-                self.bar.close()
-            self._checkpoint()
-
+    checkpoints = TrainCheckpoints(
+        ckpt_dir, cfg.checkpoint_every, cfg.total_timesteps, desc=cfg.name, progress=progress,
+        on_save=lambda dt: _save_state(state_path, state, dt),
+    )  # fmt: skip
+    callback = CallbackList([SafetyCallback(), checkpoints])
     remaining = cfg.total_timesteps - model.num_timesteps
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=SafetyAndCheckpoints(),
+        model.learn(total_timesteps=remaining, callback=callback,
                     reset_num_timesteps=False, tb_log_name="ppo")  # fmt: skip
     env.close()
     policy_path = out / "policy.pth"
