@@ -32,10 +32,12 @@ class CRIParams:
         beta: Weight of the risk-vector magnitude against the peak sector risk in the
             vector-max fusion, in [0, 1]. Paper: 0.7.
         speed_ref: Neutrality point of the speed modulation exp(f_speed - speed_ref) /
-            exp(speed_ref) [-]. The paper calls it "calibrated" but gives no value. Default 0.5:
-            the modulation is then exp(f_speed - 1), which is at most 1 (reached at f_speed = 1),
-            so the per-object CRI stays in [0, 1]. Values below 0.5 would let the modulation
-            exceed 1 and are rejected; values above 0.5 shrink every CRI.
+            exp(speed_ref) = exp(f_speed - 2 speed_ref) [-], any finite value >= 0. The paper
+            calls it "calibrated" but gives no value. Default 0.5: the modulation is then
+            exp(f_speed - 1) < 1 (f_speed < 1), so each object's CRI stays in [0, 1]. Below 0.5
+            the modulation can exceed 1 and so can one object's CRI, up to
+            :attr:`cri_object_bound` = exp(1 - 2 speed_ref) (e = 2.718 at 0); above 0.5 every
+            CRI shrinks.
         epsilon: Small constant in TTC = |dp| / (|v| + epsilon) [m/s]. Default 1e-3 m/s.
         t_reaction: RSS reaction time [s]. Default 0.5 s (a common RSS choice; the paper gives
             no value).
@@ -89,10 +91,8 @@ class CRIParams:
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"CRIParams.{name} must be in [0, 1], got {v!r}")
         v = _check_finite("speed_ref", self.speed_ref)
-        if v < 0.5:
-            raise ValueError(
-                f"CRIParams.speed_ref must be >= 0.5 (below it the speed modulation exceeds 1), got {v!r}"
-            )
+        if v < 0.0:
+            raise ValueError(f"CRIParams.speed_ref must be >= 0, got {v!r}")
         for name in ("epsilon", "a_min", "conflict_horizon"):
             v = _check_finite(name, getattr(self, name))
             if v <= 0.0:
@@ -137,13 +137,27 @@ class CRIParams:
         return tuple(2.0 * math.pi * k / self.n_sectors for k in range(self.n_sectors))
 
     @property
-    def cri_final_bound(self) -> float:
-        """Largest value CRI_final can take when every R_d is in [0, 1].
+    def cri_object_bound(self) -> float:
+        """Least upper bound of one object's CRI (and so of every sector risk R_d) [-].
 
-        R_vector is largest when every sector within 90 degrees of one direction is at 1, so
-        CRI_final <= beta * sum(max(cos(theta_d - phi), 0)) + (1 - beta), maximised over phi.
-        For eight sectors (four adjacent sectors at 1) that is
-        0.7 * 2 * (cos 22.5 deg + cos 67.5 deg) + 0.3 = 2.129: CRI_final is *not* bounded by 1.
+        CRI = [alpha f_spatial + (1 - alpha) max_i f_i] exp(f_speed - speed_ref) / exp(speed_ref).
+        Every factor f_i is in [0, 1], so f_spatial = 1 - prod(1 - f_i) and the bracket are in
+        [0, 1]; the bracket reaches 1 (f_orientation = 1 for a heading difference of 91.125
+        degrees). f_speed is a logistic in (0, 1) that tends to 1 as the ego's speed grows.
+        Hence CRI < exp(1 - 2 speed_ref), approached but not reached: 1 at the default
+        speed_ref = 0.5, exp(0.5) = 1.649 at 0.25, e = 2.718 at 0.
+        """
+        return math.exp(1.0 - 2.0 * self.speed_ref)
+
+    @property
+    def cri_final_bound(self) -> float:
+        """Least upper bound of CRI_final.
+
+        R_vector is largest when every sector within 90 degrees of one direction is at its
+        largest value B = :attr:`cri_object_bound`, so CRI_final <= B * (beta * sum(max(cos(
+        theta_d - phi), 0)) + (1 - beta)), maximised over phi. For eight sectors (four adjacent
+        sectors at B) that is B (0.7 * 2 * (cos 22.5 deg + cos 67.5 deg) + 0.3) = 2.129 B: at the
+        default B = 1, CRI_final is *not* bounded by 1.
         """
         n = self.n_sectors
         best = 0.0
@@ -152,4 +166,4 @@ class CRIParams:
             phi = math.pi * j / n
             s = sum(max(math.cos(2.0 * math.pi * k / n - phi), 0.0) for k in range(n))
             best = max(best, s)
-        return self.beta * best + (1.0 - self.beta)
+        return (self.beta * best + (1.0 - self.beta)) * self.cri_object_bound
