@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 from envs import HIGHWAY_TRAFFIC_ENVS
 from envs.actions import GenericActions
-from envs.factory import make_env, make_vec_env
+from envs.factory import StackSpec, make_env, make_vec_env
 from shield import CRIParams, Ego, Objects, Road, Scene
 from shield.wrappers import CRIObservation, CRIReward, CRIShield
 
@@ -106,7 +106,7 @@ def test_observation_space_and_values():
 
 def test_same_seed_same_trajectory():
     def run():
-        env = make_env("highway-fast-v0", shield=True, observation=True)
+        env = make_env("highway-fast-v0", StackSpec(shield="cri", observation=True))
         obs, _ = env.reset(seed=11)
         traj = [obs]
         rng = np.random.default_rng(0)
@@ -134,7 +134,7 @@ def test_reward_forms():
     r, info = shaped("bonus")
     assert 0 <= info["cri_reward_shaping"] <= 1
     r, info = shaped("potential")
-    assert np.isfinite(info["cri_reward_shaping"])
+    assert r == pytest.approx(info["reward_original"] + info["cri_reward_shaping"])
     with pytest.raises(ValueError, match="form"):
         CRIReward(gym.make("highway-fast-v0"), form="negative")
     with pytest.raises(ValueError, match="k must"):
@@ -148,7 +148,7 @@ def test_stacked_wrappers_must_share_params():
 
 
 def test_braking_authority_lowers_target_speed():
-    env = make_env("highway-fast-v0", shield=True, monitor=False)
+    env = make_env("highway-fast-v0", StackSpec(shield="cri"))
     env.reset(seed=0)
     ego = env.unwrapped.vehicle
     seen = []
@@ -165,7 +165,7 @@ def test_braking_authority_lowers_target_speed():
 
 
 def test_vec_env_and_monitor_keys():
-    venv = make_vec_env("highway-fast-v0", 2, seed=0, shield=True)
+    venv = make_vec_env("highway-fast-v0", 2, seed=0, stack=StackSpec(shield="cri", monitor=True))
     venv.reset()
     done_infos = []
     for _ in range(60):
@@ -174,8 +174,10 @@ def test_vec_env_and_monitor_keys():
         if done_infos:
             break
     venv.close()
-    assert done_infos and "episode" in done_infos[0]
-    assert "intervention_rate" in done_infos[0]["episode"]
+    assert done_infos and set(done_infos[0]["episode"]) == {"r", "l", "t"}  # SB3's Monitor
+    # the shield's episode statistics are top-level keys of the last step's info
+    for key in ("cri_mean", "intervention_rate", "mode_share_conservative", "episode_cost"):
+        assert 0.0 <= done_infos[0][key] < np.inf
 
 
 # ---- the drop-in path: a tiny custom driving env with its own scene provider ------------
@@ -247,6 +249,28 @@ def test_drop_in_custom_env():
     assert results == {False: True, True: False}
 
 
+def test_potential_shaping_known_values():
+    """F = gamma Phi(s') - Phi(s), Phi = -k CRI(s), Phi(terminal) = 0, against independent assessments."""
+    from shield import assess
+
+    k, gamma = 2.0, 0.9
+    env = CRIReward(OneLane(), k=k, form="potential", gamma=gamma, scene_provider=one_lane_scene)
+    env.reset(seed=0)
+    phi = -k * assess(one_lane_scene(env)).cri
+    seen_terminal, seen_risk = False, False
+    for _ in range(40):
+        _, r, te, tr, info = env.step(2)  # always FASTER: rear-ends the slowing lead car
+        phi_next = 0.0 if te else -k * assess(one_lane_scene(env)).cri
+        assert info["cri_reward_shaping"] == pytest.approx(gamma * phi_next - phi, abs=1e-12)
+        assert r == pytest.approx(info["reward_original"] + gamma * phi_next - phi, abs=1e-12)
+        seen_risk |= phi_next < -0.1
+        phi = phi_next
+        if te or tr:
+            seen_terminal = te
+            break
+    assert seen_risk and seen_terminal  # the check covered risky and terminal steps
+
+
 def test_custom_env_without_names_is_a_clear_error():
     env = CRIShield(OneLane(), scene_provider=one_lane_scene, action_adapter=GenericActions())
     env.reset(seed=0)
@@ -263,7 +287,7 @@ def test_default_provider_on_foreign_env_is_a_clear_error():
 
 
 def test_subproc_vec_env():
-    venv = make_vec_env("highway-fast-v0", 2, seed=0, shield=True, subproc=True)
+    venv = make_vec_env("highway-fast-v0", 2, seed=0, stack=StackSpec(shield="cri"), subproc=True)
     try:
         obs = venv.reset()
         assert obs.shape[0] == 2
@@ -292,7 +316,7 @@ def test_ramped_braking_target_is_smoother():
     from envs.actions import HighwayActions
 
     def decel_profile(ramp):
-        env = make_env("highway-fast-v0", monitor=False, record=True)
+        env = make_env("highway-fast-v0", StackSpec(record=True))
         env.reset(seed=0)
         ego = env.unwrapped.vehicle
         restore = HighwayActions().brake(env.unwrapped, ego.speed - 6.0, ramp=ramp)
