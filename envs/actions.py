@@ -60,7 +60,8 @@ class GenericActions:
             steering turns toward positive lateral.
         accel_limits: (most negative, most positive) acceleration [m/s^2]: what the
             acceleration action means at the space's low and high bound (0 at 0, linear on each
-            side), and the ego's braking and acceleration capability for discrete actions.
+            side). For discrete actions the capability is what the declared meta-actions ask
+            for (the most negative and most positive of ``accelerations``).
         lane_change_side: Name -> +1 if that lane change moves toward positive lateral, -1 if
             toward negative (default: LANE_RIGHT +1, LANE_LEFT -1, as in highway-env).
     """
@@ -114,10 +115,12 @@ class GenericActions:
                 stacklevel=3,
             )
             self._warned = True
+        accs = {n: self.accelerations.get(n, 0.0) for n in self.names.values()}
+        # what the meta-actions can do is the ego's capability here (SLOWER's -4 m/s^2, say)
+        limits = (min(min(accs.values()), -0.1), max(max(accs.values()), 0.1))
         return ActionSpec(
-            kind=ActionKind.DISCRETE, names=self.names,
-            accelerations={n: self.accelerations.get(n, 0.0) for n in self.names.values()},
-            lane_change_side=self.lane_change_side, accel_limits=self.accel_limits,
+            kind=ActionKind.DISCRETE, names=self.names, accelerations=accs,
+            lane_change_side=self.lane_change_side, accel_limits=limits,
         )  # fmt: skip
 
     def spec(self, env: Any) -> ActionSpec:

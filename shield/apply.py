@@ -8,11 +8,13 @@ toward the envelope's ``risk_side`` is bounded to ``steer_limit`` of the range o
 result is clipped to the space and has its dtype.
 
 Discrete. Every meta-action declares the acceleration it asks for; the allowed ones have it
-inside ``[a_low, a_high]`` (with ``tolerance``) and, for lane changes, a permitted side. The
-policy's action is kept when allowed; otherwise the allowed action with the acceleration closest
-to the policy's (a lane change keeps its side when that side is allowed); when none is allowed,
-the action whose acceleration is nearest to the envelope, among those whose lane change (if any)
-is permitted.
+inside ``[a_low - tolerance, a_high + tolerance]`` and, for lane changes, a permitted side (the
+tolerance, 1 m/s^2 by default, is the quantisation a few meta-actions force: a mild bound such as
+a speed cap's -1 m/s^2 should not turn into a -4 m/s^2 SLOWER). The policy's action is kept when
+allowed; otherwise the allowed action whose acceleration is closest to the policy's clipped into
+the envelope (ties: the same lane change side, then no lane change); when none is allowed, the
+action whose acceleration is nearest to the envelope, among those whose lane change (if any) is
+permitted.
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ def _allowed(name: str, env: Envelope, spec: ActionSpec, tolerance: float) -> tu
     return lane_ok and inside, acc
 
 
-def apply_discrete(action: int, env: Envelope, spec: ActionSpec, tolerance: float = 0.05) -> tuple[int, bool]:
+def apply_discrete(action: int, env: Envelope, spec: ActionSpec, tolerance: float = 1.0) -> tuple[int, bool]:
     """Choose the meta-action to carry out; returns (index, changed from the policy's).
 
     Raises:
@@ -87,6 +89,7 @@ def apply_discrete(action: int, env: Envelope, spec: ActionSpec, tolerance: floa
     if ok:
         return policy, False  # an unavailable action taken as IDLE is the env's doing, not ours
     pol_side = spec.lane_change_side.get(names[policy])
+    target = env.clip(a_pol)
     candidates = sorted(spec.available) if spec.available is not None else sorted(names)
     best, best_key = None, None
     for i in candidates:
@@ -95,7 +98,7 @@ def apply_discrete(action: int, env: Envelope, spec: ActionSpec, tolerance: floa
         if side is not None and not env.lane_change_allowed(side):
             continue
         outside = max(env.a_low - acc, acc - env.a_high, 0.0)
-        key = (not allowed, outside, abs(acc - a_pol), side != pol_side, side is not None, i)
+        key = (not allowed, outside, abs(acc - target), side != pol_side, side is not None, i)
         if best_key is None or key < best_key:
             best, best_key = i, key
     if best is None:  # nothing permitted at all: the policy's action, lane change taken as IDLE

@@ -203,8 +203,8 @@ class SpeedCapRule:
         v_cap = (1.0 - drop) * c.v_entry
         if c.kin.v > v_cap:
             b.cap(-c.params.speed_cap_decel, RuleCode.SPEED_CAP, f"{c.mode}: speed cap {v_cap:.1f} m/s")
-        else:
-            b.cap(0.0, RuleCode.SPEED_CAP, f"{c.mode}: at the speed cap")
+        elif c.kin.v > v_cap - 0.2:
+            b.cap(0.0, RuleCode.SPEED_CAP, f"{c.mode}: at the speed cap {v_cap:.1f} m/s")
 
 
 class ComfortRule:

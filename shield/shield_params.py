@@ -67,8 +67,8 @@ class ShieldParams:
         headway: Time headway kept to an object in the path [s] per mode.
         comfort_decel: Deceleration the comfort rule uses at most [m/s^2] per mode.
         speed_cap_drop: Fraction of the speed at mode entry the mode may take off while the
-            risk is not in the path, per mode (conservative 0.08: at most 8 % speed loss when
-            passing a parked car in the next lane).
+            risk is not in the path, per mode (conservative 0.05: about 5 % speed loss when
+            passing a parked car in the next lane; the issue's bound is 10 %).
         steer_gain: Fraction of the steering range allowed toward the dominant risk side.
         comfort_onset: Deceleration need below which the comfort rule leaves the ego alone
             [m/s^2].
@@ -124,7 +124,7 @@ class ShieldParams:
         default_factory=lambda: {"aggressive": 2.0, "neutral": 2.5, "conservative": 3.0}
     )
     speed_cap_drop: dict = field(
-        default_factory=lambda: {"aggressive": 0.0, "neutral": 0.0, "conservative": 0.08}
+        default_factory=lambda: {"aggressive": 0.0, "neutral": 0.0, "conservative": 0.05}
     )
     steer_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3})
     comfort_onset: float = 1.0

@@ -9,7 +9,8 @@ not used), vectorised over the N objects:
   estimated by the decider): at longitudinal distance ``s`` it is ``kappa * s^2 / 2`` to the
   side, so an object's offset from the path is ``lat_p = lat - kappa * max(lon, 0)^2 / 2``.
 * In the path: ahead (``lon > 0``) and the lateral gap to the path ``|lat_p| - half_lat`` at
-  most ``path_margin``. Entering: closing on the path laterally faster than
+  most ``path_margin``, unless it moves across the path and leaves it ``conflict_margin``
+  before the ego reaches it (at its current speed). Entering: closing on the path laterally faster than
   ``entering_speed`` and reaching it within ``entering_horizon``, while still ahead of the ego.
 * Crossing: heading differs from the ego's by more than ``crossing_angle`` and less than
   ``180 - crossing_angle`` degrees.
@@ -95,7 +96,12 @@ def kinematics(scene: Scene, a: Assessment, p: ShieldParams, curvature: float = 
     lat_p = lat - 0.5 * curvature * np.maximum(lon, 0.0) ** 2
     gap_path = np.abs(lat_p) - half_lat
     ahead = lon > 0.0
-    in_path = ahead & (gap_path <= p.path_margin)
+    # an object moving across the path that leaves it before the ego gets there is not in it
+    away = np.abs(u_lat) > p.entering_speed
+    t_leave = (half_lat + p.path_margin - np.sign(u_lat) * lat_p) / np.maximum(np.abs(u_lat), _EPS)
+    t_arrive = np.maximum(a.gap_lon, 0.0) / max(v, 0.1)
+    gone = away & (t_leave + p.conflict_margin < t_arrive)
+    in_path = ahead & (gap_path <= p.path_margin) & ~gone
     closing = -np.sign(lat_p) * u_lat
     t_enter = np.where(
         closing > p.entering_speed, (gap_path - p.path_margin) / np.maximum(closing, _EPS), np.inf
