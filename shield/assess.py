@@ -31,6 +31,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import fast as _fast
 from . import risk
 from .params import CRIParams
 from .scene import Scene, SceneBatch
@@ -311,8 +312,13 @@ def assess(scene: Scene, params: CRIParams = _DEFAULT) -> Assessment:
 
     Returns:
         The :class:`Assessment`: per-object arrays of shape (N,), scene values as floats and
-        ints, ``mask`` None (every object is real).
+        ints, ``mask`` None (every object is real). Up to ``shield.fast.MAX_OBJECTS`` objects
+        the compiled kernel of :mod:`shield.fast` computes it when numba is installed (the same
+        values to 1e-12; ``CRI_SHIELD_NO_NUMBA=1`` forces this numpy code).
     """
+    fast = _fast.single(scene, params)
+    if fast is not None:
+        return fast
     e, r = scene.ego, scene.road
     return _core(
         (e.x, e.y, e.heading, e.speed, e.length, e.width),
@@ -325,7 +331,14 @@ def assess(scene: Scene, params: CRIParams = _DEFAULT) -> Assessment:
 
 
 def assess_batch(batch: SceneBatch, params: CRIParams = _DEFAULT) -> Assessment:
-    """Assess B scenes at once; per-object arrays have shape (B, N), scene values (B,)."""
+    """Assess B scenes at once; per-object arrays have shape (B, N), scene values (B,).
+
+    With numba installed the compiled kernel of :mod:`shield.fast` computes it (the same values
+    to 1e-12; ``CRI_SHIELD_NO_NUMBA=1`` forces this numpy code).
+    """
+    fast = _fast.batch(batch, params)
+    if fast is not None:
+        return fast
     b = batch
     cols = (b.ego_x, b.ego_y, b.ego_heading, b.ego_speed, b.ego_length, b.ego_width)
     road = (b.speed_limit, b.lanes, b.lane_width)
