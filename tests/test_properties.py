@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -99,11 +100,18 @@ def test_scene_risk_monotone_in_gap_and_closing_speed(g1, g2, ego_v, lead_v, lat
     assert slower.cri >= a_near.cri - 1e-15
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.floats(0, 180), st.floats(0, 180))
-def test_f_orientation_rises_to_its_peak(t1, t2):
-    lo, hi = min(t1, t2), max(t1, t2)
-    if hi <= 91.125:
-        assert risk.f_orientation(hi) >= risk.f_orientation(lo)
-    elif lo >= 91.125:
-        assert risk.f_orientation(hi) <= risk.f_orientation(lo)
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0, 180), st.floats(0, 180), st.floats(0, 180))
+def test_f_orientation_rises_to_its_peak_then_falls(t1, t2, t3):
+    # unimodal on [0, 180] with its peak 1 at 91.125 deg: rising before, falling after, and
+    # across the peak no angle between two others scores below both of them
+    lo, mid, hi = sorted((t1, t2, t3))
+    f = risk.f_orientation
+    peak = 91.125
+    assert f(peak) == pytest.approx(1.0, abs=1e-15)
+    assert f(lo) <= f(peak) and f(mid) <= f(peak) and f(hi) <= f(peak)
+    if hi <= peak:
+        assert f(lo) <= f(mid) <= f(hi)
+    if lo >= peak:
+        assert f(lo) >= f(mid) >= f(hi)
+    assert f(mid) >= min(f(lo), f(hi))  # holds across the peak too (lo < peak < hi)
