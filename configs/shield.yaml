@@ -17,27 +17,47 @@ cri:                       # shield.params.CRIParams
   ttc_mode: paper          # paper | extent | conflict
   conflict_horizon: 6.0    # [s] look-ahead of the conflict variant
 
-shield:                    # shield.modes.ShieldParams
+shield:                    # shield.shield_params.ShieldParams (the control-rate shield, README "The envelope")
+  # --- mode selection from the CRI (the paper's M(r*, theta*)) ---
   neutral_front: 0.05      # remembered front risk -> neutral (a co-directional car alone ~0.02)
-  conservative_front: 0.10 # front risk -> conservative; braking while the front is at risk now
+  conservative_front: 0.10 # remembered front risk -> conservative
   neutral_cri: 0.30        # remembered CRI_final -> neutral
   conservative_cri: 0.60   # remembered CRI_final -> conservative
+  decay: 0.7               # decay of the sector memory per second (risk lingers)
+  front_angle: 67.5        # [deg] half-width of the front / rear cones (sectors 7, 0, 1)
   side_block: 0.08         # lane change blocked when the target side's risk reaches this
   lane_change_speed: 3.0   # [m/s] ego lateral speed of the prospective lane-change check
-  decay: 0.7               # per-decision decay of the sector memory (risk lingers)
-  front_angle: 67.5        # [deg] half-width of the front / rear cones (sectors 7, 0, 1)
-  emergency_ttc: 2.5       # [s] front time to contact below which the shield brakes (0: off)
-  caution_ttc: 4.0         # [s] front time to contact below which the ego never speeds up
-  brake_margin: 2.0        # [m/s] braking target below the front object's speed
-  brake_step: 5.0          # [m/s] smallest speed drop of a conservative braking target
-  emergency_step: 6.0      # [m/s] drop of an emergency target; the largest drop of any target
-  resume_step: 3.0         # [m/s] speed ramp per decision when resuming below the policy's grid
-  braking_authority: true  # may brake below the policy's own speed range
-  ramp_targets: true       # approach non-emergency speed targets gradually over the step
-  conservative_brake: 0.5  # continuous: minimum braking when conservative and front at risk
-  throttle_cap: {aggressive: 1.0, neutral: 0.5, conservative: 0.0}   # continuous
-  brake_gain: {aggressive: 1.0, neutral: 1.2, conservative: 1.5}     # continuous
-  steer_gain: {aggressive: 1.0, neutral: 0.6, conservative: 0.3}     # toward the risk side
+  # --- comfort envelope per mode (the paper's control adaptation) ---
+  accel_cap: {aggressive: 4.0, neutral: 2.0, conservative: 1.0}        # [m/s^2]
+  headway: {aggressive: 0.8, neutral: 1.2, conservative: 1.6}          # [s] to what is in the path
+  comfort_decel: {aggressive: 2.0, neutral: 2.5, conservative: 3.0}    # [m/s^2] comfort braking
+  speed_cap_drop: {aggressive: 0.0, neutral: 0.0, conservative: 0.05}  # risk out of the path
+  steer_gain: {aggressive: 1.0, neutral: 0.6, conservative: 0.3}       # toward the risk side
+  comfort_onset: 1.0       # [m/s^2] comfort braking starts at this need
+  speed_cap_decel: 1.0     # [m/s^2] deceleration toward a mode's speed cap
+  # --- kinematic floor (every mode, every decider) ---
+  standstill_gap: 2.0      # [m] gap kept to a stopped object ahead
+  lead_brake: 6.0          # [m/s^2] braking assumed of an object ahead (harder observed: that)
+  floor_trigger: 0.5       # brake at this fraction of the braking capability needed
+  emergency_fraction: 0.85 # full braking, no jerk bound, from this fraction
+  path_margin: 0.3         # [m] lateral gap to the ego's path that counts as in it
+  entering_horizon: 1.5    # [s] an object reaching the path within this time is entering it
+  entering_speed: 0.3      # [m/s] lateral closing speed below which nothing is entering
+  jerk_brake: 10.0         # [m/s^3] how fast the upper bound may fall (not in an emergency)
+  jerk_release: 5.0        # [m/s^3] how fast it may rise again
+  # --- crossing conflicts: yield or clear ---
+  crossing_angle: 30.0     # [deg] headings between this and 180 minus this are crossing traffic
+  conflict_margin: 1.0     # [s] time margin between the two occupancies of a conflict zone
+  conflict_horizon: 6.0    # [s] conflicts further away in time are ignored
+  yield_gap: 2.0           # [m] stop this far before the zone when yielding
+  clear_accel: 1.0         # [m/s^2] to clear a zone; the least kept inside another car's path
+  # --- lane changes (kinematic gap check) ---
+  lane_gap_time: 0.5       # [s] gap to keep in the target lane, in seconds of ego speed
+  lane_ttc: 3.0            # [s] time to contact in the target lane that refuses a lane change
+  # --- object permanence and time ---
+  track_horizon: 1.0       # [s] a vanished object is kept this long, at constant velocity
+  track_window: 0.4        # [s] time base of the object acceleration estimate
+  control_dt: 0.1          # [s] tick period assumed when scenes carry no time
 
 reward:                    # shield.config.RewardParams (CRIReward)
   k: 0.5                   # shaping weight

@@ -30,7 +30,7 @@ def test_overrides():
     # a mapping changes only the named fields of the config's section
     cfg = resolve_config(YAML, cri_params={"ttc_mode": "extent"}, shield_params={"decay": 0.2})
     assert cfg.cri == base.cri.replace(ttc_mode="extent")
-    assert cfg.shield.decay == 0.2 and cfg.shield.emergency_ttc == base.shield.emergency_ttc
+    assert cfg.shield.decay == 0.2 and cfg.shield.headway == base.shield.headway
     # a dataclass replaces the section
     cfg = resolve_config({"cri": {"alpha": 0.1}}, cri_params=CRIParams(), reward_params=RewardParams(k=2.0))
     assert cfg.cri == CRIParams() and cfg.reward.k == 2.0
