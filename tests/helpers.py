@@ -10,17 +10,33 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_python(*args: str, stdin: str | None = None, timeout: float = 600, env: dict | None = None):
-    """``python ARGS`` from the repository root (PYTHONPATH = root); returns the CompletedProcess."""
+def run(cmd: list[str], *, stdin: str | None = None, timeout: float = 600, env: dict | None = None,
+        cwd: Path = ROOT, inherit_env: bool = True):  # fmt: skip
+    """Run ``cmd`` (PYTHONPATH = the repository root); returns the CompletedProcess.
+
+    Args:
+        cmd: The command and its arguments.
+        stdin: Text fed to its standard input.
+        timeout: Seconds before it is killed.
+        env: Variables added to (or, with ``inherit_env=False``, making up) the environment.
+        cwd: Working folder (default: the repository root).
+        inherit_env: Start from this process's environment.
+    """
+    base = dict(os.environ) if inherit_env else {}
     return subprocess.run(
-        [sys.executable, *args],
+        cmd,
         input=stdin,
         capture_output=True,
         text=True,
-        cwd=ROOT,
+        cwd=cwd,
         timeout=timeout,
-        env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})},
+        env={**base, "PYTHONPATH": str(ROOT), **(env or {})},
     )
+
+
+def run_python(*args: str, **kw):
+    """``python ARGS`` from the repository root; returns the CompletedProcess (see :func:`run`)."""
+    return run([sys.executable, *args], **kw)
 
 
 def run_cli(*args: str, **kw):

@@ -1,43 +1,90 @@
 """Tiny subprocess smoke runs of every script in scripts/."""
 
-import subprocess
-import sys
-from pathlib import Path
+import importlib.util
+import os
 
-ROOT = Path(__file__).resolve().parents[1]
+import numpy as np
+import pytest
+from helpers import ROOT, run, run_cli, run_ok, run_python
 
-
-def run(*args, timeout=600):
-    r = subprocess.run(
-        [sys.executable, *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=timeout,
-        env={**__import__("os").environ, "PYTHONPATH": str(ROOT)},
-    )
-    assert r.returncode == 0, r.stderr[-3000:]
-    return r.stdout
+MODELS = sorted(p.parent.name for p in (ROOT / "models").glob("*/policy.pth"))
 
 
 def test_bench_cri():
-    out = run("scripts/bench_cri.py", "--repeats", "20", "--batch", "16")
+    out = run_ok("scripts/bench_cri.py", "--repeats", "20", "--batch", "16")
     assert "objects" in out and "M objects/s" in out
     assert len([ln for ln in out.splitlines() if ln.strip().split(" ")[0] in ("1", "10", "50", "200")]) == 4
 
 
 def test_bench_wrapper():
-    out = run("scripts/bench_wrapper.py", "--steps", "8")
+    out = run_ok("scripts/bench_wrapper.py", "--steps", "8")
     assert "overhead ratio" in out
 
 
+def _gif_frames(path):
+    import imageio.v2 as imageio
+
+    return imageio.mimread(path)
+
+
 def test_record_video(tmp_path):
-    out = run("scripts/record_video.py", "--max-steps", "3", "--out", str(tmp_path / "v.gif"))
-    assert (tmp_path / "v.gif").stat().st_size > 0 and "frames" in out
+    out = run_ok("scripts/record_video.py", "--max-steps", "3", "--out", str(tmp_path / "v.gif"))
+    assert "3 frames" in out
+    frames = _gif_frames(tmp_path / "v.gif")
+    assert len(frames) == 3
 
 
+def _record_with_model(tmp_path, name):
+    gif = tmp_path / f"{name}.gif"
+    args = ("--model", f"models/{name}", "--max-steps", "2", "--out", str(gif))
+    out = run_ok("scripts/record_video.py", *args)
+    assert f"wrote {gif}" in out and "unshielded crashed=" in out
+    frames = _gif_frames(gif)
+    assert 1 <= len(frames) <= 2
+    h, w = frames[0].shape[:2]
+    assert w % 2 == 0 and h > 22  # two panels (and a 6 px gap), under a label band
+
+
+def test_record_video_with_a_shipped_model(tmp_path):
+    # the policy gets the (5, 5) observation it was trained on, not a flattened one
+    _record_with_model(tmp_path, "ppo_plain_highway")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MODELS)
+def test_record_video_every_shipped_model(tmp_path, name):
+    _record_with_model(tmp_path, name)
+
+
+def test_record_video_bad_model_is_one_line(tmp_path):
+    r = run_python("scripts/record_video.py", "--model", str(tmp_path), "--out", str(tmp_path / "v.gif"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "manifest.json" in r.stderr
+
+
+def _script(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_record_video_labels_and_crash_frame():
+    rv = _script("record_video")
+    frame = np.full((40, 120, 3), 100, np.uint8)
+    ok = rv.annotate(frame, "unshielded", crashed=False)
+    hit = rv.annotate(frame, "unshielded", crashed=True)
+    assert ok.shape == hit.shape == (40 + rv.BAND, 120, 3)
+    assert (ok[: rv.BAND] > 0).any()  # the label is drawn in the band
+    np.testing.assert_array_equal(ok[rv.BAND :], frame)  # the picture itself is untouched
+    assert tuple(hit[-1, 60]) == rv.CRASH_RED and tuple(hit[30, 0]) == rv.CRASH_RED  # red border
+    assert tuple(ok[-1, 60]) == (100, 100, 100)
+    both = rv.side_by_side([ok], [hit, hit])
+    assert len(both) == 2 and both[0].shape == (40 + rv.BAND, 2 * 120 + 6, 3)
+
+
+@pytest.mark.slow
 def test_calibrate(tmp_path):
-    out = run(
+    out = run_ok(
         "scripts/calibrate.py",
         "--families",
         "highway",
@@ -56,12 +103,49 @@ def test_calibrate(tmp_path):
 
 
 def test_cli_rollout():
-    r = subprocess.run(
-        [sys.executable, "-m", "agents.cli", "rollout", "--steps", "3"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-    )
+    r = run_cli("rollout", "--steps", "3", timeout=300)
     assert r.returncode == 0, r.stderr
     assert "CRI" in r.stdout and len(r.stdout.strip().splitlines()) >= 4
+
+
+def _repo_copy(tmp_path):
+    """A folder with the training script and configs only: no .venv, no models, no runs."""
+    import shutil
+
+    fake = tmp_path / "repo"
+    (fake / "scripts").mkdir(parents=True)
+    shutil.copy(ROOT / "scripts" / "train_all.sh", fake / "scripts")
+    shutil.copytree(ROOT / "configs", fake / "configs")
+    return fake
+
+
+def _train_all(fake, *args, **env):
+    path = {"PATH": os.environ.get("PATH", "/usr/bin:/bin")}  # no VIRTUAL_ENV, no CLI
+    return run(["bash", str(fake / "scripts" / "train_all.sh"), *args], env={**path, **env},
+               inherit_env=False, cwd=fake.parent, timeout=60)  # fmt: skip
+
+
+def test_train_all_without_the_venv_fails_loudly(tmp_path):
+    fake = _repo_copy(tmp_path)
+    r = _train_all(fake)
+    assert r.returncode == 1 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and ".venv/bin/cri-shield" in r.stderr
+    assert not (fake / "runs").exists() and not (fake / "models").exists()
+
+
+def test_train_all_dry_run_lists_every_config():
+    r = run(["bash", "scripts/train_all.sh", "--dry-run"], timeout=60)
+    assert r.returncode == 0, r.stderr
+    configs = sorted(p.name for p in (ROOT / "configs").glob("train_*.yaml"))
+    lines = sorted(r.stdout.strip().splitlines())
+    assert len(lines) == len(configs) >= 8
+    assert all(ln.startswith(".venv/bin/cri-shield train configs/train_") for ln in lines)
+    assert sorted(ln.split()[2].split("/")[1] for ln in lines) == configs
+
+
+def test_train_all_reports_a_failed_training(tmp_path):
+    fake = _repo_copy(tmp_path)
+    r = _train_all(fake, CLI="false")  # every training "fails"
+    assert r.returncode == 1
+    n = len(list((fake / "configs").glob("train_*.yaml")))
+    assert r.stderr.count("failed ppo_") == n and not (fake / "models").exists()
