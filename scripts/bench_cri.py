@@ -1,24 +1,37 @@
-"""Benchmark of the CRI core: single-scene latency and batched throughput.
+"""Benchmark of the CRI core: single-scene latency and batched throughput, fast path and numpy.
 
-Prints a table: the median (over blocks of 50 calls) latency of one full assessment
-(``shield.assess`` on an already validated scene) for 1, 10, 50 and 200 objects, in two
-kinds of scene (highway-like traffic, and random headings, where the crossing-envelope
-branch runs), and the batched throughput (objects per second) of ``shield.assess_batch``
-for B scenes of 16 objects.
+Prints, for 1, 10, 20, 32, 50 and 200 objects and two kinds of scene (highway-like traffic, and
+random headings, where the crossing-envelope branch runs), the latency of one full assessment
+of an already validated scene on each path: the compiled kernel of ``shield.fast`` (numba;
+``shield.assess`` uses it up to ``fast.MAX_OBJECTS`` objects, here it is called directly at every
+size) and the numpy reference (``CRI_SHIELD_NO_NUMBA=1``). Each figure is min / median / max over
+``--runs`` runs, each run the median over blocks of 50 calls; the runs interleave the paths so
+that machine load hits both. Then the batched throughput (objects per second) of
+``shield.assess_batch`` for B scenes of 16 objects on both paths, the start-up cost in a fresh
+process (``import shield``, and the first assessment, which imports numba and loads the cached
+kernel), and, with ``--python``, the same kernel run as plain Python (the "scalar path").
 
 Usage:
-    python scripts/bench_cri.py [--repeats 2000] [--batch 1024] [--ttc-mode paper]
+    python scripts/bench_cri.py [--repeats 2000] [--runs 3] [--batch 1024] [--ttc-mode paper] [--python]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
+import subprocess
+import sys
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch
+from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch, fast
+
+SIZES = (1, 10, 20, 32, 50, 200)
+KINDS = ("highway", "random")
 
 
 def make_objects(rng: np.random.Generator, n: int, kind: str) -> Objects:
@@ -43,61 +56,147 @@ def make_objects(rng: np.random.Generator, n: int, kind: str) -> Objects:
     )
 
 
-def median_latency(scene: Scene, params: CRIParams, repeats: int, block: int = 50) -> float:
+def median_latency(call: Callable[[], object], repeats: int, block: int = 50) -> float:
     """Median over blocks of ``block`` calls of the mean time per call [s]."""
-    for _ in range(block):
-        assess(scene, params)  # warm up
+    for _ in range(min(block, repeats)):
+        call()  # warm up
     times = []
     for _ in range(max(repeats // block, 1)):
         t0 = time.perf_counter()
         for _ in range(block):
-            assess(scene, params)
+            call()
         times.append((time.perf_counter() - t0) / block)
     return statistics.median(times)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=2000)
-    ap.add_argument("--batch", type=int, default=1024)
-    ap.add_argument("--objects-per-scene", type=int, default=16)
-    ap.add_argument("--ttc-mode", default="paper", choices=("paper", "extent", "conflict"))
-    args = ap.parse_args()
-    params = CRIParams(ttc_mode=args.ttc_mode)
-    rng = np.random.default_rng(0)
-    ego, road = Ego(0.0, 0.0, 0.0, 25.0), Road(30.0, 4, 4.0)
+def spread(values: list[float], scale: float = 1e6, fmt: str = "{:.1f}") -> str:
+    """'min / median / max' of the values times ``scale``."""
+    v = sorted(x * scale for x in values)
+    return " / ".join(fmt.format(x) for x in (v[0], statistics.median(v), v[-1]))
 
-    print(f"CRI core benchmark (ttc_mode={args.ttc_mode}, median of {args.repeats} runs)")
-    print(f"{'objects':>8} {'highway [us]':>13} {'random [us]':>12}")
-    for n in (1, 10, 50, 200):
-        row = [
-            median_latency(Scene(ego, road, make_objects(rng, n, k)), params, args.repeats)
-            for k in ("highway", "random")
-        ]
-        print(f"{n:>8} {row[0] * 1e6:>13.1f} {row[1] * 1e6:>12.1f}")
 
-    b, m = args.batch, args.objects_per_scene
-    scenes = [
-        Scene(
-            Ego(0.0, 0.0, rng.uniform(-3, 3), rng.uniform(0, 30)),
-            road,
-            make_objects(rng, m, "highway" if i % 2 else "random"),
-        )
-        for i in range(b)
-    ]
-    batch = SceneBatch.from_scenes(scenes)
+def max_difference(a, b) -> float:
+    """Largest absolute difference over the float fields of two assessments."""
+    worst = 0.0
+    for name in ("f_orientation", "f_lon", "f_lat", "cri_objects", "d_rss", "gap_lon", "sectors"):
+        worst = max(worst, float(np.max(np.abs(getattr(a, name) - getattr(b, name)), initial=0.0)))
+    return max(worst, abs(float(np.max(a.cri)) - float(np.max(b.cri))))
+
+
+def startup_cost() -> dict:
+    """``import shield`` and the first assessment in a fresh process [s]."""
+    code = (
+        "import json, time; t0 = time.perf_counter(); import shield; t1 = time.perf_counter(); "
+        "shield.assess(shield.Scene(shield.Ego(0, 0, 0, 1), shield.Road(30, 3))); "
+        "t2 = time.perf_counter(); from shield import fast; "
+        "print(json.dumps(dict(imp=t1 - t0, first=t2 - t1, backend=fast.active_backend().value)))"
+    )
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def python_scalar_rows(scenes: dict, params: CRIParams, repeats: int) -> list[str]:
+    """The kernel as plain Python (before numba replaces it), at each size, highway scenes."""
+    if fast._single is not fast.PYTHON_KERNELS["_single"]:
+        return ["  (skipped: the kernel is already compiled in this process)"]
+    rows = []
+    for n in SIZES:
+        s = scenes[n, "highway"]
+        t = median_latency(lambda s=s: fast.kernel_single(s, params), max(repeats // 20, 10), block=10)
+        rows.append(f"  python kernel, {n:>4} objects: {t * 1e6:9.1f} us")
+    return rows
+
+
+def batch_throughput(batch: SceneBatch, params: CRIParams, reps: int) -> float:
+    """Median time of one ``assess_batch`` call [s]."""
     assess_batch(batch, params)
-    reps = max(5, args.repeats // 100)
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
         assess_batch(batch, params)
         times.append(time.perf_counter() - t0)
-    t = statistics.median(times)
+    return statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=2000, help="calls per latency figure")
+    ap.add_argument("--runs", type=int, default=3, help="runs; each figure is min/median/max over them")
+    ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--objects-per-scene", type=int, default=16)
+    ap.add_argument("--ttc-mode", default="paper", choices=("paper", "extent", "conflict"))
+    ap.add_argument("--python", action="store_true", help="also time the kernel as plain Python")
+    args = ap.parse_args()
+    params = CRIParams(ttc_mode=args.ttc_mode)
+    rng = np.random.default_rng(0)
+    ego, road = Ego(0.0, 0.0, 0.0, 25.0), Road(30.0, 4, 4.0)
+    scenes = {(n, k): Scene(ego, road, make_objects(rng, n, k)) for n in SIZES for k in KINDS}
+
+    start = startup_cost()
+    python_rows = python_scalar_rows(scenes, params, args.repeats) if args.python else []
+    fast.set_backend("auto")
+    backend = fast.active_backend()
+    paths = {"numpy": lambda s: assess(s, params)}
+    if backend is fast.Backend.NUMBA:
+        paths = {"fast": lambda s: fast.kernel_single(s, params), **paths}
+    print(f"CRI core benchmark (ttc_mode={args.ttc_mode}); fast path: {fast.backend_reason()}")
+    imp, first = start["imp"], start["first"]
+    print(f"start-up (fresh process): import shield {imp:.3f} s, first assessment {first:.3f} s")
     print(
-        f"\nbatched: B={b} scenes x N={m} objects: {t * 1e3:.2f} ms per batch, "
-        f"{b * m / t / 1e6:.2f} M objects/s, {t / b * 1e6:.2f} us per scene"
+        f"one assessment [us], min / median / max over {args.runs} runs (each the median over blocks of 50)"
     )
+
+    lat = {key: {p: [] for p in paths} for key in scenes}
+    for _ in range(args.runs):
+        for key, s in scenes.items():
+            for name, call in paths.items():
+                with fast.use_backend("numpy" if name == "numpy" else "auto"):
+                    lat[key][name].append(median_latency(lambda s=s, call=call: call(s), args.repeats))
+    cols = [(p, k) for p in paths for k in KINDS]
+    print(
+        f"{'objects':>7}"
+        + "".join(f" {p + ' ' + k:>22}" for p, k in cols)
+        + ("   numpy/fast" if len(paths) > 1 else "")
+    )
+    worst = 0.0
+    for n in SIZES:
+        row = f"{n:>7}" + "".join(f" {spread(lat[n, k][p]):>22}" for p, k in cols)
+        if "fast" in paths:
+            ratio = statistics.median(lat[n, "highway"]["numpy"]) / statistics.median(
+                lat[n, "highway"]["fast"]
+            )
+            row += f"   {ratio:10.1f}"
+            for k in KINDS:
+                with fast.use_backend("numpy"):
+                    ref = assess(scenes[n, k], params)
+                worst = max(worst, max_difference(fast.kernel_single(scenes[n, k], params), ref))
+        print(row)
+    if "fast" in paths:
+        print(f"largest |fast - numpy| over the fields of these scenes: {worst:.1e}")
+
+    b, m = args.batch, args.objects_per_scene
+    batch_scenes = [
+        Scene(Ego(0.0, 0.0, rng.uniform(-3, 3), rng.uniform(0, 30)), road, make_objects(rng, m, KINDS[i % 2]))
+        for i in range(b)
+    ]
+    batch = SceneBatch.from_scenes(batch_scenes)
+    reps = max(5, args.repeats // 100)
+    thr = {name: [] for name in paths}
+    for _ in range(args.runs):
+        for name in paths:
+            with fast.use_backend("numpy" if name == "numpy" else "auto"):
+                thr[name].append(batch_throughput(batch, params, reps))
+    print(f"\nbatched: B={b} scenes x N={m} objects, min / median / max over {args.runs} runs")
+    for name, times in thr.items():
+        rates = [b * m / t for t in times]
+        print(
+            f"  {name:>5}: {spread(times, 1e3, '{:.2f}')} ms per batch, "
+            f"{spread(rates, 1e-6, '{:.2f}')} M objects/s"
+        )
+    if python_rows:
+        print("\nthe kernel as plain Python (no numba), highway scenes, median:")
+        print("\n".join(python_rows))
 
 
 if __name__ == "__main__":
