@@ -10,15 +10,19 @@ the fallback:
   and ``shield.assess_batch`` for every batch, when numba can be imported; otherwise, or with
   the environment variable ``CRI_SHIELD_NO_NUMBA=1`` (read when the kernel is first needed),
   or after ``shield.fast.set_backend("numpy")``, both run the numpy code.
-* The kernel repeats the numpy code's arithmetic operation by operation (same order, same
-  libm functions), so the two agree to about one unit in the last place; the tests hold them
-  to 1e-12 (absolute and relative) on random scenes for every ``ttc_mode`` and option.
+* The kernel repeats the numpy code's arithmetic operation by operation, in the same order.
+  It differs only where numpy's own SIMD exp / arccos / arctan2 round differently from the C
+  library's (by at most one unit in the last place), in the summation order of R_vector
+  (numpy's dot product), and in taking |cos theta| and sin theta of theta = arccos(c) as |c| and
+  sqrt((1 - c)(1 + c)) instead of two more libm calls. The tests hold the two paths to 1e-12
+  (absolute and relative) on random scenes for every ``ttc_mode`` and option, and the
+  booleans and indices (envelope, sector, dominant sector) to exact equality.
 * Nothing is imported or compiled when ``shield`` is imported: numba is imported and the
   kernel compiled (or loaded from numba's on-disk cache, ``cache=True``) on the first call.
 
-Without numba the functions below are plain Python (the "scalar path"); ``scripts/bench_cri.py
---backend python`` times them: at 10 objects they are several times slower than numpy, so the
-fallback is the numpy code, not the scalar Python.
+Without numba the kernels below are plain Python (a "scalar path"); ``scripts/bench_cri.py
+--python`` times them: already at 10 objects they are slower than the numpy code, so numpy, not
+the scalar Python, is the fallback.
 """
 
 from __future__ import annotations
@@ -43,9 +47,9 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Environment variable: "1" (or any non-empty value but "0") forces the numpy path.
 ENV_NO_NUMBA = "CRI_SHIELD_NO_NUMBA"
 
-#: Largest object count for which ``shield.assess`` uses the kernel. The kernel is faster at
-#: every size measured (``scripts/bench_cri.py``); the bound only keeps big scenes, where numpy's
-#: per-call overhead no longer dominates, on the reference code.
+#: Largest object count for which ``shield.assess`` uses the kernel: the per-tick case of a
+#: control-rate shield (issue 8). The kernel is also faster at 200 objects (``scripts/bench_cri.py``),
+#: so raising this module attribute is safe; ``shield.assess_batch`` uses the kernel at any size.
 MAX_OBJECTS = 32
 
 
@@ -105,33 +109,33 @@ def _interval(dp, v, s):
     return _BIG, -_BIG
 
 
-def _d_rss(v_rear, v_front, pk):
+def _d_rss(v_rear, v_front, q):
     """risk.d_rss with the packed parameters, the same operations in the same order."""
-    w = v_rear + pk[_T_A]
-    return v_rear * pk[_T] + pk[_K_HALF] + (w * w - v_front * v_front) / pk[_TWO_AMIN]
+    w = v_rear + q[_T_A]
+    return v_rear * q[_T] + q[_K_HALF] + (w * w - v_front * v_front) / q[_TWO_AMIN]
 
 
-def _inside(lon, lat, v_obj_lon, v_lat, theta, gap_lon, gap_lat, ev_pos, lat_reach, pk):
+def _inside(lon, lat, v_obj_lon, v_lat, theta, gap_lon, gap_lat, ev_pos, lat_reach, q):
     """Safety-envelope test of one object (see shield.assess); returns (d_rss, inside)."""
     vo_pos = max(v_obj_lon, 0.0)
     ahead = 1.0 if lon >= 0.0 else 0.0
     v_rear = vo_pos + ahead * (ev_pos - vo_pos)
     v_front = (ev_pos + vo_pos) - v_rear
-    d = _d_rss(v_rear, v_front, pk)
-    in_lon = gap_lon <= max(d, pk[_MIN_REACH])
+    d = _d_rss(v_rear, v_front, q)
+    in_lon = gap_lon <= max(d, q[_MIN_REACH])
     in_lat = abs(lat) <= lat_reach
     # crossing traffic, evaluated without branches (random headings mispredict them)
     sign = 1.0 if lat > 0.0 else (-1.0 if lat < 0.0 else 0.0)
     closing = max(-sign * v_lat, 0.0)
-    crossing = (pk[_CROSSING] > 0.0) & (abs(theta - _HALF_PI) <= pk[_CROSS_RAD])
-    in_cross = gap_lat <= max(_d_rss(closing, 0.0, pk), pk[_MIN_REACH])
+    crossing = (q[_CROSSING] > 0.0) & (abs(theta - _HALF_PI) <= q[_CROSS_RAD])
+    in_cross = gap_lat <= max(_d_rss(closing, 0.0, q), q[_MIN_REACH])
     return d, in_lon & (in_lat | (crossing & in_cross))
 
 
-def _factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, f_or, pk):
+def _factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, f_or, q):
     """(f_orientation, f_lon, f_lat) of one object for the packed ttc_mode."""
-    eps = pk[_EPS]
-    mode = pk[_MODE]
+    eps = q[_EPS]
+    mode = q[_MODE]
     if mode == 0.0:  # paper
         return f_or, _f_dir(lon, v_lon, eps), _f_dir(lat, v_lat, eps)
     if mode == 1.0:  # extent
@@ -145,7 +149,7 @@ def _factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, f_or,
     en_lat, ex_lat = _interval(lat, v_lat, half_lat)
     enter = max(en_lon, en_lat)
     leave = min(ex_lon, ex_lat)
-    if not (enter <= leave and leave >= 0.0 and enter <= pk[_HORIZON]):
+    if not (enter <= leave and leave >= 0.0 and enter <= q[_HORIZON]):
         return 0.0, 0.0, 0.0
     f_hit = math.exp(-max(enter, 0.0))
     if en_lon >= en_lat:
@@ -153,7 +157,7 @@ def _factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, f_or,
     return f_or, 0.0, f_hit
 
 
-def _scene(ego, lat_reach, mod, state, lo, hi, mask, out, in_env, sec, sectors, pk):
+def _scene(ego, lat_reach, mod, state, lo, hi, mask, out, in_env, sec, sectors, q, pk):
     """Assess objects lo..hi-1 of ``state`` (7, M) around one ego; fills out/in_env/sec/sectors.
 
     Returns (r_vector, r_max, cri_final, dominant_sector, dominant_angle) of the scene.
@@ -181,25 +185,25 @@ def _scene(ego, lat_reach, mod, state, lo, hi, mask, out, in_env, sec, sectors, 
         half_lat = 0.5 * (length * sin_t + width * cos_t + ew)
         gap_lon = abs(lon) - half_lon
         gap_lat = abs(lat) - half_lat
-        d, inside = _inside(lon, lat, v_obj_lon, v_lat, theta, gap_lon, gap_lat, ev_pos, lat_reach, pk)
+        d, inside = _inside(lon, lat, v_obj_lon, v_lat, theta, gap_lon, gap_lat, ev_pos, lat_reach, q)
         inside = inside & mask[i]
         f_or = 0.5 - 0.5 * math.cos(theta * _ORIENT_SCALE_RAD + _ORIENT_SHIFT)
-        f_or, f_lon, f_lat = _factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, f_or, pk)
+        f_or, f_lon, f_lat = _factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, f_or, q)
         spatial = 1.0 - (1.0 - f_or) * (1.0 - f_lon) * (1.0 - f_lat)
-        cri = (pk[_ALPHA] * spatial + pk[_ALPHA_C] * max(max(f_or, f_lon), f_lat)) * mod
+        cri = (q[_ALPHA] * spatial + q[_ALPHA_C] * max(max(f_or, f_lon), f_lat)) * mod
         bearing = math.atan2(lat, lon)
         # risk.sector_index: floor(bearing n / 2 pi + 1/2) mod n, the value being in (-n, n)
-        k = int(math.floor(bearing * pk[_SEC_SCALE] + 0.5))
+        k = int(math.floor(bearing * q[_SEC_SCALE] + 0.5))
         k = k + n if k < 0 else (k - n if k >= n else k)
         sectors[k] = max(sectors[k], cri if inside else 0.0)
         in_env[i], sec[i] = inside, k
         out[0, i], out[1, i], out[2, i], out[3, i], out[4, i] = f_or, f_lon, f_lat, spatial, cri
         out[5, i], out[6, i], out[7, i], out[8, i], out[9, i] = d, bearing, lon, lat, v_lon
         out[10, i], out[11, i], out[12, i] = v_lat, gap_lon, gap_lat
-    return _fuse(sectors, pk)
+    return _fuse(sectors, q, pk)
 
 
-def _fuse(sectors, pk):
+def _fuse(sectors, q, pk):
     """(R_vector, R_max, CRI_final, dominant sector, its angle) of one scene's sector risks."""
     n = sectors.shape[0]
     rx, ry, r_max, dom = 0.0, 0.0, 0.0, -1
@@ -210,8 +214,16 @@ def _fuse(sectors, pk):
             r_max, dom = sectors[k], k
     r_vector = math.hypot(rx, ry)
     angle = pk[_TABLES + 2 * n + dom] if dom >= 0 else 0.0
-    final = pk[_BETA] * r_vector + pk[_BETA_C] * r_max
+    final = q[_BETA] * r_vector + q[_BETA_C] * r_max
     return float(r_vector), float(r_max), float(final), dom, float(angle)  # floats in plain Python too
+
+
+def _scalars(pk):
+    """The packed scalar parameters as a tuple (registers in the compiled loop, not reloads)."""
+    return (
+        pk[0], pk[1], pk[2], pk[3], pk[4], pk[5], pk[6], pk[7], pk[8],
+        pk[9], pk[10], pk[11], pk[12], pk[13], pk[14], pk[15], pk[16], pk[17],
+    )  # fmt: skip
 
 
 def _single(ex, ey, eh, ev, el, ew, limit, lanes, lane_w, state, pk):
@@ -229,7 +241,7 @@ def _single(ex, ey, eh, ev, el, ew, limit, lanes, lane_w, state, pk):
     ego = (ex, ey, eh, ev, el, ew)
     mask = np.ones(m, dtype=np.bool_)
     r_vector, r_max, final, dom, angle = _scene(
-        ego, lat_reach, mod, state, 0, m, mask, out, in_env, sec, sectors, pk
+        ego, lat_reach, mod, state, 0, m, mask, out, in_env, sec, sectors, _scalars(pk), pk
     )
     return out, in_env, sec, sectors, r_vector, r_max, final, dom, angle, fs, mod
 
@@ -246,18 +258,20 @@ def _batch(ego, lat_reach, mod, state, mask, pk):
     sectors = np.empty((b, n))
     scal = np.empty((4, b))
     dom = np.empty(b, dtype=np.int64)
+    q = _scalars(pk)
     for j in range(b):
         e = (ego[0, j], ego[1, j], ego[2, j], ego[3, j], ego[4, j], ego[5, j])
         lo = j * per
         rv, rm, final, d, angle = _scene(
-            e, lat_reach[j], mod[j], state, lo, lo + per, mask, out, in_env, sec, sectors[j], pk
+            e, lat_reach[j], mod[j], state, lo, lo + per, mask, out, in_env, sec, sectors[j], q, pk
         )
         scal[0, j], scal[1, j], scal[2, j], scal[3, j], dom[j] = rv, rm, final, angle, d
     return out, in_env, sec, sectors, scal, dom
 
 
 _ENTRY_POINTS = ("_single", "_batch")
-_KERNELS = ("_f_dir", "_interval", "_d_rss", "_inside", "_factors", "_fuse", "_scene", "_single", "_batch")
+_HELPERS = ("_f_dir", "_interval", "_d_rss", "_inside", "_factors", "_fuse", "_scene", "_scalars")
+_KERNELS = (*_HELPERS, *_ENTRY_POINTS)  # callees first
 #: The plain-Python kernels, kept before _compile replaces the module's names by compiled ones.
 PYTHON_KERNELS = {name: globals()[name] for name in _KERNELS}
 
