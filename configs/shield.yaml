@@ -40,6 +40,7 @@ shield:                    # shield.shield_params.ShieldParams (the control-rate
   lead_brake: 6.0          # [m/s^2] braking assumed of an object ahead (harder observed: that)
   floor_trigger: 0.5       # brake at this fraction of the braking capability needed
   emergency_fraction: 0.85 # full braking, no jerk bound, from this fraction
+  floor_caution: 0.7       # no acceleration from this fraction of the trigger
   path_margin: 0.3         # [m] lateral gap to the ego's path that counts as in it
   entering_horizon: 1.5    # [s] an object reaching the path within this time is entering it
   entering_speed: 0.3      # [m/s] lateral closing speed below which nothing is entering

@@ -64,6 +64,9 @@ class GenericActions:
             for (the most negative and most positive of ``accelerations``).
         lane_change_side: Name -> +1 if that lane change moves toward positive lateral, -1 if
             toward negative (default: LANE_RIGHT +1, LANE_LEFT -1, as in highway-env).
+        dt: The env's control period (one step) [s], used when the scene provider does not
+            stamp ``Scene.time``; None: ``env.unwrapped.dt`` if the env has one, else the
+            shield's ``control_dt`` (with a warning).
     """
 
     def __init__(
@@ -74,7 +77,11 @@ class GenericActions:
         steer_index: int | None = 1,
         accel_limits: tuple[float, float] = (-9.0, 3.0),
         lane_change_side: Mapping[str, int] | None = None,
+        dt: float | None = None,
     ) -> None:
+        if dt is not None and (isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0):
+            raise ValueError(f"dt must be a number > 0 in seconds, got {dt!r}")
+        self.dt = None if dt is None else float(dt)
         if names is not None:
             if not isinstance(names, Mapping) or not all(isinstance(v, str) for v in names.values()):
                 raise ValueError(f"names must map action indices to names, got {names!r}")
@@ -157,6 +164,15 @@ class GenericActions:
 
     def frame_key(self, env: Any) -> Any:
         """No simulation frames below the env step."""
+        return None
+
+    def control_dt(self, env: Any) -> float | None:
+        """The env's control period [s]: the declared ``dt``, else ``env.unwrapped.dt``, else None."""
+        if self.dt is not None:
+            return self.dt
+        dt = getattr(env.unwrapped, "dt", None)
+        if isinstance(dt, int | float) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0:
+            return float(dt)
         return None
 
     def attach(self, env: Any, frame_tick: FrameTick):
@@ -264,6 +280,12 @@ class HighwayActions(GenericActions):
     def frame_key(self, env: Any) -> Any:
         """The simulation frame counter (``env.unwrapped.steps``)."""
         return getattr(env.unwrapped, "steps", None)
+
+    def control_dt(self, env: Any) -> float | None:
+        """One simulation frame [s] (highway-env's scenes are stamped with the frame time too)."""
+        cfg = getattr(env.unwrapped, "config", {}) or {}
+        hz = cfg.get("simulation_frequency") if isinstance(cfg, dict) else None
+        return 1.0 / float(hz) if hz else None
 
     def attach(self, env: Any, frame_tick: FrameTick) -> _EgoFrameHook | None:
         """Install the per-frame hook on the ego vehicle (after every reset: a new vehicle)."""

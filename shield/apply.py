@@ -97,7 +97,7 @@ def apply_discrete(action: int, env: Envelope, spec: ActionSpec, tolerance: floa
         side = spec.lane_change_side.get(names[i])
         if side is not None and not env.lane_change_allowed(side):
             continue
-        outside = max(env.a_low - acc, acc - env.a_high, 0.0)
+        outside = max(env.a_low - tolerance - acc, acc - env.a_high - tolerance, 0.0)
         key = (not allowed, outside, abs(acc - target), side != pol_side, side is not None, i)
         if best_key is None or key < best_key:
             best, best_key = i, key

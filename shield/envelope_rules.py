@@ -8,7 +8,9 @@ above the upper one), so the order is the priority:
 1. :class:`KinematicFloor` (safety, every decider): brake for objects in the path or entering
    it when the required deceleration (``shield.threats.required_decel``) reaches
    ``floor_trigger`` of the braking capability; fully, without a jerk bound, from
-   ``emergency_fraction``. A stopped ego behind a stopped object holds (no creeping).
+   ``emergency_fraction``; no acceleration from ``floor_caution`` of the trigger (so that a
+   driver who always asks for speed does not oscillate against the floor). A stopped ego behind
+   a stopped object holds (no creeping).
 2. :class:`CrossingRule` (safety): inside another car's path never brake below 0 (and pull
    away from standstill); a conflict that cannot be cleared: yield, the least deceleration
    that lets the other car pass first or stops ``yield_gap`` before the zone; one that can be
@@ -139,6 +141,8 @@ class KinematicFloor:
             b.emergency = True
         elif worst >= p.floor_trigger * c.max_brake:
             b.cap(-min(1.1 * worst, c.max_brake), RuleCode.FOLLOW, f"follow: {worst:.1f} m/s^2 needed")
+        elif worst >= p.floor_caution * p.floor_trigger * c.max_brake:
+            b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst:.1f} m/s^2 would be needed")
         elif k.v < 0.05 and worst > 0.0:
             b.cap(0.0, RuleCode.FOLLOW, "hold behind a stopped object")
 

@@ -83,6 +83,8 @@ class ShieldParams:
             deceleration makes the floor brake, in (0, 1].
         emergency_fraction: Fraction at which it brakes fully, without a jerk bound, in
             [floor_trigger, 1].
+        floor_caution: Fraction of the trigger from which the floor allows no acceleration,
+            in [0, 1].
         path_margin: Lateral gap [m] below which an object is in the ego's path.
         entering_horizon: An object closing laterally that reaches the path within this time is
             entering it [s].
@@ -133,6 +135,7 @@ class ShieldParams:
     lead_brake: float = 6.0
     floor_trigger: float = 0.5
     emergency_fraction: float = 0.85
+    floor_caution: float = 0.7
     path_margin: float = 0.3
     entering_horizon: float = 1.5
     entering_speed: float = 0.3
@@ -172,6 +175,7 @@ class ShieldParams:
         self._check_range("front_angle", 0.0, 90.0, lo_open=True)
         self._check_range("floor_trigger", 0.0, 1.0, lo_open=True)
         self._check_range("emergency_fraction", self.floor_trigger, 1.0)
+        self._check_range("floor_caution", 0.0, 1.0)
         self._check_range("crossing_angle", 0.0, 90.0, lo_open=True, hi_open=True)
         object.__setattr__(self, "accel_cap", _per_mode("accel_cap", self.accel_cap, 0, 20))
         object.__setattr__(self, "headway", _per_mode("headway", self.headway, 0, 10))

@@ -34,6 +34,7 @@ saw), ``cri_sectors``, ``cri_dominant_sector``, ``cri_mode``, ``shield_intervene
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
@@ -309,6 +310,7 @@ class CRIShield(_CRIWrapper):
         self._spec: ActionSpec | None = None
         self._last: tuple[Any, Envelope] | None = None
         self._last_time: float | None = None
+        self._control_dt: float | None = None
         self._stats = EpisodeStats()
 
     @property
@@ -325,7 +327,7 @@ class CRIShield(_CRIWrapper):
         if t is not None and self._last_time is not None and t > self._last_time:
             dt = t - self._last_time
         else:
-            dt = self.config.shield.control_dt
+            dt = self._dt
         self._last_time = t
         accel = self.cri_state.object_accel()
         tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel)
@@ -347,7 +349,25 @@ class CRIShield(_CRIWrapper):
         self._stats = EpisodeStats()
         self._spec = self.actions.spec(self.env)
         self._control = self.actions.attach(self.env, self._frame_tick)
+        _ = self._dt  # fixes the tracker's clock for scenes without time
         return out
+
+    @property
+    def _dt(self) -> float:
+        """The control period [s] when scenes carry no time (declared by the adapter or the env)."""
+        if self._control_dt is None:
+            get = getattr(self.actions, "control_dt", None)
+            dt = get(self.env) if get is not None else None
+            if dt is None:
+                dt = self.config.shield.control_dt
+                warnings.warn(
+                    f"CRIShield: the scenes carry no time and the env declares no dt; assuming "
+                    f"{dt} s per step (pass GenericActions(dt=...) or stamp Scene.time)",
+                    stacklevel=3,
+                )
+            self._control_dt = float(dt)
+            self.tracker.params = replace(self.tracker.params, fallback_dt=self._control_dt)
+        return self._control_dt
 
     def _check_action(self, action: Any) -> None:
         if isinstance(self.action_space, spaces.Discrete):

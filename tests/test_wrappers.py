@@ -12,6 +12,7 @@ from envs import HIGHWAY_TRAFFIC_ENVS
 from envs.actions import GenericActions
 from envs.factory import StackSpec, make_env, make_vec_env
 from shield import CRIParams, Ego, Objects, Road, Scene
+from shield.shield_params import ShieldParams
 from shield.wrappers import CRIObservation, CRIReward, CRIShield
 
 warnings.filterwarnings("ignore")
@@ -53,15 +54,19 @@ class CountingProvider:
         return self.inner(env)
 
 
-def test_one_assessment_per_step_when_stacked():
+def test_one_assessment_per_tick_when_stacked():
+    """The shield ticks in every simulation frame; stacked wrappers add no assessment."""
     prov = CountingProvider()
     env = gym.make("highway-fast-v0")
+    cfg = env.unwrapped.config
+    frames = cfg["simulation_frequency"] // cfg["policy_frequency"]
+    assert frames == 5
     env = CRIObservation(CRIReward(CRIShield(env, scene_provider=prov)))
     env.reset(seed=0)
     assert prov.calls == 1
     for i in range(5):
         _, _, term, trunc, _ = env.step(1)
-        assert prov.calls == i + 2
+        assert prov.calls == 1 + frames * (i + 1)
         if term or trunc:
             break
 
@@ -147,21 +152,24 @@ def test_stacked_wrappers_must_share_params():
         CRIObservation(env, cri_params=CRIParams(alpha=0.1))
 
 
-def test_braking_authority_lowers_target_speed():
-    env = make_env("highway-fast-v0", StackSpec(shield="cri"))
+def test_frame_control_bounds_the_controller_every_frame():
+    """highway-env: the ego's acceleration in every simulation frame stays inside the envelope."""
+    env = make_env("highway-fast-v0", StackSpec(shield="cri", record=True))
     env.reset(seed=0)
-    ego = env.unwrapped.vehicle
-    seen = []
+    rec = env
+    while not hasattr(rec, "speeds"):
+        rec = rec.env
+    cap = ShieldParams().accel_cap["aggressive"]
+    braked = False
     for _ in range(20):
-        _, _, te, tr, info = env.step(3)
-        if info["shield_brake_speed"] is not None:
-            seen.append((info["shield_brake_speed"], ego.target_speed))
-            assert list(ego.target_speeds) == [20.0, 25.0, 30.0]  # restored after the step
+        _, _, te, tr, info = env.step(3)  # always FASTER: highway-env's P-controller asks for up to 8 m/s^2
+        braked |= info["shield_a_high"] < 0
         if te or tr:
             break
-    assert seen, "the always-FASTER driver meets a braking decision within 20 steps"
-    for brake, target in seen:
-        assert target == pytest.approx(brake) or brake >= 20.0
+    acc = np.diff(np.asarray(rec.speeds)) / rec.dt
+    assert acc.max() <= cap + 1e-6  # the mode's acceleration cap held in every frame
+    assert acc.min() >= -8.0 - 1e-6  # and the declared braking capability
+    assert braked  # the always-FASTER driver meets traffic it must brake for within 20 steps
 
 
 def test_vec_env_and_monitor_keys():
@@ -229,13 +237,16 @@ def test_drop_in_custom_env():
             env = CRIShield(
                 env,
                 scene_provider=one_lane_scene,
-                action_adapter=GenericActions(names={0: "SLOWER", 1: "IDLE", 2: "FASTER"}),
+                action_adapter=GenericActions(
+                    names={0: "SLOWER", 1: "IDLE", 2: "FASTER"},
+                    accelerations={"SLOWER": -6.0, "IDLE": 0.0, "FASTER": 2.0},
+                ),
             )
             env = CRIObservation(env)
         return env
 
     check_env(make(True), skip_render_check=True)
-    results = {}
+    results, speeds = {}, []
     for shielded in (False, True):
         env = make(shielded)
         env.reset(seed=0)
@@ -243,10 +254,14 @@ def test_drop_in_custom_env():
         for _ in range(40):
             _, _, te, tr, info = env.step(2)  # always FASTER
             crashed |= info["crashed"]
+            if shielded:
+                speeds.append(env.unwrapped.ego_v)
             if te or tr:
                 break
         results[shielded] = crashed
     assert results == {False: True, True: False}
+    # no freezing: the shielded ego follows the lead (10 m/s) instead of staying stopped
+    assert min(speeds[-10:]) > 7.0
 
 
 def test_potential_shaping_known_values():
@@ -273,9 +288,8 @@ def test_potential_shaping_known_values():
 
 def test_custom_env_without_names_is_a_clear_error():
     env = CRIShield(OneLane(), scene_provider=one_lane_scene, action_adapter=GenericActions())
-    env.reset(seed=0)
     with pytest.raises(TypeError, match="meta-action names"):
-        env.step(1)
+        env.reset(seed=0)
 
 
 def test_default_provider_on_foreign_env_is_a_clear_error():
@@ -312,19 +326,3 @@ def test_cri_info_reports_without_acting():
         assert r1 == r2 and 0 <= info["cri"]
 
 
-def test_ramped_braking_target_is_smoother():
-    from envs.actions import HighwayActions
-
-    def decel_profile(ramp):
-        env = make_env("highway-fast-v0", StackSpec(record=True))
-        env.reset(seed=0)
-        ego = env.unwrapped.vehicle
-        restore = HighwayActions().brake(env.unwrapped, ego.speed - 6.0, ramp=ramp)
-        slower = next(i for i, n in env.unwrapped.action_type.actions.items() if n == "SLOWER")
-        env.step(slower)
-        restore()
-        assert ego.target_speed == pytest.approx(25.0 - 6.0)
-        v = np.array(env.speeds)
-        return np.abs(np.diff(v, 2)).max()
-
-    assert decel_profile(True) < decel_profile(False)
