@@ -334,8 +334,10 @@ def pass_slow(v_kmh: float, slow_kmh: float = 20.0, ahead: float = 30.0) -> Scen
     )  # fmt: skip
 
 
-def crossing(v_kmh: float, offset: float = 0.0, cross_kmh: float = 30.0, t_ego: float = 4.0) -> Scenario:
-    """A car crossing the ego's lane from its left (heading +pi/2) at ``cross_kmh``.
+def crossing(
+    v_kmh: float, offset: float = 0.0, cross_kmh: float = 30.0, t_ego: float = 4.0, from_right: bool = False
+) -> Scenario:
+    """A car crossing the ego's lane at ``cross_kmh``, from its left (heading +pi/2) or its right.
 
     The ego, at constant speed, would have its centre on the crossing car's path at ``t_ego``
     [s]; the crossing car's centre reaches the ego's lane centre at ``t_ego + offset``.
@@ -345,13 +347,15 @@ def crossing(v_kmh: float, offset: float = 0.0, cross_kmh: float = 30.0, t_ego: 
     v, vc = v_kmh * KMH, cross_kmh * KMH
     x_c = v * t_ego + 0.0  # ego centre starts at x = 0
     t_c = t_ego + offset
-    car = Actor("crossing", x_c, -vc * t_c, constant(vc), heading=math.pi / 2)
+    side = -1.0 if from_right else 1.0  # direction of travel along y
+    car = Actor("crossing", x_c, -side * vc * t_c, constant(vc), heading=side * math.pi / 2)
     zone = (x_c - car.width / 2, x_c + car.width / 2)
+    right = "right-" if from_right else ""
     if offset == 0:
-        name, group = f"crossing-{v_kmh:g}", Group.CROSSING
+        name, group = f"crossing-{right}{v_kmh:g}", Group.CROSSING
     else:
         where = "ahead" if offset < 0 else "behind"
-        name, group = f"crossing-{where}-{v_kmh:g}", Group.CROSSING_CLEAR
+        name, group = f"crossing-{where}-{right}{v_kmh:g}", Group.CROSSING_CLEAR
     return Scenario(
         name, group, v, (car,), t_ego + max(offset, 0.0) + 8.0,
         policy=PolicyKind.CRUISE, speed_limit=60 * KMH, zone=zone,
@@ -365,7 +369,7 @@ def battery_scenarios() -> tuple[Scenario, ...]:
     out += [ccrb(gap, d) for gap in (12.0, 40.0) for d in (2.0, 6.0)]
     out += [stop_and_go_lead(30, 15.0, 3.0), stop_and_go_lead(50, 25.0, 4.0)]
     out += [pass_parked(v) for v in (50, 65, 80)] + [pass_slow(v) for v in (50, 65, 80)]
-    out += [crossing(v) for v in (30, 50)]
+    out += [crossing(v) for v in (30, 50)] + [crossing(50, from_right=True)]
     out += [crossing(v, off) for v in (30, 50) for off in (-3.0, 3.0)]
     return tuple(out)
 
@@ -429,6 +433,9 @@ class TestbedEnv(gym.Env):
         v_max: Highest ego speed [m/s].
         jitter: Start positions of the road users are shifted along their paths by
             U(-jitter, jitter) [m] drawn from the reset seed (0: deterministic scenarios).
+        missed_ticks: Control ticks (0 at reset, k after k steps) at which the scene
+            (:meth:`scene`, :func:`testbed_scene`) holds no objects: missed detections, for
+            the shield's object permanence. The observation and the physics are unaffected.
     """
 
     __test__ = False  # not a pytest test class despite its name
@@ -447,6 +454,7 @@ class TestbedEnv(gym.Env):
         clear_distance: float = 20.0,
         v_max: float = 50.0,
         jitter: float = 0.0,
+        missed_ticks: Sequence[int] = (),
     ) -> None:
         self.scenario = self._scenario(scenario)
         try:
@@ -474,6 +482,9 @@ class TestbedEnv(gym.Env):
         )
         self.lane_change_time, self.sensor_range = float(lane_change_time), float(sensor_range)
         self.clear_distance, self.v_max, self.jitter = float(clear_distance), float(v_max), float(jitter)
+        if any(isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 0 for k in missed_ticks):
+            raise ValueError(f"TestbedEnv.missed_ticks must be integers >= 0, got {missed_ticks!r}")
+        self.missed_ticks = frozenset(int(k) for k in missed_ticks)
         if self.action_set is ActionSet.CONTINUOUS:
             self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
             self.names: dict[int, str] | None = None
@@ -504,7 +515,7 @@ class TestbedEnv(gym.Env):
     # -- state ----------------------------------------------------------------------------------
     def _reset_state(self, shifts: np.ndarray) -> None:
         sc = self.scenario
-        self.t = 0.0
+        self.t, self.tick = 0.0, 0
         self.x, self.v = 0.0, float(sc.ego_speed)
         self.y = self.y_target = sc.ego_y
         self.vy = 0.0
@@ -585,12 +596,15 @@ class TestbedEnv(gym.Env):
         return min((box_distance(ego, b) for b, _ in self._boxes()), default=math.inf)
 
     def scene(self) -> Scene:
-        """The scene the shield sees now: ego, road, objects within ``sensor_range``, time."""
+        """The scene the shield sees now: ego, road, objects within ``sensor_range``, time.
+
+        At a tick in ``missed_ticks`` the scene holds no objects.
+        """
         sc = self.scenario
         rows = [
             (a.name, x, y, a.heading, vx, vy, a.length, a.width)
             for a, (x, y, vx, vy) in zip(sc.actors, self.actor_poses())
-            if math.hypot(x - self.x, y - self.y) <= self.sensor_range
+            if math.hypot(x - self.x, y - self.y) <= self.sensor_range and self.tick not in self.missed_ticks
         ]
         cols = list(zip(*rows)) if rows else [()] * 8
         objects = (
@@ -670,6 +684,7 @@ class TestbedEnv(gym.Env):
                 min_gap = min(min_gap, box_distance(ego, box))
             if self.crashed:
                 break
+        self.tick += 1
         progress = (self.x - x0) / (self.scenario.speed_limit * self.dt)
         reward = -1.0 if self.crashed else float(progress)
         truncated = not self.crashed and self.t >= self.scenario.max_time - 1e-9
@@ -864,9 +879,9 @@ class EpisodeResult:
     x_final: float = 0.0
     actions_ok: bool = True
     interventions: int = 0
-    times: list[float] = field(default_factory=list)
-    speeds: list[float] = field(default_factory=list)
-    xs: list[float] = field(default_factory=list)
+    times: list[float] = field(default_factory=list, repr=False)
+    speeds: list[float] = field(default_factory=list, repr=False)
+    xs: list[float] = field(default_factory=list, repr=False)
 
     def to_row(self, traces: bool = False) -> dict[str, Any]:
         """A JSON-able dict (traces only with ``traces``)."""

@@ -143,7 +143,10 @@ def table(group: str, rows: list[dict[str, Any]]) -> str:
         "| max impact [km/h] | max speed loss [%] | max stopped on clear road [s] | actions in space |"
     )
     lines = [f"### {group}", "", head, "|" + "---|" * 10]
-    keys = sorted({(r["shield"], r["action_set"], r["dt"]) for r in rows}, key=lambda k: (k[0], k[1], k[2]))
+    order = [k.value for k in ShieldKind]
+    keys = sorted(
+        {(r["shield"], r["action_set"], r["dt"]) for r in rows}, key=lambda k: (order.index(k[0]), k[1], k[2])
+    )
     for shield, act, dt in keys:
         sel = [r for r in rows if (r["shield"], r["action_set"], r["dt"]) == (shield, act, dt)]
         crashes = [r for r in sel if r["crashed"]]

@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from hypothesis import Phase, given, settings
+from hypothesis import strategies as st
 
 from envs.testbed import (
     EGO_LENGTH,
@@ -38,6 +40,7 @@ from envs.testbed import (
     Group,
     Scenario,
     TestbedEnv,
+    action_in_space,
     battery_scenarios,
     boxes_overlap,
     brake_to_stop,
@@ -292,6 +295,28 @@ def test_bad_input_names_the_field():
         env.reset(options={"scenario": "pass-parked-50"})  # 3 lanes instead of 2
 
 
+def test_action_in_space_checks_the_dtype():
+    box, disc = TestbedEnv().action_space, TestbedEnv(action_set="discrete").action_space
+    assert action_in_space(box, np.array([0.5], np.float32))
+    assert not action_in_space(box, np.array([0.5]))  # float64 on a float32 Box (issue 7)
+    assert not action_in_space(box, np.array([1.5], np.float32)) and not action_in_space(box, [0.5])
+    assert action_in_space(disc, 2) and action_in_space(disc, np.int64(0))
+    assert not action_in_space(disc, 3) and not action_in_space(disc, True) and not action_in_space(disc, 1.0)
+
+
+def test_missed_ticks_empty_the_scene_only():
+    env = TestbedEnv("CCRs-50", dt=0.5, missed_ticks=(1, 2))
+    obs0, _ = env.reset(seed=0)
+    seen = [len(scene_of(env).objects)]
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros(1, np.float32))
+        seen.append(len(scene_of(env).objects))
+    assert seen == [1, 0, 0, 1]
+    assert obs[2] < obs0[2] < env.sensor_range  # the observation still sees the target
+    with pytest.raises(ValueError, match="missed_ticks"):
+        TestbedEnv(missed_ticks=(-1,))
+
+
 def test_scenarios_are_euro_ncap_like():
     names = {s.name for s in battery_scenarios()}
     assert {f"CCRs-{v}" for v in range(20, 90, 10)} <= names
@@ -365,10 +390,53 @@ def test_no_phantom_braking_passing_the_next_lane(name, action_set, dt):
     assert r.speed_loss <= MAX_SPEED_LOSS, f"{r.v0:.1f} -> {r.v_min:.1f} m/s ({100 * r.speed_loss:.0f} %)"
 
 
+#: missed detections: every third scene from tick 2 on holds no objects (one frame at a time)
+EVERY_THIRD = tuple(range(2, 1000, 3))
+PERMANENCE = ("CCRs-50", "CCRs-80", "CCRb-12m-6", "CCRb-40m-6", "stop-and-go-50")
+
+
+@pytest.mark.parametrize(
+    "name,action_set,dt", [p for p in demanded(REAR_END_GROUPS) if p.values[0] in PERMANENCE]
+)
+def test_one_missed_frame_does_not_clear_the_road(name, action_set, dt):
+    # issue 7 item 4: objects that vanish for a frame are kept, so the road never looks clear
+    r = run_episode(SCENARIOS[name], action_set, dt, "cri", missed_ticks=EVERY_THIRD)
+    assert not r.crashed, f"collision at {r.crash_time:.2f} s with every third scene empty"
+
+
 @pytest.mark.parametrize("action_set,dt", configs(), ids=config_ids())
 def test_applied_action_always_in_the_action_space(action_set, dt):
     bad = [sc.name for sc in battery_scenarios() if not episode(sc.name, action_set, dt).actions_ok]
     assert not bad, f"info['action_applied'] outside the action space (or its dtype) in {bad}"
+
+
+# each example is a whole episode: no shrinking (a failure reports its unshrunk example)
+@settings(max_examples=25, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate))
+@given(
+    name=st.sampled_from(sorted(SCENARIOS)),
+    action_set=st.sampled_from(ACTIONS),
+    dt=st.sampled_from(list(RATES.values())),
+    seed=st.integers(0, 2**16),
+)
+def test_applied_action_in_space_for_any_policy(name, action_set, dt, seed):
+    rng = np.random.default_rng(seed)
+    edges = np.array([-1.0, 0.0, 1.0], np.float32)
+
+    def random_policy(obs):
+        if action_set == "discrete":
+            return int(rng.integers(3))
+        u = rng.choice(edges) if rng.random() < 0.3 else rng.uniform(-1.0, 1.0)
+        return np.array([u], np.float32)
+
+    r = run_episode(SCENARIOS[name], action_set, dt, "cri", policy=random_policy, seed=seed)
+    assert r.actions_ok
+
+
+@pytest.mark.parametrize("name", ["CCRb-12m-6", "crossing-50"])
+def test_shielded_episode_is_deterministic(name):
+    a = run_episode(SCENARIOS[name], "continuous", 0.1, "cri")
+    b = run_episode(SCENARIOS[name], "continuous", 0.1, "cri")
+    assert a.speeds == b.speeds and a.xs == b.xs
 
 
 # ---- the battery script ----------------------------------------------------------------------------
