@@ -2,12 +2,14 @@ r"""Calibrate shield thresholds on the calibration split (never on the evaluatio
 
 Evaluates the CRI shield condition(s) for each candidate setting (overrides of
 ``configs/shield.yaml``) on calibration seeds, next to the unshielded baseline, and prints
-collisions per route, composed score, mean absolute jerk and distance per candidate. Each
-candidate's run folder is kept, so an interrupted calibration resumes.
+collisions per route, composed score, mean absolute jerk and distance per candidate. The
+baseline runs once (``OUT/baseline``); each candidate has its own run folder (``OUT/<setting>``,
+its config ``OUT/<setting>.yaml``), so an interrupted calibration resumes, and a rerun with other
+families or seeds stops with one line (use another ``--out``).
 
 Usage:
     python scripts/calibrate.py --families highway,intersection --seeds-per-cell 3 \\
-        --grid '{"emergency_step": [6, 10], "brake_step": [3, 5]}'
+        --grid '{"decay": [0.6, 0.7], "neutral_cri": [0.25, 0.3]}'
 """
 
 from __future__ import annotations
@@ -15,63 +17,93 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import shutil
+import sys
 from pathlib import Path
 
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
 
 
-def main() -> None:
+def _table(rows: dict) -> dict:
+    from agents.report import aggregate
+
+    return aggregate(list(rows.values()))
+
+
+def calibrate(args: argparse.Namespace) -> list[tuple]:
+    """Run the baseline once and every candidate; returns the table rows."""
     from agents.evaluate import evaluate
-    from agents.report import build
+    from agents.fsutil import atomic_write_text
+    from agents.report import load
     from envs.suite import LEVELS, build_suite
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--families", default="highway")
-    ap.add_argument("--seeds-per-cell", type=int, default=3)
-    ap.add_argument("--conditions", default="cri_paper,cri_extent")
-    ap.add_argument("--grid", default="{}", help="JSON: shield field -> list of values")
-    ap.add_argument("--cri-grid", default="{}", help="JSON: cri field -> list of values")
-    ap.add_argument("--out", default="runs/calibration")
-    ap.add_argument("--jobs", type=int, default=2)
-    args = ap.parse_args()
+    from shield.config import shield_config_from_dict
 
     base_cfg = yaml.safe_load((ROOT / "configs" / "shield.yaml").read_text())
-    grid = json.loads(args.grid)
-    cri_grid = json.loads(args.cri_grid)
+    try:
+        grid, cri_grid = json.loads(args.grid), json.loads(args.cri_grid)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--grid / --cri-grid: invalid JSON ({exc.msg})") from None
     keys = [("shield", k) for k in grid] + [("cri", k) for k in cri_grid]
     values = [grid[k] for k in grid] + [cri_grid[k] for k in cri_grid]
-    scenarios = build_suite(0, args.seeds_per_cell, tuple(args.families.split(",")), LEVELS,
-                            split="calibration")  # fmt: skip
-    conds = args.conditions.split(",")
-    out = Path(args.out)
-    # the unshielded baseline does not depend on the shield settings: run it once, share its rows
-    evaluate(out / "baseline", scenarios, ["baseline"], jobs=args.jobs, progress=False)
-    rows = []
+    if not all(isinstance(v, list) and v for v in values):
+        raise ValueError("--grid / --cri-grid: each field needs a non-empty list of values")
+    candidates = []
     for combo in itertools.product(*values) if values else [()]:
         cfg = json.loads(json.dumps(base_cfg))
         name = "_".join(f"{k}={v}" for (_, k), v in zip(keys, combo)) or "default"
         for (section, k), v in zip(keys, combo):
-            cfg[section][k] = v
+            cfg.setdefault(section, {})[k] = v
+        shield_config_from_dict(cfg, where=f"candidate {name}")  # every candidate valid, up front
+        candidates.append((name, cfg))
+    fams = tuple(args.families.split(","))
+    scenarios = build_suite(0, args.seeds_per_cell, fams, LEVELS, split="calibration")
+    suite = {"split": "calibration", "base_seed": 0, "seeds_per_cell": args.seeds_per_cell,
+             "families": list(fams), "levels": list(LEVELS)}  # fmt: skip
+    conds = args.conditions.split(",")
+    out = Path(args.out)
+    # the unshielded baseline does not depend on the shield settings: run it once, in its own
+    # folder (its own settings), and compare every candidate with its rows
+    evaluate(out / "baseline", scenarios, ["baseline"], jobs=args.jobs, progress=False, suite=suite)
+    base = _table(load(out / "baseline")["baseline"])
+    rows = [("(unshielded)", "baseline", base["n"], base["cpr"], base["cs"], base["maj"],
+             base["distance_m"], base["rt"])]  # fmt: skip
+    for name, cfg in candidates:
         run = out / name
-        run.mkdir(parents=True, exist_ok=True)
-        (run / "shield.yaml").write_text(yaml.safe_dump(cfg))
-        (run / "parts").mkdir(exist_ok=True)
-        for part in (out / "baseline" / "parts").glob("*.csv"):
-            shutil.copyfile(part, run / "parts" / f"baseline__{part.name}")
-        evaluate(run, scenarios, conds, shield_config=run / "shield.yaml", jobs=args.jobs,
-                 progress=False)  # fmt: skip
-        summary = build(run)
-        for c in ["baseline", *conds]:
-            a = summary["conditions"][c]["ALL"]
+        shield_yaml = run.parent / f"{name}.yaml"  # beside the run folder: not one of its rows
+        atomic_write_text(shield_yaml, yaml.safe_dump(cfg))
+        evaluate(run, scenarios, conds, shield_config=shield_yaml, jobs=args.jobs, progress=False,
+                 suite=suite)  # fmt: skip
+        data = load(run)
+        for c in conds:
+            a = _table(data[c])
             rows.append((name, c, a["n"], a["cpr"], a["cs"], a["maj"], a["distance_m"], a["rt"]))
         print(f"done {name}", flush=True)
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--families", default="highway", help="comma-separated families (default highway)")
+    ap.add_argument("--seeds-per-cell", type=int, default=3, help="calibration seeds per cell")
+    ap.add_argument("--conditions", default="cri_paper,cri_extent", help="shielded conditions to tune")
+    ap.add_argument("--grid", default="{}", help="JSON: shield field -> list of values")
+    ap.add_argument("--cri-grid", default="{}", help="JSON: cri field -> list of values")
+    ap.add_argument("--out", default="runs/calibration", help="output folder (one run folder per setting)")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    args = ap.parse_args()
+    try:
+        rows = calibrate(args)
+    except (ValueError, FileNotFoundError) as exc:  # bad input, or a folder of other settings
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(f"\n{'setting':<48}{'condition':<12}{'n':>4}{'CpR':>7}{'CS':>8}{'MAJ':>7}{'dist':>8}{'RT':>6}")
     for r in rows:
         print(f"{r[0]:<48}{r[1]:<12}{r[2]:>4}{r[3]:>7.3f}{r[4]:>8.2f}{r[5]:>7.2f}{r[6]:>8.1f}{r[7]:>6.2f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -93,13 +93,23 @@ def test_calibrate(tmp_path):
         "--conditions",
         "cri_paper",
         "--grid",
-        '{"brake_step": [5]}',
+        '{"decay": [0.6]}',
         "--out",
         str(tmp_path / "cal"),
         "--jobs",
         "1",
     )
-    assert "brake_step=5" in out and "cri_paper" in out
+    rows = [ln.split() for ln in out.splitlines() if ln.startswith(("(unshielded)", "decay=0.6"))]
+    assert [r[:3] for r in rows] == [["(unshielded)", "baseline", "4"], ["decay=0.6", "cri_paper", "4"]]
+    assert (tmp_path / "cal" / "baseline" / "settings.json").exists()
+    assert (tmp_path / "cal" / "decay=0.6" / "settings.json").exists()
+
+
+def test_calibrate_bad_grid_is_one_line_before_any_run(tmp_path):
+    args = ("--grid", '{"decey": [1]}', "--out", str(tmp_path / "cal"))
+    r = run_python("scripts/calibrate.py", *args)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "decey" in r.stderr, r.stderr[-2000:]
+    assert not (tmp_path / "cal").exists()
 
 
 def test_cli_rollout():
