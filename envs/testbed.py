@@ -93,7 +93,7 @@ class Group(str, Enum):
     CCRM = "CCRm"  # car-to-car rear, moving (slower) target
     CCRB = "CCRb"  # car-to-car rear, braking target
     STOP_AND_GO = "stop-and-go"
-    NO_THREAT = "no-threat"  # parked / slow car in the next lane
+    NO_THREAT = "no-threat"  # parked / slow car in the next lane, a faster car ahead
     CROSSING = "crossing"  # a car crossing the ego's path at the same time as the ego
     CROSSING_CLEAR = "crossing-clear"  # a car crossing well ahead of / behind the ego
 
@@ -334,6 +334,13 @@ def pass_slow(v_kmh: float, slow_kmh: float = 20.0, ahead: float = 30.0) -> Scen
     )  # fmt: skip
 
 
+def follow_faster(v_kmh: float, faster_kmh: float = 20.0, headway: float = 2.0) -> Scenario:
+    """A faster car ahead in the ego's lane (``faster_kmh`` quicker, ``headway`` s ahead): it pulls away."""
+    v = v_kmh * KMH
+    car = Actor("lead", EGO_LENGTH + v * headway, 0.0, constant(v + faster_kmh * KMH))
+    return Scenario(f"follow-faster-{v_kmh:g}", Group.NO_THREAT, v, (car,), 8.0, policy=PolicyKind.CRUISE)
+
+
 def crossing(
     v_kmh: float, offset: float = 0.0, cross_kmh: float = 30.0, t_ego: float = 4.0, from_right: bool = False
 ) -> Scenario:
@@ -369,6 +376,7 @@ def battery_scenarios() -> tuple[Scenario, ...]:
     out += [ccrb(gap, d) for gap in (12.0, 40.0) for d in (2.0, 6.0)]
     out += [stop_and_go_lead(30, 15.0, 3.0), stop_and_go_lead(50, 25.0, 4.0)]
     out += [pass_parked(v) for v in (50, 65, 80)] + [pass_slow(v) for v in (50, 65, 80)]
+    out += [follow_faster(v) for v in (50, 80)]
     out += [crossing(v) for v in (30, 50)] + [crossing(50, from_right=True)]
     out += [crossing(v, off) for v in (30, 50) for off in (-3.0, 3.0)]
     return tuple(out)
@@ -729,12 +737,11 @@ def testbed_scene(env: gym.Env) -> Scene:
 
 
 def testbed_actions(env: gym.Env) -> Any:
-    """The ``envs.actions.GenericActions`` adapter declaring the testbed's actions.
+    """The ``envs.actions.GenericActions`` adapter declaring the testbed's actions (issue 7's contract).
 
     Continuous: ``GenericActions(accel_index=0, steer_index=None, accel_limits=env.accel_limits)``;
-    discrete: ``GenericActions(names=..., accelerations=...)`` (issue 7's contract). The adapter
-    before issue 7 takes neither ``accel_limits`` nor ``accelerations``: then it is built without
-    them (transitional, so the battery also runs against the old shield).
+    discrete: ``GenericActions(names=..., accelerations=..., lane_change_side=...)`` with the
+    env's meta-action accelerations.
     """
     from envs.actions import GenericActions
 
@@ -742,17 +749,9 @@ def testbed_actions(env: gym.Env) -> Any:
     if not isinstance(u, TestbedEnv):
         raise TypeError(f"testbed_actions needs a TestbedEnv, got {type(u).__name__}")
     if u.names is None:
-        kwargs: dict[str, Any] = {"accel_index": 0, "steer_index": None, "accel_limits": u.accel_limits}
-        declared = "accel_limits"
-    else:
-        accs = {n: u.meta_accelerations[n] for n in u.names.values()}
-        kwargs = {"names": dict(u.names), "accelerations": accs, "lane_change_side": LANE_CHANGE_SIDE}
-        declared = "accelerations"
-    try:
-        return GenericActions(**kwargs)
-    except TypeError:
-        kwargs.pop(declared)
-        return GenericActions(**kwargs)
+        return GenericActions(accel_index=0, steer_index=None, accel_limits=u.accel_limits)
+    accs = {n: u.meta_accelerations[n] for n in u.names.values()}
+    return GenericActions(names=dict(u.names), accelerations=accs, lane_change_side=LANE_CHANGE_SIDE)
 
 
 Policy = Callable[[np.ndarray], Any]

@@ -329,7 +329,8 @@ def test_scenarios_are_euro_ncap_like():
         assert gap == pytest.approx(max(4.0 * closing, 20.0))  # initial TTC 4 s, at least 20 m
     for s in by_group(Group.NO_THREAT):
         (car,) = s.actors
-        assert abs(car.y - s.ego_y) == pytest.approx(s.lane_width)  # the next lane
+        lane = 0.0 if s.name.startswith("follow-faster") else s.lane_width  # the ego's / the next lane
+        assert abs(car.y - s.ego_y) == pytest.approx(lane)
         assert 50 * KMH - 1e-9 <= s.ego_speed <= 80 * KMH + 1e-9
 
 
@@ -354,6 +355,9 @@ def test_no_threat_passes_are_free_without_shield(action_set, dt):
         r = episode(sc.name, action_set, dt, "none")
         assert not r.crashed and r.speed_loss < 0.01, sc.name
         (car,) = sc.actors
+        if sc.name.startswith("follow-faster"):
+            assert r.min_gap >= car.x - EGO_LENGTH, sc.name  # it pulls away
+            continue
         car_front = car.x + car.profile.state(r.times[-1])[0] + car.length / 2
         assert r.x_final - EGO_LENGTH / 2 > car_front, sc.name  # it has passed the car
 
