@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .evaluate import CONDITIONS, read_rows
+from .figures import draw, panels, scopes
 from .fsutil import atomic_write_text
 from .stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
 
@@ -126,7 +127,17 @@ def build(run_dir: str | Path) -> dict[str, Any]:
         }
     summary["per_family"] = _breakdown(data, "family")
     summary["per_visibility"] = _breakdown(data, "visibility")
+    # like with like: conditions run on some families only, beside the baseline on those families
+    summary["per_visibility_scopes"] = [
+        {"title": title, "families": list(fams),
+         "conditions": _breakdown({c: _restrict(data[c], fams) for c in cs}, "visibility")}
+        for title, fams, cs in scopes(data, CONDITIONS)
+    ]  # fmt: skip
     return summary
+
+
+def _restrict(rows: dict[str, dict], families) -> dict[str, dict]:
+    return {i: r for i, r in rows.items() if r["family"] in families}
 
 
 def _breakdown(data, key: str) -> dict[str, dict[str, dict[str, float]]]:
@@ -180,13 +191,20 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
                 d = pr[k]
                 cells.append(f"{_fmt(rel, 1)}% (p {_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]")
             lines.append(f"| {c} | {subset} | {pr['n']} | " + " | ".join(cells) + " |")
-    lines += ["", "## Collisions per route by family and by visibility", ""]
-    for key in ("per_family", "per_visibility"):
-        groups = sorted({g for c in summary[key].values() for g in c})
-        lines += ["| condition | " + " | ".join(groups) + " |", "|---|" + "---:|" * len(groups)]
-        for c, by in summary[key].items():
-            lines.append(f"| {c} | " + " | ".join(_fmt(by.get(g, {}).get("cpr", math.nan), 3)
-                                                 for g in groups) + " |")  # fmt: skip
+    lines += ["", "## Collisions per route by family and by visibility", "",
+              "Each cell: CpR (episodes). By visibility, conditions run on some families only are "
+              "listed over those families, beside the baseline on the same scenarios.", ""]  # fmt: skip
+    tables = [("By family", summary["per_family"])]
+    tables += [
+        (f"By visibility, {s['title']}", s["conditions"]) for s in summary.get("per_visibility_scopes", [])
+    ]
+    for title, by_cond in tables:
+        groups = sorted({g for c in by_cond.values() for g in c})
+        lines += [f"{title}:", "", "| condition | " + " | ".join(groups) + " |",
+                  "|---|" + "---:|" * len(groups)]  # fmt: skip
+        for c, by in by_cond.items():
+            cells = [f"{_fmt(by[g]['cpr'], 3)} ({by[g]['n']})" if g in by else "n/a" for g in groups]
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += ["## Figures", "", "![per family](figures/per_family.png)",
               "![per visibility](figures/per_visibility.png)",
@@ -194,38 +212,10 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
     return "\n".join(lines)
 
 
-def plots(summary: dict[str, Any], run_dir: Path) -> list[Path]:
-    """Per-family and per-visibility bars of CpR and CS."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plots(data: dict[str, dict[str, dict[str, Any]]], run_dir: Path) -> list[Path]:
+    """Per-family and per-visibility bars of CpR and CS (see :mod:`agents.figures`)."""
     figs = run_dir / "figures"
-    figs.mkdir(exist_ok=True)
-    out = []
-    for key, name in (("per_family", "per_family"), ("per_visibility", "per_visibility")):
-        by = summary[key]
-        conds = list(by)
-        groups = sorted({g for c in by.values() for g in c})
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4))
-        w = 0.8 / max(len(conds), 1)
-        for ax, metric, label in (
-            (axes[0], "cpr", "collisions per route"),
-            (axes[1], "cs", "composed score"),
-        ):
-            for j, c in enumerate(conds):
-                vals = [by[c].get(g, {}).get(metric, np.nan) for g in groups]
-                ax.bar(np.arange(len(groups)) + j * w, vals, w, label=c)
-            ax.set_xticks(np.arange(len(groups)) + 0.4 - w / 2, groups, rotation=20)
-            ax.set_ylabel(label)
-        axes[0].legend(fontsize=7)
-        fig.tight_layout()
-        path = figs / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        out.append(path)
-    return out
+    return [draw(panels(data, key, CONDITIONS), figs / f"per_{key}.png") for key in ("family", "visibility")]
 
 
 def case_study(run_dir: Path, shielded: str = "cri_paper") -> Path | None:
@@ -283,7 +273,7 @@ def write_report(run_dir: str | Path) -> Path:
     command = None
     if (run / "run.json").exists():
         command = json.loads((run / "run.json").read_text()).get("command")
-    plots(summary, run)
+    plots(load(run), run)
     cs = case_study(run)
     text = markdown(summary, command)
     if cs is None:

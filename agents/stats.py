@@ -37,7 +37,11 @@ def mcnemar_exact_p(a: Sequence[bool], b: Sequence[bool]) -> tuple[float, int, i
 def bootstrap_ci(
     diff: Sequence[float], confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
 ) -> tuple[float, float]:
-    """Percentile bootstrap confidence interval of the mean of paired differences."""
+    """Percentile bootstrap confidence interval of the mean of a sample.
+
+    The report uses it on paired differences (condition minus baseline, per scenario) and on
+    per-episode values (the figures' error bars). Fewer than two values, or all equal: (m, m).
+    """
     d = np.asarray(diff, dtype=float)
     d = d[np.isfinite(d)]
     if d.size < 2 or np.all(d == d[0]):

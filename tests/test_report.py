@@ -1,0 +1,91 @@
+"""The report's figures on the committed study rows (results/full, read only): like with like,
+n and bootstrap CIs on every bar, a 0-valued bar told apart from n/a."""
+
+import csv
+import shutil
+
+import pytest
+from helpers import ROOT
+
+from agents.evaluate import CONDITIONS
+from agents.figures import Bar, _draw_metric, panels
+from agents.report import load, write_report
+
+RESULTS = ROOT / "results" / "full"
+
+
+@pytest.fixture(scope="module")
+def full():
+    return load(RESULTS)
+
+
+def _rate(condition, family, visibility):
+    """CpR of one group straight from the CSV (collision is 0/1)."""
+    rows = [r for r in csv.DictReader(open(RESULTS / "episodes.csv"))
+            if (r["condition"], r["family"], r["visibility"]) == (condition, family, visibility)]  # fmt: skip
+    return sum(float(r["collision"]) for r in rows) / len(rows), len(rows)
+
+
+def test_per_visibility_keeps_like_with_like(full):
+    all_fams, highway = panels(full, "visibility", CONDITIONS)
+    assert all_fams.title == "all families" and highway.title.startswith("highway only")
+    assert not [c for c in all_fams.conditions if c.startswith("trained_")]
+    assert highway.conditions == ("baseline", "trained_obs", "trained_reward", "trained_shield")
+    assert highway.families == ("highway",)
+    for p in (all_fams, highway):
+        for m, by_cond in p.bars.items():
+            for g in p.groups:  # every bar of a group counts the same episodes
+                assert len({by_cond[c][g].n for c in p.conditions}) == 1, (p.title, m, g)
+    assert all_fams.bars["cpr"]["baseline"]["good"].n == 55  # 5 families x 11 seeds
+    b = highway.bars["cpr"]["baseline"]["good"]
+    assert (b.value, b.n) == pytest.approx(_rate("baseline", "highway", "good"))  # 6 / 11
+    assert b.value == pytest.approx(6 / 11)
+
+
+def test_bars_have_bootstrap_cis_and_zero_is_not_na(full):
+    (by_family,) = panels(full, "family", CONDITIONS)
+    for by_cond in by_family.bars.values():
+        for bars in by_cond.values():
+            for b in bars.values():
+                if b.n:
+                    assert b.lo <= b.value <= b.hi
+    varied = by_family.bars["cpr"]["baseline"]["highway"]  # 28 of 44 collided
+    assert varied.lo < varied.value < varied.hi and varied.hi - varied.lo < 0.4
+    zero = by_family.bars["cpr"]["cri_paper"]["roundabout"]  # no collision in 44 episodes
+    assert (zero.value, zero.lo, zero.hi, zero.n) == (0.0, 0.0, 0.0, 44) and zero.label == "0, n=44"
+    na = by_family.bars["cpr"]["trained_obs"]["exit"]  # trained on highway only
+    assert na.n == 0 and na.label == "n/a"
+    assert Bar.of([]).label == "n/a" and Bar.of([1.0, 1.0]).label == "n=2"
+
+
+def test_drawn_bars_carry_n_and_mark_zero(full):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (by_family,) = panels(full, "family", CONDITIONS)
+    fig, ax = plt.subplots()
+    _draw_metric(ax, by_family, "cpr")
+    texts = [t.get_text() for t in ax.texts]
+    n_bars = len(by_family.conditions) * len(by_family.groups)
+    assert len(texts) == n_bars  # one label per bar
+    assert texts.count("n/a") == 3 * 4  # trained_* outside highway
+    assert "0, n=44" in texts and "n=44" in texts
+    zero_marks = [ln for ln in ax.lines if list(ln.get_ydata()) == [0, 0]]
+    assert len(zero_marks) == sum(t.startswith("0,") for t in texts) > 0
+    plt.close(fig)
+
+
+def test_report_on_a_copy_of_the_committed_rows(tmp_path):
+    run = tmp_path / "full"
+    run.mkdir()
+    for name in ("episodes.csv", "run.json"):
+        shutil.copy(RESULTS / name, run / name)
+    shutil.copytree(RESULTS / "traces", run / "traces")
+    before = (RESULTS / "report.md").read_bytes()
+    report = write_report(run).read_text()
+    assert (RESULTS / "report.md").read_bytes() == before  # results/full is not written
+    assert "By visibility, highway only" in report and "0.545 (11)" in report
+    for name in ("per_family", "per_visibility", "case_study"):
+        assert (run / "figures" / f"{name}.png").stat().st_size > 10_000
