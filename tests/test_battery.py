@@ -2,9 +2,10 @@
 
 After Euro NCAP's AEB car-to-car rear protocol: stationary target (CCRs, ego 20-80 km/h), slower
 target (CCRm, target 20 km/h, ego 30-80 km/h), braking target (CCRb, both 50 km/h, 12 m and
-40 m gaps, -2 and -6 m/s^2), plus stop-and-go and no-threat passes of a parked and a slow car in
-the next lane. Continuous (Box, -9..+3 m/s^2) and generic discrete actions (IDLE 0, FASTER +2,
-SLOWER -4 m/s^2), 10 Hz and 2 Hz control, a driver that never brakes.
+40 m gaps, -2 and -6 m/s^2), plus stop-and-go, no-threat passes of a parked and a slow car in
+the next lane, and a faster car pulling away 2 s ahead in the ego's lane. Continuous (Box,
+-9..+3 m/s^2) and generic discrete actions (IDLE 0, FASTER +2, SLOWER -4 m/s^2), 10 Hz and 2 Hz
+control, a driver that never brakes.
 
 Targets (issue 7): 0 collisions wherever the declared braking can avoid one (decided by
 :func:`avoidable`, closed-form kinematics: the test demands only what physics allows), the ego
