@@ -183,6 +183,7 @@ def train_tiny(tmp_path, variant, seed, steps, n_steps):
     return cfg, out
 
 
+@pytest.mark.slow
 def test_train_tiny_and_resume(tmp_path):
     cfg, out = train_tiny(tmp_path, "shield", seed=3, steps=64, n_steps=32)
     manifest = json.loads((out / "manifest.json").read_text())
@@ -196,6 +197,7 @@ def test_train_tiny_and_resume(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["steps"] >= 96
 
 
+@pytest.mark.slow
 def test_plain_training_logs_safety_scalars(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -225,10 +227,12 @@ def test_train_config_rejects_unknown_keys(tmp_path):
 def test_shipped_configs_load():
     from agents.train import load_train_config
     from shield.config import load_shield_config
+    from shield.shield_params import ShieldParams
 
     for f in sorted((ROOT / "configs").glob("shield*.yaml")):
         load_shield_config(f)
-    assert not load_shield_config(ROOT / "configs" / "shield_no_ramp.yaml").shield.ramp_targets
+    # the commented default config is the defaults, key for key
+    assert load_shield_config(ROOT / "configs" / "shield.yaml").shield == ShieldParams()
     for f in sorted((ROOT / "configs").glob("train_*.yaml")):
         cfg = load_train_config(f)
         assert cfg.name == f.stem.replace("train_", "ppo_")
