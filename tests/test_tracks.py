@@ -1,0 +1,140 @@
+"""shield.tracks.TrackMemory: object permanence and the acceleration estimate, by hand.
+
+Times are multiples of 1/4 s so that every difference is exact in binary floating point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shield import Ego, Objects, Road, Scene
+from shield.tracks import TrackMemory, TrackParams
+
+
+def obj(oid, x, y=0.0, vx=0.0, vy=0.0, heading=0.0, length=5.0, width=2.0):
+    return {
+        "id": oid,
+        "x": x,
+        "y": y,
+        "vx": vx,
+        "vy": vy,
+        "heading": heading,
+        "length": length,
+        "width": width,
+    }
+
+
+def scene(objs, t):
+    return Scene(Ego(0.0, 0.0, 0.0, 20.0), Road(30.0, 3, 4.0), Objects.from_records(objs), time=t)
+
+
+def by_id(s: Scene) -> dict:
+    o = s.objects
+    return {oid: o.state[:, i] for i, oid in enumerate(o.ids)}
+
+
+def test_missing_for_one_tick_is_kept_at_constant_velocity():
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    m.update(
+        scene([obj("a", 30.0, 1.0, vx=8.0, vy=-2.0, heading=0.3, length=4.5, width=1.8), obj("b", 50.0)], 0.0)
+    )
+    out = m.update(scene([obj("b", 50.0)], 0.25))
+    got = by_id(out)
+    assert set(got) == {"a", "b"} and len(out.objects) == 2
+    # x = 30 + 8 * 0.25 = 32, y = 1 - 2 * 0.25 = 0.5; heading, velocity and size as last seen
+    assert got["a"].tolist() == pytest.approx([32.0, 0.5, 0.3, 8.0, -2.0, 4.5, 1.8])
+    assert out.time == 0.25 and m.accel["a"] == 0.0
+    # still missing at 0.75 s: x = 30 + 8 * 0.75 = 36, y = 1 - 1.5 = -0.5 (from the last sighting)
+    got = by_id(m.update(scene([obj("b", 50.0)], 0.75)))
+    assert got["a"][:2].tolist() == pytest.approx([36.0, -0.5])
+
+
+def test_dropped_after_the_horizon():
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    m.update(scene([obj("a", 30.0, vx=4.0)], 0.0))
+    kept = m.update(scene([], 1.0))  # age 1 s = horizon: still kept, x = 34
+    assert by_id(kept)["a"][0] == pytest.approx(34.0)
+    gone = m.update(scene([], 1.25))  # age 1.25 s > 1 s: dropped for good
+    assert len(gone.objects) == 0
+    assert len(m.update(scene([], 1.5)).objects) == 0
+
+
+def test_horizon_zero_is_no_permanence():
+    m = TrackMemory(TrackParams(horizon=0.0, window=0.5))
+    m.update(scene([obj("a", 30.0)], 0.0))
+    assert len(m.update(scene([], 0.25)).objects) == 0
+
+
+def test_reappearing_object_takes_its_new_observation():
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    m.update(scene([obj("a", 30.0, vx=4.0)], 0.0))
+    m.update(scene([], 0.25))
+    out = m.update(scene([obj("a", 29.0, vx=0.0)], 0.5))
+    assert out.objects.ids == ("a",) and out.objects.x.tolist() == [29.0]
+
+
+def test_scene_without_missing_objects_is_returned_unchanged():
+    m = TrackMemory()
+    s = scene([obj("a", 30.0)], 0.0)
+    assert m.update(s) is s
+
+
+def test_acceleration_estimate_over_the_window():
+    # window 0.5 s; speeds 10, 10, 10, 9, 7 m/s at 0, 0.25, 0.5, 0.75, 1 s
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    got = []
+    for t, v in ((0.0, 10.0), (0.25, 10.0), (0.5, 10.0), (0.75, 9.0), (1.0, 7.0)):
+        m.update(scene([obj("a", 30.0 + 10 * t, vx=v)], t))
+        got.append(m.accel["a"])
+    # less than a window of history: 0; at 0.5 s: (10 - 10) / 0.5 = 0;
+    # at 0.75 s: (9 - 10 [at 0.25 s]) / 0.5 = -2; at 1 s: (7 - 10 [at 0.5 s]) / 0.5 = -6
+    assert got == pytest.approx([0.0, 0.0, 0.0, -2.0, -6.0])
+
+
+def test_acceleration_uses_the_speed_not_a_component():
+    # |v| = hypot(3, 4) = 5 at 0 s, hypot(6, 8) = 10 at 0.5 s: (10 - 5) / 0.5 = 10 m/s^2
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    m.update(scene([obj("a", 30.0, vx=3.0, vy=4.0)], 0.0))
+    m.update(scene([obj("a", 31.0, vx=6.0, vy=8.0)], 0.5))
+    assert m.accel["a"] == pytest.approx(10.0)
+
+
+def test_reset_forgets():
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    m.update(scene([obj("a", 30.0, vx=10.0)], 0.0))
+    m.update(scene([obj("a", 32.5, vx=5.0)], 0.5))
+    m.reset()
+    assert m.time is None and m.accel == {}
+    out = m.update(scene([], 0.75))
+    assert len(out.objects) == 0
+    # the speed history is gone too: a first sighting has no acceleration estimate
+    m.update(scene([obj("a", 30.0, vx=0.0)], 1.0))
+    assert m.accel["a"] == 0.0
+
+
+def test_fallback_clock_without_scene_time():
+    # no Scene.time: tick k is at k * fallback_dt = 0.25, 0.5, ...
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5, fallback_dt=0.25))
+    m.update(scene([obj("a", 30.0, vx=8.0)], None))
+    assert m.time == 0.25
+    out = m.update(scene([], None))  # age 0.25 s: x = 30 + 8 * 0.25 = 32
+    assert m.time == 0.5 and by_id(out)["a"][0] == pytest.approx(32.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("horizon", -1.0), ("window", 0.0), ("fallback_dt", 0.0), ("window", float("nan")), ("horizon", True)],
+)
+def test_track_params_reject_bad_values(field, value):
+    with pytest.raises(ValueError, match=field):
+        TrackParams(**{field: value})
+
+
+def test_many_objects_mixed():
+    # 3 seen, 2 missing: the output holds 5 with the missing ones appended, in a (7, 5) state
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    m.update(scene([obj(i, 10.0 * i, vx=float(i)) for i in range(5)], 0.0))
+    out = m.update(scene([obj(i, 10.0 * i + 0.25 * i, vx=float(i)) for i in (0, 2, 4)], 0.25))
+    assert out.objects.ids == (0, 2, 4, 1, 3)
+    assert np.allclose(out.objects.x, [0.0, 20.5, 41.0, 10.25, 30.75])
