@@ -14,7 +14,7 @@ from agents.metrics import episode_metrics, jerk_stats, path_length, score_penal
 from agents.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
 from envs.perception import VISIBILITY, DegradedPerception, perceived_scene
 from envs.providers import highway_scene
-from envs.suite import FAMILIES, build_suite
+from envs.suite import FAMILIES, SEEDS_PER_CELL, build_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -104,8 +104,8 @@ def test_wilcoxon_and_bootstrap():
 
 def test_suite_default_size_and_splits():
     suite = build_suite()
-    assert len(suite) == 220
-    assert len({s.id for s in suite}) == 220
+    assert len(suite) == len(FAMILIES) * len(VISIBILITY) * SEEDS_PER_CELL == 6 * 4 * 9
+    assert len({s.id for s in suite}) == 216
     assert {s.family for s in suite} == set(FAMILIES)
     assert {s.visibility for s in suite} == set(VISIBILITY)
     cal = build_suite(split="calibration")
