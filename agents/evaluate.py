@@ -419,10 +419,15 @@ def plan_run(
     return RunPlan(run, settings, action, tasks, done, retry, pending)
 
 
-def _run_cell(task: dict) -> int:
-    """One cell in a fresh spawned process (works on Python 3.10: no ``max_tasks_per_child``)."""
+def _run_cell(task: dict, worker: Any = None) -> Any:
+    """Run ``worker(task)`` (default :func:`_worker`) in a fresh spawned process of its own.
+
+    A one-worker pool per cell gives each cell a new process on every supported Python
+    (``ProcessPoolExecutor(max_tasks_per_child=1)`` would need 3.11); :func:`run_plan` runs
+    ``jobs`` of them at a time from threads. A crashed process raises ``BrokenProcessPool``.
+    """
     with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as ex:
-        return ex.submit(_worker, task).result()
+        return ex.submit(worker or _worker, task).result()
 
 
 def run_plan(plan: RunPlan, *, jobs: int = 2, progress: bool = True, argv: list[str] | None = None) -> Path:

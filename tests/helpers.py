@@ -59,3 +59,8 @@ def one_error_line(r, *needles: str) -> str:
     for n in needles:
         assert n in lines[0], (n, lines[0])
     return lines[0]
+
+
+def pid_of(task) -> tuple:
+    """A worker for process tests: (this process's id, the task)."""
+    return os.getpid(), task

@@ -476,3 +476,16 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
     bad.write_text("name: x\nvariant: sideways\n")
     r = cli("train", str(bad))
     assert r.returncode == 2 and "variant" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_each_cell_runs_in_a_fresh_process():
+    # no max_tasks_per_child (Python 3.11+): one spawned process per cell on 3.10 as well
+    import os
+
+    from helpers import pid_of
+
+    from agents.evaluate import _run_cell
+
+    (p1, t1), (p2, t2) = _run_cell({"cell": 1}, pid_of), _run_cell({"cell": 2}, pid_of)
+    assert (t1, t2) == ({"cell": 1}, {"cell": 2})
+    assert len({p1, p2, os.getpid()}) == 3
