@@ -189,9 +189,10 @@ class _EgoFrameHook:
     frame's envelope and clips ``vehicle.action["acceleration"]`` into it.
     """
 
-    def __init__(self, vehicle: Any, frame_tick: FrameTick) -> None:
+    def __init__(self, vehicle: Any, frame_tick: FrameTick, frame_dt: float = 1.0 / 15.0) -> None:
         self.vehicle = vehicle
         self.frame_tick = frame_tick
+        self.frame_dt = float(frame_dt)
         self.frames_bounded = 0
         self.command: dict | None = None
         self.controlled = hasattr(vehicle, "speed_control")
@@ -209,6 +210,9 @@ class _EgoFrameHook:
         env = self.frame_tick()
         acc = float(v.action["acceleration"])
         new = env.clip(acc)
+        if new < 0.0 and new < acc:  # braking the shield asks for stops at standstill, never reverses
+            stop = -max(float(v.speed), 0.0) / self.frame_dt  # stops the car within this frame
+            new = max(new, min(stop, acc))
         if new != acc:
             v.action["acceleration"] = new
             if abs(new - acc) > 0.1:
@@ -292,7 +296,7 @@ class HighwayActions(GenericActions):
         ego = getattr(env.unwrapped, "vehicle", None)
         if ego is None or not hasattr(ego, "action"):
             return None
-        hook = _EgoFrameHook(ego, frame_tick)
+        hook = _EgoFrameHook(ego, frame_tick, self.control_dt(env) or 1.0 / 15.0)
         ego.act = hook
         return hook
 

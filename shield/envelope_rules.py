@@ -10,11 +10,12 @@ above the upper one), so the order is the priority:
    ``floor_trigger`` of the braking capability; fully, without a jerk bound, from
    ``emergency_fraction``; no acceleration from ``floor_caution`` of the trigger (so that a
    driver who always asks for speed does not oscillate against the floor). A stopped ego behind
-   a stopped object holds (no creeping).
+   a stopped object holds (no creeping). An object pulling away only stops acceleration.
 2. :class:`CrossingRule` (safety): inside another car's path never brake below 0 (and pull
    away from standstill); a conflict that cannot be cleared: yield, the least deceleration
-   that lets the other car pass first or stops ``yield_gap`` before the zone; one that can be
-   cleared: keep speed (or accelerate with ``clear_accel``).
+   that lets the other car pass first or stops ``yield_gap`` before the zone (when even full
+   braking cannot stop before the zone, clear it: braking would stop the ego inside the other
+   car's path); one that can be cleared: keep speed (or accelerate with ``clear_accel``).
 3. :class:`HeadwayRule` (comfort, per mode): approach an object in the path so as to match its
    speed at the mode's headway, braking at most ``comfort_decel``; no acceleration while the
    gap is below ``standstill_gap + headway * v``.
@@ -134,8 +135,15 @@ class KinematicFloor:
         need = required_decel(k, p, c.max_brake, c.accel)
         if not need.size:
             return
+        # an object pulling away (faster than the ego) only stops acceleration: the room grows
+        # every tick, and if it brakes it stops pulling away and the floor brakes for it then
+        opening = k.u_lon > k.v + 0.5
+        worst_open = float(need[opening].max(initial=0.0))
+        need = np.where(opening, 0.0, need)
         i = int(np.argmax(need))
         worst = float(need[i])
+        if worst_open >= p.floor_caution * p.floor_trigger * c.max_brake:
+            b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst_open:.1f} m/s^2 if the car ahead braked")
         if worst >= p.emergency_fraction * c.max_brake:
             b.cap(-c.max_brake, RuleCode.EMERGENCY, f"emergency: {worst:.1f} m/s^2 needed, object {i}")
             b.emergency = True
@@ -163,8 +171,9 @@ class CrossingRule:
         if yielding.any():
             a_y = float(cf.a_yield[yielding].max())
             if not math.isfinite(a_y) or a_y > c.max_brake:
-                b.cap(-c.max_brake, RuleCode.YIELD, "crossing conflict: cannot yield in time, full braking")
-                b.emergency = True
+                # stopping before the zone is no longer possible: braking would stop the ego in the
+                # other car's path; commit and clear it instead
+                b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
             elif a_y >= 0.3:
                 b.cap(-a_y, RuleCode.YIELD, f"yield to crossing traffic: {a_y:.1f} m/s^2")
             return
@@ -296,7 +305,9 @@ class RateLimit:
 
     The bound may fall by at most ``jerk_brake * dt`` and rise by ``jerk_release * dt`` per
     tick; an emergency takes effect at once. A falling bound starts from at most 0.5 m/s^2, so
-    the ramp does not spend time above what the ego is doing anyway.
+    the ramp does not spend time above what the ego is doing anyway; a rising one is free below
+    0 (releasing the brake is never held back: that would be braking for nothing) and limited
+    above it (re-acceleration).
     """
 
     def __init__(self, params: ShieldParams) -> None:
@@ -315,7 +326,7 @@ class RateLimit:
             if hi < prev:
                 hi = max(hi, min(prev, 0.5) - p.jerk_brake * dt)
             else:
-                hi = min(hi, prev + p.jerk_release * dt)
+                hi = min(hi, max(prev, 0.0) + p.jerk_release * dt)
             hi = max(hi, env.a_low)
         self.prev = hi
         if hi == env.a_high:

@@ -26,8 +26,12 @@ of a stack once per step, never over a key the env already wrote:
   the episode.
 
 Other info keys written by :class:`CRIShield`: ``cri`` (CRI_final of the scene the decision
-saw), ``cri_sectors``, ``cri_dominant_sector``, ``cri_mode``, ``shield_intervened``,
-``shield_reason``, ``action_original``, ``action_applied``, and at the end of an episode
+saw), ``cri_sectors``, ``cri_dominant_sector``, ``cri_mode``, ``shield_intervened`` (the action
+or, in some simulation frame, the controls were changed), ``shield_code`` (the binding rule of
+the decision tick, a ``RuleCode`` value), ``shield_reason``, ``shield_a_low`` /
+``shield_a_high`` (the decision tick's envelope [m/s^2]), ``shield_frames_bounded``,
+``shield_codes_step`` (every rule code of the step's ticks), ``shield_a_high_min`` (the lowest
+upper bound of the step's ticks), ``action_original``, ``action_applied``, and at the end of an episode
 ``cri_mean``, ``cri_max``, ``intervention_rate``, ``mode_share_<mode>``.
 """
 
@@ -311,6 +315,8 @@ class CRIShield(_CRIWrapper):
         self._last: tuple[Any, Envelope] | None = None
         self._last_time: float | None = None
         self._control_dt: float | None = None
+        self._step_codes: set = set()
+        self._step_a_high = float("inf")
         self._stats = EpisodeStats()
 
     @property
@@ -333,6 +339,8 @@ class CRIShield(_CRIWrapper):
         tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel)
         env = self.decider.decide(tick)
         self._last = (t, env)
+        self._step_codes.update(env.codes)
+        self._step_a_high = min(self._step_a_high, env.a_high)
         return env
 
     def _frame_tick(self) -> Envelope:
@@ -386,6 +394,7 @@ class CRIShield(_CRIWrapper):
         lane_of = getattr(self.actions, "lane_change_of", None)
         lane = lane_of(action, self._spec) if lane_of is not None else 0
         _, a = self.cri_state.get(self.env)
+        self._step_codes, self._step_a_high = set(), float("inf")
         env = self._envelope(lane)
         applied, changed = self.actions.apply(self.env, action, env, self._spec)
         if isinstance(self.action_space, spaces.Discrete):
@@ -405,6 +414,8 @@ class CRIShield(_CRIWrapper):
         _put(info, "shield_a_low", float(env.a_low))
         _put(info, "shield_a_high", float(env.a_high))
         _put(info, "shield_frames_bounded", int(bounded))
+        _put(info, "shield_codes_step", sorted(str(c) for c in self._step_codes))
+        _put(info, "shield_a_high_min", float(self._step_a_high))
         _put(info, "action_original", action)
         _put(info, "action_applied", applied)
         self._write_safety_info(info, terminated or truncated)
