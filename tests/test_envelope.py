@@ -1,0 +1,563 @@
+"""The envelope: CRIDecider, FloorDecider and RuleShield on hand-built scenes.
+
+Geometry (as in tests/test_threats.py): the ego at the origin heading along +x, so ``lon = x``
+and ``lat = y`` (positive lateral: the right in highway-env); 5 m x 2 m bodies, so an object
+with the ego's heading at ``x`` has a bumper gap of ``x - 5`` m. The action spec declares
+``accel_limits = (-9, 3)``: full braking 9 m/s^2, so with the default ShieldParams the floor
+triggers at 0.5 * 9 = 4.5 m/s^2 needed, the emergency at 0.85 * 9 = 7.65 m/s^2 and "no
+acceleration" at 0.7 * 4.5 = 3.15 m/s^2. A stopped car at gap ``g`` needs
+``v^2 / (2 (g - 2))`` (tests/test_threats.py checks that formula).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import shield.envelope_rules as er
+from shield import Ego, Objects, Road, Scene, assess
+from shield.contracts import ActionKind, ActionSpec, Envelope, Mode, RuleCode, Tick
+from shield.decide import CRIDecider, FloorDecider, make_decider
+from shield.envelope_rules import EnvelopeBuilder, RateLimit
+from shield.modes import Directions, ModeSelector
+from shield.rules import RuleParams, RuleShield
+from shield.shield_params import ShieldParams
+
+SPEC = ActionSpec(ActionKind.CONTINUOUS, accel_index=0, low=np.array([-1.0]), high=np.array([1.0]))
+#: comfort rules switched off (never reached onset, no headway), so the floor alone binds
+FLOOR_ONLY = ShieldParams(
+    comfort_onset=100.0, headway={"aggressive": 0.0, "neutral": 0.0, "conservative": 0.0}
+)
+#: every tick is conservative (thresholds 0) / neutral, whatever the risk
+ALWAYS_CONSERVATIVE = ShieldParams(neutral_front=0.0, conservative_front=0.0)
+ALWAYS_NEUTRAL = ShieldParams(neutral_front=0.0, conservative_front=2.0, conservative_cri=5.0)
+
+
+def car(x, y, vx=0.0, vy=0.0, heading=0.0, width=2.0, length=5.0):
+    return {"x": x, "y": y, "vx": vx, "vy": vy, "heading": heading, "width": width, "length": length}
+
+
+def scene(objs, v=20.0, t=None, heading=0.0):
+    return Scene(Ego(0.0, 0.0, heading, v), Road(30.0, 3, 4.0), Objects.from_records(objs), time=t)
+
+
+def tick(s, dt=0.1, lane_change=0, spec=SPEC, accel=None):
+    return Tick(s, assess(s), spec, dt, lane_change, None, accel)
+
+
+def decide(objs, v=20.0, decider=CRIDecider, params=None, **kw):
+    return decider(params).decide(tick(scene(objs, v), **kw))
+
+
+def stopped_at(gap):
+    return [car(gap + 5.0, 0.0)]
+
+
+# --- the kinematic floor: a stopped car ahead at decreasing gaps ---------------------------
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_stopped_car_far_ahead_nothing_binds(decider):
+    # gap 210 m at 20 m/s: 400 / (2 * 208) = 0.96 m/s^2 needed, below every trigger
+    e = decide(stopped_at(210.0), decider=decider)
+    assert e.a_low == -9.0
+    if decider is CRIDecider:  # aggressive cap 4 m/s^2 is above the declared 3
+        assert (e.code, e.a_high, e.mode, e.codes) == (RuleCode.NONE, 3.0, Mode.AGGRESSIVE, ())
+    else:  # the floor's fixed (neutral) comfort cap of 2 m/s^2
+        assert (e.code, e.a_high, e.mode) == (RuleCode.COMFORT, 2.0, Mode.FIXED)
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_stopped_car_no_acceleration_band(decider):
+    # gap 60 m: 400 / (2 * 58) = 3.448 m/s^2, in [3.15, 4.5): no acceleration (floor_caution)
+    e = decide(stopped_at(60.0), decider=decider, params=FLOOR_ONLY)
+    assert (e.code, e.a_high, e.a_low) == (RuleCode.FOLLOW, 0.0, -9.0)
+    assert "no acceleration" in e.reason
+    # with the comfort rules on, the floor still binds first; the headway rule then brakes
+    # at most the comfort deceleration (2 aggressive / 2.5 neutral)
+    e = decide(stopped_at(60.0), decider=decider)
+    assert e.code == RuleCode.FOLLOW and RuleCode.HEADWAY in e.codes
+    assert e.a_high == (-2.0 if decider is CRIDecider else -2.5)
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_stopped_car_follow_braking(decider):
+    # gap 40 m: 400 / 76 = 5.263 m/s^2 in [4.5, 7.65): brake with 1.1 * 5.263 = 5.789 m/s^2
+    e = decide(stopped_at(40.0), decider=decider)
+    assert e.code == RuleCode.FOLLOW and e.braking
+    assert e.a_high == pytest.approx(-1.1 * 400.0 / 76.0, rel=1e-12)
+    assert e.a_low == -9.0
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_stopped_car_emergency(decider):
+    # gap 27 m: 400 / 50 = 8 m/s^2 >= 7.65: full braking, a_low = a_high = -9
+    e = decide(stopped_at(27.0), decider=decider)
+    assert (e.code, e.a_high, e.a_low) == (RuleCode.EMERGENCY, -9.0, -9.0)
+
+
+def test_follow_braking_is_capped_at_full_braking():
+    # 1.1 * a_req above 9 is not possible: gap 29 m needs 400 / 54 = 7.41 m/s^2 -> 8.15
+    # (below 9); with emergency_fraction 1.0, gap 25.2 m needs 400 / 46.4 = 8.62 -> 9.0
+    p = ShieldParams(emergency_fraction=1.0)
+    assert decide(stopped_at(29.0), params=p).a_high == pytest.approx(-1.1 * 400.0 / 54.0)
+    e = decide(stopped_at(25.2), params=p)
+    assert e.code == RuleCode.FOLLOW and e.a_high == -9.0
+
+
+def test_stopped_ego_behind_stopped_car_holds():
+    # "A stopped ego behind a stopped object holds (no creeping)" (envelope_rules docstring):
+    # ego at 0 m/s, a stopped car 3 m ahead (1 m more than standstill_gap): no acceleration
+    for decider in (CRIDecider, FloorDecider):
+        e = decide(stopped_at(3.0), v=0.0, decider=decider)
+        assert e.a_high <= 0.0, (decider.__name__, e)
+
+
+def test_nearly_stopped_ego_may_pull_away_behind_a_lead_that_drives_off():
+    # ego at 0.03 m/s, the lead 20 m ahead driving off at 10 m/s: nothing needs braking
+    # (0.03^2 / (2 (20 - 2 + 100 / 12)) ~ 2e-5 m/s^2), the road ahead is clear: the ego
+    # must be allowed to accelerate (issue 7: moving again once the road ahead is clear)
+    for decider in (CRIDecider, FloorDecider):
+        e = decide([car(25.0, 0.0, vx=10.0)], v=0.03, decider=decider)
+        assert e.a_high > 0.0, (decider.__name__, e)
+
+
+def test_nearly_stopped_ego_is_not_held_by_a_stopped_car_far_ahead():
+    # ego at 0.03 m/s, a stopped car 100 m ahead: 0.03^2 / (2 * 98) ~ 5e-6 m/s^2 needed;
+    # "holds" is for an ego stopped *behind* a stopped object, not 100 m from it
+    for decider in (CRIDecider, FloorDecider):
+        e = decide(stopped_at(100.0), v=0.03, decider=decider)
+        assert e.a_high > 0.0, (decider.__name__, e)
+
+
+def test_curvature_from_the_heading_change_puts_a_car_on_the_arc_in_the_path():
+    # tick 1 heading 0, tick 2 heading 0.02 rad, 20 m/s, dt 0.1 s: kappa = 0.02 / (20 * 0.1)
+    # = 0.01 1/m; a stopped car 40 m ahead along the new heading and 8 m to the side
+    # (0.01 * 40^2 / 2 = 8 m: on the arc). gap 35 m: 400 / 66 = 6.06 m/s^2: follow.
+    h = 0.02
+    c, s = math.cos(h), math.sin(h)
+    on_arc = car(40 * c - 8 * s, 40 * s + 8 * c, heading=h)
+    d = FloorDecider(FLOOR_ONLY)
+    d.decide(tick(scene([car(40.0, 8.0)], 20.0, t=0.0, heading=0.0)))
+    e = d.decide(tick(scene([on_arc], 20.0, t=0.1, heading=h)))
+    assert e.code == RuleCode.FOLLOW
+    # driving straight the same car (two lanes over) binds nothing but the comfort cap
+    d = FloorDecider(FLOOR_ONLY)
+    d.decide(tick(scene([car(40.0, 8.0)], 20.0, t=0.0)))
+    e = d.decide(tick(scene([car(40.0, 8.0)], 20.0, t=0.1)))
+    assert e.code == RuleCode.COMFORT and e.a_high == 2.0
+
+
+# --- the jerk bound -----------------------------------------------------------------------
+
+
+def test_rate_limit_falling_and_rising():
+    # FloorDecider, dt 0.1 s: jerk_brake 10 -> 1 m/s^2 per tick, jerk_release 5 -> 0.5
+    d = FloorDecider(FLOOR_ONLY)
+    his = [d.decide(tick(scene(stopped_at(210.0), 20.0, t=0.0))).a_high]  # 2.0 (comfort cap)
+    follow = None
+    for k in range(1, 8):  # the same car at 40 m: 5.789 m/s^2 wanted
+        follow = d.decide(tick(scene(stopped_at(40.0), 20.0, t=0.1 * k)))
+        his.append(follow.a_high)
+    # falling: from min(prev, 0.5) down by 1 per tick: 0.5 - 1 = -0.5, -1.5, ..., -5.5, then
+    # the target -5.789
+    assert his == pytest.approx([2.0, -0.5, -1.5, -2.5, -3.5, -4.5, -5.5, -1.1 * 400 / 76])
+    assert follow.code == RuleCode.FOLLOW and RuleCode.RATE not in follow.codes
+    held = FloorDecider(FLOOR_ONLY)
+    held.decide(tick(scene(stopped_at(210.0), 20.0, t=0.0)))
+    e = held.decide(tick(scene(stopped_at(40.0), 20.0, t=0.1)))
+    assert e.code == RuleCode.FOLLOW and e.codes[-1] == RuleCode.RATE  # held back, same code
+    # rising: the road clears; releasing the brake is free up to 0, then up by 0.5 per tick
+    # until the comfort cap 2.0: 0.5, 1.0, 1.5, 2.0, 2.0
+    rise = [d.decide(tick(scene([], 20.0, t=0.8 + 0.1 * k))).a_high for k in range(5)]
+    assert rise == pytest.approx([0.5, 1.0, 1.5, 2.0, 2.0])
+
+
+def test_emergency_is_not_rate_limited():
+    d = FloorDecider(FLOOR_ONLY)
+    d.decide(tick(scene(stopped_at(210.0), 20.0, t=0.0)))
+    e = d.decide(tick(scene(stopped_at(27.0), 20.0, t=0.1)))
+    assert (e.code, e.a_high) == (RuleCode.EMERGENCY, -9.0)
+
+
+def test_rate_limit_unit():
+    r = RateLimit(ShieldParams())
+    env = lambda hi, lo=-9.0: Envelope(a_low=lo, a_high=hi)  # noqa: E731
+    assert r.apply(env(0.4), 0.1, False).a_high == 0.4  # the first tick: as asked
+    assert r.apply(env(-5.0), 0.1, False).a_high == pytest.approx(0.4 - 1.0)  # -0.6
+    assert r.apply(env(-5.0), 0.2, False).a_high == pytest.approx(-0.6 - 2.0)  # dt 0.2: -2.6
+    # rising from below 0: free up to 0, then 0.5 per 0.1 s: 0 + 0.5
+    assert r.apply(env(3.0), 0.1, False).a_high == pytest.approx(0.5)
+    assert r.apply(env(3.0), 0.1, False).a_high == pytest.approx(1.0)
+    assert r.apply(env(-1.0), 0.1, False).a_high == pytest.approx(-0.5)  # min(1, 0.5) - 1
+    assert r.apply(env(-0.2), 0.1, False).a_high == -0.2  # rising while below 0: at once
+    assert r.apply(env(-8.0), 0.1, True).a_high == -8.0  # emergency: at once
+    r.apply(env(2.0), 0.1, False)
+    assert r.apply(env(-8.0), 0.0, False).a_high == -8.0  # dt 0: no bound
+    # never below the envelope's lower bound: a_low 1.0 (clearing) beats the slow release
+    r.reset()
+    r.apply(env(-8.0), 0.1, False)
+    e = r.apply(env(2.0, lo=1.0), 0.1, False)
+    assert e.a_high == 1.0 and e.a_low <= e.a_high
+
+
+# --- risk out of the path: only a speed cap ----------------------------------------------
+
+
+def test_parked_car_in_the_next_lane_never_brakes_beyond_the_speed_cap():
+    # 22 m/s past a parked car 4 m to the right, from 80 m ahead to 52 m behind, 10 Hz
+    for kind in ("cri", "floor", "rule"):
+        d = make_decider(kind)
+        highs, codes = [], set()
+        for i in range(60):
+            e = d.decide(tick(scene([car(80.0 - 2.2 * i, 4.0)], 22.0, t=0.1 * i)))
+            assert e.a_low <= e.a_high
+            highs.append(e.a_high)
+            codes |= set(e.codes)
+        assert min(highs) >= -ShieldParams().speed_cap_decel, (kind, min(highs))
+        assert not codes & {RuleCode.FOLLOW, RuleCode.EMERGENCY, RuleCode.HEADWAY}, kind
+        if kind == "cri":  # the CRI sees it: conservative, the speed cap binds at -1 m/s^2
+            assert RuleCode.SPEED_CAP in codes and min(highs) == -1.0
+
+
+def test_conservative_speed_cap():
+    # conservative from the first tick at 20 m/s: v_cap = (1 - 0.05) * 20 = 19 m/s
+    d = CRIDecider(ALWAYS_CONSERVATIVE)
+    e = d.decide(tick(scene([], 20.0, t=0.0), dt=1.0))
+    assert (e.mode, e.code, e.a_high) == (Mode.CONSERVATIVE, RuleCode.SPEED_CAP, -1.0)
+    # 18.9 m/s: within 0.2 m/s below the cap: hold (no acceleration)
+    e = d.decide(tick(scene([], 18.9, t=1.0), dt=1.0))
+    assert (e.code, e.a_high) == (RuleCode.SPEED_CAP, 0.0)
+    # 18 m/s: below the cap: only the conservative acceleration cap of 1 m/s^2
+    e = d.decide(tick(scene([], 18.0, t=2.0), dt=1.0))
+    assert (e.code, e.a_high) == (RuleCode.COMFORT, 1.0)
+    # the cap is from the speed at mode entry, not the current one: 19.5 m/s > 19 again
+    e = d.decide(tick(scene([], 19.5, t=3.0), dt=1.0))
+    assert e.code == RuleCode.SPEED_CAP and e.a_high < 0
+    # a new episode forgets the entry speed: 19.5 m/s is the new entry (cap 18.525)
+    d.reset()
+    assert d.decide(tick(scene([], 19.5, t=0.0), dt=1.0)).a_high == -1.0
+    assert d.decide(tick(scene([], 18.6, t=1.0), dt=1.0)).code == RuleCode.SPEED_CAP  # hold
+    assert d.decide(tick(scene([], 18.3, t=2.0), dt=1.0)).code == RuleCode.COMFORT
+
+
+def test_no_speed_cap_in_aggressive_or_neutral_mode():
+    e = decide([], v=25.0, params=ALWAYS_NEUTRAL)
+    assert e.mode == Mode.NEUTRAL and (e.code, e.a_high) == (RuleCode.COMFORT, 2.0)
+
+
+# --- lane changes --------------------------------------------------------------------------
+
+#: a narrow (1 m) vehicle alongside on the right at the ego's speed: current side risk 0.018,
+#: below side_block 0.08; with the ego moving toward it at 3 m/s: 0.114. Outside the gap
+#: rule's target lane: |5.9 - 4| = 1.9 >= 2 + (1.5 - 2) / 2 = 1.75.
+BESIDE_RIGHT = [car(4.0, 5.9, vx=20.0, width=1.0)]
+BESIDE_LEFT = [car(4.0, -5.9, vx=20.0, width=1.0)]
+
+
+def test_prospective_side_risk_blocks_only_the_side_asked(monkeypatch):
+    calls = []
+    real = er.prospective
+
+    def spy(scene, lateral_speed, params=None):
+        calls.append(lateral_speed)
+        return real(scene, lateral_speed, params)
+
+    monkeypatch.setattr(er, "prospective", spy)
+    d = Directions.for_sectors(8, 67.5)
+    a = assess(scene(BESIDE_RIGHT))
+    assert a.sectors[d.positive].max() < ShieldParams().side_block  # current: not blocked
+    e = decide(BESIDE_RIGHT, lane_change=+1)
+    assert not e.lane_change_positive and e.lane_change_negative
+    assert e.code == RuleCode.LANE_BLOCKED and "side risk" in e.reason
+    assert calls == [3.0]  # one prospective assessment, toward +, at lane_change_speed
+    calls.clear()
+    e = decide(BESIDE_RIGHT, lane_change=0)
+    assert e.lane_change_positive and e.lane_change_negative and calls == []
+    e = decide(BESIDE_RIGHT, lane_change=-1)  # asked for the other side: + not checked
+    assert e.lane_change_positive and e.lane_change_negative and calls == [-3.0]
+    calls.clear()
+    e = decide(BESIDE_LEFT, lane_change=-1)  # mirrored
+    assert e.lane_change_positive and not e.lane_change_negative and calls == [-3.0]
+    # the kinematic rule alone (FloorDecider) does not see it: allowed
+    e = decide(BESIDE_RIGHT, decider=FloorDecider, lane_change=+1)
+    assert e.lane_change_positive and e.lane_change_negative
+
+
+def test_current_side_risk_blocks_without_asking():
+    # closing from behind-right at +6 m/s: sector 3 risk 0.15 >= 0.08
+    e = decide([car(-10.0, 5.0, vx=26.0)], lane_change=0)
+    assert not e.lane_change_positive and e.lane_change_negative
+    assert "side risk" in e.reason
+
+
+@pytest.mark.parametrize(
+    ("obj", "allowed"),
+    [
+        # ahead in the right lane at 10 m/s (ego 20): closing 10 m/s; gap 25 m: TTC 2.5 s < 3
+        (car(30.0, 4.0, vx=10.0), False),
+        # gap 35 m: TTC 3.5 s, gap >= 2 + 0.5 * 20 = 12 m: allowed
+        (car(40.0, 4.0, vx=10.0), True),
+        # ahead at the ego's speed, gap 10 m < 12 m: too close
+        (car(15.0, 4.0, vx=20.0), False),
+        # gap 13 m, same speed: allowed
+        (car(18.0, 4.0, vx=20.0), True),
+        # behind at 30 m/s: closing 10, gap 15 m: TTC 1.5 s
+        (car(-20.0, 4.0, vx=30.0), False),
+        # behind at 25 m/s: gap 25 m, TTC 5 s
+        (car(-30.0, 4.0, vx=25.0), True),
+        # two lanes over: not the target lane
+        (car(5.0, 8.0, vx=20.0), True),
+    ],
+)
+def test_kinematic_lane_gap_rule(obj, allowed):
+    e = decide([obj], decider=FloorDecider, lane_change=+1)
+    assert e.lane_change_positive is allowed
+    assert e.lane_change_negative  # nothing on the left
+    if not allowed:
+        assert RuleCode.LANE_BLOCKED in e.codes and "target lane gap" in e.reason
+    # mirrored to the left lane: the same for the negative side
+    m = dict(obj, y=-obj["y"])
+    e = decide([m], decider=FloorDecider, lane_change=-1)
+    assert e.lane_change_negative is allowed and e.lane_change_positive
+
+
+# --- steering toward the risk side ---------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("params", "gain"), [(ALWAYS_CONSERVATIVE, 0.3), (ALWAYS_NEUTRAL, 0.6), (None, None)]
+)
+def test_steering_bound_toward_the_risk_side(params, gain):
+    # the only risk: sector 1 (45 deg, right): sin > 0 -> risk side +1
+    right = decide(BESIDE_RIGHT, params=params)
+    left = decide(BESIDE_LEFT, params=params)
+    assert assess(scene(BESIDE_RIGHT)).dominant_sector == 1
+    if gain is None:  # aggressive: steer_gain 1.0, no bound
+        assert (right.steer_limit, right.risk_side) == (1.0, 0)
+        return
+    assert (right.steer_limit, right.risk_side) == (gain, +1)
+    assert (left.steer_limit, left.risk_side) == (gain, -1)
+    assert RuleCode.STEER_BOUND in right.codes
+    # no risk: no bound whatever the mode
+    e = decide([], params=params)
+    assert (e.steer_limit, e.risk_side) == (1.0, 0)
+
+
+# --- crossing traffic through the decider --------------------------------------------------
+
+
+def crosser(lon, lat, u_lat):
+    return car(lon, lat, vy=u_lat, heading=math.copysign(math.pi / 2, u_lat))
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_yield_to_crossing_car(decider):
+    # tests/test_threats.py: let pass at 2 (33.5 - 24.5) / 3.35^2 = 1.604 m/s^2 (ego 10 m/s)
+    e = decide([crosser(30.0, -20.0, 10.0)], v=10.0, decider=decider)
+    assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-18.0 / 3.35**2)
+    # stop before the zone: 100 / 29 = 3.448 m/s^2
+    e = decide([crosser(20.0, -10.0, 4.0)], v=10.0, decider=decider)
+    assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-100.0 / 29.0)
+
+
+def test_clear_crossing_with_acceleration_and_never_stop_inside():
+    # can clear with clear_accel 1 m/s^2 (tests/test_threats.py): a_low = 1
+    e = decide([crosser(10.0, -26.5, 10.0)], v=10.0, decider=FloorDecider)
+    assert e.code == RuleCode.CLEAR and e.a_low == 1.0 and e.a_high >= 1.0
+    # inside the crossing car's path at 10 m/s: never brake below 0
+    e = decide([crosser(2.0, -10.0, 10.0)], v=10.0, decider=FloorDecider)
+    assert e.code == RuleCode.CLEAR and e.a_low == 0.0
+    # inside at 1 m/s (< 2 m/s): pull away with clear_accel
+    e = decide([crosser(2.0, -10.0, 10.0)], v=1.0, decider=FloorDecider)
+    assert e.code == RuleCode.CLEAR and e.a_low == 1.0
+
+
+def test_crossing_well_ahead_or_behind_does_not_brake():
+    for obj in (crosser(60.0, -5.0, 10.0), crosser(10.0, -60.0, 10.0)):
+        e = decide([obj], v=10.0, decider=FloorDecider)
+        assert not e.braking and RuleCode.YIELD not in e.codes
+
+
+# --- modes with memory ---------------------------------------------------------------------
+
+
+EMPTY_A = assess(scene([]))
+
+
+def fake(front=0.0, cri=0.0, sector=0):
+    s = np.zeros(8)
+    s[sector] = front
+    return replace(EMPTY_A, sectors=s, cri=float(cri))
+
+
+def test_mode_memory_decays_per_second():
+    # front 0.2 at once: conservative; then nothing, 1 s per tick: memory 0.2 * 0.7^k
+    m = ModeSelector(ShieldParams(), 8)
+    assert m.update(fake(0.2), 1.0) == Mode.CONSERVATIVE
+    modes = []
+    for k in range(1, 5):
+        modes.append(m.update(fake(0.0), 1.0))
+        assert m.memory[0] == pytest.approx(0.2 * 0.7**k)
+    # 0.14 (>= 0.10), 0.098 and 0.0686 (below 0.10 but >= 0.05: hysteresis keeps it),
+    # 0.048 (< 0.05): aggressive
+    assert modes == [Mode.CONSERVATIVE] * 3 + [Mode.AGGRESSIVE]
+
+
+def test_mode_memory_depends_on_time_not_on_tick_count():
+    # ten ticks of 0.1 s decay as much as one tick of 1 s: 0.7^(10 * 0.1) = 0.7
+    a, b = ModeSelector(ShieldParams(), 8), ModeSelector(ShieldParams(), 8)
+    a.update(fake(0.07), 0.1)
+    b.update(fake(0.07), 0.1)
+    for _ in range(10):
+        a.update(fake(0.0), 0.1)
+    b.update(fake(0.0), 1.0)
+    assert a.memory[0] == pytest.approx(b.memory[0]) == pytest.approx(0.049)
+    # 0.07 -> neutral; 0.049 < 0.05 -> aggressive (no hysteresis from neutral)
+    assert a.mode == b.mode == Mode.AGGRESSIVE
+
+
+def test_mode_from_cri_final_and_reset():
+    m = ModeSelector(ShieldParams(), 8)
+    assert m.update(fake(0.0, cri=0.35), 0.1) == Mode.NEUTRAL  # >= neutral_cri 0.3
+    assert m.update(fake(0.0, cri=0.65), 0.1) == Mode.CONSERVATIVE  # >= 0.6
+    assert m.update(fake(0.0, cri=0.0), 1.0) == Mode.CONSERVATIVE  # 0.455: hysteresis
+    m.reset()
+    assert m.cri_memory == 0.0 and not m.memory.any()
+    assert m.update(fake(0.0), 0.1) == Mode.AGGRESSIVE
+    # side sectors do not count as front: sector 2 (90 deg) risk 0.5
+    assert m.update(fake(0.5, sector=2), 0.1) == Mode.AGGRESSIVE
+
+
+def test_decider_mode_follows_the_memory():
+    # a stopped car 27 m ahead at 20 m/s: front risk 0.159 -> conservative; the road then
+    # clears; the memory 0.159 * 0.7^t stays >= 0.05 (hysteresis) for t < ln(0.05/0.159)/ln(0.7)
+    d = CRIDecider()
+    a = assess(scene(stopped_at(27.0)))
+    r = float(a.sectors[0])
+    assert d.decide(Tick(scene(stopped_at(27.0)), a, SPEC, 0.1)).mode == Mode.CONSERVATIVE
+    t_out = math.log(0.05 / r) / math.log(0.7)  # ~3.24 s
+    modes = [d.decide(tick(scene([]), dt=0.5)).mode for _ in range(10)]
+    n_cons = sum(m == Mode.CONSERVATIVE for m in modes)
+    assert n_cons == math.floor(t_out / 0.5)
+    assert modes[-1] == Mode.AGGRESSIVE
+
+
+# --- the rule shield -----------------------------------------------------------------------
+
+
+def test_rule_shield_codes():
+    # d_rss(v_r, v_f) = 0.5 v_r + 0.375 + ((v_r + 1.5)^2 - v_f^2) / 8 (t 0.5 s, a_max 3, a_min 4)
+    r = RuleShield()
+    # stopped lead, gap 30 m at 20 m/s: TTC 1.5 s < 2: full braking
+    e = r.decide(tick(scene(stopped_at(30.0))))
+    assert (e.code, e.a_high) == (RuleCode.TTC_BRAKE, -9.0)
+    # lead at 15 m/s: d_rss(20, 15) = 10.375 + (462.25 - 225) / 8 = 40.03 m
+    r.reset()
+    e = r.decide(tick(scene([car(20.0, 0.0, vx=15.0)])))  # gap 15 < 20.02: TTC 3 s, brake -4
+    assert (e.code, e.a_high) == (RuleCode.RSS_GAP, -4.0)
+    r.reset()
+    e = r.decide(tick(scene([car(35.0, 0.0, vx=15.0)])))  # gap 30 < 40.03: no acceleration
+    assert (e.code, e.a_high) == (RuleCode.RSS_GAP, 0.0)
+    r.reset()
+    e = r.decide(tick(scene([car(50.0, 0.0, vx=15.0)])))  # gap 45: nothing
+    assert (e.code, e.a_high, e.mode) == (RuleCode.NONE, 3.0, Mode.FIXED)
+
+
+def test_rule_shield_lane_blocked():
+    # right lane, 20 m ahead at 20 m/s: gap 15 m < d_rss(20, 20) = 10.375 + 62.25 / 8 = 18.16
+    e = RuleShield().decide(tick(scene([car(20.0, 4.0, vx=20.0)])))
+    assert e.code == RuleCode.LANE_BLOCKED and not e.lane_change_positive and e.lane_change_negative
+    # 25 m ahead: gap 20 m >= 18.16 m: free
+    e = RuleShield().decide(tick(scene([car(25.0, 4.0, vx=20.0)])))
+    assert e.lane_change_positive and e.code == RuleCode.NONE
+    # behind in the left lane at 20 m/s, gap 10 m < d_rss(20, 20): the left is blocked
+    e = RuleShield().decide(tick(scene([car(-15.0, -4.0, vx=20.0)])))
+    assert e.lane_change_positive and not e.lane_change_negative
+    with pytest.raises(ValueError, match="ttc_brake"):
+        RuleParams(ttc_brake=-1.0)
+
+
+# --- builder, factory, validation ----------------------------------------------------------
+
+
+def test_builder_priority_earlier_rules_win():
+    b = EnvelopeBuilder(-9.0, 3.0, Mode.FIXED)
+    b.floor(1.0, RuleCode.CLEAR, "clear")
+    b.cap(-5.0, RuleCode.YIELD, "later")  # cannot go below the earlier floor
+    e = b.build()
+    assert (e.a_low, e.a_high, e.code) == (1.0, 1.0, RuleCode.CLEAR)
+    assert e.codes == (RuleCode.CLEAR, RuleCode.YIELD)
+
+
+def test_make_decider_and_bad_input():
+    assert isinstance(make_decider("cri"), CRIDecider)
+    assert isinstance(make_decider("floor"), FloorDecider)
+    assert isinstance(make_decider("rule"), RuleShield)
+    with pytest.raises(ValueError, match="unknown decider"):
+        make_decider("nope")
+    with pytest.raises(TypeError, match="ShieldParams"):
+        CRIDecider({"decay": 0.5})
+    with pytest.raises(ValueError, match="comfort_mode"):
+        FloorDecider(comfort_mode="fixed")
+    with pytest.raises(ValueError, match="a_low"):
+        Envelope(a_low=1.0, a_high=0.0)
+    with pytest.raises(ValueError, match="a_high"):
+        Envelope(a_low=-1.0, a_high=float("nan"))
+
+
+# --- properties ----------------------------------------------------------------------------
+
+obj_st = st.fixed_dictionaries(
+    {
+        "x": st.floats(-80, 80),
+        "y": st.floats(-30, 30),
+        "heading": st.floats(-math.pi, math.pi),
+        "vx": st.floats(-40, 40),
+        "vy": st.floats(-40, 40),
+        "length": st.floats(0.3, 20),
+        "width": st.floats(0.3, 5),
+    }
+)
+spec_st = st.builds(
+    lambda lo, hi: ActionSpec(
+        ActionKind.CONTINUOUS,
+        accel_index=0,
+        low=np.array([-1.0]),
+        high=np.array([1.0]),
+        accel_limits=(lo, hi),
+    ),
+    st.floats(-15, -0.1),
+    st.floats(0.1, 8),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    objs=st.lists(obj_st, min_size=0, max_size=20),
+    speed=st.floats(0, 40),
+    heading=st.floats(-math.pi, math.pi),
+    spec=spec_st,
+    dt=st.floats(0.01, 1.0),
+    lane=st.sampled_from([-1, 0, 1]),
+    with_accel=st.booleans(),
+    shift=st.floats(-5, 5),
+)
+def test_envelope_is_always_finite_and_ordered(objs, speed, heading, spec, dt, lane, with_accel, shift):
+    s1 = Scene(Ego(0.0, 0.0, heading, speed), Road(30.0, 3, 4.0), Objects.from_records(objs), time=0.0)
+    moved = [dict(o, x=o["x"] + shift) for o in objs]
+    s2 = Scene(Ego(0.0, 0.0, heading + 0.01, speed), Road(30.0, 3, 4.0), Objects.from_records(moved), time=dt)
+    acc = np.linspace(-10, 3, len(objs)) if with_accel else None
+    for d in (CRIDecider(), FloorDecider(), RuleShield()):
+        for s in (s1, s2, s1):  # three ticks: the jerk bound and the memories act
+            e = d.decide(Tick(s, assess(s), spec, dt, lane, None, acc))
+            vals = (e.a_low, e.a_high, e.steer_limit)
+            assert all(math.isfinite(v) for v in vals), (type(d).__name__, e)
+            assert -spec.max_brake <= e.a_low <= e.a_high <= spec.max_accel, (type(d).__name__, e)
+            assert 0.0 <= e.steer_limit <= 1.0 and e.risk_side in (-1, 0, 1)
+            assert isinstance(e.code, RuleCode) and isinstance(e.mode, Mode)
