@@ -19,28 +19,25 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
 from shield.config import ShieldConfig, resolve_config
+from shield.contracts import StrEnum
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 
 #: Training variants (``agents.train``): which CRI wrappers are in the training loop.
 VARIANTS = ("plain", "observation", "reward", "shield")
 
 
-class ShieldKind(str, Enum):  # noqa: UP042 - enum.StrEnum is 3.11+, the project supports 3.10
+class ShieldKind(StrEnum):
     """Which decider a shielded stack uses (``_decider_for``)."""
 
     CRI = "cri"  # the CRI shield (CRIShield's default decider)
     RULE = "rule"  # the rule-based comparison shield (shield.rules.RuleShield)
     FLOOR = "floor"  # the kinematic floor alone (shield.decide.FloorDecider)
-
-    def __str__(self) -> str:
-        return str(self.value)
 
 
 @dataclass(frozen=True)
@@ -154,12 +151,8 @@ def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
 
         return RuleShield(shield_params=cfg.shield)
     if kind is ShieldKind.FLOOR:
-        try:
-            from shield.decide import FloorDecider
-        except ImportError:
-            raise NotImplementedError(
-                "shield kind 'floor' needs shield.decide.FloorDecider, which is not there yet"
-            ) from None
+        from shield.decide import FloorDecider
+
         return FloorDecider(cfg.shield, cfg.cri.n_sectors)
     raise ValueError(f"unknown shield kind {kind!r}")
 

@@ -151,18 +151,14 @@ def test_make_env_flags_are_gone_or_mapped():
 
 
 def test_decider_for_each_kind():
+    from shield.decide import FloorDecider
     from shield.rules import RuleShield
 
     cfg = ShieldConfig()
     assert _decider_for(ShieldKind.CRI, cfg) is None
     assert isinstance(_decider_for(ShieldKind.RULE, cfg), RuleShield)
-    try:
-        from shield.decide import FloorDecider
-    except ImportError:
-        with pytest.raises(NotImplementedError, match="FloorDecider"):
-            _decider_for(ShieldKind.FLOOR, cfg)
-    else:
-        assert isinstance(_decider_for(ShieldKind.FLOOR, cfg), FloorDecider)
+    assert isinstance(_decider_for(ShieldKind.FLOOR, cfg), FloorDecider)
+    assert str(ShieldKind.FLOOR) == "floor" and ShieldKind("rule") is ShieldKind.RULE
     env = make_env(ENV, StackSpec(shield="rule"))
     assert isinstance(find_wrapper(env, CRIShield).decider, RuleShield)
 
@@ -358,6 +354,7 @@ def readme_zoo_yaml() -> str:
     return re.findall(r"```yaml\n(.*?)```", section, flags=re.S)[0]
 
 
+@pytest.mark.slow
 def test_rl_zoo3_yaml_from_the_readme_trains_with_safety_scalars(monkeypatch):
     """The README's rl-zoo3 file, read the way rl-zoo3 reads it, with SB3's own make_vec_env."""
     import highway_env  # noqa: F401
@@ -400,6 +397,7 @@ def test_monitor_info_keywords_inside_the_wrappers_fail_so_the_callback_does_not
             venv.step(np.array([3]))
 
 
+@pytest.mark.slow
 def test_safety_callback_without_monitor():
     from stable_baselines3 import PPO
 
