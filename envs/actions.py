@@ -186,7 +186,8 @@ class _EgoFrameHook:
     Installed as the ego vehicle's ``act``: it runs the vehicle's own ``act`` (highway-env's
     controllers recompute steering and acceleration every frame; a continuous-action vehicle
     repeats the last command, kept here so that a bound never sticks), asks the shield for the
-    frame's envelope and clips ``vehicle.action["acceleration"]`` into it.
+    frame's envelope and clips ``vehicle.action["acceleration"]`` into it. A lane change under
+    way toward a side the frame's envelope refuses is sent back to the lane the ego is in.
     """
 
     def __init__(self, vehicle: Any, frame_tick: FrameTick, frame_dt: float = 1.0 / 15.0) -> None:
@@ -194,6 +195,7 @@ class _EgoFrameHook:
         self.frame_tick = frame_tick
         self.frame_dt = float(frame_dt)
         self.frames_bounded = 0
+        self.lane_changes_aborted = 0
         self.command: dict | None = None
         self.controlled = hasattr(vehicle, "speed_control")
 
@@ -208,6 +210,7 @@ class _EgoFrameHook:
         if getattr(v, "crashed", False):
             return
         env = self.frame_tick()
+        self._abort_lane_change(env)
         acc = float(v.action["acceleration"])
         new = env.clip(acc)
         if new < 0.0 and new < acc:  # braking the shield asks for stops at standstill, never reverses
@@ -217,6 +220,21 @@ class _EgoFrameHook:
             v.action["acceleration"] = new
             if abs(new - acc) > 0.1:
                 self.frames_bounded += 1
+
+    def _abort_lane_change(self, env: Envelope) -> None:
+        """A lane change under way toward a side the envelope now refuses goes back to its lane.
+
+        highway-env's lane ids grow toward +y (LANE_RIGHT, the positive lateral side). The
+        steering of this frame was computed already; the return starts from the next frame.
+        """
+        v = self.vehicle
+        target, here = getattr(v, "target_lane_index", None), getattr(v, "lane_index", None)
+        if target is None or here is None or target == here or target[:2] != here[:2]:
+            return
+        side = 1 if target[2] > here[2] else -1
+        if not env.lane_change_allowed(side):
+            v.target_lane_index = here
+            self.lane_changes_aborted += 1
 
     def detach(self) -> None:
         """Give the vehicle its own ``act`` back."""
