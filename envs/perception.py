@@ -72,7 +72,7 @@ VISIBILITY = {
 }
 
 
-class DegradedPerception(gym.Wrapper):
+class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Degrade what the policy and the shield perceive (highway-env Kinematics observations).
 
     Args:
@@ -86,6 +86,7 @@ class DegradedPerception(gym.Wrapper):
             if visibility not in VISIBILITY:
                 raise ValueError(f"unknown visibility {visibility!r}; known: {sorted(VISIBILITY)}")
             visibility = VISIBILITY[visibility]
+        gym.utils.RecordConstructorArgs.__init__(self, visibility=visibility, seed=seed)
         super().__init__(env)
         self.visibility = visibility
         self.rng = np.random.default_rng(seed)
