@@ -13,11 +13,14 @@ rear-left, 0 ahead and 4 behind.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from shield.params import CRIParams
+from shield.risk import d_rss
 from shield.scene import Ego, Objects, Road, Scene
 
 SceneProvider = Callable[[Any], Scene]
@@ -39,7 +42,52 @@ class SceneProviderError(TypeError):
     """The provider cannot read a scene from this env."""
 
 
-def highway_scene(env: Any, objects: list | None = None) -> Scene:
+#: highway-env's speed cap (``Vehicle.MAX_SPEED``) [m/s]: no road user there moves faster.
+HIGHWAY_MAX_SPEED = 40.0
+
+
+def envelope_reach(
+    params: CRIParams | None = None,
+    max_speed: float = HIGHWAY_MAX_SPEED,
+    lane_width: float = 4.0,
+    body_length: float = 5.0,
+    body_width: float = 2.0,
+) -> float:
+    """Largest centre-to-centre distance [m] at which an object can be in the CRI's envelope.
+
+    The envelope (``shield.assess``) keeps an object while its bumper-to-bumper gap along the
+    ego heading is at most max(d_rss, min_reach), and d_rss is largest for a rear vehicle at
+    ``max_speed`` behind a stopped one: d_rss(max_speed, 0). Across the heading it keeps the
+    object within ``lane_width * lateral_lanes`` of the ego's centre or, with the crossing
+    envelope, while the crossing object's side gap is at most its own stopping distance
+    d_rss(max_speed, 0). To the gaps come the half-extents of two bodies of ``body_length`` x
+    ``body_width`` (at any relative heading at most (hypot(length, width) + length or width) / 2),
+    and since a crossing object can be at both reaches at once, the radius is their hypot.
+
+    Args:
+        params: The CRI parameters (default: ``CRIParams()``).
+        max_speed: Fastest speed of any road user, the ego included [m/s].
+        lane_width: Lane width [m].
+        body_length: Longest body [m].
+        body_width: Widest body [m].
+
+    Returns:
+        The radius [m]: with the defaults (40 m/s, 5 m x 2 m bodies) 339.6 m.
+    """
+    p = params or CRIParams()
+    stop = max(float(d_rss(max_speed, 0.0, p.t_reaction, p.a_max, p.a_min)), p.min_reach)
+    diag = math.hypot(body_length, body_width)
+    lon = stop + 0.5 * (diag + body_length)
+    lat = max(lane_width * p.lateral_lanes, stop + 0.5 * (diag + body_width) if p.crossing_envelope else 0.0)
+    return math.hypot(lon, lat)
+
+
+#: Default radius of :func:`highway_scene`'s spatial cut [m]: :func:`envelope_reach` of the default
+#: CRI parameters at highway-env's speed cap, so no object the default envelope can hold is cut.
+DEFAULT_REACH_M = math.ceil(envelope_reach())
+
+
+def highway_scene(env: Any, objects: list | None = None, reach_m: float | None = DEFAULT_REACH_M) -> Scene:
     """Read the ego, the other road users and the road from a highway-env environment.
 
     Reads ``env.unwrapped.vehicle`` (the ego), ``road.vehicles`` without the ego,
@@ -47,10 +95,19 @@ def highway_scene(env: Any, objects: list | None = None) -> Scene:
     are left out), the speed limit of the ego's current lane, the number of lanes of its road
     (``road.network.all_side_lanes``) and the lane width at the ego.
 
+    Only road users whose centre is within ``reach_m`` of the ego's enter the scene (a spatial
+    cut: one array of positions, then the other attributes of the users kept). The default,
+    :data:`DEFAULT_REACH_M` (340 m), is :func:`envelope_reach` of the default CRI parameters at
+    highway-env's speed cap: nothing the default envelope can hold is left out, while a long
+    road is not read whole at every tick (highway-v0 starts its 50 vehicles over 1.1 km ahead of
+    the ego; about 15 of them are within 340 m).
+    With other CRI parameters pass ``reach_m=envelope_reach(params)``; None reads every user.
+
     Args:
         env: A highway-env environment, wrapped or not.
         objects: Road objects to use instead of the road's (for example perceived copies);
             None reads the road.
+        reach_m: Radius of the cut around the ego's centre [m], > 0; None for no cut.
 
     Returns:
         The scene, in highway-env's world frame (y to the right).
@@ -58,7 +115,12 @@ def highway_scene(env: Any, objects: list | None = None) -> Scene:
     Raises:
         SceneProviderError: If the env lacks what the provider reads; the message names it.
         shield.SceneError: If a value read is invalid (for example a NaN position).
+        ValueError: If ``reach_m`` is not a positive number or None.
     """
+    if reach_m is not None and (
+        isinstance(reach_m, bool) or not isinstance(reach_m, int | float) or not reach_m > 0
+    ):
+        raise ValueError(f"highway_scene: reach_m must be a number > 0 [m] or None, got {reach_m!r}")
     u = getattr(env, "unwrapped", env)
     name = type(u).__name__
     ego = getattr(u, "vehicle", None)
@@ -90,21 +152,7 @@ def highway_scene(env: Any, objects: list | None = None) -> Scene:
         others += [o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)]
     else:
         others = [o for o in objects if o is not ego and getattr(o, "solid", True)]
-    n = len(others)
-    if n:
-        pos = np.array([o.position for o in others], dtype=float).reshape(n, 2)
-        heading = np.array([o.heading for o in others], dtype=float)
-        speed = np.array([o.speed for o in others], dtype=float)
-        # highway-env's Vehicle.velocity is speed * (cos h, sin h) (no slip); computed here at once
-        vx, vy = speed * np.cos(heading), speed * np.sin(heading)
-        length = np.array([getattr(o, "LENGTH", 5.0) for o in others], dtype=float)
-        width = np.array([getattr(o, "WIDTH", 2.0) for o in others], dtype=float)
-        # ids: stable per road user while it exists (a perceived copy carries its original's),
-        # so that the shield can follow objects from one control tick to the next
-        ids = tuple(id(getattr(o, "_real", o)) for o in others)
-        objects = Objects(pos[:, 0], pos[:, 1], heading, vx, vy, length, width, ids)
-    else:
-        objects = Objects.empty()
+    objects = _objects_near(others, ego.position, reach_m)
     cfg = getattr(u, "config", None) or {}
     frames = getattr(u, "steps", None)
     sim_hz = cfg.get("simulation_frequency") if isinstance(cfg, dict) else None
@@ -122,3 +170,28 @@ def highway_scene(env: Any, objects: list | None = None) -> Scene:
         objects=objects,
         time=time,
     )
+
+
+def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
+    """Objects of the road users within ``reach_m`` of ``centre`` (all of them for None)."""
+    if not others:
+        return Objects.empty()
+    pos = np.array([o.position for o in others], dtype=float).reshape(len(others), 2)
+    if reach_m is not None:
+        d = pos - np.asarray(centre, dtype=float)
+        keep = np.flatnonzero(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= reach_m * reach_m)
+        if keep.size < len(others):
+            others, pos = [others[i] for i in keep], pos[keep]
+            if not others:
+                return Objects.empty()
+    rest = np.array(
+        [(o.heading, o.speed, getattr(o, "LENGTH", 5.0), getattr(o, "WIDTH", 2.0)) for o in others],
+        dtype=float,
+    ).reshape(len(others), 4)
+    heading, speed = rest[:, 0], rest[:, 1]
+    # highway-env's Vehicle.velocity is speed * (cos h, sin h) (no slip); computed here at once
+    vx, vy = speed * np.cos(heading), speed * np.sin(heading)
+    # ids: stable per road user while it exists (a perceived copy carries its original's),
+    # so that the shield can follow objects from one control tick to the next
+    ids = tuple(id(getattr(o, "_real", o)) for o in others)
+    return Objects(pos[:, 0], pos[:, 1], heading, vx, vy, rest[:, 2], rest[:, 3], ids)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from envs import HIGHWAY_TRAFFIC_ENVS, SceneProviderError, highway_scene
-from shield import assess
+from envs.providers import DEFAULT_REACH_M, HIGHWAY_MAX_SPEED, envelope_reach
+from shield import CRIParams, assess
 
 warnings.filterwarnings("ignore")
 
@@ -19,7 +20,7 @@ def test_provider_reads_every_traffic_env(env_id):
     env = gym.make(env_id)
     env.reset(seed=3)
     for _ in range(2):
-        s = highway_scene(env)
+        s = highway_scene(env, reach_m=None)  # no spatial cut: every road user
         u = env.unwrapped
         ego = u.vehicle
         assert s.ego.x == pytest.approx(ego.position[0]) and s.ego.y == pytest.approx(ego.position[1])
@@ -67,3 +68,79 @@ def test_unreadable_env_gets_clear_error():
     env.reset(seed=0)
     with pytest.raises(SceneProviderError, match="vehicle"):
         highway_scene(env)
+
+
+def _road_users(u):
+    ego = u.vehicle
+    return [v for v in u.road.vehicles if v is not ego] + [
+        o for o in u.road.objects if o.solid and o.collidable
+    ]
+
+
+@pytest.mark.parametrize("reach", [DEFAULT_REACH_M, 120.0, 30.0])
+def test_spatial_cut_keeps_exactly_the_users_within_reach(reach):
+    env = gym.make("highway-v0")  # 50 vehicles over about 1 km
+    env.reset(seed=0)
+    for _ in range(3):
+        u = env.unwrapped
+        users = _road_users(u)
+        dist = np.array([np.linalg.norm(np.asarray(o.position) - u.vehicle.position) for o in users])
+        s = highway_scene(env, reach_m=reach)
+        inside = [o for o, d in zip(users, dist) if d <= reach]
+        assert 0 < len(inside) < len(users)  # the cut does cut here
+        # nothing inside is dropped, nothing beyond is kept, the road's order and the ids stay
+        assert list(s.objects.ids) == [id(o) for o in inside]
+        np.testing.assert_array_equal(s.objects.x, [o.position[0] for o in inside])
+        np.testing.assert_array_equal(s.objects.heading, [o.heading for o in inside])
+        np.testing.assert_allclose(s.objects.vx, [o.velocity[0] for o in inside])
+        env.step(1)
+    env.close()
+
+
+def test_spatial_cut_boundary_and_perceived_objects():
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    a, b = _road_users(u)[:2]
+    a.position = u.vehicle.position + np.array([50.0, 0.0])  # exactly at the reach: kept
+    b.position = u.vehicle.position + np.array([-50.0 - 1e-6, 0.0])  # just beyond: cut
+    ids = highway_scene(env, reach_m=50.0).objects.ids
+    assert id(a) in ids and id(b) not in ids
+    # a caller's objects (perceived copies) go through the same cut
+    assert highway_scene(env, objects=[a, b], reach_m=50.0).objects.ids == (id(a),)
+    assert len(highway_scene(env, objects=[b], reach_m=50.0).objects) == 0
+
+
+def test_default_cut_does_not_change_the_cri():
+    # the default reach holds every object the default envelope can hold: same CRI, sectors
+    env = gym.make("highway-v0")
+    env.reset(seed=1)
+    for _ in range(4):
+        full, cut = highway_scene(env, reach_m=None), highway_scene(env)
+        assert len(cut.objects) < len(full.objects)
+        a, b = assess(full), assess(cut)  # (50 objects run the numpy path, 15 maybe the kernel)
+        assert a.cri == pytest.approx(b.cri, rel=1e-12, abs=1e-12) and a.dominant_sector == b.dominant_sector
+        np.testing.assert_allclose(a.sectors, b.sectors, rtol=1e-12, atol=1e-12)
+        kept = {i: k for k, i in enumerate(cut.objects.ids)}
+        for k, i in enumerate(full.objects.ids):
+            assert (i in kept) or not a.in_envelope[k]
+        env.step(1)
+    env.close()
+
+
+def test_envelope_reach():
+    # d_rss(40, 0) = 40*0.5 + 0.375 + 41.5^2/8 = 20.375 + 215.28125 = 235.65625 m; bodies 5 x 2:
+    # lon 235.65625 + (5.3851648 + 5)/2 = 240.8488 m, lat 235.65625 + (5.3851648 + 2)/2 = 239.3488 m
+    assert envelope_reach() == pytest.approx(math.hypot(240.8488074, 239.3488074))
+    assert DEFAULT_REACH_M >= envelope_reach(CRIParams(), HIGHWAY_MAX_SPEED)
+    # without the crossing envelope only the lane-based lateral reach (1.5 lanes) remains
+    assert envelope_reach(CRIParams(crossing_envelope=False)) == pytest.approx(math.hypot(240.8488074, 6.0))
+    assert envelope_reach(max_speed=10.0) < envelope_reach()
+
+
+@pytest.mark.parametrize("bad", [0.0, -5.0, float("nan"), "far", True])
+def test_bad_reach_is_one_clear_error(bad):
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="reach_m must be a number > 0"):
+        highway_scene(env, reach_m=bad)
