@@ -193,5 +193,5 @@ def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     vx, vy = speed * np.cos(heading), speed * np.sin(heading)
     # ids: stable per road user while it exists (a perceived copy carries its original's),
     # so that the shield can follow objects from one control tick to the next
-    ids = tuple(id(getattr(o, "_real", o)) for o in others)
+    ids = tuple([id(getattr(o, "_real", o)) for o in others])
     return Objects(pos[:, 0], pos[:, 1], heading, vx, vy, rest[:, 2], rest[:, 3], ids)
