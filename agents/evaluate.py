@@ -390,6 +390,7 @@ def plan_run(
         scenarios=scenarios_hash(scenarios), n_scenarios=len(scenarios),
         conditions=tuple(sorted(set(conditions))), shield_config=config_hash(cfg),
         models=_used_models(models, scenarios, conditions), suite=suite,
+        condition_defs={c: config_hash(CONDITIONS[c]) for c in sorted(set(conditions))},
         info={"shield_config_path": str(shield_config), "models_dir": str(models)},
     )  # fmt: skip
     run = Path(run_dir)

@@ -9,7 +9,9 @@ in this order:
 ``suite``          how the scenarios were asked for (split, base seed, seeds per cell, families,
                    visibility levels), when the caller says (the CLI does)
 ``scenarios``      SHA-256 of the scenario list itself (id and seed of each, in order)
-``conditions``     the condition names (as a set: their order does not change a row)
+``conditions``     the condition names (as a set: their order does not change a row) and each
+                   one's definition (SHA-256 of its ``Condition`` fields: policy, shield, TTC
+                   mode, ...), so redefining a condition in the code is a difference too
 ``shield_config``  SHA-256 of the *parsed* shield config (every CRIParams, ShieldParams and
                    RewardParams field, defaults included), so editing a comment changes nothing
                    and changing a value, in the file or in the code's defaults, does
@@ -80,6 +82,7 @@ class RunSettings:
         scenarios: SHA-256 of the scenario list.
         n_scenarios: Number of scenarios.
         conditions: Condition names, sorted.
+        condition_defs: Condition name -> SHA-256 of its definition.
         shield_config: SHA-256 of the parsed shield config.
         models: Model name -> SHA-256 of its files, for every policy the run uses.
         suite: How the scenarios were asked for (None: not given).
@@ -92,6 +95,7 @@ class RunSettings:
     shield_config: str
     models: Mapping[str, str]
     suite: Mapping[str, Any] | None = None
+    condition_defs: Mapping[str, str] = field(default_factory=dict)
     info: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -99,6 +103,7 @@ class RunSettings:
         d = asdict(self)
         d["conditions"] = list(self.conditions)
         d["models"] = dict(self.models)
+        d["condition_defs"] = dict(self.condition_defs)
         return {"format": SETTINGS_FORMAT, **d}
 
     @classmethod
@@ -111,6 +116,7 @@ class RunSettings:
             shield_config=d["shield_config"],
             models=dict(d["models"]),
             suite=d.get("suite"),
+            condition_defs=dict(d.get("condition_defs") or {}),
             info=dict(d.get("info") or {}),
         )
 
@@ -124,6 +130,9 @@ class RunSettings:
             return _differ("scenarios", f"{self.n_scenarios} others", new.n_scenarios)
         if set(self.conditions) != set(new.conditions):
             return _differ("conditions", self.conditions, new.conditions)
+        for c in self.conditions:
+            if self.condition_defs.get(c) != new.condition_defs.get(c):
+                return f"conditions: {c} is defined differently from when the folder's rows were made"
         if self.shield_config != new.shield_config:
             return _differ("shield config", f"another ({self.info.get('shield_config_path', '?')})",
                            new.info.get("shield_config_path", "?"))  # fmt: skip

@@ -353,8 +353,10 @@ def _copy_models(src, dst, names):
     return dst
 
 
-@pytest.mark.parametrize("change", ["conditions", "shield", "scenarios", "models", "suite", "copy"])
-def test_other_settings_are_refused(tmp_path, defaults_yaml, change):
+@pytest.mark.parametrize(
+    "change", ["conditions", "definition", "shield", "scenarios", "models", "suite", "copy"]
+)
+def test_other_settings_are_refused(tmp_path, defaults_yaml, change, monkeypatch):
     from agents.evaluate import plan_run
     from agents.runs import SettingsMismatch, write_settings
 
@@ -367,6 +369,14 @@ def test_other_settings_are_refused(tmp_path, defaults_yaml, change):
     conds = ["baseline"]
     if change == "conditions":
         conds, named = ["baseline", "authority"], "conditions: the folder's rows have baseline, this command"
+    elif change == "definition":  # the code redefines a condition under the same name
+        import dataclasses
+
+        from agents import evaluate
+
+        redefined = dataclasses.replace(evaluate.CONDITIONS["baseline"], extended_speeds=True)
+        monkeypatch.setitem(evaluate.CONDITIONS, "baseline", redefined)
+        named = "conditions: baseline is defined differently"
     elif change == "shield":
         other = tmp_path / "other.yaml"
         other.write_text("shield:\n  decay: 0.5\n")
