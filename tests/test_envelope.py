@@ -110,11 +110,25 @@ def test_follow_braking_is_capped_at_full_braking():
     assert e.code == RuleCode.FOLLOW and e.a_high == -9.0
 
 
+def test_lead_pulling_away_only_stops_acceleration():
+    # lead at 25 m/s (faster than the ego's 20 + 0.5), gap 10 m: if it braked at 6 m/s^2,
+    # room = 10 - 2 + 25^2 / 12 = 60.08 m, 400 / 120.17 = 3.33 m/s^2 >= 3.15: no acceleration
+    e = decide([car(15.0, 0.0, vx=25.0)], decider=FloorDecider, params=FLOOR_ONLY)
+    assert (e.code, e.a_high) == (RuleCode.FOLLOW, 0.0) and "if the car ahead braked" in e.reason
+    # at 21 m/s and gap 3 m: 400 / (2 (1 + 441 / 12)) = 5.30 m/s^2 would be follow braking, but
+    # the room grows every tick: only no acceleration
+    e = decide([car(8.0, 0.0, vx=21.0)], decider=FloorDecider, params=FLOOR_ONLY)
+    assert (e.code, e.a_high) == (RuleCode.FOLLOW, 0.0)
+    # at 30 m/s, gap 5 m: room = 3 + 900 / 12 = 78 m, 400 / 156 = 2.56 < 3.15: nothing
+    e = decide([car(10.0, 0.0, vx=30.0)], decider=FloorDecider, params=FLOOR_ONLY)
+    assert (e.code, e.a_high) == (RuleCode.COMFORT, 2.0)
+
+
 def test_stopped_ego_behind_stopped_car_holds():
     # "A stopped ego behind a stopped object holds (no creeping)" (envelope_rules docstring):
-    # ego at 0 m/s, a stopped car 3 m ahead (1 m more than standstill_gap): no acceleration
+    # ego at 0 m/s, a stopped car 2.5 m ahead (0.5 m more than standstill_gap): no acceleration
     for decider in (CRIDecider, FloorDecider):
-        e = decide(stopped_at(3.0), v=0.0, decider=decider)
+        e = decide(stopped_at(2.5), v=0.0, decider=decider)
         assert e.a_high <= 0.0, (decider.__name__, e)
 
 
@@ -376,6 +390,14 @@ def test_clear_crossing_with_acceleration_and_never_stop_inside():
     # inside at 1 m/s (< 2 m/s): pull away with clear_accel
     e = decide([crosser(2.0, -10.0, 10.0)], v=1.0, decider=FloorDecider)
     assert e.code == RuleCode.CLEAR and e.a_low == 1.0
+
+
+def test_too_late_to_yield_clears_the_zone():
+    # ego 20 m/s; crossing car 8 m to the left, 12 m ahead, at 10 m/s: in the path from
+    # (8 - 3.5) / 10 = 0.45 s. Stopping 2 m before the zone (12 - 3.5 - 2 = 6.5 m) needs
+    # 400 / 13 = 30.8 m/s^2 > 9: braking would stop the ego in its path; clear with 1 m/s^2
+    e = decide([crosser(12.0, -8.0, 10.0)], v=20.0, decider=FloorDecider)
+    assert e.code == RuleCode.CLEAR and e.a_low == 1.0 and "too late to yield" in e.reason
 
 
 def test_crossing_well_ahead_or_behind_does_not_brake():
