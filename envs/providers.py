@@ -176,14 +176,17 @@ def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     """Objects of the road users within ``reach_m`` of ``centre`` (all of them for None)."""
     if not others:
         return Objects.empty()
-    pos = np.array([o.position for o in others], dtype=float).reshape(len(others), 2)
+    # the one array read from every road user (highway-env positions are (2,) arrays)
+    pos = np.concatenate([o.position for o in others], dtype=float).reshape(len(others), 2)
     if reach_m is not None:
-        d = pos - np.asarray(centre, dtype=float)
-        keep = np.flatnonzero(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= reach_m * reach_m)
-        if keep.size < len(others):
-            others, pos = [others[i] for i in keep], pos[keep]
-            if not others:
+        d = pos - centre
+        d *= d
+        inside = d[:, 0] + d[:, 1] <= reach_m * reach_m
+        if not inside.all():
+            keep = inside.nonzero()[0]
+            if not keep.size:
                 return Objects.empty()
+            others, pos = [others[i] for i in keep], pos[keep]
     rest = np.array(
         [(o.heading, o.speed, getattr(o, "LENGTH", 5.0), getattr(o, "WIDTH", 2.0)) for o in others],
         dtype=float,
