@@ -151,7 +151,9 @@ class KinematicFloor:
             b.cap(-min(1.1 * worst, c.max_brake), RuleCode.FOLLOW, f"follow: {worst:.1f} m/s^2 needed")
         elif worst >= p.floor_caution * p.floor_trigger * c.max_brake:
             b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst:.1f} m/s^2 would be needed")
-        elif k.v < 0.05 and worst > 0.0:
+        stopped_close = (k.in_path | k.entering) & ~opening & (k.u_lon < 0.5)
+        stopped_close &= k.gap_lon <= p.standstill_gap + 1.0
+        if stopped_close.any():
             b.cap(0.0, RuleCode.FOLLOW, "hold behind a stopped object")
 
 

@@ -223,7 +223,9 @@ class CRIObservation(_CRIWrapper):
         low = np.concatenate(
             [np.ravel(space.low), np.zeros(n), [0.0], -np.ones(k) if k == 2 else np.zeros(k)]
         )
-        high = np.concatenate([np.ravel(space.high), np.ones(n), [bound], np.ones(k)])
+        high = np.concatenate(
+            [np.ravel(space.high), np.full(n, self.cri_state.params.cri_object_bound), [bound], np.ones(k)]
+        )
         self.observation_space = spaces.Box(
             low=low.astype(np.float32), high=high.astype(np.float32), dtype=np.float32
         )
@@ -327,13 +329,15 @@ class CRIShield(_CRIWrapper):
     def _envelope(self, lane_change: int = 0) -> Envelope:
         """The current tick's envelope (decided once per tick)."""
         scene, a = self.cri_state.get(self.env)
-        t = self.cri_state.time
+        if scene.time is None:
+            _ = self._dt  # warns once if nothing declares the period
+        t = self.cri_state.time  # the scene's time, or the track memory's clock
         if self._last is not None and t is not None and t == self._last[0]:
             return self._last[1]
         if t is not None and self._last_time is not None and t > self._last_time:
             dt = t - self._last_time
-        else:
-            dt = self._dt
+        else:  # the first tick of an episode: no period yet, and none needed
+            dt = self._control_dt or self.config.shield.control_dt
         self._last_time = t
         accel = self.cri_state.object_accel()
         tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel)
@@ -357,15 +361,25 @@ class CRIShield(_CRIWrapper):
         self._stats = EpisodeStats()
         self._spec = self.actions.spec(self.env)
         self._control = self.actions.attach(self.env, self._frame_tick)
-        _ = self._dt  # fixes the tracker's clock for scenes without time
+        # the track memory's clock for scenes without time: the declared period (or control_dt)
+        declared = self._declared_dt()
+        fallback = float(declared) if declared is not None else self.config.shield.control_dt
+        self.tracker.params = replace(self.tracker.params, fallback_dt=fallback)
+        scene, _ = self.cri_state.get(self.env)  # the first tick (shared with the other wrappers)
+        if scene.time is None:
+            _ = self._dt  # warns once if nothing declares the period
         return out
+
+    def _declared_dt(self) -> float | None:
+        """The control period the adapter (or the env) declares [s], or None."""
+        get = getattr(self.actions, "control_dt", None)
+        return get(self.env) if get is not None else None
 
     @property
     def _dt(self) -> float:
-        """The control period [s] when scenes carry no time (declared by the adapter or the env)."""
+        """The control period [s] when scenes carry no time; warns once when nothing declares it."""
         if self._control_dt is None:
-            get = getattr(self.actions, "control_dt", None)
-            dt = get(self.env) if get is not None else None
+            dt = self._declared_dt()
             if dt is None:
                 dt = self.config.shield.control_dt
                 warnings.warn(
@@ -374,7 +388,6 @@ class CRIShield(_CRIWrapper):
                     stacklevel=3,
                 )
             self._control_dt = float(dt)
-            self.tracker.params = replace(self.tracker.params, fallback_dt=self._control_dt)
         return self._control_dt
 
     def _check_action(self, action: Any) -> None:
