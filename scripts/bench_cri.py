@@ -9,10 +9,13 @@ size) and the numpy reference (``CRI_SHIELD_NO_NUMBA=1``). Each figure is min / 
 that machine load hits both. Then the batched throughput (objects per second) of
 ``shield.assess_batch`` for B scenes of 16 objects on both paths, the start-up cost in a fresh
 process (``import shield``, and the first assessment, which imports numba and loads the cached
-kernel), and, with ``--python``, the same kernel run as plain Python (the "scalar path").
+kernel), with ``--python`` the same kernel run as plain Python (the "scalar path"), and with
+``--scene`` the scene extraction from highway-v0 with 20, 50 and 200 vehicles, with the
+provider's spatial cut and without.
 
 Usage:
     python scripts/bench_cri.py [--repeats 2000] [--runs 3] [--batch 1024] [--ttc-mode paper] [--python]
+        [--scene]
 """
 
 from __future__ import annotations
@@ -108,6 +111,34 @@ def python_scalar_rows(scenes: dict, params: CRIParams, repeats: int) -> list[st
     return rows
 
 
+def scene_rows(runs: int) -> list[str]:
+    """highway_scene on highway-v0 with 20, 50 and 200 vehicles, with the spatial cut and without."""
+    import warnings
+
+    import gymnasium as gym
+    import highway_env  # noqa: F401
+
+    from envs.providers import DEFAULT_REACH_M, highway_scene
+
+    warnings.filterwarnings("ignore")
+    rows = []
+    for count in (20, 50, 200):
+        env = gym.make("highway-v0", config={"vehicles_count": count})
+        env.reset(seed=0)
+        env.step(1)
+        cut = {"cut": [], "all": []}
+        for _ in range(runs):  # interleaved
+            cut["cut"].append(median_latency(lambda env=env: highway_scene(env), 500))
+            cut["all"].append(median_latency(lambda env=env: highway_scene(env, reach_m=None), 500))
+        kept = len(highway_scene(env).objects)
+        rows.append(
+            f"  {count:>4} vehicles ({kept:>3} within {DEFAULT_REACH_M} m): with the cut "
+            f"{spread(cut['cut'])} us, without {spread(cut['all'])} us"
+        )
+        env.close()
+    return rows
+
+
 def batch_throughput(batch: SceneBatch, params: CRIParams, reps: int) -> float:
     """Median time of one ``assess_batch`` call [s]."""
     assess_batch(batch, params)
@@ -127,6 +158,9 @@ def main() -> None:
     ap.add_argument("--objects-per-scene", type=int, default=16)
     ap.add_argument("--ttc-mode", default="paper", choices=("paper", "extent", "conflict"))
     ap.add_argument("--python", action="store_true", help="also time the kernel as plain Python")
+    ap.add_argument(
+        "--scene", action="store_true", help="also time highway_scene on highway-v0 (20-200 vehicles)"
+    )
     args = ap.parse_args()
     params = CRIParams(ttc_mode=args.ttc_mode)
     rng = np.random.default_rng(0)
@@ -197,6 +231,9 @@ def main() -> None:
     if python_rows:
         print("\nthe kernel as plain Python (no numba), highway scenes, median:")
         print("\n".join(python_rows))
+    if args.scene:
+        print(f"\nscene extraction (envs.providers.highway_scene), min / median / max over {args.runs} runs:")
+        print("\n".join(scene_rows(args.runs)))
 
 
 if __name__ == "__main__":
