@@ -276,3 +276,14 @@ print(json.dumps(dict(hits=sum(fast._single.stats.cache_hits.values()))))
 """
     _run(code)  # compiles and writes the cache if it is not there yet
     assert _run(code)["hits"] >= 1
+
+
+def test_bench_cri_prints_both_paths_the_scalar_path_and_the_scene_cut():
+    from helpers import run_ok
+
+    out = run_ok(
+        "scripts/bench_cri.py", "--repeats", "20", "--batch", "8", "--runs", "1", "--python", "--scene"
+    )
+    assert "numpy highway" in out and "M objects/s" in out and "start-up (fresh process)" in out
+    assert "python kernel,   10 objects" in out
+    assert "200 vehicles" in out and "with the cut" in out
