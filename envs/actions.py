@@ -186,8 +186,10 @@ class _EgoFrameHook:
     Installed as the ego vehicle's ``act``: it runs the vehicle's own ``act`` (highway-env's
     controllers recompute steering and acceleration every frame; a continuous-action vehicle
     repeats the last command, kept here so that a bound never sticks), asks the shield for the
-    frame's envelope and clips ``vehicle.action["acceleration"]`` into it. A lane change under
-    way toward a side the frame's envelope refuses is sent back to the lane the ego is in.
+    frame's envelope and clips ``vehicle.action["acceleration"]`` into it, changing by at most the
+    envelope's ``jerk_limit`` per second from the last frame (highway-env's speed controller is an
+    unclipped P-law whose output jumps; no limit in an emergency). A lane change under way toward
+    a side the frame's envelope refuses is sent back to the lane the ego is in.
     """
 
     def __init__(self, vehicle: Any, frame_tick: FrameTick, frame_dt: float = 1.0 / 15.0) -> None:
@@ -196,6 +198,9 @@ class _EgoFrameHook:
         self.frame_dt = float(frame_dt)
         self.frames_bounded = 0
         self.lane_changes_aborted = 0
+        self.last: float | None = None
+        self._base: float | None = None
+        self._frame_env: Envelope | None = None
         self.command: dict | None = None
         self.controlled = hasattr(vehicle, "speed_control")
 
@@ -213,9 +218,15 @@ class _EgoFrameHook:
         self._abort_lane_change(env)
         acc = float(v.action["acceleration"])
         new = env.clip(acc)
+        if env is not self._frame_env:  # a new frame (the hook may run twice in one frame)
+            self._frame_env, self._base = env, self.last
+        if env.jerk_limit is not None and self._base is not None:  # the mode's comfort: bounded jerk
+            step = env.jerk_limit * self.frame_dt
+            new = min(max(new, self._base - step), self._base + step)
         if new < 0.0 and new < acc:  # braking the shield asks for stops at standstill, never reverses
             stop = -max(float(v.speed), 0.0) / self.frame_dt  # stops the car within this frame
             new = max(new, min(stop, acc))
+        self.last = new
         if new != acc:
             v.action["acceleration"] = new
             if abs(new - acc) > 0.1:

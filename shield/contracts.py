@@ -105,6 +105,9 @@ class Envelope:
         code: The rule that bound the envelope last (the binding one).
         reason: Human-readable reason ("" when nothing bound).
         codes: Every rule that narrowed the envelope this tick, in order.
+        jerk_limit: How fast the applied acceleration may change [m/s^3] (the mode's comfort),
+            for adapters whose controller would otherwise jump (highway-env's P-law); None: no
+            limit (an emergency).
     """
 
     a_low: float
@@ -117,8 +120,13 @@ class Envelope:
     code: RuleCode = RuleCode.NONE
     reason: str = ""
     codes: tuple[RuleCode, ...] = ()
+    jerk_limit: float | None = None
 
     def __post_init__(self) -> None:
+        if self.jerk_limit is not None and not (
+            isinstance(self.jerk_limit, int | float) and self.jerk_limit > 0
+        ):
+            raise ValueError(f"Envelope.jerk_limit must be None or a number > 0, got {self.jerk_limit!r}")
         for name in ("a_low", "a_high", "steer_limit"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or math.isnan(v):

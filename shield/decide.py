@@ -98,7 +98,7 @@ class _RuleDecider:
         b = EnvelopeBuilder(-tick.spec.max_brake, tick.spec.max_accel, mode)
         for rule in self.rules:
             rule.apply(ctx, b)
-        return self.rate.apply(b.build(), tick.dt, b.emergency)
+        return self.rate.apply(b.build(self.params.jerk_limit.get(comfort)), tick.dt, b.emergency)
 
 
 class CRIDecider(_RuleDecider):

@@ -82,9 +82,15 @@ class EnvelopeBuilder:
             self.lane[side] = False
             self._mark(code, reason)
 
-    def build(self) -> Envelope:
-        """The finished envelope; its code is the first (highest-priority) rule that bound."""
+    def build(self, jerk_limit: float | None = None) -> Envelope:
+        """The finished envelope; its code is the first (highest-priority) rule that bound.
+
+        Args:
+            jerk_limit: The mode's jerk bound on the applied acceleration [m/s^3]; dropped in an
+                emergency.
+        """
         return Envelope(
+            jerk_limit=None if self.emergency else jerk_limit,
             a_low=self.lo, a_high=self.hi, lane_change_positive=self.lane[+1],
             lane_change_negative=self.lane[-1], steer_limit=self.steer_limit, risk_side=self.risk_side,
             mode=self.mode, code=self.codes[0] if self.codes else RuleCode.NONE,

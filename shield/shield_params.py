@@ -70,6 +70,8 @@ class ShieldParams:
             risk is not in the path, per mode (conservative 0.05: about 5 % speed loss when
             passing a parked car in the next lane; the issue's bound is 10 %).
         steer_gain: Fraction of the steering range allowed toward the dominant risk side.
+        jerk_limit: Bound on how fast the applied acceleration changes [m/s^3] per mode, for
+            adapters whose controller would jump (highway-env's P-law); none in an emergency.
         comfort_onset: Deceleration need below which the comfort rule leaves the ego alone
             [m/s^2].
         speed_cap_decel: Deceleration toward the mode's speed cap [m/s^2].
@@ -129,6 +131,9 @@ class ShieldParams:
         default_factory=lambda: {"aggressive": 0.0, "neutral": 0.0, "conservative": 0.05}
     )
     steer_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3})
+    jerk_limit: dict = field(
+        default_factory=lambda: {"aggressive": 15.0, "neutral": 12.0, "conservative": 10.0}
+    )
     comfort_onset: float = 1.0
     speed_cap_decel: float = 1.0
     standstill_gap: float = 2.0
@@ -182,6 +187,7 @@ class ShieldParams:
         object.__setattr__(self, "comfort_decel", _per_mode("comfort_decel", self.comfort_decel, 0, 20))
         object.__setattr__(self, "speed_cap_drop", _per_mode("speed_cap_drop", self.speed_cap_drop, 0, 1))
         object.__setattr__(self, "steer_gain", _per_mode("steer_gain", self.steer_gain, 0, 1))
+        object.__setattr__(self, "jerk_limit", _per_mode("jerk_limit", self.jerk_limit, 0.1, 1000))
 
     def _check_range(self, name: str, lo: float, hi: float, lo_open: bool = False, hi_open: bool = False):
         v = getattr(self, name)
