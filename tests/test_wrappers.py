@@ -324,5 +324,3 @@ def test_cri_info_reports_without_acting():
         o2, r2, *_ = plain.step(3)
         np.testing.assert_array_equal(o1, o2)
         assert r1 == r2 and 0 <= info["cri"]
-
-
