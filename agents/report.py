@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from . import compare
 from .evaluate import CONDITIONS, read_rows
 from .figures import draw, panels, scopes
 from .fsutil import atomic_write_text
@@ -133,6 +134,7 @@ def build(run_dir: str | Path) -> dict[str, Any]:
          "conditions": _breakdown({c: _restrict(data[c], fams) for c in cs}, "visibility")}
         for title, fams, cs in scopes(data, CONDITIONS)
     ]  # fmt: skip
+    summary["comparisons"] = compare.build(data)
     return summary
 
 
@@ -206,6 +208,8 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
             cells = [f"{_fmt(by[g]['cpr'], 3)} ({by[g]['n']})" if g in by else "n/a" for g in groups]
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
         lines.append("")
+    if summary.get("comparisons"):
+        lines += compare.markdown(summary["comparisons"])
     lines += ["## Figures", "", "![per family](figures/per_family.png)",
               "![per visibility](figures/per_visibility.png)",
               "![case study](figures/case_study.png)", ""]  # fmt: skip
