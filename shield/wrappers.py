@@ -52,6 +52,7 @@ from .assess import Assessment
 from .chain import find_wrapper
 from .config import RewardParams, ShieldConfig, resolve_config
 from .contracts import ActionSpec, Decider, Envelope, Tick
+from . import defaults
 from .decide import CRIDecider
 from .episode import EpisodeStats
 from .params import CRIParams
@@ -66,15 +67,11 @@ CRIParamsLike = CRIParams | Mapping[str, Any] | None
 
 
 def _default_provider() -> SceneProvider:
-    from envs.providers import highway_scene
-
-    return highway_scene
+    return defaults.get().provider
 
 
 def _default_actions():
-    from envs.actions import HighwayActions
-
-    return HighwayActions()
+    return defaults.get().actions()
 
 
 class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
