@@ -47,12 +47,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from . import defaults
 from .apply import is_finite_action
 from .assess import Assessment
 from .chain import find_wrapper
 from .config import RewardParams, ShieldConfig, resolve_config
 from .contracts import ActionSpec, Decider, Envelope, Tick
-from . import defaults
 from .decide import CRIDecider
 from .episode import EpisodeStats
 from .params import CRIParams
