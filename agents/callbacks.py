@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import os
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -31,6 +30,7 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.fsutil import atomic_path
 from shield.episode import mean_of
 
 #: Episode keys of the CRI wrappers that are logged when present.
@@ -140,9 +140,8 @@ class TrainCheckpoints(BaseCallback):
 
     def _checkpoint(self) -> None:
         n = self.model.num_timesteps
-        tmp = self.ckpt_dir / f"tmp_{n}"
-        self.model.save(tmp)
-        os.replace(tmp.with_suffix(".zip"), self.ckpt_dir / f"step_{n}.zip")
+        with atomic_path(self.ckpt_dir / f"step_{n}.zip") as tmp:  # SB3 keeps a ".tmp" suffix as is
+            self.model.save(tmp)
         if self.on_save is not None:
             self.on_save(time.time() - self.t0)
         self.t0 = time.time()

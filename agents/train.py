@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from agents.fsutil import atomic_path, atomic_write_text
 from envs.factory import VARIANTS, StackSpec
 from shield.config import ConfigError, ShieldConfig, load_yaml, shield_config_from_dict
 
@@ -111,9 +111,7 @@ def git_commit() -> str:
 
 
 def _atomic_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
 
 
 def _save_state(path: Path, state: dict[str, Any], wall_s: float) -> None:
@@ -171,9 +169,8 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
                     reset_num_timesteps=False, tb_log_name="ppo")  # fmt: skip
     env.close()
     policy_path = out / "policy.pth"
-    tmp = out / "policy.pth.tmp"
-    model.policy.save(tmp)
-    os.replace(tmp, policy_path)
+    with atomic_path(policy_path) as tmp:
+        model.policy.save(tmp)
     manifest = {
         "name": cfg.name,
         "config": asdict(cfg),

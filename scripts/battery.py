@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 import warnings
@@ -166,16 +165,9 @@ def table(group: str, rows: list[dict[str, Any]]) -> str:
 
 
 def write_json(path: str, data: dict[str, Any]) -> None:
-    text = json.dumps(data, indent=1)
-    try:
-        from agents.fsutil import atomic_write_text
-    except ImportError:  # before agents/fsutil.py lands
-        tmp = Path(path).with_name(Path(path).name + ".tmp")
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text(text)
-        os.replace(tmp, path)
-        return
-    atomic_write_text(path, text)
+    from agents.fsutil import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=1))
 
 
 def main(argv: list[str] | None = None) -> int:
