@@ -17,6 +17,7 @@ B scenes of up to N objects each, padded, with a boolean mask.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,7 +39,7 @@ def _finite(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
         raise SceneError(name, f"must be a number, got {value!r}")
     v = float(value)
-    if not np.isfinite(v):
+    if not math.isfinite(v):  # math, not numpy: 0.08 us against 0.5 us on a Python float
         raise SceneError(name, f"must be a finite number, got {v!r}")
     return v
 
@@ -152,12 +153,13 @@ class Objects:
         object.__setattr__(self, "state", state)
         for k, name in enumerate(OBJECT_FIELDS):
             object.__setattr__(self, name, state[k])
-        for name in ("length", "width"):
-            arr = getattr(self, name)
-            bad = arr <= 0
-            if bad.any():
-                i = int(np.flatnonzero(bad)[0])
-                raise SceneError(f"objects[{i}].{name}", f"must be > 0, got {arr[i]!r}")
+        if (state[5:] <= 0).any():  # rows 5, 6: length, width; one test, then name the bad one
+            for name in ("length", "width"):
+                arr = getattr(self, name)
+                bad = arr <= 0
+                if bad.any():
+                    i = int(np.flatnonzero(bad)[0])
+                    raise SceneError(f"objects[{i}].{name}", f"must be > 0, got {arr[i]!r}")
         ids = tuple(self.ids) if len(self.ids) else tuple(range(n))
         if len(ids) != n:
             raise SceneError("objects.id", f"has {len(ids)} ids for {n} objects")
