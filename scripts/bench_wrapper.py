@@ -1,102 +1,531 @@
-"""Overhead of the full CRI wrapper stack relative to the plain env's step time.
+"""Cost of the control-rate CRI shield on highway-env: per tick by component, and the full stack.
 
-Runs highway-fast-v0 plain and with CRIShield -> CRIReward -> CRIObservation, on the same
-seeds with the same action sequence, interleaving the two so that machine load hits both,
-and prints the mean step times, the ratio, and the time of each CRI component (scene
-extraction, assessment, mode and adaptation, observation features) measured on the same states.
+Per tick (the shield runs every simulation frame: 5 per step in highway-fast-v0, 15 in
+highway-v0), on scenes captured from real episodes of the shielded env (random meta-actions,
+seeds ``--seed`` ...): the same calls the shield makes, timed one by one with
+``time.perf_counter``:
+
+* scene extraction: ``envs.providers.highway_scene(env)`` on the live env in every frame
+  (median of ``--calls`` calls a tick);
+* track memory update: ``TrackMemory.update`` plus the observed-acceleration array
+  (``shield.state.CRIState.get``), the captured provider scenes replayed in order through a
+  fresh track memory (``--calls`` replays);
+* assessment: ``shield.assess`` of every tick's scene (median of ``--calls`` calls a tick), with
+  the compiled kernel (numba) and with the numpy path (``shield.fast.use_backend``); also on the
+  captured scenes cut to their 10 nearest objects (the 10-object target);
+* decision: ``decider.decide(tick)`` of a fresh copy of the shield's decider, the captured ticks
+  replayed in order (the decider keeps memory), on both backends (a lane change asked for
+  assesses a prospective scene);
+* adaptation: the per-frame hook's own work (``envs.actions._EgoFrameHook`` on a stand-in
+  vehicle whose controller does nothing: the lane-change check, the clip, the jerk bound, the
+  standstill stop), the captured envelopes replayed in order.
+
+Each component row: median over ticks (and the 90th percentile) of the per-tick median. In situ:
+the shield's frame tick (scene + track + assessment + decision, the ticks that decide anew) as
+timed inside the full-stack runs.
+
+Full stack: the plain env and ``make_env(env_id, StackSpec(shield="cri", reward=True,
+observation=True))`` stepped INTERLEAVED, step by step (the order alternating), on the same seeds
+with the same random actions, ``--steps`` steps over ``--seeds`` seeds (episodes that end are
+reset with the next seed of that env's own sequence; resets are not timed); the overhead is
+(full - plain) / plain of the mean step times. Repeated ``--repeats`` times, alternating the
+numba kernel and the numpy path; each figure is min / median / max over the runs. No
+wall-clock assertion anywhere: the targets of issue 8 are printed beside the figures.
 
 Usage:
-    python scripts/bench_wrapper.py [--steps 300] [--env highway-fast-v0]
+    python scripts/bench_wrapper.py [--steps 300] [--seeds 3] [--repeats 3] [--env highway-fast-v0]
+        [--capture-steps 40] [--calls 15] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
+import os
+import platform
+import statistics
+import sys
 import time
 import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 warnings.filterwarnings("ignore")
 
+ENVS = ("highway-fast-v0", "highway-v0")
+BACKENDS = ("numba", "numpy")
+#: Issue 8's targets (benchmarks, not timed tests).
+TARGET_ASSESS_10_US = 10.0
+TARGET_TICK_US = 40.0
+TARGET_STACK_PCT = {"highway-fast-v0": "<= 2 % (at most 5 %)", "highway-v0": "<= 5 %"}
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--env", default="highway-fast-v0")
-    ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()
+perf = time.perf_counter
 
-    from envs.factory import make_env
+
+# ---- capture: scenes, ticks and envelopes of real shielded episodes ----------------------------
+
+
+@dataclass
+class Episode:
+    """What one shielded episode's shield saw, tick by tick."""
+
+    raw: list = field(default_factory=list)  # provider scenes, in call order
+    scene_us: list = field(default_factory=list)  # median highway_scene time of each call [us]
+    ticks: list = field(default_factory=list)  # the decider's Tick objects, in order
+    envelopes: list = field(default_factory=list)  # the decider's envelopes
+    ego: list = field(default_factory=list)  # (acceleration, speed, lane, target lane) per call
+
+
+@dataclass
+class Capture:
+    """The captured episodes of one env id and the shield's own objects (for fresh copies)."""
+
+    env_id: str
+    frames: int
+    episodes: list
+    decider: Any
+    track_params: Any
+    cri_params: Any
+    frame_dt: float
+    step_us: list  # action spec + lane side + apply, once per env step [us]
+
+
+class _RecordingDecider:
+    """Wraps the shield's decider: records every tick and envelope."""
+
+    def __init__(self, inner: Any, sink: Callable[[], Episode]) -> None:
+        self.inner, self.sink = inner, sink
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def decide(self, tick):
+        env = self.inner.decide(tick)
+        ep = self.sink()
+        ep.ticks.append(tick)
+        ep.envelopes.append(env)
+        return env
+
+
+def _median_call_us(fn: Callable[[], Any], calls: int) -> float:
+    ts = []
+    for _ in range(calls):
+        t0 = perf()
+        fn()
+        ts.append(perf() - t0)
+    return statistics.median(ts) * 1e6
+
+
+def _frames_per_step(env) -> int:
+    cfg = env.unwrapped.config
+    return int(cfg["simulation_frequency"] // cfg["policy_frequency"])
+
+
+def capture(env_id: str, seeds: list[int], steps: int, calls: int) -> Capture:
+    """Run the shielded env ``steps`` steps per seed with random actions; record every tick."""
+    from envs.factory import StackSpec, make_env
     from envs.providers import highway_scene
-    from shield import assess
-    from shield.modes import ShieldDecider
+    from shield.chain import find_wrapper
+    from shield.wrappers import CRIShield
 
-    plain = make_env(args.env, monitor=False)
-    full = make_env(args.env, shield=True, reward=True, observation=True, monitor=False)
-    rng = np.random.default_rng(args.seed)
-    actions = rng.integers(0, plain.action_space.n, size=args.steps)
-    t_plain = t_full = 0.0
-    seeds = [args.seed, args.seed]
-    plain.reset(seed=seeds[0])
-    full.reset(seed=seeds[1])
-    for a in actions:
-        for name, env in (("plain", plain), ("full", full)):
-            t0 = time.perf_counter()
-            _, _, te, tr, _ = env.step(int(a))
-            dt = time.perf_counter() - t0
-            if name == "plain":
-                t_plain += dt
-            else:
-                t_full += dt
-            if te or tr:
+    episodes: list[Episode] = []
+
+    def provider(env):
+        scene_us = _median_call_us(lambda: highway_scene(env), calls)
+        scene = highway_scene(env)
+        ep = episodes[-1]
+        ep.raw.append(scene)
+        ep.scene_us.append(scene_us)
+        v = env.unwrapped.vehicle
+        ep.ego.append((float(v.action["acceleration"]), float(v.speed), v.lane_index, v.target_lane_index))
+        return scene
+
+    env = make_env(env_id, StackSpec(shield="cri"), scene_provider=provider)
+    shield = find_wrapper(env, CRIShield)
+    pristine = copy.deepcopy(shield.decider)
+    shield.decider = _RecordingDecider(shield.decider, lambda: episodes[-1])
+    frames = 0
+    rng = np.random.default_rng(seeds[0])
+    step_us: list[float] = []
+    for seed in seeds:
+        episodes.append(Episode())
+        env.reset(seed=seed)
+        frames = _frames_per_step(env)
+        for _ in range(steps):
+            a = int(rng.integers(env.action_space.n))
+            step_us.append(_median_call_us(lambda a=a: _step_work(shield, a), calls))
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                episodes.append(Episode())
                 env.reset(seed=int(rng.integers(1 << 30)))
+    frame_dt = shield.actions.control_dt(env) or 1.0 / 15.0
+    out = Capture(
+        env_id, frames, [e for e in episodes if e.ticks], pristine, shield.tracker.params,
+        shield.cri_state.params, frame_dt, step_us,
+    )  # fmt: skip
+    env.close()
+    return out
 
-    # component timings on states of the plain env
-    shield_env = full
-    while not hasattr(shield_env, "shield"):
-        shield_env = shield_env.env
-    ctx_fn = shield_env.actions.context
-    decider = ShieldDecider()
-    t_scene = t_assess = t_decide = t_ctx = 0.0
-    plain.reset(seed=args.seed)
+
+def _step_work(shield, action: int) -> None:
+    """The shield's once-a-step work around the decision: the action spec, the side, the apply."""
+    spec = shield.actions.spec(shield.env)
+    lane = shield.actions.lane_change_of(action, spec)
+    if shield._last is not None:
+        shield.actions.apply(shield.env, action, shield._last[1], spec)
+    return lane
+
+
+# ---- per-component timings on the captured ticks -----------------------------------------------
+
+
+def time_scene(cap: Capture) -> list[float]:
+    return [t for ep in cap.episodes for t in ep.scene_us]
+
+
+def time_tracks(cap: Capture, calls: int) -> list[float]:
+    """Per provider call: median over ``calls`` replays of TrackMemory.update + the accel array."""
+    from shield.tracks import TrackMemory
+
+    per_call: list[list[float]] = []
+    for ep in cap.episodes:
+        runs = []
+        for _ in range(calls):
+            tm = TrackMemory(cap.track_params)
+            ts = []
+            for scene in ep.raw:
+                t0 = perf()
+                s = tm.update(scene)
+                acc = tm.accel
+                np.array([acc.get(i, 0.0) for i in s.objects.ids], dtype=float)
+                ts.append(perf() - t0)
+            runs.append(ts)
+        per_call += [list(x) for x in zip(*runs)]
+    return [statistics.median(x) * 1e6 for x in per_call]
+
+
+def time_assess(cap: Capture, calls: int, backend: str, nearest: int | None = None) -> list[float]:
+    """Per tick: median of ``calls`` calls of shield.assess on the tick's scene."""
+    from shield import assess, fast
+
+    scenes = [t.scene for ep in cap.episodes for t in ep.ticks]
+    if nearest is not None:
+        scenes = [_nearest(s, nearest) for s in scenes if len(s.objects) >= nearest]
+    p = cap.cri_params
+    with fast.use_backend(backend):
+        if scenes:
+            assess(scenes[0], p)  # load the kernel outside the timing
+        return [_median_call_us(lambda s=s: assess(s, p), calls) for s in scenes]
+
+
+def _nearest(scene, n: int):
+    """The scene with only its ``n`` objects nearest to the ego."""
+    from shield.scene import Objects, Scene
+
+    o = scene.objects
+    d = np.hypot(o.x - scene.ego.x, o.y - scene.ego.y)
+    keep = np.sort(np.argsort(d, kind="stable")[:n])
+    cut = Objects(*(o.state[:, keep]), ids=tuple(o.ids[i] for i in keep))
+    return Scene(scene.ego, scene.road, cut, time=scene.time)
+
+
+def time_decide(cap: Capture, calls: int, backend: str) -> list[float]:
+    """Per tick: median over ``calls`` in-order replays (a fresh decider each) of decide(tick)."""
+    from shield import fast
+
+    per_tick: list[list[float]] = []
+    with fast.use_backend(backend):
+        for ep in cap.episodes:
+            runs = []
+            for _ in range(calls):
+                d = copy.deepcopy(cap.decider)
+                d.reset()
+                ts = []
+                for tick in ep.ticks:
+                    t0 = perf()
+                    d.decide(tick)
+                    ts.append(perf() - t0)
+                runs.append(ts)
+            per_tick += [list(x) for x in zip(*runs)]
+    return [statistics.median(x) * 1e6 for x in per_tick]
+
+
+class _StandIn:
+    """A vehicle whose own controller does nothing: only the hook's work is timed."""
+
+    speed_control = True  # highway-env's controlled vehicle (the hook's meta-action path)
+    crashed = False
+
+    def __init__(self) -> None:
+        self.action = {"acceleration": 0.0, "steering": 0.0}
+        self.speed = 0.0
+        self.lane_index = self.target_lane_index = None
+
+    def act(self, action=None) -> None:
+        return None
+
+
+class _Feed:
+    """The hook's frame_tick: returns the captured envelope set before the call."""
+
+    envelope: Any = None
+
+    def __call__(self):
+        return self.envelope
+
+
+def time_adapt(cap: Capture, calls: int) -> list[float]:
+    """Per tick: median over ``calls`` in-order replays of the frame hook's clip work."""
+    from envs.actions import _EgoFrameHook
+
+    per_tick: list[list[float]] = []
+    for ep in cap.episodes:
+        # the ego's state at each decided tick: the provider call of the same tick
+        ego = ep.ego[: len(ep.envelopes)]  # provider call i is the scene of decision i
+        runs = []
+        for _ in range(calls):
+            v, feed = _StandIn(), _Feed()
+            hook = _EgoFrameHook(v, feed, cap.frame_dt)
+            ts = []
+            for env, (acc, speed, lane, target) in zip(ep.envelopes, ego):
+                v.action["acceleration"], v.speed = acc, speed
+                v.lane_index, v.target_lane_index = lane, target
+                feed.envelope = env
+                t0 = perf()
+                hook(None)
+                ts.append(perf() - t0)
+            runs.append(ts)
+        per_tick += [list(x) for x in zip(*runs)]
+    return [statistics.median(x) * 1e6 for x in per_tick]
+
+
+# ---- full stack, interleaved with the plain env ------------------------------------------------
+
+
+@dataclass
+class StackRun:
+    """One interleaved run of the plain env and the full stack."""
+
+    plain_ms: float
+    full_ms: float
+    tick_us: list  # in situ: the shield's frame ticks that decided anew [us]
+    ticks_per_step: float
+    tick_ms: float  # time in those frame ticks, per step [ms]
+
+    @property
+    def overhead_pct(self) -> float:
+        """(full - plain) / plain of the mean step times [%]."""
+        return (self.full_ms - self.plain_ms) / self.plain_ms * 100.0
+
+
+class _TimedFrameTick:
+    """Times the shield's frame tick (only the calls that decide anew are kept)."""
+
+    def __init__(self, shield) -> None:
+        self.shield, self.inner = shield, shield._frame_tick
+        self.times: list[float] = []
+
+    def __call__(self):
+        before = self.shield._last
+        t0 = perf()
+        env = self.inner()
+        dt = perf() - t0
+        if self.shield._last is not before:
+            self.times.append(dt * 1e6)
+        return env
+
+
+def make_pair(env_id: str):
+    from envs.factory import StackSpec, make_env
+    from shield.chain import find_wrapper
+    from shield.wrappers import CRIShield
+
+    plain = make_env(env_id)
+    full = make_env(env_id, StackSpec(shield="cri", reward=True, observation=True))
+    shield = find_wrapper(full, CRIShield)
+    timer = _TimedFrameTick(shield)
+    shield._frame_tick = timer  # the hook is attached at reset, with this instance attribute
+    return plain, full, timer
+
+
+def interleaved(pair, seeds: list[int], steps: int, backend: str, rng_seed: int) -> StackRun:
+    """One interleaved run: ``steps`` steps of each env over ``seeds`` (same actions, same seeds)."""
+    from shield import fast
+
+    plain, full, timer = pair
+    timer.times = []
+    per_seed = max(steps // len(seeds), 1)
+    t = {"plain": 0.0, "full": 0.0}
     n = 0
-    for a in actions[:100]:
-        t0 = time.perf_counter()
-        scene = highway_scene(plain)
-        t1 = time.perf_counter()
-        ass = assess(scene)
-        t2 = time.perf_counter()
-        ctx = ctx_fn(plain)
-        t3 = time.perf_counter()
-        decider.decide(int(a), ass, ctx, ego_speed=scene.ego.speed, scene=scene)
-        t4 = time.perf_counter()
-        t_scene, t_assess, t_ctx, t_decide = (
-            t_scene + t1 - t0,
-            t_assess + t2 - t1,
-            t_ctx + t3 - t2,
-            t_decide + t4 - t3,
-        )
-        n += 1
-        _, _, te, tr, _ = plain.step(int(a))
-        if te or tr:
-            plain.reset(seed=int(rng.integers(1 << 30)))
+    with fast.use_backend(backend):
+        for seed in seeds:
+            rng = np.random.default_rng(rng_seed + seed)
+            actions = rng.integers(plain.action_space.n, size=per_seed)
+            nxt = {"plain": seed, "full": seed}
+            envs = {"plain": plain, "full": full}
+            for name in envs:
+                envs[name].reset(seed=seed)
+            for k, a in enumerate(actions):
+                order = ("plain", "full") if k % 2 == 0 else ("full", "plain")
+                for name in order:
+                    e = envs[name]
+                    t0 = perf()
+                    _, _, term, trunc, _ = e.step(int(a))
+                    t[name] += perf() - t0
+                    if term or trunc:
+                        nxt[name] += 1000
+                        e.reset(seed=nxt[name])
+                n += 1
+    ticks = list(timer.times)
+    return StackRun(t["plain"] / n * 1e3, t["full"] / n * 1e3, ticks, len(ticks) / n, sum(ticks) / n / 1e3)
 
-    k = len(actions)
-    print(f"{args.env}, {k} steps each, interleaved")
-    print(f"plain env step:        {t_plain / k * 1e3:8.3f} ms")
-    print(f"with CRI stack:        {t_full / k * 1e3:8.3f} ms")
-    print(f"overhead ratio:        {(t_full - t_plain) / t_plain * 100:8.2f} %")
-    print("components (mean per decision):")
-    print(f"  scene extraction     {t_scene / n * 1e6:8.1f} us")
-    print(f"  CRI assessment       {t_assess / n * 1e6:8.1f} us")
-    print(f"  action context       {t_ctx / n * 1e6:8.1f} us")
-    print(f"  mode + adaptation    {t_decide / n * 1e6:8.1f} us")
-    total = (t_scene + t_assess + t_ctx + t_decide) / n
+
+# ---- report ------------------------------------------------------------------------------------
+
+
+def _q(xs: list[float], q: float) -> float:
+    return float(np.quantile(np.asarray(xs, dtype=float), q)) if xs else float("nan")
+
+
+def _cell(xs: list[float]) -> str:
+    return f"{_q(xs, 0.5):7.1f} {_q(xs, 0.9):7.1f}" if xs else f"{'-':>7} {'-':>7}"
+
+
+def _spread(xs: list[float], fmt: str = "{:.2f}") -> str:
+    v = sorted(xs)
+    return " / ".join(fmt.format(x) for x in (v[0], statistics.median(v), v[-1]))
+
+
+def report_components(cap: Capture, calls: int, runs: dict[str, list[StackRun]] | None) -> None:
+    n_obj = [len(t.scene.objects) for ep in cap.episodes for t in ep.ticks]
+    n_ticks = len(n_obj)
+    lane = sum(1 for ep in cap.episodes for t in ep.ticks if t.lane_change)
     print(
-        f"  sum                  {total * 1e6:8.1f} us = {total / (t_plain / k) * 100:.2f} % of a plain step"
+        f"  captured {n_ticks} ticks in {len(cap.episodes)} episodes; objects per scene (remembered "
+        f"ones included): median {statistics.median(n_obj):.0f}, min {min(n_obj)}, max {max(n_obj)}; "
+        f"{lane} ticks with a lane change asked for"
+    )
+    scene, tracks, adapt = time_scene(cap), time_tracks(cap, calls), time_adapt(cap, calls)
+    rows: dict[str, dict[str, list[float]]] = {}
+    for b in BACKENDS:
+        rows[b] = {
+            "assess": time_assess(cap, calls, b),
+            "assess10": time_assess(cap, calls, b, nearest=10),
+            "decide": time_decide(cap, calls, b),
+        }
+    hdr = f"  {'per tick [us]':44s} {'numba':>7} {'(p90)':>7}   {'numpy':>7} {'(p90)':>7}   target"
+    print(hdr)
+
+    def row(label: str, a: list[float], b: list[float], target: str = "") -> None:
+        print(f"  {label:44s} {_cell(a)}   {_cell(b)}   {target}")
+
+    row("scene extraction (highway_scene)", scene, scene)
+    row("track memory update (+ accel array)", tracks, tracks)
+    row("assessment (shield.assess)", rows["numba"]["assess"], rows["numpy"]["assess"])
+    row(
+        "assessment, 10 nearest objects",
+        rows["numba"]["assess10"],
+        rows["numpy"]["assess10"],
+        f"<= {TARGET_ASSESS_10_US:.0f} us",
+    )
+    row("decision (decider.decide)", rows["numba"]["decide"], rows["numpy"]["decide"])
+    row("adaptation (frame hook's clip work)", adapt, adapt)
+    tot = {
+        b: statistics.median(scene)
+        + statistics.median(tracks)
+        + statistics.median(rows[b]["assess"])
+        + statistics.median(rows[b]["decide"])
+        + statistics.median(adapt)
+        for b in BACKENDS
+    }
+    print(
+        f"  {'per tick: sum of the medians above':44s} {tot['numba']:7.1f} {'':7}   "
+        f"{tot['numpy']:7.1f} {'':7}   <= {TARGET_TICK_US:.0f} us"
+    )
+    if runs:
+        situ = {b: [x for r in runs[b] for x in r.tick_us] for b in BACKENDS}
+        row("per tick in situ (frame tick, full-stack runs)", situ["numba"], situ["numpy"], "(no adaptation)")
+    row("per step, once: action spec + side + apply", cap.step_us, cap.step_us)
+
+
+def report_stack(env_id: str, runs: dict[str, list[StackRun]], steps: int, seeds: list[int]) -> None:
+    """The full-stack rows: step times, overhead and the frame ticks' share, per backend."""
+    k = len(next(iter(runs.values())))
+    print(
+        f"  full stack (CRIShield at control rate + CRIReward + CRIObservation) vs plain, interleaved; "
+        f"{steps} steps over seeds {seeds}, {k} runs: min / median / max"
+    )
+    target = TARGET_STACK_PCT.get(env_id, "")
+    for b in BACKENDS:
+        rs = runs[b]
+        plain, full = _spread([r.plain_ms for r in rs]), _spread([r.full_ms for r in rs])
+        ticks = _spread([r.ticks_per_step for r in rs], "{:.1f}")
+        print(f"    {b}: plain step {plain} ms, full step {full} ms, {ticks} decided frame ticks a step")
+        pct = _spread([r.overhead_pct for r in rs])
+        extra = _spread([(r.full_ms - r.plain_ms) * 1e3 for r in rs], "{:.0f}")
+        print(f"    overhead {b}: {pct} % of a plain step ({extra} us a step)   target {target}")
+        share = _spread([r.tick_ms / r.plain_ms * 100.0 for r in rs])
+        print(f"      of it in the decided frame ticks inside the env step: {share} % of a plain step")
+
+
+def _machine() -> str:
+    try:
+        load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # pragma: no cover - not on every OS
+        load = "n/a"
+    import numba
+
+    return (
+        f"python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
+        f"{os.cpu_count()} CPUs, load average {load}"
     )
 
 
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", action="append", choices=ENVS, help="env id (repeatable; default: both)")
+    ap.add_argument("--steps", type=int, default=300, help="steps of each env per run, over all seeds")
+    ap.add_argument("--seeds", type=int, default=3, help="number of seeds (seed, seed + 1, ...)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=3, help="interleaved runs per backend")
+    ap.add_argument(
+        "--capture-steps", type=int, default=40, help="steps per seed captured for the components"
+    )
+    ap.add_argument("--calls", type=int, default=15, help="timed calls (or replays) per tick and component")
+    ap.add_argument("--quick", action="store_true", help="a few steps of everything (smoke test)")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.steps, args.seeds, args.repeats, args.capture_steps, args.calls = 4, 1, 1, 2, 3
+    for name in ("steps", "seeds", "repeats", "capture_steps", "calls"):
+        if getattr(args, name) < 1:
+            print(
+                f"error: --{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}", file=sys.stderr
+            )
+            return 2
+    from shield import fast
+
+    envs = args.env or list(ENVS)
+    seeds = [args.seed + i for i in range(args.seeds)]
+    print(f"bench_wrapper: {_machine()}")
+    print(f"  compiled kernel: {fast.backend_reason()}; timer time.perf_counter")
+    for env_id in envs:
+        cap = capture(env_id, seeds, args.capture_steps, args.calls)
+        print(f"== {env_id}: {cap.frames} simulation frames (control ticks) per step")
+        pair = make_pair(env_id)
+        interleaved(pair, seeds[:1], 2, "numba", args.seed)  # warm up (kernel, caches)
+        runs: dict[str, list[StackRun]] = {b: [] for b in BACKENDS}
+        for r in range(args.repeats):
+            for b in BACKENDS if r % 2 == 0 else BACKENDS[::-1]:
+                runs[b].append(interleaved(pair, seeds, args.steps, b, args.seed))
+        report_components(cap, args.calls, runs)
+        report_stack(env_id, runs, max(args.steps // len(seeds), 1) * len(seeds), seeds)
+        for e in pair[:2]:
+            e.close()
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -17,8 +17,38 @@ def test_bench_cri():
 
 
 def test_bench_wrapper():
-    out = run_ok("scripts/bench_wrapper.py", "--steps", "8")
-    assert "overhead ratio" in out
+    import re
+
+    number = r"-?\d+\.\d+"
+    component_rows = (
+        "scene extraction",
+        "track memory update",
+        "assessment (shield.assess)",
+        "assessment, 10 nearest objects",
+        "decision (decider.decide)",
+        "adaptation (frame hook's clip work)",
+        "per tick: sum of the medians above",
+        "per tick in situ",
+        "per step, once",
+    )
+    out = run_ok("scripts/bench_wrapper.py", "--quick", timeout=300)
+    lines = [ln.strip() for ln in out.splitlines()]
+    for env_id, frames in (("highway-fast-v0", 5), ("highway-v0", 15)):
+        assert f"== {env_id}: {frames} simulation frames (control ticks) per step" in out
+    for label in component_rows:  # one row per env, a numba and a numpy figure in each
+        rows = [ln for ln in lines if ln.startswith(label)]
+        assert len(rows) == 2, (label, out)
+        for ln in rows:
+            values = [float(x) for x in re.findall(number, ln[len(label) :])]
+            assert len(values) >= 2 and all(np.isfinite(v) and v > 0 for v in values), ln
+    for backend in ("numba", "numpy"):  # overhead of the full stack: min / median / max, per env
+        pattern = rf"overhead {backend}: ({number}) / ({number}) / ({number}) %"
+        rows = [m for m in (re.match(pattern, ln) for ln in lines) if m]
+        assert len(rows) == 2, out
+        for m in rows:
+            lo, med, hi = (float(x) for x in m.groups())
+            assert np.isfinite([lo, med, hi]).all() and lo <= med <= hi
+    assert "<= 40 us" in out and "<= 2 % (at most 5 %)" in out and "<= 5 %" in out  # the targets
 
 
 def _gif_frames(path):
