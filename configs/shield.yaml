@@ -33,7 +33,7 @@ shield:                    # shield.shield_params.ShieldParams (the control-rate
   comfort_decel: {aggressive: 2.0, neutral: 2.5, conservative: 3.0}    # [m/s^2] comfort braking
   speed_cap_drop: {aggressive: 0.0, neutral: 0.0, conservative: 0.05}  # risk out of the path
   steer_gain: {aggressive: 1.0, neutral: 0.6, conservative: 0.3}       # toward the risk side
-  jerk_limit: {aggressive: 15.0, neutral: 12.0, conservative: 10.0}    # [m/s^3] applied accel (highway-env)
+  jerk_limit: {aggressive: 5.0, neutral: 4.0, conservative: 3.0}       # [m/s^3] applied accel (highway-env)
   comfort_onset: 1.0       # [m/s^2] comfort braking starts at this need
   speed_cap_decel: 1.0     # [m/s^2] deceleration toward a mode's speed cap
   # --- kinematic floor (every mode, every decider) ---

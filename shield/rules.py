@@ -57,14 +57,17 @@ class RuleShield:
     Args:
         params: Thresholds.
         n_sectors: Unused (a common signature).
-        shield_params: For the shared jerk bound (``jerk_brake``, ``jerk_release``).
+        shield_params: For the shared jerk bounds (``jerk_brake``, ``jerk_release``, and the
+            neutral ``jerk_limit`` on the applied acceleration).
     """
 
     def __init__(
         self, params: RuleParams | None = None, n_sectors: int = 8, shield_params: ShieldParams | None = None
     ) -> None:
         self.params = params or RuleParams()
-        self.rate = RateLimit(shield_params or ShieldParams())
+        sp = shield_params or ShieldParams()
+        self.rate = RateLimit(sp)
+        self.jerk_limit = sp.jerk_limit["neutral"]  # the same actuator comfort as the other deciders
 
     def reset(self) -> None:
         """No memory but the jerk bound's."""
@@ -98,7 +101,7 @@ class RuleShield:
         for side in (+1, -1):
             if not self._lane_free(a, side, lane_w, speed, v_abs, cp):
                 b.block_lane(side, RuleCode.LANE_BLOCKED, f"rule: lane change {side:+d} gap too small")
-        return self.rate.apply(b.build(), tick.dt, b.emergency)
+        return self.rate.apply(b.build(self.jerk_limit), tick.dt, b.emergency)
 
     def _lane_free(self, a, side, lane_w, speed, v_abs, cp) -> bool:
         p = self.params

@@ -72,6 +72,8 @@ class ShieldParams:
         steer_gain: Fraction of the steering range allowed toward the dominant risk side.
         jerk_limit: Bound on how fast the applied acceleration changes [m/s^3] per mode, for
             adapters whose controller would jump (highway-env's P-law); none in an emergency.
+            5 / 4 / 3 chosen on the calibration split (15 / 12 / 10: MAJ 3.63, 4 collisions in
+            48 scenarios; 8 / 6 / 5: 3.00, 3; 5 / 4 / 3: 2.39, 2; 3 / 2.5 / 2: 2.09, 3).
         comfort_onset: Deceleration need below which the comfort rule leaves the ego alone
             [m/s^2].
         speed_cap_decel: Deceleration toward the mode's speed cap [m/s^2].
@@ -132,7 +134,7 @@ class ShieldParams:
     )
     steer_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3})
     jerk_limit: dict = field(
-        default_factory=lambda: {"aggressive": 15.0, "neutral": 12.0, "conservative": 10.0}
+        default_factory=lambda: {"aggressive": 5.0, "neutral": 4.0, "conservative": 3.0}
     )
     comfort_onset: float = 1.0
     speed_cap_decel: float = 1.0
