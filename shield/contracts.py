@@ -67,7 +67,8 @@ class RuleCode(StrEnum):
     floor, an object in or entering the path needs braking near what is available.
     ``EMERGENCY``: the kinematic floor at full braking, without a jerk bound. ``YIELD``: a
     crossing conflict, stop or slow before the conflict zone. ``CLEAR``: a crossing conflict,
-    keep going (or speed up) to clear the zone. ``LANE_BLOCKED``: a lane change refused.
+    keep going (or speed up) to clear the zone. ``LANE_BLOCKED``: a lane change refused for the
+    target lane's gap or time to contact; ``LANE_RISK``: refused for the side's CRI.
     ``STEER_BOUND``: steering toward the risk side limited. ``RSS_GAP`` / ``TTC_BRAKE``: the rule
     shield's RSS gap and TTC rules. ``RATE``: the jerk bound held the envelope back.
     """
@@ -81,6 +82,7 @@ class RuleCode(StrEnum):
     YIELD = "yield"
     CLEAR = "clear"
     LANE_BLOCKED = "lane_blocked"
+    LANE_RISK = "lane_risk"
     STEER_BOUND = "steer_bound"
     RSS_GAP = "rss_gap"
     TTC_BRAKE = "ttc_brake"

@@ -267,7 +267,7 @@ class CRILaneRule:
                 pa = prospective(c.tick.scene, side * p.lane_change_speed, c.tick.cri_params)
                 r = max(r, float(pa.sectors[c.dirs.side(side)].max(initial=0.0)))
             if r >= p.side_block:
-                b.block_lane(side, RuleCode.LANE_BLOCKED, f"lane change {side:+d} blocked: side risk {r:.3f}")
+                b.block_lane(side, RuleCode.LANE_RISK, f"lane change {side:+d} blocked: side risk {r:.3f}")
 
 
 class LaneGapRule:

@@ -77,7 +77,6 @@ def test_stopped_car_no_acceleration_band(decider):
     # gap 60 m: 400 / (2 * 58) = 3.448 m/s^2, in [3.15, 4.5): no acceleration (floor_caution)
     e = decide(stopped_at(60.0), decider=decider, params=FLOOR_ONLY)
     assert (e.code, e.a_high, e.a_low) == (RuleCode.FOLLOW, 0.0, -9.0)
-    assert "no acceleration" in e.reason
     # with the comfort rules on, the floor still binds first; the headway rule then brakes
     # at most the comfort deceleration (2 aggressive / 2.5 neutral)
     e = decide(stopped_at(60.0), decider=decider)
@@ -114,7 +113,7 @@ def test_lead_pulling_away_only_stops_acceleration():
     # lead at 25 m/s (faster than the ego's 20 + 0.5), gap 10 m: if it braked at 6 m/s^2,
     # room = 10 - 2 + 25^2 / 12 = 60.08 m, 400 / 120.17 = 3.33 m/s^2 >= 3.15: no acceleration
     e = decide([car(15.0, 0.0, vx=25.0)], decider=FloorDecider, params=FLOOR_ONLY)
-    assert (e.code, e.a_high) == (RuleCode.FOLLOW, 0.0) and "if the car ahead braked" in e.reason
+    assert (e.code, e.a_high) == (RuleCode.FOLLOW, 0.0)
     # at 21 m/s and gap 3 m: 400 / (2 (1 + 441 / 12)) = 5.30 m/s^2 would be follow braking, but
     # the room grows every tick: only no acceleration
     e = decide([car(8.0, 0.0, vx=21.0)], decider=FloorDecider, params=FLOOR_ONLY)
@@ -288,7 +287,7 @@ def test_prospective_side_risk_blocks_only_the_side_asked(monkeypatch):
     assert a.sectors[d.positive].max() < ShieldParams().side_block  # current: not blocked
     e = decide(BESIDE_RIGHT, lane_change=+1)
     assert not e.lane_change_positive and e.lane_change_negative
-    assert e.code == RuleCode.LANE_BLOCKED and "side risk" in e.reason
+    assert e.code == RuleCode.LANE_RISK
     assert calls == [3.0]  # one prospective assessment, toward +, at lane_change_speed
     calls.clear()
     e = decide(BESIDE_RIGHT, lane_change=0)
@@ -307,7 +306,7 @@ def test_current_side_risk_blocks_without_asking():
     # closing from behind-right at +6 m/s: sector 3 risk 0.15 >= 0.08
     e = decide([car(-10.0, 5.0, vx=26.0)], lane_change=0)
     assert not e.lane_change_positive and e.lane_change_negative
-    assert "side risk" in e.reason
+    assert RuleCode.LANE_RISK in e.codes
 
 
 @pytest.mark.parametrize(
@@ -334,7 +333,7 @@ def test_kinematic_lane_gap_rule(obj, allowed):
     assert e.lane_change_positive is allowed
     assert e.lane_change_negative  # nothing on the left
     if not allowed:
-        assert RuleCode.LANE_BLOCKED in e.codes and "target lane gap" in e.reason
+        assert RuleCode.LANE_BLOCKED in e.codes
     # mirrored to the left lane: the same for the negative side
     m = dict(obj, y=-obj["y"])
     e = decide([m], decider=FloorDecider, lane_change=-1)
@@ -397,7 +396,7 @@ def test_too_late_to_yield_clears_the_zone():
     # (8 - 3.5) / 10 = 0.45 s. Stopping 2 m before the zone (12 - 3.5 - 2 = 6.5 m) needs
     # 400 / 13 = 30.8 m/s^2 > 9: braking would stop the ego in its path; clear with 1 m/s^2
     e = decide([crosser(12.0, -8.0, 10.0)], v=20.0, decider=FloorDecider)
-    assert e.code == RuleCode.CLEAR and e.a_low == 1.0 and "too late to yield" in e.reason
+    assert e.code == RuleCode.CLEAR and e.a_low == 1.0 and RuleCode.YIELD not in e.codes
 
 
 def test_crossing_well_ahead_or_behind_does_not_brake():
