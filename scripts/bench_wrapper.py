@@ -20,9 +20,12 @@ seeds ``--seed`` ...): the same calls the shield makes, timed one by one with
   vehicle whose controller does nothing: the lane-change check, the clip, the jerk bound, the
   standstill stop), the captured envelopes replayed in order.
 
-Each component row: median over ticks (and the 90th percentile) of the per-tick median. In situ:
-the shield's frame tick (scene + track + assessment + decision, the ticks that decide anew) as
-timed inside the full-stack runs.
+Each component row: median over ticks (and the 90th percentile) of the per-tick median; these
+are warm-cache figures (the same call repeated). In situ, where the shield really runs, between
+simulation frames of highway-env that leave the caches cold: the shield's frame tick (scene +
+track + assessment + decision, the ticks that decide anew) as timed inside the full-stack runs,
+and, in a separate pass of ``--capture-steps / 2`` steps per seed, each component timed where it
+runs (a timer around the provider, ``TrackMemory.update``, ``assess`` and ``decide``).
 
 Full stack: the plain env and ``make_env(env_id, StackSpec(shield="cri", reward=True,
 observation=True))`` stepped INTERLEAVED, step by step (the order alternating), on the same seeds
@@ -383,6 +386,77 @@ def interleaved(pair, seeds: list[int], steps: int, backend: str, rng_seed: int)
     return StackRun(t["plain"] / n * 1e3, t["full"] / n * 1e3, ticks, len(ticks) / n, sum(ticks) / n / 1e3)
 
 
+class _Timed:
+    """Calls ``fn`` and appends its time to ``sink`` [us]."""
+
+    def __init__(self, fn: Callable, sink: list) -> None:
+        self.fn, self.sink = fn, sink
+
+    def __call__(self, *args, **kwargs):
+        t0 = perf()
+        out = self.fn(*args, **kwargs)
+        self.sink.append((perf() - t0) * 1e6)
+        return out
+
+
+class _TimedDecider:
+    """The shield's decider with ``decide`` timed."""
+
+    def __init__(self, inner: Any, sink: list) -> None:
+        self.inner, self.sink = inner, sink
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def decide(self, tick):
+        t0 = perf()
+        out = self.inner.decide(tick)
+        self.sink.append((perf() - t0) * 1e6)
+        return out
+
+
+IN_SITU = ("scene", "track", "assess", "decide", "tick")
+
+
+def in_situ(env_id: str, seeds: list[int], steps: int, backend: str, rng_seed: int) -> dict[str, list[float]]:
+    """Each component timed where it runs: inside the full stack's env steps (cold caches).
+
+    The scene provider, ``TrackMemory.update``, ``shield.state``'s ``assess``, the decider and
+    the frame tick are wrapped by timers (about 0.2 us each) for ``steps`` steps per seed; a
+    separate pass, so that the overhead runs carry no timers but the frame tick's.
+    """
+    import shield.state as state_mod
+    from envs.factory import StackSpec, make_env
+    from shield import fast
+    from shield.chain import find_wrapper
+    from shield.wrappers import CRIShield
+
+    t: dict[str, list[float]] = {k: [] for k in IN_SITU}
+    env = make_env(env_id, StackSpec(shield="cri", reward=True, observation=True))
+    shield = find_wrapper(env, CRIShield)
+    shield.cri_state.provider = _Timed(shield.cri_state.provider, t["scene"])
+    shield.tracker.update = _Timed(shield.tracker.update, t["track"])
+    shield.decider = _TimedDecider(shield.decider, t["decide"])
+    timer = _TimedFrameTick(shield)
+    shield._frame_tick = timer
+    original = state_mod.assess
+    state_mod.assess = _Timed(original, t["assess"])
+    try:
+        with fast.use_backend(backend):
+            for seed in seeds:
+                rng = np.random.default_rng(rng_seed + seed)
+                env.reset(seed=seed)
+                for a in rng.integers(env.action_space.n, size=steps):
+                    _, _, term, trunc, _ = env.step(int(a))
+                    if term or trunc:
+                        env.reset(seed=int(rng.integers(1 << 30)))
+    finally:
+        state_mod.assess = original
+        env.close()
+    t["tick"] = timer.times
+    return t
+
+
 # ---- report ------------------------------------------------------------------------------------
 
 
@@ -399,7 +473,13 @@ def _spread(xs: list[float], fmt: str = "{:.2f}") -> str:
     return " / ".join(fmt.format(x) for x in (v[0], statistics.median(v), v[-1]))
 
 
-def report_components(cap: Capture, calls: int, runs: dict[str, list[StackRun]] | None) -> None:
+def report_components(
+    cap: Capture,
+    calls: int,
+    runs: dict[str, list[StackRun]] | None,
+    situ: dict[str, dict[str, list[float]]] | None = None,
+) -> None:
+    """The per-tick rows: each component on the captured ticks, then in situ."""
     n_obj = [len(t.scene.objects) for ep in cap.episodes for t in ep.ticks]
     n_ticks = len(n_obj)
     lane = sum(1 for ep in cap.episodes for t in ep.ticks if t.lane_change)
@@ -446,9 +526,27 @@ def report_components(cap: Capture, calls: int, runs: dict[str, list[StackRun]] 
         f"{tot['numpy']:7.1f} {'':7}   <= {TARGET_TICK_US:.0f} us"
     )
     if runs:
-        situ = {b: [x for r in runs[b] for x in r.tick_us] for b in BACKENDS}
-        row("per tick in situ (frame tick, full-stack runs)", situ["numba"], situ["numpy"], "(no adaptation)")
+        ticks = {b: [x for r in runs[b] for x in r.tick_us] for b in BACKENDS}
+        row(
+            "per tick in situ (frame tick, full-stack runs)",
+            ticks["numba"],
+            ticks["numpy"],
+            "(no adaptation)",
+        )
     row("per step, once: action spec + side + apply", cap.step_us, cap.step_us)
+    if situ:
+        print(
+            "  in situ: each call timed inside the full stack's env steps (caches cold after the simulation):"
+        )
+        labels = {
+            "scene": "scene extraction",
+            "track": "track memory update",
+            "assess": "assessment",
+            "decide": "decision",
+            "tick": "frame tick (the four + glue)",
+        }
+        for key, label in labels.items():
+            row(f"in situ: {label}", situ["numba"][key], situ["numpy"][key])
 
 
 def report_stack(env_id: str, runs: dict[str, list[StackRun]], steps: int, seeds: list[int]) -> None:
@@ -520,7 +618,9 @@ def main(argv: list[str] | None = None) -> int:
         for r in range(args.repeats):
             for b in BACKENDS if r % 2 == 0 else BACKENDS[::-1]:
                 runs[b].append(interleaved(pair, seeds, args.steps, b, args.seed))
-        report_components(cap, args.calls, runs)
+        steps = max(args.capture_steps // 2, 1)
+        situ = {b: in_situ(env_id, seeds, steps, b, args.seed) for b in BACKENDS}
+        report_components(cap, args.calls, runs, situ)
         report_stack(env_id, runs, max(args.steps // len(seeds), 1) * len(seeds), seeds)
         for e in pair[:2]:
             e.close()
