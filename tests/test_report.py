@@ -36,7 +36,10 @@ def test_per_visibility_keeps_like_with_like(full):
         for m, by_cond in p.bars.items():
             for g in p.groups:  # every bar of a group counts the same episodes
                 assert len({by_cond[c][g].n for c in p.conditions}) == 1, (p.title, m, g)
-    assert all_fams.bars["cpr"]["baseline"]["good"].n == 55  # 5 families x 11 seeds
+    from envs.suite import FAMILIES, SEEDS_PER_CELL
+
+    # the committed full run: every family x its seeds at each visibility level (6 x 9 = 54)
+    assert all_fams.bars["cpr"]["baseline"]["good"].n == len(FAMILIES) * SEEDS_PER_CELL == 54
     b = highway.bars["cpr"]["baseline"]["good"]
     assert (b.value, b.n) == pytest.approx(_rate("baseline", "highway", "good"))  # 6 / 11
     assert b.value == pytest.approx(6 / 11)
