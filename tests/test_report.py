@@ -10,6 +10,7 @@ from helpers import ROOT
 from agents.evaluate import CONDITIONS
 from agents.figures import Bar, _draw_metric, panels
 from agents.report import load, write_report
+from envs.suite import FAMILIES, SEEDS_PER_CELL
 
 RESULTS = ROOT / "results" / "full"
 
@@ -26,6 +27,12 @@ def _rate(condition, family, visibility):
     return sum(float(r["collision"]) for r in rows) / len(rows), len(rows)
 
 
+def _family_rate(condition, family):
+    rows = [r for r in csv.DictReader(open(RESULTS / "episodes.csv"))
+            if (r["condition"], r["family"]) == (condition, family)]  # fmt: skip
+    return sum(float(r["collision"]) for r in rows) / len(rows), len(rows)
+
+
 def test_per_visibility_keeps_like_with_like(full):
     all_fams, highway = panels(full, "visibility", CONDITIONS)
     assert all_fams.title == "all families" and highway.title.startswith("highway only")
@@ -36,13 +43,11 @@ def test_per_visibility_keeps_like_with_like(full):
         for m, by_cond in p.bars.items():
             for g in p.groups:  # every bar of a group counts the same episodes
                 assert len({by_cond[c][g].n for c in p.conditions}) == 1, (p.title, m, g)
-    from envs.suite import FAMILIES, SEEDS_PER_CELL
-
     # the committed full run: every family x its seeds at each visibility level (6 x 9 = 54)
     assert all_fams.bars["cpr"]["baseline"]["good"].n == len(FAMILIES) * SEEDS_PER_CELL == 54
     b = highway.bars["cpr"]["baseline"]["good"]
-    assert (b.value, b.n) == pytest.approx(_rate("baseline", "highway", "good"))  # 6 / 11
-    assert b.value == pytest.approx(6 / 11)
+    assert (b.value, b.n) == pytest.approx(_rate("baseline", "highway", "good"))
+    assert b.n == SEEDS_PER_CELL
 
 
 def test_bars_have_bootstrap_cis_and_zero_is_not_na(full):
@@ -52,10 +57,12 @@ def test_bars_have_bootstrap_cis_and_zero_is_not_na(full):
             for b in bars.values():
                 if b.n:
                     assert b.lo <= b.value <= b.hi
-    varied = by_family.bars["cpr"]["baseline"]["highway"]  # 28 of 44 collided
+    varied = by_family.bars["cpr"]["baseline"]["highway"]  # 22 of 36 collided
     assert varied.lo < varied.value < varied.hi and varied.hi - varied.lo < 0.4
-    zero = by_family.bars["cpr"]["cri_paper"]["roundabout"]  # no collision in 44 episodes
-    assert (zero.value, zero.lo, zero.hi, zero.n) == (0.0, 0.0, 0.0, 44) and zero.label == "0, n=44"
+    assert (varied.value, varied.n) == pytest.approx(_family_rate("baseline", "highway"))
+    zero = by_family.bars["cpr"]["cri_paper"]["highway"]  # no collision in 36 episodes
+    assert _family_rate("cri_paper", "highway") == (0.0, 36)
+    assert (zero.value, zero.lo, zero.hi, zero.n) == (0.0, 0.0, 0.0, 36) and zero.label == "0, n=36"
     na = by_family.bars["cpr"]["trained_obs"]["exit"]  # trained on highway only
     assert na.n == 0 and na.label == "n/a"
     assert Bar.of([]).label == "n/a" and Bar.of([1.0, 1.0]).label == "n=2"
@@ -73,8 +80,9 @@ def test_drawn_bars_carry_n_and_mark_zero(full):
     texts = [t.get_text() for t in ax.texts]
     n_bars = len(by_family.conditions) * len(by_family.groups)
     assert len(texts) == n_bars  # one label per bar
-    assert texts.count("n/a") == 3 * 4  # trained_* outside highway
-    assert "0, n=44" in texts and "n=44" in texts
+    others = len(by_family.groups) - 1
+    assert texts.count("n/a") == 3 * others  # the three trained_* conditions outside highway
+    assert "0, n=36" in texts and "n=36" in texts
     zero_marks = [ln for ln in ax.lines if list(ln.get_ydata()) == [0, 0]]
     assert len(zero_marks) == sum(t.startswith("0,") for t in texts) > 0
     plt.close(fig)
@@ -89,6 +97,7 @@ def test_report_on_a_copy_of_the_committed_rows(tmp_path):
     before = (RESULTS / "report.md").read_bytes()
     report = write_report(run).read_text()
     assert (RESULTS / "report.md").read_bytes() == before  # results/full is not written
-    assert "By visibility, highway only" in report and "0.545 (11)" in report
+    rate, n = _rate("baseline", "highway", "good")
+    assert "By visibility, highway only" in report and f"{rate:.3f} ({n})" in report
     for name in ("per_family", "per_visibility", "case_study"):
         assert (run / "figures" / f"{name}.png").stat().st_size > 10_000
