@@ -214,7 +214,8 @@ class _EgoFrameHook:
                 v.action = dict(self.command)
         if getattr(v, "crashed", False):
             return
-        env = self.frame_tick()
+        side = self._lane_change_side()
+        env = self.frame_tick((side,) if side else ())
         self._abort_lane_change(env)
         acc = float(v.action["acceleration"])
         new = env.clip(acc)
@@ -232,19 +233,23 @@ class _EgoFrameHook:
             if abs(new - acc) > 0.1:
                 self.frames_bounded += 1
 
+    def _lane_change_side(self) -> int:
+        """+1 / -1 while a lane change toward that side is under way (lane ids grow toward +y)."""
+        v = self.vehicle
+        target, here = getattr(v, "target_lane_index", None), getattr(v, "lane_index", None)
+        if target is None or here is None or target == here or target[:2] != here[:2]:
+            return 0
+        return 1 if target[2] > here[2] else -1
+
     def _abort_lane_change(self, env: Envelope) -> None:
         """A lane change under way toward a side the envelope now refuses goes back to its lane.
 
         highway-env's lane ids grow toward +y (LANE_RIGHT, the positive lateral side). The
         steering of this frame was computed already; the return starts from the next frame.
         """
-        v = self.vehicle
-        target, here = getattr(v, "target_lane_index", None), getattr(v, "lane_index", None)
-        if target is None or here is None or target == here or target[:2] != here[:2]:
-            return
-        side = 1 if target[2] > here[2] else -1
-        if not env.lane_change_allowed(side):
-            v.target_lane_index = here
+        side = self._lane_change_side()
+        if side and not env.lane_change_allowed(side):
+            self.vehicle.target_lane_index = self.vehicle.lane_index
             self.lane_changes_aborted += 1
 
     def detach(self) -> None:

@@ -276,7 +276,7 @@ class _Feed:
 
     envelope: Any = None
 
-    def __call__(self):
+    def __call__(self, lane_sides=()):
         return self.envelope
 
 
@@ -331,10 +331,10 @@ class _TimedFrameTick:
         self.shield, self.inner = shield, shield._frame_tick
         self.times: list[float] = []
 
-    def __call__(self):
+    def __call__(self, lane_sides=()):
         before = self.shield._last
         t0 = perf()
-        env = self.inner()
+        env = self.inner(lane_sides)
         dt = perf() - t0
         if self.shield._last is not before:
             self.times.append(dt * 1e6)
@@ -605,6 +605,14 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     from shield import fast
 
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        print(
+            'error: bench_wrapper compares the compiled kernel: pip install -e ".[fast]" (numba)',
+            file=sys.stderr,
+        )
+        return 2
     envs = args.env or list(ENVS)
     seeds = [args.seed + i for i in range(args.seeds)]
     print(f"bench_wrapper: {_machine()}")

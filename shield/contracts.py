@@ -268,6 +268,9 @@ class Tick:
         cri_params: The parameters the assessment was made with.
         object_accel: Observed acceleration of each object of ``scene`` [m/s^2] (object
             permanence's estimate), or None.
+        lane_sides: The lateral sides whose lane changes are checked this tick (both at a
+            decision; in a simulation frame only the side of a lane change under way, since
+            nothing else reads them there); unchecked sides report allowed.
     """
 
     scene: Scene
@@ -277,6 +280,7 @@ class Tick:
     lane_change: int = 0
     cri_params: Any = None
     object_accel: np.ndarray | None = None
+    lane_sides: tuple[int, ...] = (1, -1)
 
 
 @runtime_checkable
@@ -301,8 +305,9 @@ class Decider(Protocol):
         ...
 
 
-#: A function that computes the envelope of the current simulation frame (see FrameControl).
-FrameTick = Callable[[], Envelope]
+#: A function that computes the envelope of the current simulation frame, given the lateral
+#: sides whose lane changes must be checked (see FrameControl).
+FrameTick = Callable[[tuple[int, ...]], Envelope]
 
 
 @runtime_checkable

@@ -73,7 +73,7 @@ class _RuleDecider:
         if prev is None or tick.dt <= 0 or e.speed < 1.0:
             return 0.0
         dh = math.remainder(e.heading - prev, 2.0 * math.pi)
-        return float(np.clip(dh / (e.speed * tick.dt), -0.2, 0.2))
+        return min(max(dh / (e.speed * tick.dt), -0.2), 0.2)
 
     def _entry_speed(self, mode: Mode, v: float) -> float | None:
         if _CAUTION[mode] > _CAUTION[self._mode] or (self._v_entry is None and _CAUTION[mode] > 0):

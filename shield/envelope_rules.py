@@ -203,8 +203,7 @@ class HeadwayRule:
         v_o = np.maximum(k.u_lon, 0.0)
         dv = k.v - v_o
         room = k.gap_lon - p.standstill_gap - th * v_o
-        with np.errstate(divide="ignore", invalid="ignore"):
-            need = np.where(sel & (dv > 0), dv**2 / (2.0 * np.maximum(room, 0.5)), 0.0)
+        need = np.where(sel & (dv > 0), dv**2 / (2.0 * np.maximum(room, 0.5)), 0.0)
         worst = float(need.max())
         if worst >= p.comfort_onset:
             b.cap(-min(worst, b_comf), RuleCode.HEADWAY, f"{c.comfort}: approach at {worst:.1f} m/s^2")
@@ -260,7 +259,7 @@ class CRILaneRule:
     def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
         """Narrow ``b``."""
         p, a = c.params, c.tick.assessment
-        for side in (+1, -1):
+        for side in c.tick.lane_sides:
             r = float(a.sectors[c.dirs.side(side)].max(initial=0.0))
             asked = c.tick.lane_change == side
             if asked and r < p.side_block and p.lane_change_speed > 0 and len(c.tick.scene.objects):
@@ -278,7 +277,7 @@ class LaneGapRule:
         p, k, w = c.params, c.kin, c.lane_width
         if not k.lon.size:
             return
-        for side in (+1, -1):
+        for side in c.tick.lane_sides:
             target = np.abs(k.lat_p - side * w) < 0.5 * w + 0.5 * (k.half_lat - 2.0)
             if not target.any():
                 continue
@@ -286,8 +285,7 @@ class LaneGapRule:
             close = target & (gap < p.standstill_gap + p.lane_gap_time * k.v)
             rel = k.u_lon - k.v  # object minus ego along the heading
             closing = np.where(k.lon > 0, -rel, rel)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ttc = np.where(closing > 0.1, np.maximum(gap, 0.0) / closing, np.inf)
+            ttc = np.where(closing > 0.1, np.maximum(gap, 0.0) / np.maximum(closing, 0.1), np.inf)
             near = target & (ttc < p.lane_ttc)
             if (close | near).any():
                 b.block_lane(side, RuleCode.LANE_BLOCKED, f"lane change {side:+d} blocked: target lane gap")

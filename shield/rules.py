@@ -98,7 +98,7 @@ class RuleShield:
                 b.cap(-p.rss_brake, RuleCode.RSS_GAP, f"rule: RSS gap {gap:.1f} < {need:.1f} m")
             elif gap < need:
                 b.cap(0.0, RuleCode.RSS_GAP, "rule: within the RSS distance")
-        for side in (+1, -1):
+        for side in tick.lane_sides:
             if not self._lane_free(a, side, lane_w, speed, v_abs, cp):
                 b.block_lane(side, RuleCode.LANE_BLOCKED, f"rule: lane change {side:+d} gap too small")
         return self.rate.apply(b.build(self.jerk_limit), tick.dt, b.emergency)

@@ -135,10 +135,7 @@ def required_decel(
     v_o = np.maximum(k.u_lon, 0.0)
     oncoming = np.maximum(-k.u_lon, 0.0) * k.v / max(max_brake, _EPS)
     room = np.maximum(k.gap_lon, 0.0) - p.standstill_gap + v_o**2 / (2.0 * b) - oncoming
-    with np.errstate(divide="ignore", invalid="ignore"):
-        need = np.where(
-            room > 0.05, k.v**2 / (2.0 * np.maximum(room, 0.05)), max_brake if k.v > 0.05 else 0.0
-        )
+    need = np.where(room > 0.05, k.v**2 / (2.0 * np.maximum(room, 0.05)), max_brake if k.v > 0.05 else 0.0)
     return np.where(sel, need, 0.0)
 
 
@@ -167,11 +164,10 @@ class Conflicts:
 
 def _stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndarray:
     """The least deceleration that keeps the ego out of a zone ``dist`` ahead until ``t_pass``."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        stop = np.where(dist > 0.05, v**2 / (2.0 * np.maximum(dist, 0.05)), np.inf)
-        t = np.maximum(t_pass, _EPS)
-        late = 2.0 * (v * t - dist) / t**2  # arrive exactly at t_pass, still moving
-        moving_at_t = v - late * t >= 0.0
+    stop = np.where(dist > 0.05, v**2 / (2.0 * np.maximum(dist, 0.05)), np.inf)
+    t = np.maximum(t_pass, _EPS)
+    late = 2.0 * (v * t - dist) / t**2  # arrive exactly at t_pass, still moving
+    moving_at_t = v - late * t >= 0.0
     slow = np.where(v * t <= dist, 0.0, np.where(moving_at_t & (dist > 0), late, stop))
     return np.minimum(slow, stop)
 
@@ -205,12 +201,11 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     conflict = sel & (back > 0.0) & overlap & (t_in <= p.conflict_horizon)
     inside = conflict & (front <= 0.0)
     # clearing with acceleration: time to cover `back` from speed v at `accel`
-    with np.errstate(invalid="ignore"):
-        e_out_acc = np.where(
-            accel > 0,
-            (-k.v + np.sqrt(k.v**2 + 2.0 * accel * np.maximum(back, 0.0))) / max(accel, _EPS),
-            e_out,
-        )
+    e_out_acc = np.where(
+        accel > 0,
+        (-k.v + np.sqrt(k.v**2 + 2.0 * accel * np.maximum(back, 0.0))) / max(accel, _EPS),
+        e_out,
+    )
     keep = conflict & ~inside & (e_out + m <= t_in)
     clear = keep | (conflict & ~inside & (e_out_acc + m <= t_in))
     a_yield = _stop_or_let_pass(k.v, front - p.yield_gap, t_out + m)

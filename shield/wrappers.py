@@ -323,7 +323,7 @@ class CRIShield(_CRIWrapper):
         """The decider (older name)."""
         return self.decider
 
-    def _envelope(self, lane_change: int = 0) -> Envelope:
+    def _envelope(self, lane_change: int = 0, lane_sides: tuple[int, ...] = (1, -1)) -> Envelope:
         """The current tick's envelope (decided once per tick)."""
         scene, a = self.cri_state.get(self.env)
         if scene.time is None:
@@ -337,15 +337,15 @@ class CRIShield(_CRIWrapper):
             dt = self._control_dt or self.config.shield.control_dt
         self._last_time = t
         accel = self.cri_state.object_accel()
-        tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel)
+        tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel, lane_sides)
         env = self.decider.decide(tick)
         self._last = (t, env)
         self._step_codes.update(env.codes)
         self._step_a_high = min(self._step_a_high, env.a_high)
         return env
 
-    def _frame_tick(self) -> Envelope:
-        return self._envelope()
+    def _frame_tick(self, lane_sides: tuple[int, ...] = ()) -> Envelope:
+        return self._envelope(0, lane_sides)
 
     def reset(self, **kwargs):
         """Reset the env, the decider, the track memory; attach the per-frame control."""

@@ -17,6 +17,7 @@ def test_bench_cri():
 
 
 def test_bench_wrapper():
+    pytest.importorskip("numba", reason="the benchmark compares the [fast] extra's kernel")
     import re
 
     number = r"-?\d+\.\d+"
