@@ -15,7 +15,7 @@ above the upper one), so the order is the priority:
    away from standstill); a conflict that cannot be cleared: yield, the least deceleration
    that lets the other car pass first or stops ``yield_gap`` before the zone (when even full
    braking cannot stop before the zone, clear it: braking would stop the ego inside the other
-   car's path); one that can be cleared: keep speed (or accelerate with ``clear_accel``).
+   car's path); one that can be cleared by accelerating: accelerate with ``clear_accel``.
 3. :class:`HeadwayRule` (comfort, per mode): approach an object in the path so as to match its
    speed at the mode's headway, braking at most ``comfort_decel``; no acceleration while the
    gap is below ``standstill_gap + headway * v``.
@@ -186,8 +186,7 @@ class CrossingRule:
                 b.cap(-a_y, RuleCode.YIELD, f"yield to crossing traffic: {a_y:.1f} m/s^2")
             return
         if cf.clear.any():
-            need_acc = bool(cf.clear_needs_accel[cf.clear].any())
-            b.floor(cap if need_acc else 0.0, RuleCode.CLEAR, "clear the crossing ahead of the other car")
+            b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
 
 
 class HeadwayRule:

@@ -28,8 +28,9 @@ Crossing conflicts. The object occupies the ego's path during ``[t_in, t_out]`` 
 overlaps the path laterally, at constant velocity); the conflict point lies at
 ``x_c = lon + u_lon * t_c`` along the ego's path, ``t_c = -lat / u_lat``. The ego occupies it
 during ``[(x_c - h) / v, (x_c + h) / v]`` (``h`` the summed half lengths). If the two overlap
-within ``conflict_margin``: *clear* if the ego, keeping its speed (or accelerating with
-``clear_accel``), leaves the zone ``conflict_margin`` before the object arrives; else *yield*:
+within ``conflict_margin`` (at its current speed the ego would not be out ``conflict_margin``
+before the object arrives): *clear* if the ego, accelerating with ``clear_accel``, leaves the
+zone ``conflict_margin`` before the object arrives; else *yield*:
 the least deceleration that either lets the object pass first or stops the ego ``yield_gap``
 before the zone; *inside* when the ego is already in the zone.
 """
@@ -146,9 +147,8 @@ class Conflicts:
     Attributes:
         conflict: Whether the object's and the ego's occupancies of a conflict zone overlap.
         inside: Conflict and the ego is already in the zone.
-        clear: Conflict the ego can clear ahead of the object (keeping its speed, or with
-            ``clear_needs_accel`` accelerating).
-        clear_needs_accel: Clearing needs the clearing acceleration.
+        clear: Conflict the ego can clear ahead of the object by accelerating (at its current
+            speed it would not: that is what makes it a conflict).
         a_yield: Deceleration needed to let the object pass first or stop before the zone
             [m/s^2] (inf: neither is possible).
         t_object: Time the object enters the ego's path [s].
@@ -157,7 +157,6 @@ class Conflicts:
     conflict: np.ndarray
     inside: np.ndarray
     clear: np.ndarray
-    clear_needs_accel: np.ndarray
     a_yield: np.ndarray
     t_object: np.ndarray
 
@@ -185,7 +184,7 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     sel = k.crossing & (np.abs(k.u_lat) > 0.1) & (k.lat_p * k.u_lat < 0.0)
     if not sel.any():
         inf = np.full(n, np.inf)
-        return Conflicts(none, none, none, none, np.zeros(n), inf)
+        return Conflicts(none, none, none, np.zeros(n), inf)
     u_lat = np.where(sel, k.u_lat, 1.0)
     t_c = -k.lat_p / u_lat
     t_in = np.maximum((np.abs(k.lat_p) - k.half_lat) / np.abs(u_lat), 0.0)
@@ -206,9 +205,8 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
         (-k.v + np.sqrt(k.v**2 + 2.0 * accel * np.maximum(back, 0.0))) / max(accel, _EPS),
         e_out,
     )
-    keep = conflict & ~inside & (e_out + m <= t_in)
-    clear = keep | (conflict & ~inside & (e_out_acc + m <= t_in))
+    clear = conflict & ~inside & (e_out_acc + m <= t_in)
     a_yield = _stop_or_let_pass(k.v, front - p.yield_gap, t_out + m)
     a_yield = np.where(np.isfinite(a_yield), a_yield, _stop_or_let_pass(k.v, front, t_out + m))
     a_yield = np.where(conflict & ~inside & ~clear, a_yield, 0.0)
-    return Conflicts(conflict, inside, clear, clear & ~keep, a_yield, np.where(sel, t_in, np.inf))
+    return Conflicts(conflict, inside, clear, a_yield, np.where(sel, t_in, np.inf))

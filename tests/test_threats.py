@@ -203,10 +203,10 @@ def test_clearing_with_acceleration():
     # Keeping 10 m/s the ego leaves the zone (13.5 m) at 1.35 s, + 1 s = 2.35 s > 2.3 s: a
     # conflict. With 1 m/s^2: 13.5 m in -10 + sqrt(100 + 27) = 1.269 s, + 1 = 2.269 <= 2.3: clear.
     c = crossing(10.0, -26.5, 10.0, accel=1.0)
-    assert c.conflict[0] and c.clear[0] and c.clear_needs_accel[0] and c.a_yield[0] == 0.0
+    assert c.conflict[0] and c.clear[0] and c.a_yield[0] == 0.0
     # from the other side, mirrored: the same
     c = crossing(10.0, 26.5, -10.0, accel=1.0)
-    assert c.conflict[0] and c.clear[0] and c.clear_needs_accel[0]
+    assert c.conflict[0] and c.clear[0]
     # without acceleration it cannot clear: yield; letting it pass first is impossible
     # (the ego would stop first), so stop 2 m before the zone (6.5 m): 100 / (2 * 4.5) m/s^2
     c = crossing(10.0, -26.5, 10.0, accel=0.0)
