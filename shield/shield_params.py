@@ -133,9 +133,7 @@ class ShieldParams:
         default_factory=lambda: {"aggressive": 0.0, "neutral": 0.0, "conservative": 0.05}
     )
     steer_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3})
-    jerk_limit: dict = field(
-        default_factory=lambda: {"aggressive": 5.0, "neutral": 4.0, "conservative": 3.0}
-    )
+    jerk_limit: dict = field(default_factory=lambda: {"aggressive": 5.0, "neutral": 4.0, "conservative": 3.0})
     comfort_onset: float = 1.0
     speed_cap_decel: float = 1.0
     standstill_gap: float = 2.0
