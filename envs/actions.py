@@ -139,6 +139,12 @@ class GenericActions:
             size = space.shape[0]
             acc = self.accel_index if self.accel_index is not None and self.accel_index < size else None
             steer = self.steer_index if self.steer_index is not None and self.steer_index < size else None
+            for name, i in (("accel_index", acc), ("steer_index", steer)):
+                if i is not None and not (np.isfinite(space.low[i]) and np.isfinite(space.high[i])):
+                    raise ActionAdapterError(
+                        f"{type(env.unwrapped).__name__}: the action at {name}={i} has infinite bounds "
+                        f"[{space.low[i]}, {space.high[i]}]; the shield needs what its bounds mean"
+                    )
             return ActionSpec(
                 kind=ActionKind.CONTINUOUS, accel_index=acc, steer_index=steer,
                 low=np.asarray(space.low, dtype=float), high=np.asarray(space.high, dtype=float),
@@ -216,7 +222,7 @@ class _EgoFrameHook:
             return
         side = self._lane_change_side()
         env = self.frame_tick((side,) if side else ())
-        self._abort_lane_change(env)
+        self._abort_lane_change(env, side)
         acc = float(v.action["acceleration"])
         new = env.clip(acc)
         if env is not self._frame_env:  # a new frame (the hook may run twice in one frame)
@@ -241,13 +247,12 @@ class _EgoFrameHook:
             return 0
         return 1 if target[2] > here[2] else -1
 
-    def _abort_lane_change(self, env: Envelope) -> None:
+    def _abort_lane_change(self, env: Envelope, side: int) -> None:
         """A lane change under way toward a side the envelope now refuses goes back to its lane.
 
         highway-env's lane ids grow toward +y (LANE_RIGHT, the positive lateral side). The
         steering of this frame was computed already; the return starts from the next frame.
         """
-        side = self._lane_change_side()
         if side and not env.lane_change_allowed(side):
             self.vehicle.target_lane_index = self.vehicle.lane_index
             self.lane_changes_aborted += 1

@@ -146,15 +146,9 @@ def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
     """
     if kind is ShieldKind.CRI:
         return None
-    if kind is ShieldKind.RULE:
-        from shield.rules import RuleShield
+    from shield.decide import make_decider
 
-        return RuleShield(shield_params=cfg.shield)
-    if kind is ShieldKind.FLOOR:
-        from shield.decide import FloorDecider
-
-        return FloorDecider(cfg.shield, cfg.cri.n_sectors)
-    raise ValueError(f"unknown shield kind {kind!r}")
+    return make_decider(str(kind), cfg.shield, cfg.cri.n_sectors)
 
 
 def _register() -> None:

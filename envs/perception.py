@@ -86,6 +86,8 @@ class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if visibility not in VISIBILITY:
                 raise ValueError(f"unknown visibility {visibility!r}; known: {sorted(VISIBILITY)}")
             visibility = VISIBILITY[visibility]
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+            raise TypeError(f"DegradedPerception.seed must be an int, got {seed!r}")
         gym.utils.RecordConstructorArgs.__init__(self, visibility=visibility, seed=seed)
         super().__init__(env)
         self.visibility = visibility

@@ -104,7 +104,7 @@ class Envelope:
         steer_limit: Fraction of the steering range allowed toward ``risk_side``, in [0, 1].
         risk_side: +1 / -1: the lateral side of the dominant risk; 0: none.
         mode: The driving mode.
-        code: The rule that bound the envelope last (the binding one).
+        code: The first (highest-priority) rule that narrowed the envelope.
         reason: Human-readable reason ("" when nothing bound).
         codes: Every rule that narrowed the envelope this tick, in order.
         jerk_limit: How fast the applied acceleration may change [m/s^3] (the mode's comfort),

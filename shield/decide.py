@@ -158,5 +158,5 @@ def make_decider(kind: str, params: ShieldParams | None = None, n_sectors: int =
     if kind == "rule":
         from .rules import RuleShield
 
-        return RuleShield()
+        return RuleShield(shield_params=params)
     raise ValueError(f"unknown decider {kind!r}; known: cri, floor, rule")

@@ -34,7 +34,7 @@ above the upper one), so the order is the priority:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -276,17 +276,17 @@ class LaneGapRule:
         p, k, w = c.params, c.kin, c.lane_width
         if not k.lon.size:
             return
+        if not c.tick.lane_sides:
+            return
+        gap = k.gap_lon
+        short = gap < p.standstill_gap + p.lane_gap_time * k.v
+        rel = k.u_lon - k.v  # object minus ego along the heading
+        closing = np.where(k.lon > 0, -rel, rel)
+        ttc = np.where(closing > 0.1, np.maximum(gap, 0.0) / np.maximum(closing, 0.1), np.inf)
+        risky = short | (ttc < p.lane_ttc)
         for side in c.tick.lane_sides:
             target = np.abs(k.lat_p - side * w) < 0.5 * w + 0.5 * (k.half_lat - 2.0)
-            if not target.any():
-                continue
-            gap = k.gap_lon
-            close = target & (gap < p.standstill_gap + p.lane_gap_time * k.v)
-            rel = k.u_lon - k.v  # object minus ego along the heading
-            closing = np.where(k.lon > 0, -rel, rel)
-            ttc = np.where(closing > 0.1, np.maximum(gap, 0.0) / np.maximum(closing, 0.1), np.inf)
-            near = target & (ttc < p.lane_ttc)
-            if (close | near).any():
+            if (target & risky).any():
                 b.block_lane(side, RuleCode.LANE_BLOCKED, f"lane change {side:+d} blocked: target lane gap")
 
 
@@ -336,6 +336,4 @@ class RateLimit:
         self.prev = hi
         if hi == env.a_high:
             return env
-        from dataclasses import replace
-
         return replace(env, a_high=hi, codes=env.codes + (RuleCode.RATE,))

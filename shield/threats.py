@@ -26,7 +26,7 @@ gap by ``|u_lon| * v / b_ego`` (its travel while the ego stops).
 
 Crossing conflicts. The object occupies the ego's path during ``[t_in, t_out]`` (when its body
 overlaps the path laterally, at constant velocity); the conflict point lies at
-``x_c = lon + u_lon * t_c`` along the ego's path, ``t_c = -lat / u_lat``. The ego occupies it
+``x_c = lon + u_lon * t_c`` along the ego's path, ``t_c = -lat_p / u_lat``. The ego occupies it
 during ``[(x_c - h) / v, (x_c + h) / v]`` (``h`` the summed half lengths). If the two overlap
 within ``conflict_margin`` (at its current speed the ego would not be out ``conflict_margin``
 before the object arrives): *clear* if the ego, accelerating with ``clear_accel``, leaves the
@@ -190,7 +190,7 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     t_in = np.maximum((np.abs(k.lat_p) - k.half_lat) / np.abs(u_lat), 0.0)
     t_out = (np.abs(k.lat_p) + k.half_lat) / np.abs(u_lat)
     x_c = k.lon + k.u_lon * t_c
-    h = np.abs(k.lon) - k.gap_lon  # summed half extents along the ego heading
+    h = k.half_lon  # summed half extents along the ego heading
     front, back = x_c - h, x_c + h
     v = max(k.v, 0.1)
     e_in = np.maximum(front, 0.0) / v
@@ -200,11 +200,10 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     conflict = sel & (back > 0.0) & overlap & (t_in <= p.conflict_horizon)
     inside = conflict & (front <= 0.0)
     # clearing with acceleration: time to cover `back` from speed v at `accel`
-    e_out_acc = np.where(
-        accel > 0,
-        (-k.v + np.sqrt(k.v**2 + 2.0 * accel * np.maximum(back, 0.0))) / max(accel, _EPS),
-        e_out,
-    )
+    if accel > 0:
+        e_out_acc = (-k.v + np.sqrt(k.v**2 + 2.0 * accel * np.maximum(back, 0.0))) / accel
+    else:
+        e_out_acc = e_out
     clear = conflict & ~inside & (e_out_acc + m <= t_in)
     a_yield = _stop_or_let_pass(k.v, front - p.yield_gap, t_out + m)
     a_yield = np.where(np.isfinite(a_yield), a_yield, _stop_or_let_pass(k.v, front, t_out + m))

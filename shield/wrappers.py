@@ -124,7 +124,7 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _inner_reset(self, **kwargs):
         out = self.env.reset(**kwargs)
         if self._owner:
-            self.cri_state.invalidate()
+            self.cri_state.reset()  # the track memory too, before any wrapper reads the new episode
             self._cost_sum = 0.0
             self._collision_sum = 0.0
         return out
@@ -408,7 +408,10 @@ class CRIShield(_CRIWrapper):
         env = self._envelope(lane)
         applied, changed = self.actions.apply(self.env, action, env, self._spec)
         if isinstance(self.action_space, spaces.Discrete):
-            applied = type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
+            if isinstance(action, bool):  # a bool is an int to gymnasium; keep the index, not its truth
+                applied = int(applied)
+            else:
+                applied = type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
         before = getattr(self._control, "frames_bounded", 0)
         obs, reward, terminated, truncated, info = self._inner_step(applied)
         bounded = getattr(self._control, "frames_bounded", 0) - before
