@@ -82,17 +82,22 @@ class ShieldConfig:
                 raise ConfigError(f"ShieldConfig.{name} must be {cls.__name__}, got {type(value).__name__}")
 
 
-def _build(cls, values: Any, where: str):
-    if values is None:
-        return cls()
-    if not isinstance(values, Mapping):
-        raise ConfigError(f"{where}: must be a mapping, got {values!r}")
+def _check_keys(cls: type, values: Mapping[str, Any], where: str) -> None:
+    """One ConfigError naming the keys of ``values`` that are not fields of ``cls``."""
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(values) - known)
     if unknown:
         raise ConfigError(
             f"{where}: unknown key(s) {', '.join(map(str, unknown))}; known: {', '.join(sorted(known))}"
         )
+
+
+def _build(cls, values: Any, where: str):
+    if values is None:
+        return cls()
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{where}: must be a mapping, got {values!r}")
+    _check_keys(cls, values, where)
     try:
         return cls(**dict(values))
     except (TypeError, ValueError) as exc:
@@ -144,12 +149,7 @@ def _override(current: Any, value: Any, cls: type, name: str) -> Any:
     if isinstance(value, cls):
         return value
     if isinstance(value, Mapping):
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(value) - known)
-        if unknown:
-            raise ConfigError(
-                f"{name}: unknown key(s) {', '.join(map(str, unknown))}; known: {', '.join(sorted(known))}"
-            )
+        _check_keys(cls, value, name)
         try:
             return replace(current, **dict(value))
         except (TypeError, ValueError) as exc:
