@@ -793,32 +793,15 @@ class ShieldKind(str, Enum):
     FLOOR = "floor"  # decider = shield.decide.FloorDecider() (kinematic floor only)
 
 
-class ShieldUnavailable(RuntimeError):
-    """The requested shield's decider is not in this checkout."""
-
-
 def make_shielded(env: gym.Env, kind: ShieldKind | str) -> gym.Env:
-    """Wrap ``env`` in the shield ``kind`` with the testbed's provider and adapter.
-
-    Raises:
-        ShieldUnavailable: ``floor`` when ``shield.decide.FloorDecider`` does not exist yet.
-    """
+    """Wrap ``env`` in the shield ``kind`` with the testbed's provider and adapter."""
     kind = ShieldKind(kind)
     if kind is ShieldKind.NONE:
         return env
+    from shield.decide import make_decider
     from shield.wrappers import CRIShield
 
-    decider = None
-    if kind is ShieldKind.RULE:
-        from shield.rules import RuleShield
-
-        decider = RuleShield()
-    elif kind is ShieldKind.FLOOR:
-        try:
-            from shield.decide import FloorDecider
-        except ImportError as e:
-            raise ShieldUnavailable(f"floor: shield.decide.FloorDecider is not available ({e})") from None
-        decider = FloorDecider()
+    decider = None if kind is ShieldKind.CRI else make_decider(kind.value)
     return CRIShield(env, scene_provider=testbed_scene, action_adapter=testbed_actions(env), decider=decider)
 
 

@@ -9,8 +9,7 @@ longest time stopped while the road ahead was clear [s], and whether every appli
 the action space with its dtype.
 
 Shield kinds: ``none``; ``cri`` (CRIShield, default decider); ``rule`` (decider
-``shield.rules.RuleShield()``); ``floor`` (decider ``shield.decide.FloorDecider()``, skipped with
-a message where it does not exist yet).
+``shield.rules.RuleShield()``); ``floor`` (decider ``shield.decide.FloorDecider()``).
 
 Usage:
     python scripts/battery.py [--shields none,cri,rule,floor] [--actions continuous,discrete]
@@ -37,10 +36,7 @@ from envs.testbed import (  # noqa: E402
     ActionSet,
     Group,
     ShieldKind,
-    ShieldUnavailable,
-    TestbedEnv,
     battery_scenarios,
-    make_shielded,
     reference_avoidable,
     run_episode,
 )
@@ -104,32 +100,19 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def available(kind: str) -> str | None:
-    """None when the shield kind can be built here, else why not."""
-    try:
-        make_shielded(TestbedEnv(), kind)
-    except ShieldUnavailable as e:
-        return str(e)
-    return None
-
-
-def run_all(args: argparse.Namespace) -> tuple[list[dict[str, Any]], list[str]]:
-    """One row per (shield, action set, rate, scenario); the shields that are missing are skipped."""
-    rows, skipped = [], []
+def run_all(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """One row per (shield, action set, rate, scenario)."""
+    rows = []
     cases = [(a, dt, s) for a in args.actions for dt in args.dts for s in args.scenario_list]
     avoidable = {(a, dt, s.name): reference_avoidable(s, a, dt) for a, dt, s in cases}
     for kind in args.shields:
-        why = available(kind)
-        if why is not None:
-            skipped.append(why)
-            continue
         for a, dt, s in cases:
             row = run_episode(s, a, dt, kind).to_row(traces=args.traces)
             row["avoidable"] = avoidable[(a, dt, s.name)]
             if not math.isfinite(row["min_gap"]):
                 row["min_gap"] = None
             rows.append(row)
-    return rows, skipped
+    return rows
 
 
 def _fmt(v: float | None, spec: str = ".1f") -> str:
@@ -177,9 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"battery.py: {e}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    rows, skipped = run_all(args)
-    for msg in skipped:
-        print(f"skipped: {msg}")
+    rows = run_all(args)
     groups = [g.value for g in Group if any(r["group"] == g.value for r in rows)]
     print(f"# Shield battery ({len(rows)} episodes, {time.perf_counter() - t0:.1f} s)\n")
     for g in groups:
@@ -190,7 +171,6 @@ def main(argv: list[str] | None = None) -> int:
             "actions": args.actions,
             "dts": args.dts,
             "scenarios": [s.name for s in args.scenario_list],
-            "skipped": skipped,
         }
         write_json(args.json, {"settings": settings, "rows": rows})
         print(f"wrote {args.json}")
