@@ -37,9 +37,7 @@ import os
 import sys
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
-from multiprocessing import get_context
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +54,7 @@ from .runs import (
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_MODELS = ROOT / "models"
+DEFAULT_UNIT_SIZE = 4  # episodes per work unit: small enough to balance, large enough to be cheap
 
 
 @dataclass(frozen=True)
@@ -70,6 +69,8 @@ class Condition:
         extended_speeds: Braking authority without CRI (the ablation).
         observation: Append the CRI features to the policy's observation.
         families: Families it applies to (None: all).
+        shield_config: The condition's own shield config (a path from the repository root),
+            instead of the run's; ``--tuned-config`` replaces it for ``cri_tuned``.
     """
 
     name: str
@@ -79,8 +80,10 @@ class Condition:
     extended_speeds: bool = False
     observation: bool = False
     families: tuple[str, ...] | None = None
+    shield_config: str | None = None
 
 
+TUNED_CONFIG = "results/tune/chosen.yaml"  # written by ``cri-shield tune`` (its chosen point)
 CONDITIONS = {
     c.name: c
     for c in (
@@ -90,6 +93,7 @@ CONDITIONS = {
         Condition("cri_conflict", shield="cri", ttc_mode="conflict"),
         Condition("rule", shield="rule"),
         Condition("floor", shield="floor"),
+        Condition("cri_tuned", shield="cri", ttc_mode="paper", shield_config=TUNED_CONFIG),
         Condition("authority", extended_speeds=True),
         Condition("trained_obs", policy="ppo_observation_highway", observation=True,
                   families=("highway",)),
@@ -238,46 +242,68 @@ def _append_json_line(path: Path, data: dict) -> None:
         os.fsync(f.fileno())
 
 
-def _worker(task: dict) -> int:
-    """Run one (family, visibility) cell: every pending (scenario, condition) of it."""
+_POLICIES: dict[tuple[str, str], Any] = {}  # in a worker: (model name, hash) -> loaded policy
+
+
+def _policy(models: Path, family: str, cond: Condition, shared: Any):
+    """The condition's policy for the family: from the shared weights, or read from ``models``."""
+    import io as _io
+
+    from agents.train import load_policy
+
+    pdir = _policy_dir(models, family, cond)
+    weights = (shared or {}).get("models", {}).get(pdir.name) if isinstance(shared, dict) else None
+    key = (pdir.name, weights[0] if weights else str(pdir))
+    if key not in _POLICIES:
+        _POLICIES[key] = load_policy(_io.BytesIO(weights[1]) if weights else pdir)
+    return _POLICIES[key]
+
+
+def _error_row(scn_d: dict, cond_name: str, error: str) -> dict:
+    return {"scenario_id": f"{scn_d['family']}/{scn_d['visibility']}/{scn_d['seed']}", **scn_d,
+            "condition": cond_name, "status": "error", "error": error[:300]}  # fmt: skip
+
+
+def run_unit(unit: dict, shared: Any = None) -> dict[str, list[dict]]:
+    """Run one work unit (a few episodes of one cell) in a worker; returns its rows and traces.
+
+    Writes nothing: the driver (:func:`run_plans`) is the only writer of rows. Before each
+    episode highway-env's vehicle class constants are restored (:mod:`envs.isolation`), so a
+    row does not depend on what the worker process ran before. ``shared``: ``{"models": {name:
+    (hash, policy.pth bytes)}}`` (the weights travel with the work, so no worker needs the
+    models folder), or None (read from ``unit["models"]``). A failing episode is a row with
+    ``status = error``.
+    """
     import warnings
 
     warnings.filterwarnings("ignore")
     import torch
 
     torch.set_num_threads(1)
-    from agents.train import load_policy
+    from envs.isolation import restore_vehicle_classes
     from envs.suite import Scenario
     from shield.config import load_shield_config
 
-    run_dir = Path(task["run_dir"])
-    part = run_dir / "parts" / f"{task['family']}_{task['visibility']}.csv"
-    traces = run_dir / "traces" / f"{task['family']}_{task['visibility']}.jsonl"
-    # the parsed config the run's settings were hashed from (a path: loaded here)
-    shield_cfg = task["shield_config"]
+    shield_cfg = unit["shield_config"]
     if isinstance(shield_cfg, str | Path):
         shield_cfg = load_shield_config(shield_cfg)
-    policies: dict[str, Any] = {}
-    n = 0
-    for scn_d, cond_name in task["jobs"]:
+    own = unit.get("condition_configs") or {}
+    rows, traces = [], []
+    for scn_d, cond_name in unit["jobs"]:
         scn = Scenario(**scn_d)
         cond = CONDITIONS[cond_name]
         try:
-            pdir = _policy_dir(Path(task["models"]), scn.family, cond)
-            if str(pdir) not in policies:
-                policies[str(pdir)] = load_policy(pdir)
-            row, tr = run_episode(scn, cond, policies[str(pdir)], shield_cfg,
+            restore_vehicle_classes()
+            policy = _policy(Path(unit["models"]), scn.family, cond, shared)
+            row, tr = run_episode(scn, cond, policy, own.get(cond_name, shield_cfg),
                                   trace=cond.name in TRACE_CONDITIONS)  # fmt: skip
             if tr is not None:
-                _append_json_line(traces, tr)
+                traces.append(tr)
         except Exception as exc:  # noqa: BLE001 - recorded, the run goes on
-            row = {"scenario_id": scn.id, "family": scn.family, "visibility": scn.visibility,
-                   "seed": scn.seed, "condition": cond.name, "status": "error",
-                   "error": f"{type(exc).__name__}: {exc}"[:300]}  # fmt: skip
+            row = _error_row(scn_d, cond.name, f"{type(exc).__name__}: {exc}")
             traceback.print_exc(file=sys.stderr)
-        _append_row(part, row)
-        n += 1
-    return n
+        rows.append(row)
+    return {"rows": rows, "traces": traces}
 
 
 def read_rows(run_dir: str | Path) -> list[dict]:
@@ -323,6 +349,13 @@ class RunPlan:
     retry: int
     pending: int
 
+    def units(self, size: int = DEFAULT_UNIT_SIZE) -> list[dict]:
+        """The pending episodes as work units of at most ``size`` episodes, cell by cell."""
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise ValueError(f"--unit-size must be an integer >= 1, got {size!r}")
+        return [{**t, "jobs": t["jobs"][i : i + size]} for t in self.tasks
+                for i in range(0, len(t["jobs"]), size)]  # fmt: skip
+
     def describe(self) -> str:
         """One line on what the run will do."""
         if self.action == "resume":
@@ -359,6 +392,31 @@ def _used_models(models: Path, scenarios: list, conditions: list[str]) -> dict[s
     return out
 
 
+def _condition_configs(conditions: list[str], tuned_config: str | Path | None) -> dict[str, tuple]:
+    """``{condition: (path, parsed config)}`` of the conditions with a shield config of their own."""
+    from shield.config import load_shield_config
+
+    out = {}
+    for c in dict.fromkeys(conditions):
+        own = CONDITIONS[c].shield_config
+        if own is None:
+            continue
+        path = Path(tuned_config) if tuned_config else ROOT / own
+        if not path.is_file():
+            raise ValueError(f"condition {c}: no shield config at {path} (make one with cri-shield tune, "
+                             "or give --tuned-config)")  # fmt: skip
+        out[c] = (path, load_shield_config(path))
+    return out
+
+
+def _condition_hash(name: str, own: dict[str, tuple]) -> str:
+    """A condition's definition; with a config of its own, that config's values too."""
+    cond = CONDITIONS[name]
+    if name not in own:
+        return config_hash(cond)
+    return config_hash({**asdict(cond), "shield_config": config_hash(own[name][1])})
+
+
 def plan_run(
     run_dir: str | Path,
     scenarios: list,
@@ -366,10 +424,14 @@ def plan_run(
     *,
     models: str | Path | None = None,
     shield_config: str | Path | None = None,
+    tuned_config: str | Path | None = None,
     suite: dict[str, Any] | None = None,
     new: bool = False,
 ) -> RunPlan:
     """Validate every input and the run folder, and list what is to run; writes nothing.
+
+    ``tuned_config`` replaces the shield config of the conditions that bring their own
+    (``cri_tuned``: by default ``results/tune/chosen.yaml``).
 
     Raises:
         ValueError: An unknown condition, a shield config that does not load (ConfigError), a
@@ -386,12 +448,14 @@ def plan_run(
     cfg = load_shield_config(shield_config)
     if not models.is_dir():
         raise ValueError(f"models folder {models}: no such directory")
+    own = _condition_configs(conditions, tuned_config)
     settings = RunSettings(
         scenarios=scenarios_hash(scenarios), n_scenarios=len(scenarios),
         conditions=tuple(sorted(set(conditions))), shield_config=config_hash(cfg),
         models=_used_models(models, scenarios, conditions), suite=suite,
-        condition_defs={c: config_hash(CONDITIONS[c]) for c in sorted(set(conditions))},
-        info={"shield_config_path": str(shield_config), "models_dir": str(models)},
+        condition_defs={c: _condition_hash(c, own) for c in sorted(set(conditions))},
+        info={"shield_config_path": str(shield_config), "models_dir": str(models),
+              **{f"{c}_shield_config_path": str(p) for c, (p, _) in own.items()}},
     )  # fmt: skip
     run = Path(run_dir)
     action = check_folder(run, settings, new=new)
@@ -413,30 +477,36 @@ def plan_run(
             )
     tasks = tuple(
         {"family": f, "visibility": v, "jobs": jobs_, "run_dir": str(run), "models": str(models),
-         "shield_config": cfg}
+         "shield_config": cfg, "condition_configs": {c: c_cfg for c, (_, c_cfg) in own.items()}}
         for (f, v), jobs_ in sorted(cells.items())
     )  # fmt: skip
     pending = sum(len(t["jobs"]) for t in tasks)
     return RunPlan(run, settings, action, tasks, done, retry, pending)
 
 
-def _run_cell(task: dict, worker: Any = None) -> Any:
-    """Run ``worker(task)`` (default :func:`_worker`) in a fresh spawned process of its own.
+def _shared_weights(plans: list[RunPlan]) -> dict:
+    """``{"models": {name: (hash, policy.pth bytes)}}`` of every policy the plans use.
 
-    A one-worker pool per cell gives each cell a new process on every supported Python
-    (``ProcessPoolExecutor(max_tasks_per_child=1)`` would need 3.11); :func:`run_plan` runs
-    ``jobs`` of them at a time from threads. A crashed process raises ``BrokenProcessPool``.
+    One object per set of policies (kept), so that a warm local pool is reused by the next run.
     """
-    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as ex:
-        return ex.submit(worker or _worker, task).result()
+    wanted = {}
+    for p in plans:
+        models = Path(p.tasks[0]["models"]) if p.tasks else None
+        for name, digest in p.settings.models.items():
+            if models is not None:
+                wanted[name] = (digest, models / name / "policy.pth")
+    key = tuple(sorted((n, d) for n, (d, _) in wanted.items()))
+    if key not in _SHARED_CACHE:
+        _SHARED_CACHE.clear()
+        _SHARED_CACHE[key] = {"models": {n: (d, f.read_bytes()) for n, (d, f) in wanted.items()}}
+    return _SHARED_CACHE[key]
 
 
-def run_plan(plan: RunPlan, *, jobs: int = 2, progress: bool = True, argv: list[str] | None = None) -> Path:
-    """Start a planned run: claim the folder, record it, run every pending episode, merge.
+_SHARED_CACHE: dict[tuple, dict] = {}
 
-    Each (family, visibility) cell runs in its own fresh process (highway-env's intersection
-    changes class attributes for the whole process); ``jobs`` cells at a time.
-    """
+
+def _start(plan: RunPlan, argv: list[str] | None) -> None:
+    """Claim the run folder (move an old one aside with --new) and record its settings."""
     run = plan.run
     if plan.action == "replace":
         print(f"# moved the old run folder to {move_aside(run)}")
@@ -446,27 +516,61 @@ def run_plan(plan: RunPlan, *, jobs: int = 2, progress: bool = True, argv: list[
     if argv is not None:
         write_run_info(run, argv, scenarios=plan.settings.n_scenarios,
                        conditions=list(plan.settings.conditions), suite=plan.settings.suite)  # fmt: skip
-    if plan.pending:
-        bar = None
-        if progress:
-            from tqdm import tqdm
 
-            bar = tqdm(total=plan.pending, desc="episodes", unit="ep")
-        with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-            futures = {pool.submit(_run_cell, t): t for t in plan.tasks}
-            for fut in as_completed(futures):
-                t = futures[fut]
-                try:
-                    n = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a dead worker: its rows so far are kept
-                    print(f"worker {t['family']}/{t['visibility']} failed: {exc}", file=sys.stderr)
-                    n = len(t["jobs"])
-                if bar is not None:
-                    bar.update(n)
+
+def _write_unit(unit: dict, rows: list[dict], traces: list[dict]) -> None:
+    """The driver's write of one finished unit: its traces, then its rows (each synced)."""
+    run, cell = Path(unit["run_dir"]), f"{unit['family']}_{unit['visibility']}"
+    for tr in traces:
+        _append_json_line(run / "traces" / f"{cell}.jsonl", tr)
+    for row in rows:
+        _append_row(run / "parts" / f"{cell}.csv", row)
+
+
+def run_plans(plans: list[RunPlan], backend: Any, *, progress: bool = True,
+              unit_size: int = DEFAULT_UNIT_SIZE, argv: list[str] | None = None) -> list[Path]:  # fmt: skip
+    """Start planned runs on a backend (:mod:`agents.backends`): every pending episode, then merge.
+
+    The episodes of all the plans go out together as work units of ``unit_size`` episodes; this
+    process (the driver) is the only writer of rows, appending each finished unit's rows to its
+    run folder's part file (flushed and synced). A unit the backend could not run is recorded as
+    ``status = error`` rows (a resumed run retries them).
+    """
+    units = [u for p in plans for u in p.units(unit_size)]
+    for p in plans:
+        _start(p, argv)
+    bar = None
+    if progress and units:
+        from tqdm import tqdm
+
+        bar = tqdm(total=sum(len(u["jobs"]) for u in units), desc="episodes", unit="ep")
+    for out in backend.run(run_unit, units, _shared_weights(plans)):
+        unit = units[out.index]
+        if out.error is not None:
+            print(f"work unit {unit['family']}/{unit['visibility']} failed: {out.error}", file=sys.stderr)
+            rows, traces = [_error_row(j[0], j[1], out.error) for j in unit["jobs"]], []
+        else:
+            rows, traces = out.result["rows"], out.result["traces"]
+        _write_unit(unit, rows, traces)
         if bar is not None:
-            bar.close()
-    merge_rows(run)
-    return run
+            bar.update(len(unit["jobs"]))
+    if bar is not None:
+        bar.close()
+    return [merge_rows(p.run).parent for p in plans]
+
+
+def run_plan(plan: RunPlan, *, jobs: int = 2, backend: Any = None, progress: bool = True,
+             unit_size: int = DEFAULT_UNIT_SIZE, argv: list[str] | None = None) -> Path:  # fmt: skip
+    """Start one planned run (:func:`run_plans`); without ``backend``, a local pool of ``jobs``."""
+    from .backends import LocalBackend
+
+    own = backend is None
+    backend = LocalBackend(jobs) if own else backend
+    try:
+        return run_plans([plan], backend, progress=progress, unit_size=unit_size, argv=argv)[0]
+    finally:
+        if own:
+            backend.close()
 
 
 def evaluate(
@@ -476,7 +580,9 @@ def evaluate(
     *,
     models: str | Path | None = None,
     shield_config: str | Path | None = None,
+    tuned_config: str | Path | None = None,
     jobs: int = 2,
+    backend: Any = None,
     progress: bool = True,
     suite: dict[str, Any] | None = None,
     new: bool = False,
@@ -487,8 +593,8 @@ def evaluate(
     :func:`plan_run` (validation, settings check) then :func:`run_plan`; see them.
     """
     plan = plan_run(run_dir, scenarios, conditions, models=models, shield_config=shield_config,
-                    suite=suite, new=new)  # fmt: skip
-    return run_plan(plan, jobs=jobs, progress=progress, argv=argv)
+                    tuned_config=tuned_config, suite=suite, new=new)  # fmt: skip
+    return run_plan(plan, jobs=jobs, backend=backend, progress=progress, argv=argv)
 
 
 def merge_rows(run_dir: str | Path) -> Path:

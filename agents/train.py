@@ -18,7 +18,7 @@ import math
 import subprocess
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from agents.fsutil import atomic_path, atomic_write_text
 from envs.factory import VARIANTS, StackSpec
@@ -187,10 +187,15 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
     return out
 
 
-def load_policy(model_dir: str | Path):
-    """Load shipped policy weights (``policy.pth``) as an SB3 ActorCriticPolicy on the CPU."""
+def load_policy(model_dir: str | Path | BinaryIO):
+    """Load policy weights (a model folder, its ``policy.pth``, or that file's bytes as a stream).
+
+    Returns an SB3 ActorCriticPolicy on the CPU.
+    """
     from stable_baselines3.common.policies import ActorCriticPolicy
 
+    if hasattr(model_dir, "read"):  # the bytes of a policy.pth (sent to a worker)
+        return ActorCriticPolicy.load(model_dir, device="cpu")
     path = Path(model_dir)
     path = path / "policy.pth" if path.is_dir() else path
     if not path.exists():

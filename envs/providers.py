@@ -13,6 +13,7 @@ rear-left, 0 ahead and 4 behind.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -172,6 +173,17 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
     )
 
 
+_NEXT_ID = itertools.count(1)
+
+
+def _track_id(obj: Any) -> int:
+    """The road user's tracking id: a number given the first time it is seen, kept on it."""
+    tid = obj.__dict__.get("_cri_track_id")
+    if tid is None:
+        tid = obj._cri_track_id = next(_NEXT_ID)
+    return tid
+
+
 def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     """Objects of the road users within ``reach_m`` of ``centre`` (all of them for None)."""
     if not others:
@@ -194,7 +206,8 @@ def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     heading, speed = rest[:, 0], rest[:, 1]
     # highway-env's Vehicle.velocity is speed * (cos h, sin h) (no slip); computed here at once
     vx, vy = speed * np.cos(heading), speed * np.sin(heading)
-    # ids: stable per road user while it exists (a perceived copy carries its original's),
-    # so that the shield can follow objects from one control tick to the next
-    ids = tuple([id(getattr(o, "_real", o)) for o in others])
+    # ids: one per road user, never reused (a perceived copy carries its original's), so that
+    # the shield follows objects from one control tick to the next; not id(), which a new
+    # vehicle may inherit from a removed one depending on what the process ran before
+    ids = tuple([_track_id(getattr(o, "_real", o)) for o in others])
     return Objects(pos[:, 0], pos[:, 1], heading, vx, vy, rest[:, 2], rest[:, 3], ids)

@@ -8,7 +8,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from helpers import one_error_line, run_cli
+from helpers import one_error_line, run_cli, run_python
 
 from agents.metrics import episode_metrics, jerk_stats, path_length, score_penalty
 from agents.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
@@ -454,22 +454,22 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
 
 
 def test_failing_episode_is_recorded(tmp_path):
-    from agents.evaluate import _worker
+    from agents.evaluate import run_unit
 
-    run = tmp_path / "eval"
-    (run / "parts").mkdir(parents=True)
-    (run / "traces").mkdir()
-    task = {
+    unit = {
         "family": "highway",
         "visibility": "good",
-        "run_dir": str(run),
+        "run_dir": str(tmp_path / "eval"),
         "models": str(tmp_path / "no_models"),
         "shield_config": str(ROOT / "configs/shield.yaml"),
         "jobs": [({"family": "highway", "visibility": "good", "seed": 0}, "baseline")],
     }
-    assert _worker(task) == 1
-    rows = list(csv.DictReader(open(run / "parts" / "highway_good.csv")))
-    assert rows[0]["status"] == "error" and "no policy weights" in rows[0]["error"]
+    out = run_unit(unit)
+    assert out["traces"] == [] and len(out["rows"]) == 1
+    row = out["rows"][0]
+    assert row["status"] == "error" and "no policy weights" in row["error"]
+    assert row["scenario_id"] == "highway/good/0" and row["condition"] == "baseline"
+    assert not (tmp_path / "eval").exists()  # a unit writes nothing: the driver does
 
 
 def test_evaluate_rejects_unknown_condition(tmp_path):
@@ -488,14 +488,41 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
     assert r.returncode == 2 and "variant" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_each_cell_runs_in_a_fresh_process():
-    # no max_tasks_per_child (Python 3.11+): one spawned process per cell on 3.10 as well
-    import os
+def test_vehicle_class_constants_are_restored_between_episodes():
+    # intersection-v0 writes IDMVehicle class attributes for the whole process
+    import gymnasium as gym
+    from highway_env.vehicle.behavior import IDMVehicle
 
-    from helpers import pid_of
+    from envs.isolation import restore_vehicle_classes
 
-    from agents.evaluate import _run_cell
+    restore_vehicle_classes()
+    before = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
+    env = gym.make("intersection-v0")
+    env.reset(seed=0)
+    env.close()
+    assert (IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MIN) != before[::2]
+    IDMVehicle.NEW_CONSTANT = 1
+    assert restore_vehicle_classes() >= 3
+    after = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
+    assert after == before and not hasattr(IDMVehicle, "NEW_CONSTANT")
+    assert restore_vehicle_classes() == 0
 
-    (p1, t1), (p2, t2) = _run_cell({"cell": 1}, pid_of), _run_cell({"cell": 2}, pid_of)
-    assert (t1, t2) == ({"cell": 1}, {"cell": 2})
-    assert len({p1, p2, os.getpid()}) == 3
+
+def test_an_episode_row_does_not_depend_on_what_the_worker_ran_before(tmp_path):
+    # a highway episode after an intersection episode in the same process == alone in a new one
+    from agents.evaluate import run_unit
+
+    def unit(jobs):
+        return {"family": "highway", "visibility": "good", "run_dir": str(tmp_path),
+                "models": str(ROOT / "models"), "shield_config": str(ROOT / "configs/shield.yaml"),
+                "jobs": jobs}  # fmt: skip
+
+    hw = ({"family": "highway", "visibility": "good", "seed": 3}, "cri_paper")
+    it = ({"family": "intersection", "visibility": "good", "seed": 3}, "baseline")
+    after = run_unit(unit([it, hw]))["rows"][1]
+    r = run_python("-c", "import json, sys; from agents.evaluate import run_unit; "
+                   f"print(json.dumps(run_unit({unit([hw])!r})['rows'][0]))")  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    alone = json.loads(r.stdout.strip().splitlines()[-1])
+    keep = [k for k in alone if k != "wall_s"]
+    assert {k: after[k] for k in keep} == {k: alone[k] for k in keep}

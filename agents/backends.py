@@ -1,0 +1,251 @@
+"""Where work units run: a local pool of processes (the default) or a Ray cluster.
+
+A *work unit* is a small picklable piece of work (a few episodes, one training run, ...) run by a
+module-level function ``fn(unit, shared)``; ``shared`` is data every unit needs (the policy
+weights of a study, say), sent to each worker once. A backend runs the units and yields one
+:class:`UnitOutcome` per unit *as it finishes*, in completion order; the caller (the driver) is
+the only one that writes results anywhere, so resuming, fingerprints and reports do not depend
+on the backend.
+
+==========  ===================================================================================
+``local``   ``workers`` spawned processes on this machine (``concurrent.futures``); a process
+            that dies breaks the pool: a fresh pool reruns the units that were not finished
+            (each unit at most ``1 + retries`` times), then the failure is the unit's outcome
+``ray``     Ray tasks (``num_cpus=1`` each), on a local Ray started with ``num_cpus=workers``
+            or on the cluster at ``address`` (``ray start --head`` prints it); Ray reruns a
+            task whose worker died (``max_retries=retries``). ``pip install -e ".[ray]"``
+==========  ===================================================================================
+
+A unit function must not depend on which units ran before it in the same process: both
+backends reuse their worker processes (see :mod:`envs.isolation` for the one piece of
+process-wide state highway-env leaves behind, which the study's unit function restores).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from multiprocessing import get_context
+from typing import Any, Protocol
+
+from shield.contracts import StrEnum
+
+UnitFn = Callable[[Any, Any], Any]
+
+
+class BackendKind(StrEnum):
+    """The engines a study, a training sweep or a tuning run can use."""
+
+    LOCAL = "local"
+    RAY = "ray"
+
+
+@dataclass(frozen=True)
+class UnitOutcome:
+    """What became of one work unit.
+
+    Attributes:
+        index: The unit's position in the list given to :meth:`Backend.run`.
+        result: What the unit function returned (None when it failed).
+        error: None, or one line on why the unit failed in the backend (its process died, the
+            function raised): the caller records it for the unit's items and a resumed run
+            retries them.
+    """
+
+    index: int
+    result: Any = None
+    error: str | None = None
+
+
+class Backend(Protocol):
+    """Runs work units; see the module docstring."""
+
+    kind: BackendKind
+    workers: int
+
+    def run(self, fn: UnitFn, units: Sequence[Any], shared: Any = None) -> Iterator[UnitOutcome]:
+        """Run ``fn(unit, shared)`` for every unit; yield the outcomes as they finish."""
+        ...
+
+    def close(self) -> None:
+        """Release the workers (a Ray started by this backend is shut down)."""
+        ...
+
+
+def _error_line(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
+
+
+# ---- local pool --------------------------------------------------------------------------------
+
+_SHARED: Any = None  # in a local worker process: what the pool's initializer was given
+
+
+def _init_worker(shared: Any) -> None:
+    global _SHARED
+    _SHARED = shared
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def _call_local(fn: UnitFn, unit: Any) -> Any:
+    return fn(unit, _SHARED)
+
+
+class LocalBackend:
+    """``workers`` spawned processes on this machine, kept (warm) from unit to unit and run to run."""
+
+    kind = BackendKind.LOCAL
+
+    def __init__(self, workers: int = 2, retries: int = 1) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers (--jobs) must be an integer >= 1, got {workers!r}")
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+        self.workers, self.retries = workers, retries
+        self._pool: ProcessPoolExecutor | None = None
+        self._shared: Any = None
+
+    def _pool_for(self, shared: Any) -> ProcessPoolExecutor:
+        if self._pool is not None and self._shared is not shared:
+            self.close()  # other shared data: new workers get it from their initializer
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=get_context("spawn"),
+                initializer=_init_worker, initargs=(shared,),
+            )  # fmt: skip
+            self._shared = shared
+        return self._pool
+
+    def run(self, fn: UnitFn, units: Sequence[Any], shared: Any = None) -> Iterator[UnitOutcome]:
+        """See :class:`Backend`; a broken pool is replaced and its unfinished units rerun."""
+        pending = dict(enumerate(units))
+        tries = dict.fromkeys(pending, 0)
+        while pending:
+            pool = self._pool_for(shared)
+            futures = {pool.submit(_call_local, fn, u): i for i, u in pending.items()}
+            for fut in as_completed(futures):
+                i = futures[fut]
+                try:
+                    result = fut.result()
+                except BrokenProcessPool as exc:  # a worker died: rerun in a fresh pool
+                    tries[i] += 1
+                    if tries[i] <= self.retries:
+                        continue
+                    del pending[i]
+                    yield UnitOutcome(i, error=f"worker process died ({_error_line(exc)})")
+                    continue
+                except Exception as exc:  # noqa: BLE001 - the unit's failure, reported
+                    del pending[i]
+                    yield UnitOutcome(i, error=_error_line(exc))
+                    continue
+                del pending[i]
+                yield UnitOutcome(i, result=result)
+            if pending:  # the pool broke: drop it, the next round starts a fresh one
+                self.close()
+
+    def close(self) -> None:
+        """Shut the worker processes down (the next :meth:`run` starts new ones)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+# ---- Ray ---------------------------------------------------------------------------------------
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ValueError('--backend ray: Ray is not installed (pip install -e ".[ray]")') from None
+    return ray
+
+
+def _call_ray(fn: UnitFn, unit: Any, shared: Any) -> Any:
+    return fn(unit, shared)
+
+
+class RayBackend:
+    """Ray tasks, one CPU each, on a local Ray or on the cluster at ``address``."""
+
+    kind = BackendKind.RAY
+
+    def __init__(self, workers: int | None = 2, address: str | None = None, retries: int = 1) -> None:
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+            raise ValueError(f"workers (--jobs) must be an integer >= 1, got {workers!r}")
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+        ray = _import_ray()
+        self._ray, self.retries, self._owned = ray, retries, False
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": "ERROR"}
+            try:
+                if address:
+                    ray.init(address=address, **kwargs)
+                else:  # a local Ray of exactly ``workers`` CPUs and a small object store
+                    ray.init(num_cpus=workers or 2, object_store_memory=200 * 1024**2, **kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                where = f"--address {address}" if address else "--backend ray"
+                raise ValueError(f"{where}: cannot start or reach Ray ({_error_line(exc)})") from None
+            self._owned = True
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = min(workers, cpus) if (workers and not address) else cpus
+        self.address = address
+
+    def run(self, fn: UnitFn, units: Sequence[Any], shared: Any = None) -> Iterator[UnitOutcome]:
+        """See :class:`Backend`; ``shared`` goes to Ray's object store once."""
+        ray = self._ray
+        task = ray.remote(num_cpus=1, max_retries=self.retries)(_call_ray)
+        shared_ref = ray.put(shared)
+        refs = {task.remote(fn, u, shared_ref): i for i, u in enumerate(units)}
+        while refs:
+            done, _ = ray.wait(list(refs), num_returns=1)
+            for ref in done:
+                i = refs.pop(ref)
+                try:
+                    yield UnitOutcome(i, result=ray.get(ref))
+                except Exception as exc:  # noqa: BLE001 - RayTaskError, WorkerCrashedError, ...
+                    cause = getattr(exc, "cause", None) or exc
+                    yield UnitOutcome(i, error=_error_line(cause))
+
+    def close(self) -> None:
+        """Shut down the Ray this backend started (a cluster it joined is left running)."""
+        if self._owned and self._ray.is_initialized():
+            self._ray.shutdown()
+            self._owned = False
+
+
+def make_backend(kind: str | BackendKind = BackendKind.LOCAL, workers: int = 2,
+                 address: str | None = None) -> LocalBackend | RayBackend:  # fmt: skip
+    """The backend of a command line: ``kind`` ``local`` or ``ray`` (``address``: a Ray cluster).
+
+    Raises:
+        ValueError: An unknown kind, ``address`` without Ray, Ray not installed or unreachable.
+    """
+    try:
+        kind = BackendKind(kind)
+    except ValueError:
+        raise ValueError(f"--backend must be one of {', '.join(BackendKind)}, got {kind!r}") from None
+    if kind is BackendKind.LOCAL:
+        if address:
+            raise ValueError(f"--address {address}: only with --backend ray")
+        return LocalBackend(workers)
+    return RayBackend(workers, address=address)
+
+
+def noop_unit(unit: Any, shared: Any) -> Any:
+    """A unit that does nothing (what a backend's own overhead per unit is measured with)."""
+    return unit
+
+
+def overhead_per_unit(backend: Backend, n: int = 200) -> float:
+    """Mean wall time per no-op unit [s] (the backend's own cost of one unit), after a warm-up."""
+    list(backend.run(noop_unit, list(range(backend.workers))))  # start the workers first
+    t0 = time.perf_counter()
+    for _ in backend.run(noop_unit, list(range(n))):
+        pass
+    return (time.perf_counter() - t0) / n
