@@ -174,19 +174,26 @@ def test_train_all_without_the_venv_fails_loudly(tmp_path):
     assert not (fake / "runs").exists() and not (fake / "models").exists()
 
 
-def test_train_all_dry_run_lists_every_config():
+def test_train_all_dry_run_is_one_sweep_of_every_config():
     r = run(["bash", "scripts/train_all.sh", "--dry-run"], timeout=60)
     assert r.returncode == 0, r.stderr
-    configs = sorted(p.name for p in (ROOT / "configs").glob("train_*.yaml"))
-    lines = sorted(r.stdout.strip().splitlines())
-    assert len(lines) == len(configs) >= 8
-    assert all(ln.startswith(".venv/bin/cri-shield train configs/train_") for ln in lines)
-    assert sorted(ln.split()[2].split("/")[1] for ln in lines) == configs
+    configs = sorted(f"configs/{p.name}" for p in (ROOT / "configs").glob("train_*.yaml"))
+    (line,) = r.stdout.strip().splitlines()
+    words = line.split()
+    assert words[:2] == [".venv/bin/cri-shield", "train"] and len(configs) >= 8
+    assert sorted(w for w in words if w.startswith("configs/")) == configs
+    assert "--jobs 2" in line and "--models-dir models" in line and "--no-progress" in line
 
 
-def test_train_all_reports_a_failed_training(tmp_path):
+def test_train_all_runs_the_sweep_and_passes_its_exit_status(tmp_path):
     fake = _repo_copy(tmp_path)
-    r = _train_all(fake, CLI="false")  # every training "fails"
-    assert r.returncode == 1
+    cli = tmp_path / "fake-cli"  # records its arguments, reports one failed run, exits 1
+    cli.write_text('#!/usr/bin/env bash\necho "$@" > "$0.args"\n'
+                   'echo "failed ppo_x seed 0: boom" >&2\nexit 1\n')  # fmt: skip
+    cli.chmod(0o755)
+    r = _train_all(fake, CLI=str(cli))
+    assert r.returncode == 1 and "failed ppo_x seed 0: boom" in r.stderr
+    args = (tmp_path / "fake-cli.args").read_text().split()
     n = len(list((fake / "configs").glob("train_*.yaml")))
-    assert r.stderr.count("failed ppo_") == n and not (fake / "models").exists()
+    assert args[0] == "train" and sum(a.startswith("configs/train_") for a in args) == n
+    assert args[-5:] == ["--jobs", "2", "--models-dir", "models", "--no-progress"]
