@@ -9,6 +9,8 @@ Subcommands:
     train CONFIG   Train PPO from a YAML config (resumes from the newest checkpoint).
     evaluate       The shielded-versus-unshielded study; resumes a run folder with the same
                    settings only, retries failed episodes.
+    tune           Optuna over the CRI's and the shield's parameters on the calibration split
+                   (multi-objective); writes the Pareto front and the chosen config.
     report RUN_DIR The Markdown report, statistics and figures of a run.
 
 Bad input anywhere is one line on stderr and exit status 2.
@@ -90,17 +92,29 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from agents.train import load_train_config, train
+    from agents.backends import make_backend
+    from agents.sweep import RunStatus, plan_sweep, run_sweep
 
-    cfg = load_train_config(args.config)
-    if args.steps is not None:
-        from dataclasses import replace
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be an integer >= 1, got {args.jobs}")
+    single = len(args.config) == 1 and args.seeds is None  # --out: the run folder itself
+    runs = plan_sweep(args.config, args.seeds, (None if single else args.out) or "runs/train",
+                      total_timesteps=args.steps, run_dir=args.out if single else None)  # fmt: skip
+    backend = make_backend(args.backend, min(args.jobs, len(runs)), args.address)
+    print(f"# {len(runs)} run(s) of {len(args.config)} config(s), {args.backend} backend, "
+          f"{backend.workers} worker(s)", flush=True)  # fmt: skip
 
-        cfg = replace(cfg, total_timesteps=args.steps)
-    out = args.out or f"runs/train/{cfg.name}"
-    path = train(cfg, out, progress=not args.no_progress)
-    print(f"policy and manifest in {path}")
-    return 0
+    def done(o) -> None:
+        print(o.line(), file=sys.stdout if o.status is RunStatus.OK else sys.stderr, flush=True)
+
+    try:
+        result = run_sweep(runs, backend, progress=not args.no_progress,
+                           models_dir=args.models_dir, on_done=done)  # fmt: skip
+    finally:
+        backend.close()
+    print(f"# {len(runs) - len(result.failed)} ok, {len(result.failed)} failed; "
+          f"sweep manifests: {', '.join(map(str, result.sweep_files))}")  # fmt: skip
+    return 1 if result.failed else 0
 
 
 def _split_list(text: str | None, what: str) -> list[str] | None:
@@ -115,6 +129,7 @@ def _split_list(text: str | None, what: str) -> list[str] | None:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import time as _time
 
+    from agents.backends import make_backend
     from agents.evaluate import CONDITIONS, plan_run, run_plan
     from agents.report import build, short_table, write_report
     from envs.suite import FAMILIES, LEVELS, SEEDS_PER_CELL, build_suite
@@ -127,17 +142,50 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     suite = {"split": args.split, "base_seed": args.base_seed, "seeds_per_cell": seeds,
              "families": list(fams), "levels": list(LEVELS)}  # fmt: skip
     # everything is validated (and the folder's settings checked) before anything is written
+    if args.unit_size < 1:
+        raise ValueError(f"--unit-size must be >= 1, got {args.unit_size}")
     plan = plan_run(run, scenarios, conds, models=args.models, shield_config=args.shield_config,
-                    suite=suite, new=args.new)  # fmt: skip
+                    tuned_config=args.tuned_config, suite=suite, new=args.new)  # fmt: skip
     kind = "full suite" if args.full else "quick subset (use --full for all 216 scenarios)"
-    print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {args.jobs} workers -> {run}")
+    where = f"Ray at {args.address}" if args.address else f"{args.jobs} workers ({args.backend})"
+    print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {where} -> {run}")
     print(plan.describe())
     t0 = _time.time()
-    run_plan(plan, jobs=args.jobs, progress=not args.no_progress,
-             argv=sys.argv[1:] if args.argv is None else args.argv)  # fmt: skip
+    backend = make_backend(args.backend, args.jobs, args.address)
+    try:
+        run_plan(plan, backend=backend, progress=not args.no_progress, unit_size=args.unit_size,
+                 argv=sys.argv[1:] if args.argv is None else args.argv)  # fmt: skip
+    finally:
+        backend.close()
     report = write_report(run)
     print(short_table(build(run)))
     print(f"# {_time.time() - t0:.0f} s; report: {report}")
+    return 0
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    import time as _time
+
+    from agents.backends import make_backend
+    from agents.tune import tune
+    from envs.suite import FAMILIES, LEVELS, build_suite
+
+    fams = tuple(_split_list(args.families, "families") or FAMILIES)
+    levels = tuple(_split_list(args.levels, "levels") or LEVELS)
+    scenarios = build_suite(args.base_seed, args.seeds_per_cell, fams, levels, split="calibration")
+    suite = {"split": "calibration", "base_seed": args.base_seed, "seeds_per_cell": args.seeds_per_cell,
+             "families": list(fams), "levels": list(levels)}  # fmt: skip
+    print(f"# {len(scenarios)} calibration scenarios a trial, {args.trials} trials -> {args.run_dir}")
+    t0 = _time.time()
+    backend = make_backend(args.backend, args.jobs, args.address)
+    try:
+        chosen = tune(args.run_dir, trials=args.trials, backend=backend, scenarios=scenarios, suite=suite,
+                      base_config=args.base_config, storage=args.storage, seed=args.seed,
+                      parallel=args.parallel, new=args.new, progress=not args.no_progress,
+                      choose=args.choose)  # fmt: skip
+    finally:
+        backend.close()
+    print(f"# {_time.time() - t0:.0f} s; front: {chosen.parent / 'pareto.md'}; chosen config: {chosen}")
     return 0
 
 
@@ -148,6 +196,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
     print(short_table(build(args.run_dir)))
     print(f"# report: {report}")
     return 0
+
+
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: a pool of worker processes (default); ray: Ray tasks "
+                   '(pip install -e ".[ray]")')  # fmt: skip
+    p.add_argument("--address", default=None,
+                   help="with --backend ray: a running Ray cluster (ray start --head prints it; "
+                   "'auto' finds a local one); default: start a local Ray of --jobs CPUs")  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -171,10 +228,25 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--seed", type=int, default=0, help="seed of the reset and the random actions")
     ro.set_defaults(func=_cmd_rollout)
 
-    t = sub.add_parser("train", help="train PPO from a YAML config (resumes if interrupted)")
-    t.add_argument("config", help="a configs/train_*.yaml file")
-    t.add_argument("--out", default=None, help="run directory (default runs/train/NAME)")
+    t = sub.add_parser(
+        "train",
+        help="train PPO from YAML configs, several seeds in parallel (resumes if interrupted)",
+        description="Every (config, seed) run gets its own folder and manifest.json, each config "
+        "a sweep.json; rerunning skips finished runs and resumes the others. Exit status 1 if "
+        "a run failed (after all ran).",
+    )
+    t.add_argument("config", nargs="+", help="configs/train_*.yaml files")
+    t.add_argument("--seeds", default=None,
+                   help="comma-separated seeds for every config, e.g. 0,1,2 (default: its own)")  # fmt: skip
+    t.add_argument("--out", default=None,
+                   help="run folder of one config without --seeds (default runs/train/NAME); "
+                   "else the root of the run folders (default runs/train)")  # fmt: skip
     t.add_argument("--steps", type=int, default=None, help="override total_timesteps")
+    t.add_argument("--jobs", type=int, default=2, help="runs trained at the same time (default 2)")
+    _backend_args(t)
+    t.add_argument("--models-dir", default=None,
+                   help="copy each ok run's policy.pth + manifest.json to DIR/NAME (DIR/NAME_sSEED "
+                   "with several seeds)")  # fmt: skip
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_train)
 
@@ -202,13 +274,43 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma-separated subset of: {','.join(FAMILIES)} (default all)")  # fmt: skip
     e.add_argument("--conditions", default=None,
                    help=f"comma-separated subset of: {','.join(CONDITIONS)} (default all)")  # fmt: skip
-    e.add_argument("--jobs", type=int, default=2, help="worker processes")
+    e.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    _backend_args(e)
+    e.add_argument("--unit-size", type=int, default=4,
+                   help="episodes per work unit sent to a worker (default 4)")  # fmt: skip
+    e.add_argument("--tuned-config", default=None,
+                   help="shield YAML of cri_tuned (default results/tune/chosen.yaml)")  # fmt: skip
     e.add_argument("--models", default=None, help="models folder (default: the shipped models/)")
     e.add_argument("--shield-config", default=None, help="shield YAML (default configs/shield.yaml)")
     e.add_argument("--new", action="store_true",
                    help="start afresh: move an existing run folder aside (RUN_DIR.old-<time>)")  # fmt: skip
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.set_defaults(func=_cmd_evaluate, argv=None)
+
+    tu = sub.add_parser(
+        "tune",
+        help="Optuna: tune the CRI and the shield on the calibration split (multi-objective)",
+        description="Multi-objective Optuna study (CpR down, CS up, MAJ down) of the CRI shield on the "
+        "calibration split; resumes from its storage; writes the Pareto front and chosen.yaml.",
+    )
+    tu.add_argument("--trials", type=int, required=True, help="complete trials the study should have")
+    tu.add_argument("--run-dir", default="runs/tune", help="study folder (default runs/tune)")
+    tu.add_argument("--seeds-per-cell", type=int, default=3, help="calibration seeds per cell (default 3)")
+    tu.add_argument("--base-seed", type=int, default=0, help="base seed of the suite (default 0)")
+    tu.add_argument("--families", default=None, help="comma-separated families (default all)")
+    tu.add_argument("--levels", default=None, help="comma-separated visibility levels (default all)")
+    tu.add_argument("--base-config", default=None, help="the hand-set config (default configs/shield.yaml)")
+    tu.add_argument("--storage", default=None,
+                    help="an Optuna storage URL (sqlite:///FILE); default RUN_DIR/study.journal")  # fmt: skip
+    tu.add_argument("--parallel", type=int, default=1, help="trials evaluated at once (default 1)")
+    tu.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
+    tu.add_argument("--choose", choices=("safety_first", "balanced"), default="safety_first",
+                    help="rule picking the chosen point of the front (default safety_first)")  # fmt: skip
+    tu.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    _backend_args(tu)
+    tu.add_argument("--new", action="store_true", help="move an existing study folder aside")
+    tu.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tu.set_defaults(func=_cmd_tune)
 
     rp = sub.add_parser("report", help="write the Markdown report of an evaluation run")
     rp.add_argument("run_dir", help="an evaluation run folder (with episodes.csv or parts/)")
