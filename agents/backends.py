@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -121,30 +122,48 @@ class LocalBackend:
         return self._pool
 
     def run(self, fn: UnitFn, units: Sequence[Any], shared: Any = None) -> Iterator[UnitOutcome]:
-        """See :class:`Backend`; a broken pool is replaced and its unfinished units rerun."""
-        pending = dict(enumerate(units))
-        tries = dict.fromkeys(pending, 0)
-        while pending:
+        """See :class:`Backend`. At most ``workers`` units are in flight at a time.
+
+        A worker that dies breaks the pool: it is replaced, and the units that were in flight
+        then run one at a time (the suspects), so that only a unit that kills its worker on its
+        own, ``1 + retries`` times, fails; the others go on in parallel.
+        """
+        todo = deque(range(len(units)))
+        suspects: deque[int] = deque()
+        tries = dict.fromkeys(todo, 0)
+        while todo or suspects:
+            alone = bool(suspects)
             pool = self._pool_for(shared)
-            futures = {pool.submit(_call_local, fn, u): i for i, u in pending.items()}
-            for fut in as_completed(futures):
-                i = futures[fut]
-                try:
-                    result = fut.result()
-                except BrokenProcessPool as exc:  # a worker died: rerun in a fresh pool
-                    tries[i] += 1
-                    if tries[i] <= self.retries:
+            inflight = {}
+            n = 1 if alone else min(self.workers, len(todo))
+            for i in [suspects.popleft()] if alone else [todo.popleft() for _ in range(n)]:
+                inflight[pool.submit(_call_local, fn, units[i])] = i
+            broken = False
+            while inflight:
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i = inflight.pop(fut)
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool as exc:  # a worker died
+                        broken = True
+                        if not alone:
+                            suspects.append(i)
+                            continue
+                        tries[i] += 1
+                        if tries[i] <= self.retries:
+                            suspects.appendleft(i)
+                        else:
+                            yield UnitOutcome(i, error=f"worker process died ({_error_line(exc)})")
                         continue
-                    del pending[i]
-                    yield UnitOutcome(i, error=f"worker process died ({_error_line(exc)})")
-                    continue
-                except Exception as exc:  # noqa: BLE001 - the unit's failure, reported
-                    del pending[i]
-                    yield UnitOutcome(i, error=_error_line(exc))
-                    continue
-                del pending[i]
-                yield UnitOutcome(i, result=result)
-            if pending:  # the pool broke: drop it, the next round starts a fresh one
+                    except Exception as exc:  # noqa: BLE001 - the unit's failure, reported
+                        yield UnitOutcome(i, error=_error_line(exc))
+                    else:
+                        yield UnitOutcome(i, result=result)
+                    if not (alone or broken) and todo:
+                        j = todo.popleft()
+                        inflight[pool.submit(_call_local, fn, units[j])] = j
+            if broken:  # drop the broken pool: the next round starts a fresh one
                 self.close()
 
     def close(self) -> None:

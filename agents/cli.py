@@ -157,6 +157,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
                  argv=sys.argv[1:] if args.argv is None else args.argv)  # fmt: skip
     finally:
         backend.close()
+    if "baseline" not in conds:  # the report compares with the baseline: rows only
+        print(f"# {_time.time() - t0:.0f} s; rows: {run}/episodes.csv (no report: it needs the baseline "
+              "condition in the run)")  # fmt: skip
+        return 0
     report = write_report(run)
     print(short_table(build(run)))
     print(f"# {_time.time() - t0:.0f} s; report: {report}")

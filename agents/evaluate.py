@@ -16,16 +16,21 @@ authority           the same policy with the shield's extra braking authority an
 trained_obs         PPO trained with CRIObservation (highway family only)
 trained_reward      PPO trained with CRIReward (highway family only)
 trained_shield      PPO trained with the CRI shield in the loop, evaluated shielded (highway)
+cri_tuned           the CRI shield with the tuned config (``cri-shield tune``'s chosen point,
+                    ``results/tune/chosen.yaml``; ``--tuned-config`` for another)
 ==================  ============================================================================
 
-Rows are appended to ``RUN_DIR/parts/<family>_<visibility>.csv`` as each episode finishes
-(flushed and synced), so an interrupted run resumes where it stopped and loses no finished
-episode; a failing episode is recorded with ``status = error``, the run goes on, and a resumed
-run retries it. A run folder resumes only with the same settings (``RUN_DIR/settings.json``,
-see :mod:`agents.runs`); every input is validated before anything is written. Each
-(family, visibility) cell runs in a fresh worker process (intersection-v0 changes IDMVehicle
-class attributes for the whole process). At the end the parts are merged into
-``RUN_DIR/episodes.csv``.
+The episodes go out as *work units* of a few episodes (``--unit-size``, default 4) to a backend
+(:mod:`agents.backends`: a local pool of reused worker processes, or Ray with ``--backend ray``);
+this process, the driver, is the only writer of rows: each finished unit's rows are appended to
+``RUN_DIR/parts/<family>_<visibility>.csv`` (flushed and synced), so an interrupted run resumes
+where it stopped and loses no finished episode; a failing episode is recorded with
+``status = error``, the run goes on, and a resumed run retries it. A run folder resumes only
+with the same settings (``RUN_DIR/settings.json``, see :mod:`agents.runs`); every input is
+validated before anything is written. Workers restore highway-env's vehicle class constants
+before every episode (:mod:`envs.isolation`: intersection-v0 changes them for the whole
+process), so a row is the same whatever ran before it in that worker, on either backend. At the
+end the parts are merged into ``RUN_DIR/episodes.csv``.
 """
 
 from __future__ import annotations
@@ -71,6 +76,9 @@ class Condition:
         families: Families it applies to (None: all).
         shield_config: The condition's own shield config (a path from the repository root),
             instead of the run's; ``--tuned-config`` replaces it for ``cri_tuned``.
+        replicate_of: The condition this one repeats with a policy trained with another seed
+            (reported together: :mod:`agents.seeds`).
+        train_seed: The training seed of the condition's policy.
     """
 
     name: str
@@ -81,6 +89,8 @@ class Condition:
     observation: bool = False
     families: tuple[str, ...] | None = None
     shield_config: str | None = None
+    replicate_of: str | None = None
+    train_seed: int = 0
 
 
 TUNED_CONFIG = "results/tune/chosen.yaml"  # written by ``cri-shield tune`` (its chosen point)

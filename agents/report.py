@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from . import compare
+from . import compare, seeds
 from .evaluate import CONDITIONS, read_rows
 from .figures import draw, panels, scopes
 from .fsutil import atomic_write_text
@@ -135,6 +135,7 @@ def build(run_dir: str | Path) -> dict[str, Any]:
         for title, fams, cs in scopes(data, CONDITIONS)
     ]  # fmt: skip
     summary["comparisons"] = compare.build(data)
+    summary["seeds"] = seeds.build(data, CONDITIONS)
     return summary
 
 
@@ -210,6 +211,7 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
         lines.append("")
     if summary.get("comparisons"):
         lines += compare.markdown(summary["comparisons"])
+    lines += seeds.markdown(summary.get("seeds", []))
     lines += ["## Figures", "", "![per family](figures/per_family.png)",
               "![per visibility](figures/per_visibility.png)",
               "![case study](figures/case_study.png)", ""]  # fmt: skip

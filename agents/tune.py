@@ -31,8 +31,9 @@ and the mean absolute jerk (MAJ, down) of the CRI shield on the shipped, unchang
 
 Outputs (:mod:`agents.tune_output`): ``pareto.csv`` / ``pareto.md`` (every trial, the front
 marked), ``pareto.png`` and ``chosen.yaml``, the chosen point as a commented shield config with
-its provenance, which the study's ``cri_tuned`` condition uses (copied to
-``results/tune/chosen.yaml``).
+its provenance. The study's ``cri_tuned`` condition reads ``results/tune/chosen.yaml`` (the
+committed study was made with ``--run-dir results/tune``); for a study of your own, give
+``cri-shield evaluate --tuned-config DIR/chosen.yaml``.
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BASE = ROOT / "configs" / "shield.yaml"
 STUDY_NAME = "cri_shield"
 OBJECTIVES = (("cpr", "minimize"), ("cs", "maximize"), ("maj", "minimize"))
+MAX_FAILED_IN_A_ROW = 3  # a study whose trials keep failing stops instead of asking forever
 TUNE_CONDITION = "cri_paper"  # the CRI shield, paper-exact index; the trial's config replaces the run's
 
 
@@ -105,6 +107,7 @@ SPACE = (
     Param("shield", "headway_scale", 0.7, 1.4, 0.05),
     Param("shield", "jerk_scale", 0.7, 1.5, 0.05),
 )
+_BY_KEY = {p.key: p for p in SPACE}
 _DERIVED = ("conservative_front_ratio", "conservative_cri_ratio", "headway_scale", "jerk_scale")
 
 
@@ -132,12 +135,17 @@ def default_params(base: Any, space: tuple[Param, ...] = SPACE) -> dict[str, flo
 
 
 def to_overrides(params: dict[str, float], base: Any) -> dict[str, dict[str, Any]]:
-    """A trial's values as ``{"cri": {...}, "shield": {...}}`` overrides of the base config."""
+    """A trial's values as ``{"cri": {...}, "shield": {...}}`` overrides of the base config.
+
+    Values are put on their parameter's grid first (Optuna's steps carry float noise such as
+    0.8500000000000001), so a trial's config is exactly what its YAML says.
+    """
     out: dict[str, dict[str, Any]] = {"cri": {}, "shield": {}}
+    params = {k: _round(v, _BY_KEY[k].step) if k in _BY_KEY else float(v) for k, v in params.items()}
     for key, v in params.items():
         section, name = key.split(".", 1)
         if name not in _DERIVED:
-            out[section][name] = float(v)
+            out[section][name] = v
     sh, o = base.shield, out["shield"]
     nf, nc = o.get("neutral_front", sh.neutral_front), o.get("neutral_cri", sh.neutral_cri)
     if "shield.conservative_front_ratio" in params:
@@ -245,11 +253,17 @@ def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> Any:
         store: Any = storage
     else:
         store = JournalStorage(JournalFileBackend(str(run / "study.journal")))
+    directions = [d for _, d in OBJECTIVES]
+    where = storage or run / "study.journal"
     try:
-        study = optuna.create_study(storage=store, study_name=STUDY_NAME,
-                                    directions=[d for _, d in OBJECTIVES], load_if_exists=True)  # fmt: skip
-    except (ValueError, ImportError) as exc:  # a bad URL, a study with other directions
-        raise ValueError(f"--storage {storage}: {exc}") from None
+        study = optuna.create_study(storage=store, study_name=STUDY_NAME, directions=directions,
+                                    load_if_exists=True)  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - a bad URL, a missing driver (sqlalchemy's own errors)
+        raise ValueError(f"--storage {where}: {str(exc).splitlines()[0]}") from None
+    found = [d.name.lower() for d in study.directions]
+    if found != directions:
+        raise ValueError(f"--storage {where}: study {STUDY_NAME} there has other objectives' directions "
+                         f"({found})")  # fmt: skip
     # seeded by the trials already there: a resumed study draws new points, not its first ones again
     study.sampler = optuna.samplers.TPESampler(seed=seed + len(study.trials), multivariate=True,
                                                n_startup_trials=10, constant_liar=parallel > 1)  # fmt: skip
@@ -306,8 +320,11 @@ def run_trials(study: Any, run: Path, base: Any, scenarios: list, suite: dict, *
 
     from .evaluate import run_plans
 
-    ran = 0
+    ran = failed_in_a_row = 0
     while _finished(study) < trials:
+        if failed_in_a_row >= MAX_FAILED_IN_A_ROW:
+            raise ValueError(f"{run}: {failed_in_a_row} trials in a row failed (their episodes' errors are "
+                             "in DIR/trials/*/episodes.csv); stopped")  # fmt: skip
         batch = _ask(study, min(parallel, trials - _finished(study)))
         plans = [_plan_trial(run, params, base, scenarios, suite) for _, params in batch]
         unique = {p.run: p for p in plans}  # two trials of a batch on one grid point: run it once
@@ -317,9 +334,11 @@ def run_trials(study: Any, run: Path, base: Any, scenarios: list, suite: dict, *
             trial.set_user_attr("folder", str(plan.run.relative_to(run)))
             if values is None:
                 study.tell(trial, state=TrialState.FAIL)
+                failed_in_a_row += 1
                 print(f"trial {trial.number}: an episode failed (see {plan.run}); marked failed")
             else:
                 study.tell(trial, list(values))
+                failed_in_a_row = 0
                 print(f"trial {trial.number}: CpR {values[0]:.3f}, CS {values[1]:.2f}, MAJ {values[2]:.3f}")
             ran += 1
     return ran
@@ -367,10 +386,10 @@ def tune(run_dir: str | Path, *, trials: int, backend: Any, scenarios: list, sui
     if action == "replace":
         print(f"# --new: moved the old tuning folder to {move_aside(run)}")
     run.mkdir(parents=True, exist_ok=True)
+    study = open_study(run, storage, seed, parallel)
     atomic_write_text(run / "tune.json", json.dumps({"settings": settings.as_dict(),
                       "base_config_path": str(base_path), "updated": time.strftime("%Y-%m-%d %H:%M:%S")},
                       indent=2) + "\n")  # fmt: skip
-    study = open_study(run, storage, seed, parallel)
     if not study.trials:
         study.enqueue_trial(start, user_attrs={"defaults": True})
     stale = recover_stale(study)

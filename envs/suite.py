@@ -24,8 +24,9 @@ two_way        two-way-v0 (Kinematics observation), 15 s             240 m (16 m
 ``exit`` measures what the shield costs in benign traffic; ``two_way`` (overtaking against
 oncoming traffic) is where the paper's f_orientation is weakest (0.036 head-on).
 
-Creating intersection-v0 changes IDMVehicle class attributes for the whole process, so the
-evaluation runs each family in its own worker process.
+Creating intersection-v0 changes IDMVehicle class attributes for the whole process; the
+evaluation's workers restore them before every episode (:mod:`envs.isolation`), so any worker
+can run any family.
 """
 
 from __future__ import annotations
