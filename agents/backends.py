@@ -209,7 +209,10 @@ class RayBackend:
                     ray.init(num_cpus=workers or 2, object_store_memory=200 * 1024**2, **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 where = f"--address {address}" if address else "--backend ray"
-                raise ValueError(f"{where}: cannot start or reach Ray ({_error_line(exc)})") from None
+                hint = "; a cluster with token authentication (ray start's default) needs RAY_AUTH_MODE=token"
+                raise ValueError(
+                    f"{where}: cannot start or reach Ray ({_error_line(exc)}){hint if address else ''}"
+                ) from None
             self._owned = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = min(workers, cpus) if (workers and not address) else cpus

@@ -197,3 +197,24 @@ def test_train_all_runs_the_sweep_and_passes_its_exit_status(tmp_path):
     n = len(list((fake / "configs").glob("train_*.yaml")))
     assert args[0] == "train" and sum(a.startswith("configs/train_") for a in args) == n
     assert args[-5:] == ["--jobs", "2", "--models-dir", "models", "--no-progress"]
+
+
+@pytest.mark.slow
+def test_bench_scale(tmp_path):
+    pytest.importorskip("ray")
+    import json
+
+    out = run_ok("scripts/bench_scale.py", "--families", "highway", "--seeds-per-cell", "1",
+                 "--conditions", "baseline", "--workers", "1,2", "--backends", "local,ray",
+                 "--out", str(tmp_path))  # fmt: skip
+    data = json.loads((tmp_path / "scale.json").read_text())
+    runs = {(r["backend"], r["workers"]): r for r in data["runs"]}
+    assert set(runs) == {("local", 1), ("local", 2), ("ray", 1), ("ray", 2)}
+    assert all(r["episodes"] == 4 and r["run_s"] > 0 and r["noop_unit_ms"] > 0 for r in runs.values())
+    assert data["meta"]["identical"] is True  # the same rows on every backend and worker count
+    assert "speed-up" in out and "Rows identical across all runs (every column but wall_s): True" in out
+
+
+def test_bench_scale_bad_input_is_one_line(tmp_path):
+    r = run_python("scripts/bench_scale.py", "--families", "moon", "--out", str(tmp_path))
+    assert r.returncode == 2 and "unknown family 'moon'" in r.stderr and "Traceback" not in r.stderr
