@@ -21,6 +21,8 @@ PAIRS = (
     ("cri_paper", "floor"),
     ("floor", "rule"),
     ("cri_extent", "rule"),
+    ("cri_tuned", "cri_paper"),  # the tuned config against the hand-set one (the same index)
+    ("cri_tuned", "floor"),
 )
 
 

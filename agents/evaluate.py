@@ -15,6 +15,8 @@ authority           the same policy with the shield's extra braking authority an
                     decision: the ego's speed grid extended down to 0 m/s (ablation)
 trained_obs         PPO trained with CRIObservation (highway family only)
 trained_reward      PPO trained with CRIReward (highway family only)
+trained_reward_s1   the same config trained with seed 1 (and ``_s2``: seed 2); reported with
+                    ``trained_reward`` over the training seeds (:mod:`agents.seeds`)
 trained_shield      PPO trained with the CRI shield in the loop, evaluated shielded (highway)
 cri_tuned           the CRI shield with the tuned config (``cri-shield tune``'s chosen point,
                     ``results/tune/chosen.yaml``; ``--tuned-config`` for another)
@@ -110,6 +112,11 @@ CONDITIONS = {
         Condition("trained_reward", policy="ppo_reward_highway", families=("highway",)),
         Condition("trained_shield", policy="ppo_shield_highway", shield="cri",
                   families=("highway",)),
+        # trained_reward's config trained with two more seeds (cri-shield train --seeds 1,2)
+        Condition("trained_reward_s1", policy="ppo_reward_highway_s1", families=("highway",),
+                  replicate_of="trained_reward", train_seed=1),
+        Condition("trained_reward_s2", policy="ppo_reward_highway_s2", families=("highway",),
+                  replicate_of="trained_reward", train_seed=2),
     )
 }  # fmt: skip
 TRACE_CONDITIONS = ("baseline", "cri_paper", "cri_extent", "cri_conflict")
