@@ -6,9 +6,13 @@ Subcommands:
                    the line, exit status 2.
     rollout        Run a short highway-env rollout and print the CRI and the dominant
                    direction each step.
-    train CONFIG   Train PPO from a YAML config (resumes from the newest checkpoint).
+    train CONFIG.. Train PPO from YAML configs, each (config, seed) of ``--seeds`` in parallel,
+                   one folder and manifest each (resumes from the newest checkpoint).
     evaluate       The shielded-versus-unshielded study; resumes a run folder with the same
                    settings only, retries failed episodes.
+
+``train``, ``evaluate`` and ``tune`` run their work on ``--backend local`` (``--jobs`` worker
+processes, the default) or ``--backend ray`` (a local Ray, or a cluster at ``--address``).
     tune           Optuna over the CRI's and the shield's parameters on the calibration split
                    (multi-objective); writes the Pareto front and the chosen config.
     report RUN_DIR The Markdown report, statistics and figures of a run.
@@ -211,11 +215,8 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
                    "'auto' finds a local one); default: start a local Ray of --jobs CPUs")  # fmt: skip
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``cri-shield``."""
-    p = argparse.ArgumentParser(prog="cri-shield", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True)
-
+def _add_risk(sub: argparse._SubParsersAction) -> None:
+    """The ``risk`` subcommand."""
     r = sub.add_parser("risk", help="assess JSON scenes, print one JSON result a line")
     r.add_argument("file", help="a JSON scene or JSON Lines file ('-' for stdin)")
     r.add_argument(
@@ -226,12 +227,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.set_defaults(func=_cmd_risk)
 
+
+def _add_rollout(sub: argparse._SubParsersAction) -> None:
+    """The ``rollout`` subcommand."""
     ro = sub.add_parser("rollout", help="short highway-env rollout printing the CRI per step")
     ro.add_argument("--env", default="highway-fast-v0", help="a gymnasium env id (default highway-fast-v0)")
     ro.add_argument("--steps", type=int, default=15, help="steps to run, >= 1 (default 15)")
     ro.add_argument("--seed", type=int, default=0, help="seed of the reset and the random actions")
     ro.set_defaults(func=_cmd_rollout)
 
+
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    """The ``train`` subcommand."""
     t = sub.add_parser(
         "train",
         help="train PPO from YAML configs, several seeds in parallel (resumes if interrupted)",
@@ -254,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_train)
 
+
+def _add_evaluate(sub: argparse._SubParsersAction) -> None:
+    """The ``evaluate`` subcommand."""
     from agents.evaluate import CONDITIONS
     from envs.suite import FAMILIES
 
@@ -291,6 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.set_defaults(func=_cmd_evaluate, argv=None)
 
+
+def _add_tune(sub: argparse._SubParsersAction) -> None:
+    """The ``tune`` subcommand."""
     tu = sub.add_parser(
         "tune",
         help="Optuna: tune the CRI and the shield on the calibration split (multi-objective)",
@@ -316,9 +329,24 @@ def build_parser() -> argparse.ArgumentParser:
     tu.add_argument("--no-progress", action="store_true", help="no progress bar")
     tu.set_defaults(func=_cmd_tune)
 
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    """The ``report`` subcommand."""
     rp = sub.add_parser("report", help="write the Markdown report of an evaluation run")
     rp.add_argument("run_dir", help="an evaluation run folder (with episodes.csv or parts/)")
     rp.set_defaults(func=_cmd_report)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``cri-shield``."""
+    p = argparse.ArgumentParser(prog="cri-shield", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    _add_risk(sub)
+    _add_rollout(sub)
+    _add_train(sub)
+    _add_evaluate(sub)
+    _add_tune(sub)
+    _add_report(sub)
     return p
 
 

@@ -114,6 +114,13 @@ def panels(data: dict[str, dict[str, dict]], key: str, order: Iterable[str],
     return out
 
 
+def _colour(j: int, n: int) -> Any:
+    """A colour of its own for each of ``n`` conditions (tab10 up to 10, tab20 beyond)."""
+    import matplotlib
+
+    return matplotlib.colormaps["tab10" if n <= 10 else "tab20"](j % 20)
+
+
 def _draw_metric(ax: Any, p: Panel, metric: str) -> None:
     w = 0.8 / max(len(p.conditions), 1)
     x = np.arange(len(p.groups))
@@ -124,7 +131,7 @@ def _draw_metric(ax: Any, p: Panel, metric: str) -> None:
         vals = np.array([b.value for b in bs])
         err = np.array([[b.value - b.lo for b in bs], [b.hi - b.value for b in bs]])
         drawn = ax.bar(xs, np.nan_to_num(vals), w, label=c, yerr=np.nan_to_num(err), capsize=2,
-                       error_kw={"lw": 0.8})  # fmt: skip
+                       error_kw={"lw": 0.8}, color=_colour(j, len(p.conditions)))  # fmt: skip
         colour = drawn.patches[0].get_facecolor() if drawn.patches else None
         for xi, b in zip(xs, bs):
             if b.n and b.value == 0:  # a zero-height bar: a marker on the axis
