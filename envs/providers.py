@@ -176,7 +176,7 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
 _NEXT_ID = itertools.count(1)
 
 
-def _track_id(obj: Any) -> int:
+def track_id(obj: Any) -> int:
     """The road user's tracking id: a number given the first time it is seen, kept on it."""
     tid = obj.__dict__.get("_cri_track_id")
     if tid is None:
@@ -209,5 +209,5 @@ def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     # ids: one per road user, never reused (a perceived copy carries its original's), so that
     # the shield follows objects from one control tick to the next; not id(), which a new
     # vehicle may inherit from a removed one depending on what the process ran before
-    ids = tuple([_track_id(getattr(o, "_real", o)) for o in others])
+    ids = tuple([track_id(getattr(o, "_real", o)) for o in others])
     return Objects(pos[:, 0], pos[:, 1], heading, vx, vy, rest[:, 2], rest[:, 3], ids)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from envs import HIGHWAY_TRAFFIC_ENVS, SceneProviderError, highway_scene
-from envs.providers import DEFAULT_REACH_M, HIGHWAY_MAX_SPEED, envelope_reach
+from envs.providers import DEFAULT_REACH_M, HIGHWAY_MAX_SPEED, envelope_reach, track_id
 from shield import CRIParams, assess
 
 warnings.filterwarnings("ignore")
@@ -89,7 +89,7 @@ def test_spatial_cut_keeps_exactly_the_users_within_reach(reach):
         inside = [o for o, d in zip(users, dist) if d <= reach]
         assert 0 < len(inside) < len(users)  # the cut does cut here
         # nothing inside is dropped, nothing beyond is kept, the road's order and the ids stay
-        assert list(s.objects.ids) == [id(o) for o in inside]
+        assert list(s.objects.ids) == [track_id(o) for o in inside]
         np.testing.assert_array_equal(s.objects.x, [o.position[0] for o in inside])
         np.testing.assert_array_equal(s.objects.heading, [o.heading for o in inside])
         np.testing.assert_allclose(s.objects.vx, [o.velocity[0] for o in inside])
@@ -105,9 +105,9 @@ def test_spatial_cut_boundary_and_perceived_objects():
     a.position = u.vehicle.position + np.array([50.0, 0.0])  # exactly at the reach: kept
     b.position = u.vehicle.position + np.array([-50.0 - 1e-6, 0.0])  # just beyond: cut
     ids = highway_scene(env, reach_m=50.0).objects.ids
-    assert id(a) in ids and id(b) not in ids
+    assert track_id(a) in ids and track_id(b) not in ids
     # a caller's objects (perceived copies) go through the same cut
-    assert highway_scene(env, objects=[a, b], reach_m=50.0).objects.ids == (id(a),)
+    assert highway_scene(env, objects=[a, b], reach_m=50.0).objects.ids == (track_id(a),)
     assert len(highway_scene(env, objects=[b], reach_m=50.0).objects) == 0
 
 
@@ -144,3 +144,23 @@ def test_bad_reach_is_one_clear_error(bad):
     env.reset(seed=0)
     with pytest.raises(ValueError, match="reach_m must be a number > 0"):
         highway_scene(env, reach_m=bad)
+
+
+def test_tracking_ids_are_never_reused():
+    # id() may be inherited by a new vehicle from a freed one; a tracking id is not
+    import copy
+
+    from highway_env.vehicle.kinematics import Vehicle
+
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    seen = set()
+    for _ in range(50):
+        v = Vehicle(road, [0.0, 0.0])
+        tid = track_id(v)
+        assert tid not in seen and track_id(v) == tid  # new, and kept on the object
+        seen.add(tid)
+        del v
+    ghost = copy.copy(Vehicle(road, [1.0, 0.0]))
+    assert track_id(ghost) not in seen

@@ -37,7 +37,10 @@ def test_per_visibility_keeps_like_with_like(full):
     all_fams, highway = panels(full, "visibility", CONDITIONS)
     assert all_fams.title == "all families" and highway.title.startswith("highway only")
     assert not [c for c in all_fams.conditions if c.startswith("trained_")]
-    assert highway.conditions == ("baseline", "trained_obs", "trained_reward", "trained_shield")
+    highway_only = tuple(c for c, d in CONDITIONS.items() if d.families == ("highway",))
+    assert highway_only == ("trained_obs", "trained_reward", "trained_shield", "trained_reward_s1",
+                            "trained_reward_s2")  # fmt: skip
+    assert highway.conditions == ("baseline", *highway_only)
     assert highway.families == ("highway",)
     for p in (all_fams, highway):
         for m, by_cond in p.bars.items():
@@ -81,7 +84,8 @@ def test_drawn_bars_carry_n_and_mark_zero(full):
     n_bars = len(by_family.conditions) * len(by_family.groups)
     assert len(texts) == n_bars  # one label per bar
     others = len(by_family.groups) - 1
-    assert texts.count("n/a") == 3 * others  # the three trained_* conditions outside highway
+    trained = sum(d.families == ("highway",) for d in CONDITIONS.values())  # highway only: 5
+    assert trained == 5 and texts.count("n/a") == trained * others  # the trained_* outside highway
     assert "0, n=36" in texts and "n=36" in texts
     zero_marks = [ln for ln in ax.lines if list(ln.get_ydata()) == [0, 0]]
     assert len(zero_marks) == sum(t.startswith("0,") for t in texts) > 0

@@ -488,29 +488,35 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
     assert r.returncode == 2 and "variant" in r.stderr and "Traceback" not in r.stderr
 
 
+_RESTORE_CHECK = """
+import gymnasium as gym
+from highway_env.vehicle.behavior import IDMVehicle
+from envs.isolation import restore_vehicle_classes
+
+restore_vehicle_classes()  # the first call, before any env: the import-time values
+before = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
+env = gym.make("intersection-v0")
+env.reset(seed=0)
+env.close()
+changed = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
+IDMVehicle.NEW_CONSTANT = 1
+n = restore_vehicle_classes()
+after = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
+print(changed != before, n >= 3, after == before, hasattr(IDMVehicle, "NEW_CONSTANT"),
+      restore_vehicle_classes())
+"""
+
+
 def test_vehicle_class_constants_are_restored_between_episodes():
-    # intersection-v0 writes IDMVehicle class attributes for the whole process
-    import gymnasium as gym
-    from highway_env.vehicle.behavior import IDMVehicle
-
-    from envs.isolation import restore_vehicle_classes
-
-    restore_vehicle_classes()
-    before = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
-    env = gym.make("intersection-v0")
-    env.reset(seed=0)
-    env.close()
-    assert (IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MIN) != before[::2]
-    IDMVehicle.NEW_CONSTANT = 1
-    assert restore_vehicle_classes() >= 3
-    after = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
-    assert after == before and not hasattr(IDMVehicle, "NEW_CONSTANT")
-    assert restore_vehicle_classes() == 0
+    # intersection-v0 writes IDMVehicle class attributes for the whole process (a fresh process
+    # here: the snapshot is taken at the first call, as in a worker)
+    r = run_python("-c", _RESTORE_CHECK)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split() == ["True", "True", "True", "False", "0"]
 
 
 def test_an_episode_row_does_not_depend_on_what_the_worker_ran_before(tmp_path):
     # a highway episode after an intersection episode in the same process == alone in a new one
-    from agents.evaluate import run_unit
 
     def unit(jobs):
         return {"family": "highway", "visibility": "good", "run_dir": str(tmp_path),
@@ -519,10 +525,13 @@ def test_an_episode_row_does_not_depend_on_what_the_worker_ran_before(tmp_path):
 
     hw = ({"family": "highway", "visibility": "good", "seed": 3}, "cri_paper")
     it = ({"family": "intersection", "visibility": "good", "seed": 3}, "baseline")
-    after = run_unit(unit([it, hw]))["rows"][1]
-    r = run_python("-c", "import json, sys; from agents.evaluate import run_unit; "
-                   f"print(json.dumps(run_unit({unit([hw])!r})['rows'][0]))")  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
-    alone = json.loads(r.stdout.strip().splitlines()[-1])
+
+    def last_row(jobs):  # in a fresh process, as a worker
+        r = run_python("-c", "import json; from agents.evaluate import run_unit; "
+                       f"print(json.dumps(run_unit({unit(jobs)!r})['rows'][-1]))")  # fmt: skip
+        assert r.returncode == 0, r.stderr[-2000:]
+        return json.loads(r.stdout.strip().splitlines()[-1])
+
+    after, alone = last_row([it, hw]), last_row([hw])
     keep = [k for k in alone if k != "wall_s"]
     assert {k: after[k] for k in keep} == {k: alone[k] for k in keep}

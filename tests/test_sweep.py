@@ -136,7 +136,14 @@ def test_shipped_configs_form_one_sweep_into_the_shipped_model_folders():
     configs = sorted((ROOT / "configs").glob("train_*.yaml"))
     runs = plan_sweep(configs, out_root=ROOT / "no_such_root")
     shipped = sorted(p.parent.name for p in (ROOT / "models").glob("*/policy.pth"))
-    assert sorted(r.model_name for r in runs) == shipped and len(runs) == len(configs)
+    # besides: the seed replicates of one config (cri-shield train CONFIG --seeds 1,2)
+    replicates = {"ppo_reward_highway_s1", "ppo_reward_highway_s2"}
+    assert replicates <= set(shipped)
+    assert sorted(r.model_name for r in runs) == sorted(set(shipped) - replicates)
+    assert len(runs) == len(configs)
+    reward = ROOT / "configs" / "train_reward_highway.yaml"
+    again = plan_sweep([reward], "1,2", out_root=ROOT / "no_such_root")
+    assert {r.model_name for r in again} == replicates
 
 
 # ---- the driver, with a backend that trains nothing --------------------------------------------
