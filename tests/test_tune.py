@@ -312,3 +312,23 @@ def test_tune_end_to_end_resume_refusals_and_the_tuned_condition(tmp_path):
     assert "cri_tuned" in (e / "report.md").read_text()
     info = json.loads((e / "settings.json").read_text())
     assert str(chosen) in json.dumps(info)
+
+
+@pytest.mark.slow
+def test_parallel_trials_on_ray(tmp_path):
+    # two trials at once, their episodes together on a local Ray of 2 CPUs; a journal on disk
+    pytest.importorskip("ray")
+    d = tmp_path / "tune"
+    r = run_cli("tune", "--run-dir", str(d), "--families", "highway", "--levels", "good,poor",
+                "--seeds-per-cell", "1", "--trials", "3", "--parallel", "2", "--backend", "ray",
+                "--no-progress")  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = _rows(d / "pareto.csv")
+    assert [r_["trial"] for r_ in rows] == ["0", "1", "2"]
+    folders = {r_["folder"] for r_ in rows}
+    assert len(folders) == 3  # three configs, one run folder each, 2 episodes each
+    for f in folders:
+        with open(d / f / "episodes.csv", newline="") as fh:
+            ep = list(csv.DictReader(fh))
+        assert [e["status"] for e in ep] == ["ok", "ok"] and {e["condition"] for e in ep} == {"cri_paper"}
+    assert "trial 1:" in r.stdout and "trial 2:" in r.stdout
