@@ -96,6 +96,15 @@ def _call_local(fn: UnitFn, unit: Any) -> Any:
     return fn(unit, _SHARED)
 
 
+def _submit(pool: ProcessPoolExecutor, fn: UnitFn, units: Sequence[Any], i: int, inflight: dict) -> bool:
+    """Submit unit ``i``; False when the pool is broken (the unit did not start)."""
+    try:
+        inflight[pool.submit(_call_local, fn, units[i])] = i
+    except BrokenProcessPool:
+        return False
+    return True
+
+
 class LocalBackend:
     """``workers`` spawned processes on this machine, kept (warm) from unit to unit and run to run."""
 
@@ -136,35 +145,47 @@ class LocalBackend:
             pool = self._pool_for(shared)
             inflight = {}
             n = 1 if alone else min(self.workers, len(todo))
-            for i in [suspects.popleft()] if alone else [todo.popleft() for _ in range(n)]:
-                inflight[pool.submit(_call_local, fn, units[i])] = i
+            first = [suspects.popleft()] if alone else [todo.popleft() for _ in range(n)]
             broken = False
+            for k, i in enumerate(first):
+                if not _submit(pool, fn, units, i, inflight):  # broken while idle: these have not run
+                    (suspects if alone else todo).extendleft(reversed(first[k:]))
+                    broken = True
+                    break
             while inflight:
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 for fut in done:
                     i = inflight.pop(fut)
                     try:
-                        result = fut.result()
+                        yield UnitOutcome(i, result=fut.result())
                     except BrokenProcessPool as exc:  # a worker died
                         broken = True
-                        if not alone:
-                            suspects.append(i)
-                            continue
-                        tries[i] += 1
-                        if tries[i] <= self.retries:
-                            suspects.appendleft(i)
-                        else:
-                            yield UnitOutcome(i, error=f"worker process died ({_error_line(exc)})")
+                        out = self._charge(i, exc, alone, suspects, tries)
+                        if out is not None:
+                            yield out
                         continue
                     except Exception as exc:  # noqa: BLE001 - the unit's failure, reported
                         yield UnitOutcome(i, error=_error_line(exc))
-                    else:
-                        yield UnitOutcome(i, result=result)
                     if not (alone or broken) and todo:
                         j = todo.popleft()
-                        inflight[pool.submit(_call_local, fn, units[j])] = j
+                        if not _submit(pool, fn, units, j, inflight):  # broke before we saw it
+                            todo.appendleft(j)
+                            broken = True
             if broken:  # drop the broken pool: the next round starts a fresh one
                 self.close()
+
+    def _charge(
+        self, i: int, exc: BaseException, alone: bool, suspects: deque, tries: dict
+    ) -> UnitOutcome | None:
+        """A unit whose worker died: a suspect to run alone, again, or (alone, out of tries) failed."""
+        if not alone:
+            suspects.append(i)
+            return None
+        tries[i] += 1
+        if tries[i] <= self.retries:
+            suspects.appendleft(i)
+            return None
+        return UnitOutcome(i, error=f"worker process died ({_error_line(exc)})")
 
     def close(self) -> None:
         """Shut the worker processes down (the next :meth:`run` starts new ones)."""

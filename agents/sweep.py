@@ -208,7 +208,7 @@ def _runs_of(path: Path, cfg: TrainConfig, seeds: tuple[int, ...] | None, root: 
             replace(cfg, seed=s),
             group / f"seed_{s}",
             group / "sweep.json",
-            cfg.name if len(seeds) == 1 else f"{cfg.name}_s{s}",
+            f"{cfg.name}_s{s}",  # with --seeds never the config's own name: no shipped model replaced
         )  # fmt: skip
         for s in seeds
     ]

@@ -22,9 +22,10 @@ and the mean absolute jerk (MAJ, down) of the CRI shield on the shipped, unchang
   have; a trial left running by a process of this machine that has died is marked failed and
   its parameters are run again (its finished episodes are kept, by its folder).
 * **Parallel trials**: ``--parallel K`` asks K trials at once and sends all their episodes to the
-  backend together (the local pool or Ray, ``--backend ray [--address]``); several ``cri-shield
-  tune`` processes may also share one DIR (the journal file is locked; on several machines it
-  must be on a shared file system).
+  backend together (the local pool or Ray, ``--backend ray [--address]``). One process a DIR (it
+  is locked); several ``cri-shield tune`` processes, each with its own DIR and the same
+  settings, may share one ``--storage`` (an Optuna URL such as ``sqlite:///study.db``; the study
+  records the settings it was made with and refuses others).
 * **Settings**: ``DIR/tune.json`` records the split, seeds, families, levels, base config and
   search space; a DIR made with other settings is refused with one line (``--new`` moves it
   aside).
@@ -54,6 +55,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BASE = ROOT / "configs" / "shield.yaml"
 STUDY_NAME = "cri_shield"
 OBJECTIVES = (("cpr", "minimize"), ("cs", "maximize"), ("maj", "minimize"))
+MAPPING_VERSION = 2  # 2: values put on their grid before the config is built
 MAX_FAILED_IN_A_ROW = 3  # a study whose trials keep failing stops instead of asking forever
 TUNE_CONDITION = "cri_paper"  # the CRI shield, paper-exact index; the trial's config replaces the run's
 
@@ -186,6 +188,7 @@ class TuneSettings:
     models: str  # hash of the policies used
     condition: str = TUNE_CONDITION
     objectives: tuple[str, ...] = tuple(f"{k} ({d})" for k, d in OBJECTIVES)
+    mapping: int = MAPPING_VERSION  # how a point becomes a config (to_overrides): bump on a change
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -233,16 +236,52 @@ def recover_stale(study: Any) -> int:
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         if not _alive_here(t):
             study.tell(t.number, state=TrialState.FAIL)
-            study.enqueue_trial(t.params, user_attrs={"rerun_of": t.number})
+            keep = {k: v for k, v in t.user_attrs.items() if k not in ("host", "pid", "commit")}
+            study.enqueue_trial(t.params, user_attrs={**keep, "rerun_of": t.number})
             n += 1
     return n
+
+
+def _lock_folder(run: Path) -> Any:
+    """An exclusive lock on ``run`` (one ``cri-shield tune`` a folder); returns the open lock file."""
+    f = open(run / ".tune.lock", "w")  # noqa: SIM115 - kept open: the lock lives as long as it
+    try:
+        import fcntl
+    except ImportError:  # no fcntl (Windows): no lock
+        return f
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise ValueError(f"{run}: another cri-shield tune is running on this folder (share a --storage "
+                         "from another --run-dir instead)") from None  # fmt: skip
+    return f
+
+
+def _claim_study(study: Any, settings: TuneSettings) -> None:
+    """Tie the study to the folder's settings; a study made with others is one-line ValueError."""
+    digest = config_hash(settings.as_dict())
+    found = study.user_attrs.get("settings_hash")
+    if found is None and study.trials:
+        raise ValueError(f"study {study.study_name}: has trials but no settings of cri-shield tune; "
+                         "use another --storage")  # fmt: skip
+    if found is None:
+        study.set_user_attr("settings_hash", digest)
+        study.set_user_attr("settings", settings.as_dict())
+    elif found != digest:
+        theirs = study.user_attrs.get("settings", {})
+        diff = next((k for k, v in settings.as_dict().items() if theirs.get(k) != v), "settings")
+        raise ValueError(f"study {study.study_name} in the storage was made with other settings ({diff}: "
+                         f"{theirs.get(diff)!r} there, {settings.as_dict().get(diff)!r} here); use another "
+                         "--storage")  # fmt: skip
 
 
 def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> Any:
     """Create or load the study (journal file in ``run`` unless ``storage`` is an Optuna URL).
 
     The TPE sampler (multivariate, 10 random start-up trials, the constant liar when trials run
-    in parallel) is seeded with ``seed`` plus the number of trials already in the study.
+    in parallel) is seeded with ``seed`` plus the number of trials already in the study (plus
+    the process id with a ``storage`` URL, which several processes may share).
     """
     import optuna
     from optuna.storages import JournalStorage
@@ -265,7 +304,9 @@ def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> Any:
         raise ValueError(f"--storage {where}: study {STUDY_NAME} there has other objectives' directions "
                          f"({found})")  # fmt: skip
     # seeded by the trials already there: a resumed study draws new points, not its first ones again
-    study.sampler = optuna.samplers.TPESampler(seed=seed + len(study.trials), multivariate=True,
+    # (with a shared --storage, several processes open it at once: their pids keep them apart)
+    start = seed + len(study.trials) + (os.getpid() if storage else 0)
+    study.sampler = optuna.samplers.TPESampler(seed=start, multivariate=True,
                                                n_startup_trials=10, constant_liar=parallel > 1)  # fmt: skip
     return study
 
@@ -297,12 +338,25 @@ def _plan_trial(run: Path, params: dict[str, float], base: Any, scenarios: list,
     return plan_run(folder, scenarios, [TUNE_CONDITION], shield_config=yaml_path, suite=suite)
 
 
+def _COMMIT() -> str:  # noqa: N802 - a cached constant of the process
+    global _COMMIT_VALUE
+    if _COMMIT_VALUE is None:
+        from .train import git_commit
+
+        _COMMIT_VALUE = git_commit()
+    return _COMMIT_VALUE
+
+
+_COMMIT_VALUE: str | None = None
+
+
 def _ask(study: Any, k: int) -> list[tuple[Any, dict[str, float]]]:
     out = []
     for _ in range(k):
         trial = study.ask()
         trial.set_user_attr("host", socket.gethostname())
         trial.set_user_attr("pid", os.getpid())
+        trial.set_user_attr("commit", _COMMIT())
         out.append((trial, suggest(trial)))
     return out
 
@@ -332,6 +386,7 @@ def run_trials(study: Any, run: Path, base: Any, scenarios: list, suite: dict, *
         for (trial, _), plan in zip(batch, plans):
             values = objective_values(plan.run)
             trial.set_user_attr("folder", str(plan.run.relative_to(run)))
+            trial.set_user_attr("folder_abs", str(plan.run.resolve()))
             if values is None:
                 study.tell(trial, state=TrialState.FAIL)
                 failed_in_a_row += 1
@@ -386,11 +441,13 @@ def tune(run_dir: str | Path, *, trials: int, backend: Any, scenarios: list, sui
     if action == "replace":
         print(f"# --new: moved the old tuning folder to {move_aside(run)}")
     run.mkdir(parents=True, exist_ok=True)
+    lock = _lock_folder(run)  # held until this function returns
     study = open_study(run, storage, seed, parallel)
+    _claim_study(study, settings)
     atomic_write_text(run / "tune.json", json.dumps({"settings": settings.as_dict(),
                       "base_config_path": str(base_path), "updated": time.strftime("%Y-%m-%d %H:%M:%S")},
                       indent=2) + "\n")  # fmt: skip
-    if not study.trials:
+    if not any(t.user_attrs.get("defaults") for t in study.trials):
         study.enqueue_trial(start, user_attrs={"defaults": True})
     stale = recover_stale(study)
     if stale:
@@ -399,4 +456,7 @@ def tune(run_dir: str | Path, *, trials: int, backend: Any, scenarios: list, sui
     print(f"# study {STUDY_NAME} in {run}: {done} complete trial(s); running to {trials}")
     run_trials(study, run, base, scenarios, suite, trials=trials, backend=backend, parallel=parallel,
                progress=progress)  # fmt: skip
-    return write_outputs(study, run, base, base_path, settings, rule=choose)
+    try:
+        return write_outputs(study, run, base, base_path, settings, rule=choose)
+    finally:
+        lock.close()

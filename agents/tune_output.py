@@ -174,7 +174,10 @@ def _provenance(study: Any, run: Path, settings: Any, chosen: Any, defaults: Any
     if defaults is not None:
         dv = ", ".join(f"{_LABELS[k]} {v:.4g}" for k, v in zip(_LABELS, defaults.values))
         lines.append(f"hand-set defaults ({base_path.name}, trial {defaults.number}): {dv}")
-    lines += [f"commit {git_commit()}, written {time.strftime('%Y-%m-%d %H:%M:%S')}",
+    commits = sorted({str(t.user_attrs.get("commit", "not recorded")) for t in complete_trials(study)})
+    lines += [f"trials run at commit(s): {', '.join(commits)}",
+              f"written at commit {git_commit()}, {time.strftime('%Y-%m-%d %H:%M:%S')}; the values below are "
+              f"those trial {chosen.number} was evaluated with (its folder's shield.yaml)",
               f"'# was X': the value in {base_path.name}"]  # fmt: skip
     return lines
 
@@ -182,12 +185,23 @@ def _provenance(study: Any, run: Path, settings: Any, chosen: Any, defaults: Any
 def write_outputs(study: Any, run: Path, base: Any, base_path: Path, settings: Any,
                   rule: str = "safety_first") -> Path:  # fmt: skip
     """Write pareto.csv, pareto.md, pareto.png and chosen.yaml into ``run``; returns chosen.yaml."""
-    from .tune import trial_config
-
     rows, chosen, defaults = front_table(study, rule)
     atomic_write_text(run / "pareto.csv", _csv(rows))
     atomic_write_text(run / "pareto.md", _markdown(rows, chosen, defaults, rule))
     _figure(rows, run / "pareto.png")
     header = _provenance(study, run, settings, chosen, defaults, rule, base_path, len(rows))
-    text = config_yaml(trial_config(chosen.params, base), base, header)
-    return atomic_write_text(run / "chosen.yaml", text)
+    return atomic_write_text(
+        run / "chosen.yaml", config_yaml(evaluated_config(chosen, run, base), base, header)
+    )
+
+
+def evaluated_config(trial: Any, run: Path, base: Any) -> Any:
+    """The config a trial was evaluated with: its folder's ``shield.yaml`` (else rebuilt from its params)."""
+    from shield.config import load_shield_config
+
+    from .tune import trial_config
+
+    for folder in (trial.user_attrs.get("folder_abs"), run / trial.user_attrs.get("folder", "-")):
+        if folder and (Path(folder) / "shield.yaml").is_file():
+            return load_shield_config(Path(folder) / "shield.yaml")
+    return trial_config(trial.params, base)

@@ -253,3 +253,23 @@ def test_conditions_without_their_own_config_ignore_tuned_config(tmp_path):
                     tuned_config=tmp_path / "missing.yaml")  # fmt: skip
     assert plan.pending == 4 and all(t["condition_configs"] == {} for t in plan.tasks)
     assert str(ROOT) in plan.settings.info["models_dir"]
+
+
+@pytest.mark.slow
+def test_one_ray_worker_running_intersection_then_merge_gives_the_committed_rows(tmp_path):
+    # one Ray worker runs the intersection episodes first, then the merge ones, in the same
+    # process (intersection-v0 changes IDMVehicle's constants, which merge's traffic uses): the
+    # rows equal the committed study's (which equal the earlier run's, a fresh process per cell)
+    pytest.importorskip("ray")
+    run = tmp_path / "ray1"
+    r = run_cli("evaluate", "--families", "intersection,merge", "--seeds-per-cell", "1", "--conditions",
+                "baseline", "--no-progress", "--backend", "ray", "--jobs", "1", "--unit-size", "1",
+                "--run-dir", str(run), timeout=600)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = _episodes(run)
+    assert len(rows) == 8 and {r_["family"] for r_ in rows} == {"intersection", "merge"}
+    with open(ROOT / "results" / "full" / "episodes.csv", newline="") as f:
+        committed = {(r_["condition"], r_["scenario_id"]): r_ for r_ in csv.DictReader(f)}
+    for row in rows:
+        ref = {k: v for k, v in committed[(row["condition"], row["scenario_id"])].items() if k != "wall_s"}
+        assert row == ref, row["scenario_id"]

@@ -75,7 +75,8 @@ def test_plan_with_seeds(tmp_path):
     assert runs[0].cfg.total_timesteps == 64 and runs[0].config_path == a
     pickle.loads(pickle.dumps(runs))  # the units travel to worker processes
     (one,) = plan_sweep([a], [3], tmp_path / "out")
-    assert one.model_name == "a" and one.out_dir == tmp_path / "out" / "a" / "seed_3"
+    # one seed given: still <name>_s<seed>, so --models-dir never replaces the config's own model
+    assert one.model_name == "a_s3" and one.out_dir == tmp_path / "out" / "a" / "seed_3"
 
 
 def test_plan_without_seeds_is_todays_layout(tmp_path):

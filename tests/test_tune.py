@@ -252,6 +252,47 @@ def test_recover_stale_reruns_the_trials_of_dead_processes(tmp_path):
     assert len(again.trials) == 4 and isinstance(again.sampler, optuna.samplers.TPESampler)
 
 
+def test_a_rerun_keeps_the_defaults_marker(tmp_path):
+    pytest.importorskip("optuna")
+    from optuna.trial import TrialState
+
+    study = open_study(tmp_path, None, seed=0, parallel=1)
+    study.enqueue_trial(default_params(BASE), user_attrs={"defaults": True})
+    trial = study.ask()
+    trial.set_user_attr("host", socket.gethostname())
+    trial.set_user_attr("pid", _dead_pid())
+    assert trial.user_attrs["defaults"] is True
+    assert recover_stale(study) == 1
+    (waiting,) = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+    assert waiting.user_attrs["defaults"] is True and waiting.user_attrs["rerun_of"] == trial.number
+    assert "pid" not in waiting.user_attrs
+
+
+def test_one_tune_a_folder(tmp_path):
+    from agents.tune import _lock_folder
+
+    held = _lock_folder(tmp_path)
+    with pytest.raises(ValueError, match="another cri-shield tune is running") as info:
+        _lock_folder(tmp_path)
+    assert "\n" not in str(info.value)
+    held.close()
+    _lock_folder(tmp_path).close()  # free again
+
+
+def test_a_shared_storage_refuses_other_settings(tmp_path):
+    pytest.importorskip("optuna")
+    from agents.tune import _claim_study
+
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = open_study(tmp_path / "a", storage, seed=0, parallel=1)
+    _claim_study(study, _settings())
+    _claim_study(open_study(tmp_path / "b", storage, seed=0, parallel=1), _settings())  # same: fine
+    other = open_study(tmp_path / "c", storage, seed=0, parallel=1)
+    with pytest.raises(ValueError, match="seeds_per_cell") as info:
+        _claim_study(other, _settings(seeds_per_cell=7))
+    assert "--storage" in str(info.value) and "\n" not in str(info.value)
+
+
 # ---- the command line, end to end ---------------------------------------------------------------
 
 
