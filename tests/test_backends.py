@@ -272,4 +272,15 @@ def test_one_ray_worker_running_intersection_then_merge_gives_the_committed_rows
         committed = {(r_["condition"], r_["scenario_id"]): r_ for r_ in csv.DictReader(f)}
     for row in rows:
         ref = {k: v for k, v in committed[(row["condition"], row["scenario_id"])].items() if k != "wall_s"}
-        assert row == ref, row["scenario_id"]
+        assert row.keys() == ref.keys()
+        # the committed rows were made with the [fast] extra's kernel, CI's first stage runs the
+        # numpy path: the same to ~1e-16 (the last digit of a mean may differ)
+        assert all(_same(row[k], ref[k]) for k in row), (row["scenario_id"], {k: (row[k], ref[k]) for k in row
+                                                         if not _same(row[k], ref[k])})  # fmt: skip
+
+
+def _same(a: str, b: str) -> bool:
+    try:
+        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)
+    except ValueError:
+        return a == b
