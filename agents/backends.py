@@ -77,6 +77,16 @@ class Backend(Protocol):
         ...
 
 
+class _Closing:
+    """``with make_backend(...) as backend:``: :meth:`close` at the end of the block."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()  # type: ignore[attr-defined]
+
+
 def _error_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
 
@@ -105,7 +115,7 @@ def _submit(pool: ProcessPoolExecutor, fn: UnitFn, units: Sequence[Any], i: int,
     return True
 
 
-class LocalBackend:
+class LocalBackend(_Closing):
     """``workers`` spawned processes on this machine, kept (warm) from unit to unit and run to run."""
 
     kind = BackendKind.LOCAL
@@ -209,7 +219,7 @@ def _call_ray(fn: UnitFn, unit: Any, shared: Any) -> Any:
     return fn(unit, shared)
 
 
-class RayBackend:
+class RayBackend(_Closing):
     """Ray tasks, one CPU each, on a local Ray or on the cluster at ``address``."""
 
     kind = BackendKind.RAY

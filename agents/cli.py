@@ -111,11 +111,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     def done(o) -> None:
         print(o.line(), file=sys.stdout if o.status is RunStatus.OK else sys.stderr, flush=True)
 
-    try:
+    with backend:
         result = run_sweep(runs, backend, progress=not args.no_progress,
                            models_dir=args.models_dir, on_done=done)  # fmt: skip
-    finally:
-        backend.close()
     print(f"# {len(runs) - len(result.failed)} ok, {len(result.failed)} failed; "
           f"sweep manifests: {', '.join(map(str, result.sweep_files))}")  # fmt: skip
     return 1 if result.failed else 0
@@ -130,21 +128,29 @@ def _split_list(text: str | None, what: str) -> list[str] | None:
     return items
 
 
+def _suite(args: argparse.Namespace, seeds: int, levels: str | None, split: str) -> tuple[list, dict]:
+    """The scenarios of ``--families`` x ``levels`` (default all) and how they were asked for."""
+    from envs.suite import FAMILIES, LEVELS, build_suite
+
+    fams = tuple(_split_list(args.families, "families") or FAMILIES)
+    lv = tuple(_split_list(levels, "levels") or LEVELS)
+    suite = {"split": split, "base_seed": args.base_seed, "seeds_per_cell": seeds,
+             "families": list(fams), "levels": list(lv)}  # fmt: skip
+    return build_suite(args.base_seed, seeds, fams, lv, split=split), suite
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import time as _time
 
     from agents.backends import make_backend
     from agents.evaluate import CONDITIONS, plan_run, run_plan
     from agents.report import build, short_table, write_report
-    from envs.suite import FAMILIES, LEVELS, SEEDS_PER_CELL, build_suite
+    from envs.suite import SEEDS_PER_CELL
 
     seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (SEEDS_PER_CELL if args.full else 2)
-    fams = tuple(_split_list(args.families, "families") or FAMILIES)
     conds = _split_list(args.conditions, "conditions") or list(CONDITIONS)
-    scenarios = build_suite(args.base_seed, seeds, fams, LEVELS, split=args.split)
+    scenarios, suite = _suite(args, seeds, None, args.split)
     run = args.run_dir or f"runs/eval/{'full' if args.full else 'quick'}"
-    suite = {"split": args.split, "base_seed": args.base_seed, "seeds_per_cell": seeds,
-             "families": list(fams), "levels": list(LEVELS)}  # fmt: skip
     # everything is validated (and the folder's settings checked) before anything is written
     if args.unit_size < 1:
         raise ValueError(f"--unit-size must be >= 1, got {args.unit_size}")
@@ -155,12 +161,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {where} -> {run}")
     print(plan.describe())
     t0 = _time.time()
-    backend = make_backend(args.backend, args.jobs, args.address)
-    try:
+    with make_backend(args.backend, args.jobs, args.address) as backend:
         run_plan(plan, backend=backend, progress=not args.no_progress, unit_size=args.unit_size,
                  argv=sys.argv[1:] if args.argv is None else args.argv)  # fmt: skip
-    finally:
-        backend.close()
     if "baseline" not in conds:  # the report compares with the baseline: rows only
         print(f"# {_time.time() - t0:.0f} s; rows: {run}/episodes.csv (no report: it needs the baseline "
               "condition in the run)")  # fmt: skip
@@ -176,23 +179,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     from agents.backends import make_backend
     from agents.tune import tune
-    from envs.suite import FAMILIES, LEVELS, build_suite
 
-    fams = tuple(_split_list(args.families, "families") or FAMILIES)
-    levels = tuple(_split_list(args.levels, "levels") or LEVELS)
-    scenarios = build_suite(args.base_seed, args.seeds_per_cell, fams, levels, split="calibration")
-    suite = {"split": "calibration", "base_seed": args.base_seed, "seeds_per_cell": args.seeds_per_cell,
-             "families": list(fams), "levels": list(levels)}  # fmt: skip
+    scenarios, suite = _suite(args, args.seeds_per_cell, args.levels, "calibration")
     print(f"# {len(scenarios)} calibration scenarios a trial, {args.trials} trials -> {args.run_dir}")
     t0 = _time.time()
-    backend = make_backend(args.backend, args.jobs, args.address)
-    try:
+    with make_backend(args.backend, args.jobs, args.address) as backend:
         chosen = tune(args.run_dir, trials=args.trials, backend=backend, scenarios=scenarios, suite=suite,
                       base_config=args.base_config, storage=args.storage, seed=args.seed,
                       parallel=args.parallel, new=args.new, progress=not args.no_progress,
                       choose=args.choose)  # fmt: skip
-    finally:
-        backend.close()
     print(f"# {_time.time() - t0:.0f} s; front: {chosen.parent / 'pareto.md'}; chosen config: {chosen}")
     return 0
 

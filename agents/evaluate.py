@@ -269,7 +269,7 @@ def _policy(models: Path, family: str, cond: Condition, shared: Any):
     from agents.train import load_policy
 
     pdir = _policy_dir(models, family, cond)
-    weights = (shared or {}).get("models", {}).get(pdir.name) if isinstance(shared, dict) else None
+    weights = shared["models"].get(pdir.name) if shared else None
     key = (pdir.name, weights[0] if weights else str(pdir))
     if key not in _POLICIES:
         _POLICIES[key] = load_policy(_io.BytesIO(weights[1]) if weights else pdir)
@@ -277,8 +277,10 @@ def _policy(models: Path, family: str, cond: Condition, shared: Any):
 
 
 def _error_row(scn_d: dict, cond_name: str, error: str) -> dict:
-    return {"scenario_id": f"{scn_d['family']}/{scn_d['visibility']}/{scn_d['seed']}", **scn_d,
-            "condition": cond_name, "status": "error", "error": error[:300]}  # fmt: skip
+    from envs.suite import Scenario
+
+    return {"scenario_id": Scenario(**scn_d).id, **scn_d, "condition": cond_name, "status": "error",
+            "error": error[:300]}  # fmt: skip
 
 
 def run_unit(unit: dict, shared: Any = None) -> dict[str, list[dict]]:
@@ -581,13 +583,10 @@ def run_plan(plan: RunPlan, *, jobs: int = 2, backend: Any = None, progress: boo
     """Start one planned run (:func:`run_plans`); without ``backend``, a local pool of ``jobs``."""
     from .backends import LocalBackend
 
-    own = backend is None
-    backend = LocalBackend(jobs) if own else backend
-    try:
-        return run_plans([plan], backend, progress=progress, unit_size=unit_size, argv=argv)[0]
-    finally:
-        if own:
-            backend.close()
+    if backend is None:
+        with LocalBackend(jobs) as own:
+            return run_plans([plan], own, progress=progress, unit_size=unit_size, argv=argv)[0]
+    return run_plans([plan], backend, progress=progress, unit_size=unit_size, argv=argv)[0]
 
 
 def evaluate(

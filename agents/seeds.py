@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 
 KEYS = ("cpr", "cs", "maj")
-_LABELS = {"cpr": "CpR", "cs": "CS", "maj": "MAJ"}
 
 
 def groups(conditions: dict[str, Any], present: set[str]) -> dict[str, list[str]]:
@@ -59,12 +58,14 @@ def markdown(entries: list[dict[str, Any]]) -> list[str]:
     """The report's section (empty without replicates)."""
     if not entries:
         return []
+    from .report import LABELS  # (the report imports this module)
+
     lines = ["## Trained variants over training seeds", "",
              "Each seed's values on the same scenarios; mean and sample standard deviation over "
              "the seeds (the spread of the variant, not of the scenarios).", ""]  # fmt: skip
     for e in entries:
         lines += [f"{e['group']} ({len(e['members'])} seeds, {e['n']} scenarios each):", "",
-                  "| condition | seed | " + " | ".join(_LABELS[k] for k in KEYS) + " |",
+                  "| condition | seed | " + " | ".join(LABELS[k] for k in KEYS) + " |",
                   "|---|---:|" + "---:|" * len(KEYS)]  # fmt: skip
         for r in e["members"]:
             lines.append(f"| {r['condition']} | {r['seed']} | " + _cells(f"{r[k]:.3f}" for k in KEYS))

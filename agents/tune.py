@@ -39,6 +39,7 @@ committed study was made with ``--run-dir results/tune``); for a study of your o
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -338,16 +339,12 @@ def _plan_trial(run: Path, params: dict[str, float], base: Any, scenarios: list,
     return plan_run(folder, scenarios, [TUNE_CONDITION], shield_config=yaml_path, suite=suite)
 
 
-def _COMMIT() -> str:  # noqa: N802 - a cached constant of the process
-    global _COMMIT_VALUE
-    if _COMMIT_VALUE is None:
-        from .train import git_commit
+@functools.cache
+def _commit() -> str:
+    """This process's git commit (asked once)."""
+    from .train import git_commit
 
-        _COMMIT_VALUE = git_commit()
-    return _COMMIT_VALUE
-
-
-_COMMIT_VALUE: str | None = None
+    return git_commit()
 
 
 def _ask(study: Any, k: int) -> list[tuple[Any, dict[str, float]]]:
@@ -356,7 +353,7 @@ def _ask(study: Any, k: int) -> list[tuple[Any, dict[str, float]]]:
         trial = study.ask()
         trial.set_user_attr("host", socket.gethostname())
         trial.set_user_attr("pid", os.getpid())
-        trial.set_user_attr("commit", _COMMIT())
+        trial.set_user_attr("commit", _commit())
         out.append((trial, suggest(trial)))
     return out
 

@@ -28,9 +28,10 @@ from typing import Any
 import yaml
 
 from .fsutil import atomic_path, atomic_write_text
+from .report import LABELS
 
 RULES = ("safety_first", "balanced")
-_LABELS = {"cpr": "CpR", "cs": "CS", "maj": "MAJ"}
+_KEYS = ("cpr", "cs", "maj")  # the order of the objectives (agents.tune.OBJECTIVES)
 
 
 def _value_text(v: Any) -> str:
@@ -95,8 +96,8 @@ def front_table(study: Any, rule: str) -> tuple[list[dict], Any, Any]:
     chosen = choose([t for t in trials if t.number in front], rule)
     rows = [{"trial": t.number, "pareto": t.number in front, "chosen": t.number == chosen.number,
              "defaults": bool(t.user_attrs.get("defaults")),
-             **{k: round(v, 4) for (k, _), v in zip((("cpr", 0), ("cs", 0), ("maj", 0)), t.values)},
-             **{k: v for k, v in t.params.items()}, "folder": t.user_attrs.get("folder", "")}
+             **{k: round(v, 4) for k, v in zip(_KEYS, t.values)},
+             **t.params, "folder": t.user_attrs.get("folder", "")}
             for t in trials]  # fmt: skip
     return rows, chosen, _defaults_trial(trials)
 
@@ -110,8 +111,8 @@ def _markdown(rows: list[dict], chosen: Any, defaults: Any, rule: str) -> str:
                    f"{r['maj']:.3f} | {note} |")  # fmt: skip
     if defaults is not None:
         out += ["", f"Chosen trial {chosen.number} against the defaults (trial {defaults.number}): "
-                + ", ".join(f"{_LABELS[k]} {a:.3f} against {b:.3f}" for k, a, b in
-                            zip(_LABELS, chosen.values, defaults.values))]  # fmt: skip
+                + ", ".join(f"{LABELS[k]} {a:.3f} against {b:.3f}" for k, a, b in
+                            zip(_KEYS, chosen.values, defaults.values))]  # fmt: skip
     return "\n".join(out) + "\n"
 
 
@@ -160,7 +161,7 @@ def _provenance(study: Any, run: Path, settings: Any, chosen: Any, defaults: Any
     from .train import git_commit
 
     failed = len(study.get_trials(deepcopy=False, states=(TrialState.FAIL,)))
-    vals = ", ".join(f"{_LABELS[k]} {v:.4g}" for k, v in zip(_LABELS, chosen.values))
+    vals = ", ".join(f"{LABELS[k]} {v:.4g}" for k, v in zip(_KEYS, chosen.values))
     lines = [
         "cri-shield tuned shield config: the chosen point of an Optuna study (cri-shield tune)",
         f"study: {study.study_name} in {run} ({n} complete trials, {failed} failed; TPE, multi-objective)",
@@ -172,7 +173,7 @@ def _provenance(study: Any, run: Path, settings: Any, chosen: Any, defaults: Any
         f"chosen trial: {vals}",
     ]
     if defaults is not None:
-        dv = ", ".join(f"{_LABELS[k]} {v:.4g}" for k, v in zip(_LABELS, defaults.values))
+        dv = ", ".join(f"{LABELS[k]} {v:.4g}" for k, v in zip(_KEYS, defaults.values))
         lines.append(f"hand-set defaults ({base_path.name}, trial {defaults.number}): {dv}")
     commits = sorted({str(t.user_attrs.get("commit", "not recorded")) for t in complete_trials(study)})
     lines += [f"trials run at commit(s): {', '.join(commits)}",

@@ -44,14 +44,11 @@ def _one(kind: str, workers: int, scenarios: list, conds: list[str], tmp: Path, 
     run = tmp / f"{kind}_{workers}"
     plan = plan_run(run, scenarios, conds)
     t0 = time.perf_counter()
-    backend = make_backend(kind, workers)
-    t1 = time.perf_counter()
-    try:
+    with make_backend(kind, workers) as backend:
+        t1 = time.perf_counter()
         run_plan(plan, backend=backend, progress=False, unit_size=unit_size)
         t2 = time.perf_counter()
         per_unit = overhead_per_unit(backend, n=200)
-    finally:
-        backend.close()
     return {"backend": kind, "workers": workers, "episodes": plan.pending,
             "units": len(plan.units(unit_size)), "start_s": round(t1 - t0, 2),
             "run_s": round(t2 - t1, 2), "noop_unit_ms": round(per_unit * 1000, 3),
