@@ -17,7 +17,7 @@ on the backend.
 ==========  ===================================================================================
 
 A unit function must not depend on which units ran before it in the same process: both
-backends reuse their worker processes (see :mod:`envs.isolation` for the one piece of
+backends reuse their worker processes (see :mod:`envs.highway.isolation` for the one piece of
 process-wide state highway-env leaves behind, which the study's unit function restores).
 """
 
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any, Protocol
 
-from shield.contracts import StrEnum
+from shield.filter.contracts import StrEnum
 
 UnitFn = Callable[[Any, Any], Any]
 

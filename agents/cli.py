@@ -29,9 +29,9 @@ from collections.abc import Sequence
 
 
 def _cmd_risk(args: argparse.Namespace) -> int:
-    from shield.io import assess_json_line
-    from shield.params import CRIParams
-    from shield.scene import SceneError
+    from shield.cri.io import assess_json_line
+    from shield.cri.params import CRIParams
+    from shield.cri.scene import SceneError
 
     try:
         text = sys.stdin.read() if args.file == "-" else open(args.file, encoding="utf-8").read()
@@ -67,8 +67,8 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     import gymnasium as gym
     import highway_env  # noqa: F401  (registers the envs)
 
-    from envs.providers import HIGHWAY_SECTOR_NAMES, highway_scene
-    from shield.assess import assess
+    from envs.highway.provider import HIGHWAY_SECTOR_NAMES, highway_scene
+    from shield.cri.assess import assess
 
     warnings.filterwarnings("ignore", category=DeprecationWarning)
     if args.steps < 1:
@@ -97,7 +97,7 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from agents.backends import make_backend
-    from agents.sweep import RunStatus, plan_sweep, run_sweep
+    from agents.train.sweep import RunStatus, plan_sweep, run_sweep
 
     if args.jobs < 1:
         raise ValueError(f"--jobs must be an integer >= 1, got {args.jobs}")
@@ -143,8 +143,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     import time as _time
 
     from agents.backends import make_backend
-    from agents.evaluate import CONDITIONS, plan_run, run_plan
-    from agents.report import build, short_table, write_report
+    from agents.report.build import build, short_table, write_report
+    from agents.study.evaluate import CONDITIONS, plan_run, run_plan
     from envs.suite import SEEDS_PER_CELL
 
     seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (SEEDS_PER_CELL if args.full else 2)
@@ -178,7 +178,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     import time as _time
 
     from agents.backends import make_backend
-    from agents.tune import tune
+    from agents.tune.study import tune
 
     scenarios, suite = _suite(args, args.seeds_per_cell, args.levels, "calibration")
     print(f"# {len(scenarios)} calibration scenarios a trial, {args.trials} trials -> {args.run_dir}")
@@ -193,7 +193,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from agents.report import build, short_table, write_report
+    from agents.report.build import build, short_table, write_report
 
     report = write_report(args.run_dir)
     print(short_table(build(args.run_dir)))
@@ -259,7 +259,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 
 def _add_evaluate(sub: argparse._SubParsersAction) -> None:
     """The ``evaluate`` subcommand."""
-    from agents.evaluate import CONDITIONS
+    from agents.study.evaluate import CONDITIONS
     from envs.suite import FAMILIES
 
     e = sub.add_parser(

@@ -10,4 +10,4 @@ highway-fast-v0:
         config: configs/shield.yaml
     - shield.wrappers.CRIObservation
   callback:
-    - agents.callbacks.SafetyCallback
+    - agents.train.callbacks.SafetyCallback

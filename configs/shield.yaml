@@ -1,7 +1,7 @@
 # CRI shield configuration: the CRI parameters, the mode thresholds and the control rules.
 # Every key is a field of a validated dataclass; an unknown key is an error.
 
-cri:                       # shield.params.CRIParams
+cri:                       # shield.cri.params.CRIParams
   alpha: 0.7               # probabilistic-max fusion weight (paper)
   beta: 0.7                # vector-max fusion weight (paper)
   speed_ref: 0.5           # speed modulation neutrality; 0.5 keeps the modulation <= 1
@@ -17,7 +17,7 @@ cri:                       # shield.params.CRIParams
   ttc_mode: paper          # paper | extent | conflict
   conflict_horizon: 6.0    # [s] look-ahead of the conflict variant
 
-shield:                    # shield.shield_params.ShieldParams (the control-rate shield, README "The envelope")
+shield:                    # shield.filter.params.ShieldParams (the control-rate shield, README "The envelope")
   # --- mode selection from the CRI (the paper's M(r*, theta*)) ---
   neutral_front: 0.05      # remembered front risk -> neutral (a co-directional car alone ~0.02)
   conservative_front: 0.10 # remembered front risk -> conservative
@@ -61,7 +61,7 @@ shield:                    # shield.shield_params.ShieldParams (the control-rate
   track_window: 0.4        # [s] time base of the object acceleration estimate
   control_dt: 0.1          # [s] tick period assumed when scenes carry no time
 
-reward:                    # shield.config.RewardParams (CRIReward)
+reward:                    # shield.wrappers.config.RewardParams (CRIReward)
   k: 0.5                   # shaping weight
   form: bonus              # penalty | potential | bonus (non-negative; recommended)
   gamma: 0.99              # discount of the potential form

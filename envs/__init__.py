@@ -1,6 +1,6 @@
 """Scene providers, perception degradation, scenario suites and the env factory."""
 
-from .providers import HIGHWAY_SECTOR_NAMES, SceneProvider, SceneProviderError, highway_scene
+from envs.highway.provider import HIGHWAY_SECTOR_NAMES, SceneProvider, SceneProviderError, highway_scene
 
 __all__ = ["HIGHWAY_SECTOR_NAMES", "SceneProvider", "SceneProviderError", "highway_scene"]
 

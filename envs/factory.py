@@ -24,11 +24,11 @@ from typing import Any
 
 import gymnasium as gym
 
-from shield.config import ShieldConfig, resolve_config
-from shield.contracts import StrEnum
+from shield.filter.contracts import StrEnum
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
+from shield.wrappers.config import ShieldConfig, resolve_config
 
-#: Training variants (``agents.train``): which CRI wrappers are in the training loop.
+#: Training variants (``agents.train.ppo``): which CRI wrappers are in the training loop.
 VARIANTS = ("plain", "observation", "reward", "shield")
 
 
@@ -36,8 +36,8 @@ class ShieldKind(StrEnum):
     """Which decider a shielded stack uses (``_decider_for``)."""
 
     CRI = "cri"  # the CRI shield (CRIShield's default decider)
-    RULE = "rule"  # the rule-based comparison shield (shield.rules.RuleShield)
-    FLOOR = "floor"  # the kinematic floor alone (shield.decide.FloorDecider)
+    RULE = "rule"  # the rule-based comparison shield (shield.filter.rule_shield.RuleShield)
+    FLOOR = "floor"  # the kinematic floor alone (shield.filter.deciders.FloorDecider)
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ class StackSpec:
 
     @classmethod
     def from_variant(cls, variant: str) -> StackSpec:
-        """The training stack of a variant (``agents.train``): SB3's Monitor, the CRI reported.
+        """The training stack of a variant (``agents.train.ppo``): SB3's Monitor, the CRI reported.
 
         Args:
             variant: One of :data:`VARIANTS`.
@@ -109,7 +109,7 @@ class StackSpec:
 
     @classmethod
     def from_condition(cls, cond: Any) -> StackSpec:
-        """The evaluation stack of a study condition (``agents.evaluate.Condition``).
+        """The evaluation stack of a study condition (``agents.study.evaluate.Condition``).
 
         Reads the condition's ``shield`` (None or a :class:`ShieldKind` value),
         ``observation`` and ``extended_speeds``; the ego is recorded, no Monitor.
@@ -146,7 +146,7 @@ def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
     """
     if kind is ShieldKind.CRI:
         return None
-    from shield.decide import make_decider
+    from shield.filter.deciders import make_decider
 
     return make_decider(str(kind), cfg.shield, cfg.cri.n_sectors)
 
@@ -181,7 +181,7 @@ def make_env(
         env_id: A registered gymnasium id (highway-env's are registered on import).
         stack: What to wrap (default ``StackSpec()``: nothing, the bare env).
         config: Shield settings: a ``ShieldConfig``, a YAML path or a mapping
-            (``shield.config.resolve_config``); None for the defaults.
+            (``shield.wrappers.config.resolve_config``); None for the defaults.
         seed: Seeds the first reset and the action space.
         env_config: highway-env config overrides (``gym.make(id, config=...)``).
         max_episode_steps: Time limit in env steps (None: the registered one).
@@ -344,11 +344,11 @@ class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
 class ExtendedSpeedsWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Extend the ego's target speeds down to ``floor`` [m/s] at every reset.
 
-    See ``envs.actions.ExtendedSpeeds``.
+    See ``envs.highway.actions.ExtendedSpeeds``.
     """
 
     def __init__(self, env: gym.Env, floor: float = 0.0) -> None:
-        from .actions import ExtendedSpeeds
+        from envs.highway.actions import ExtendedSpeeds
 
         gym.utils.RecordConstructorArgs.__init__(self, floor=floor)
         super().__init__(env)

@@ -34,7 +34,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from shield.scene import Scene
+from shield.cri.scene import Scene
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,7 @@ class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 def find_perception(env: Any) -> DegradedPerception | None:
     """The :class:`DegradedPerception` wrapper in ``env``'s chain, if any."""
-    from shield.chain import find_wrapper
+    from shield.wrappers.chain import find_wrapper
 
     return find_wrapper(env, DegradedPerception)
 
@@ -179,10 +179,10 @@ def find_perception(env: Any) -> DegradedPerception | None:
 def perceived_scene(env: Any) -> Scene:
     """Scene provider: the highway-env scene as perceived through :class:`DegradedPerception`.
 
-    Falls back to ground truth (:func:`envs.providers.highway_scene`) when the env has no
+    Falls back to ground truth (:func:`envs.highway.provider.highway_scene`) when the env has no
     perception wrapper.
     """
-    from .providers import highway_scene
+    from envs.highway.provider import highway_scene
 
     p = find_perception(env)
     if p is None:

@@ -1,15 +1,15 @@
-"""The control-rate shield's behaviour battery on envs/testbed.py, one Markdown table per scenario group.
+"""The control-rate shield's behaviour battery on envs/testbed/core.py, one Markdown table per scenario group.
 
 Runs every battery scenario (Euro NCAP-like car-to-car rear CCRs / CCRm / CCRb, stop-and-go,
 no-threat passes, crossings) for each shield kind x action set x control rate and prints, per
 group: collisions / runs, collisions where the declared braking could have avoided one
-("demanded", by ``envs.testbed.reference_avoidable``), the smallest gap [m], the highest impact
+("demanded", by ``envs.testbed.core.reference_avoidable``), the smallest gap [m], the highest impact
 speed (relative) [km/h], the largest speed loss [%] (no-threat and clear-crossing groups), the
 longest time stopped while the road ahead was clear [s], and whether every applied action lay in
 the action space with its dtype.
 
 Shield kinds: ``none``; ``cri`` (CRIShield, default decider); ``rule`` (decider
-``shield.rules.RuleShield()``); ``floor`` (decider ``shield.decide.FloorDecider()``).
+``shield.filter.rule_shield.RuleShield()``); ``floor`` (decider ``shield.filter.deciders.FloorDecider()``).
 
 Usage:
     python scripts/battery.py [--shields none,cri,rule,floor] [--actions continuous,discrete]
@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from envs.testbed import (  # noqa: E402
+from envs.testbed.core import (  # noqa: E402
     ActionSet,
     Group,
     ShieldKind,

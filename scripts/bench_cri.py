@@ -2,8 +2,8 @@
 
 Prints, for 1, 10, 20, 32, 50 and 200 objects and two kinds of scene (highway-like traffic, and
 random headings, where the crossing-envelope branch runs), the latency of one full assessment
-of an already validated scene on each path: the compiled kernel of ``shield.fast`` (numba;
-``shield.assess`` uses it up to ``fast.MAX_OBJECTS`` objects, here it is called directly at every
+of an already validated scene on each path: the compiled kernel of ``shield.cri.fast`` (numba;
+``shield.cri.assess`` uses it up to ``fast.MAX_OBJECTS`` objects, here it is called directly at every
 size) and the numpy reference (``CRI_SHIELD_NO_NUMBA=1``). Each figure is min / median / max over
 ``--runs`` runs, each run the median over blocks of 50 calls; the runs interleave the paths so
 that machine load hits both. Then the batched throughput (objects per second) of
@@ -31,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch, fast
+from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch
+from shield.cri import fast
 
 SIZES = (1, 10, 20, 32, 50, 200)
 KINDS = ("highway", "random")
@@ -91,7 +92,7 @@ def startup_cost() -> dict:
     code = (
         "import json, time; t0 = time.perf_counter(); import shield; t1 = time.perf_counter(); "
         "shield.assess(shield.Scene(shield.Ego(0, 0, 0, 1), shield.Road(30, 3))); "
-        "t2 = time.perf_counter(); from shield import fast; "
+        "t2 = time.perf_counter(); from shield.cri import fast; "
         "print(json.dumps(dict(imp=t1 - t0, first=t2 - t1, backend=fast.active_backend().value)))"
     )
     root = Path(__file__).resolve().parents[1]
@@ -118,7 +119,7 @@ def scene_rows(runs: int) -> list[str]:
     import gymnasium as gym
     import highway_env  # noqa: F401
 
-    from envs.providers import DEFAULT_REACH_M, highway_scene
+    from envs.highway.provider import DEFAULT_REACH_M, highway_scene
 
     warnings.filterwarnings("ignore")
     rows = []
@@ -232,7 +233,7 @@ def main() -> None:
         print("\nthe kernel as plain Python (no numba), highway scenes, median:")
         print("\n".join(python_rows))
     if args.scene:
-        print(f"\nscene extraction (envs.providers.highway_scene), min / median / max over {args.runs} runs:")
+        print(f"\nscene extraction (highway_scene), min / median / max over {args.runs} runs:")
         print("\n".join(scene_rows(args.runs)))
 
 

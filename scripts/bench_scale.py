@@ -39,7 +39,7 @@ def _rows(run: Path) -> dict:
 
 def _one(kind: str, workers: int, scenarios: list, conds: list[str], tmp: Path, unit_size: int) -> dict:
     from agents.backends import make_backend, overhead_per_unit
-    from agents.evaluate import plan_run, run_plan
+    from agents.study.evaluate import plan_run, run_plan
 
     run = tmp / f"{kind}_{workers}"
     plan = plan_run(run, scenarios, conds)

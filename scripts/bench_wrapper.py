@@ -5,18 +5,18 @@ highway-v0), on scenes captured from real episodes of the shielded env (random m
 seeds ``--seed`` ...): the same calls the shield makes, timed one by one with
 ``time.perf_counter``:
 
-* scene extraction: ``envs.providers.highway_scene(env)`` on the live env in every frame
+* scene extraction: ``envs.highway.provider.highway_scene(env)`` on the live env in every frame
   (median of ``--calls`` calls a tick);
 * track memory update: ``TrackMemory.update`` plus the observed-acceleration array
-  (``shield.state.CRIState.get``), the captured provider scenes replayed in order through a
+  (``shield.wrappers.state.CRIState.get``), the captured provider scenes replayed in order through a
   fresh track memory (``--calls`` replays);
-* assessment: ``shield.assess`` of every tick's scene (median of ``--calls`` calls a tick), with
-  the compiled kernel (numba) and with the numpy path (``shield.fast.use_backend``); also on the
+* assessment: ``shield.cri.assess`` of every tick's scene (median of ``--calls`` calls a tick), with
+  the compiled kernel (numba) and with the numpy path (``shield.cri.fast.use_backend``); also on the
   captured scenes cut to their 10 nearest objects (the 10-object target);
 * decision: ``decider.decide(tick)`` of a fresh copy of the shield's decider, the captured ticks
   replayed in order (the decider keeps memory), on both backends (a lane change asked for
   assesses a prospective scene);
-* adaptation: the per-frame hook's own work (``envs.actions._EgoFrameHook`` on a stand-in
+* adaptation: the per-frame hook's own work (``envs.highway.actions._EgoFrameHook`` on a stand-in
   vehicle whose controller does nothing: the lane-change check, the clip, the jerk bound, the
   standstill stop), the captured envelopes replayed in order.
 
@@ -130,9 +130,9 @@ def _frames_per_step(env) -> int:
 def capture(env_id: str, seeds: list[int], steps: int, calls: int) -> Capture:
     """Run the shielded env ``steps`` steps per seed with random actions; record every tick."""
     from envs.factory import StackSpec, make_env
-    from envs.providers import highway_scene
-    from shield.chain import find_wrapper
+    from envs.highway.provider import highway_scene
     from shield.wrappers import CRIShield
+    from shield.wrappers.chain import find_wrapper
 
     episodes: list[Episode] = []
 
@@ -191,7 +191,7 @@ def time_scene(cap: Capture) -> list[float]:
 
 def time_tracks(cap: Capture, calls: int) -> list[float]:
     """Per provider call: median over ``calls`` replays of TrackMemory.update + the accel array."""
-    from shield.tracks import TrackMemory
+    from shield.filter.tracks import TrackMemory
 
     per_call: list[list[float]] = []
     for ep in cap.episodes:
@@ -211,8 +211,9 @@ def time_tracks(cap: Capture, calls: int) -> list[float]:
 
 
 def time_assess(cap: Capture, calls: int, backend: str, nearest: int | None = None) -> list[float]:
-    """Per tick: median of ``calls`` calls of shield.assess on the tick's scene."""
-    from shield import assess, fast
+    """Per tick: median of ``calls`` calls of shield.cri.assess on the tick's scene."""
+    from shield import assess
+    from shield.cri import fast
 
     scenes = [t.scene for ep in cap.episodes for t in ep.ticks]
     if nearest is not None:
@@ -226,7 +227,7 @@ def time_assess(cap: Capture, calls: int, backend: str, nearest: int | None = No
 
 def _nearest(scene, n: int):
     """The scene with only its ``n`` objects nearest to the ego."""
-    from shield.scene import Objects, Scene
+    from shield.cri.scene import Objects, Scene
 
     o = scene.objects
     d = np.hypot(o.x - scene.ego.x, o.y - scene.ego.y)
@@ -237,7 +238,7 @@ def _nearest(scene, n: int):
 
 def time_decide(cap: Capture, calls: int, backend: str) -> list[float]:
     """Per tick: median over ``calls`` in-order replays (a fresh decider each) of decide(tick)."""
-    from shield import fast
+    from shield.cri import fast
 
     per_tick: list[list[float]] = []
     with fast.use_backend(backend):
@@ -282,7 +283,7 @@ class _Feed:
 
 def time_adapt(cap: Capture, calls: int) -> list[float]:
     """Per tick: median over ``calls`` in-order replays of the frame hook's clip work."""
-    from envs.actions import _EgoFrameHook
+    from envs.highway.actions import _EgoFrameHook
 
     per_tick: list[list[float]] = []
     for ep in cap.episodes:
@@ -343,8 +344,8 @@ class _TimedFrameTick:
 
 def make_pair(env_id: str):
     from envs.factory import StackSpec, make_env
-    from shield.chain import find_wrapper
     from shield.wrappers import CRIShield
+    from shield.wrappers.chain import find_wrapper
 
     plain = make_env(env_id)
     full = make_env(env_id, StackSpec(shield="cri", reward=True, observation=True))
@@ -356,7 +357,7 @@ def make_pair(env_id: str):
 
 def interleaved(pair, seeds: list[int], steps: int, backend: str, rng_seed: int) -> StackRun:
     """One interleaved run: ``steps`` steps of each env over ``seeds`` (same actions, same seeds)."""
-    from shield import fast
+    from shield.cri import fast
 
     plain, full, timer = pair
     timer.times = []
@@ -421,15 +422,15 @@ IN_SITU = ("scene", "track", "assess", "decide", "tick")
 def in_situ(env_id: str, seeds: list[int], steps: int, backend: str, rng_seed: int) -> dict[str, list[float]]:
     """Each component timed where it runs: inside the full stack's env steps (cold caches).
 
-    The scene provider, ``TrackMemory.update``, ``shield.state``'s ``assess``, the decider and
+    The scene provider, ``TrackMemory.update``, ``shield.wrappers.state``'s ``assess``, the decider and
     the frame tick are wrapped by timers (about 0.2 us each) for ``steps`` steps per seed; a
     separate pass, so that the overhead runs carry no timers but the frame tick's.
     """
-    import shield.state as state_mod
+    import shield.wrappers.state as state_mod
     from envs.factory import StackSpec, make_env
-    from shield import fast
-    from shield.chain import find_wrapper
+    from shield.cri import fast
     from shield.wrappers import CRIShield
+    from shield.wrappers.chain import find_wrapper
 
     t: dict[str, list[float]] = {k: [] for k in IN_SITU}
     env = make_env(env_id, StackSpec(shield="cri", reward=True, observation=True))
@@ -504,7 +505,7 @@ def report_components(
 
     row("scene extraction (highway_scene)", scene, scene)
     row("track memory update (+ accel array)", tracks, tracks)
-    row("assessment (shield.assess)", rows["numba"]["assess"], rows["numpy"]["assess"])
+    row("assessment (shield.cri.assess)", rows["numba"]["assess"], rows["numpy"]["assess"])
     row(
         "assessment, 10 nearest objects",
         rows["numba"]["assess10"],
@@ -603,7 +604,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"error: --{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}", file=sys.stderr
             )
             return 2
-    from shield import fast
+    from shield.cri import fast
 
     try:
         import numba  # noqa: F401

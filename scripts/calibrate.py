@@ -28,18 +28,18 @@ if str(ROOT) not in sys.path:
 
 
 def _table(rows: dict) -> dict:
-    from agents.report import aggregate
+    from agents.report.build import aggregate
 
     return aggregate(list(rows.values()))
 
 
 def calibrate(args: argparse.Namespace) -> list[tuple]:
     """Run the baseline once and every candidate; returns the table rows."""
-    from agents.evaluate import evaluate
     from agents.fsutil import atomic_write_text
-    from agents.report import load
+    from agents.report.build import load
+    from agents.study.evaluate import evaluate
     from envs.suite import LEVELS, build_suite
-    from shield.config import shield_config_from_dict
+    from shield.wrappers.config import shield_config_from_dict
 
     base_cfg = yaml.safe_load((ROOT / "configs" / "shield.yaml").read_text())
     try:

@@ -28,7 +28,7 @@ def run(env_id: str, model: str | None, seeds: list[int], shielded: bool) -> lis
     stack = StackSpec(shield="cri") if shielded else StackSpec(info=True)
     env = make_env(env_id, stack)
     if model:
-        from agents.train import load_policy
+        from agents.train.ppo import load_policy
 
         pol = load_policy(model)
 

@@ -48,7 +48,7 @@ def annotate(frame: np.ndarray, label: str, crashed: bool) -> np.ndarray:
 
 def load_model(model_dir: str) -> tuple[object, dict]:
     """The policy and its training settings (env id, env config, variant) from the manifest."""
-    from agents.train import load_policy
+    from agents.train.ppo import load_policy
 
     path = Path(model_dir)
     manifest = path / "manifest.json"
@@ -67,8 +67,8 @@ def run(env_id: str, seed: int, shielded: bool, policy, max_steps: int, *, obser
         env_config: dict | None = None):  # fmt: skip
     """One episode; returns the annotated frames and whether the ego crashed."""
     from envs.factory import ShieldKind, StackSpec, make_env
-    from envs.providers import highway_scene
-    from envs.render import overlay
+    from envs.highway.provider import highway_scene
+    from envs.highway.render import overlay
     from shield import assess
 
     stack = StackSpec(shield=ShieldKind.CRI if shielded else None, observation=observation)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Train every shipped policy (every configs/train_*.yaml, two at a time on two cores) and copy
-# weights + manifests to models/<name>/: one `cri-shield train` sweep (agents/sweep.py).
+# weights + manifests to models/<name>/: one `cri-shield train` sweep (agents/train/sweep.py).
 # Re-running skips finished runs and resumes unfinished ones from their checkpoints.
 #
 # Usage (from anywhere; no activated venv needed):

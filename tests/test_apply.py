@@ -1,6 +1,6 @@
-"""Applying an envelope: shield.apply (continuous and discrete) and the CRIShield wrapper.
+"""Applying an envelope: shield.filter.apply (continuous and discrete) and the CRIShield wrapper.
 
-The continuous mapping (shield.apply docstring): an acceleration action ``x`` means
+The continuous mapping (shield.filter.apply docstring): an acceleration action ``x`` means
 ``u = x / high`` (x > 0) or ``u = x / -low`` (x < 0), and ``u`` means ``u * max_accel`` or
 ``u * max_brake`` m/s^2. With ``accel_limits = (-9, 3)``: u = 0.5 is 1.5 m/s^2, u = -0.5 is
 -4.5 m/s^2.
@@ -18,11 +18,11 @@ from gymnasium import spaces
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envs.actions import GenericActions
+from envs.generic import GenericActions
 from shield import Ego, Objects, Road, Scene
-from shield.apply import accel_of, action_of, apply_continuous, apply_discrete, is_finite_action
-from shield.contracts import ActionKind, ActionSpec, Envelope, RuleCode
-from shield.decide import CRIDecider
+from shield.filter.apply import accel_of, action_of, apply_continuous, apply_discrete, is_finite_action
+from shield.filter.contracts import ActionKind, ActionSpec, Envelope, RuleCode
+from shield.filter.deciders import CRIDecider
 from shield.wrappers import CRIShield
 
 WIDE = Envelope(a_low=-9.0, a_high=3.0)

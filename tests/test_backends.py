@@ -207,7 +207,7 @@ def test_a_four_episode_evaluation_on_ray_has_the_local_rows(tmp_path):
 
 
 def test_cri_tuned_needs_its_config(tmp_path):
-    from agents.evaluate import plan_run
+    from agents.study.evaluate import plan_run
 
     missing = tmp_path / "no" / "chosen.yaml"
     with pytest.raises(ValueError, match="cri_tuned") as info:
@@ -217,7 +217,7 @@ def test_cri_tuned_needs_its_config(tmp_path):
 
 
 def test_cri_tuned_runs_with_its_config_and_it_is_in_the_fingerprint(tmp_path):
-    from agents.evaluate import plan_run
+    from agents.study.evaluate import plan_run
 
     def plan(text: str, name: str, conditions=("baseline", "cri_tuned")):
         path = tmp_path / name
@@ -247,7 +247,7 @@ def test_cri_tuned_runs_with_its_config_and_it_is_in_the_fingerprint(tmp_path):
 
 
 def test_conditions_without_their_own_config_ignore_tuned_config(tmp_path):
-    from agents.evaluate import plan_run
+    from agents.study.evaluate import plan_run
 
     plan = plan_run(tmp_path / "run", build_suite(0, 1, ("highway",)), ["baseline"],
                     tuned_config=tmp_path / "missing.yaml")  # fmt: skip

@@ -1,4 +1,4 @@
-"""The control-rate shield's behaviour battery (issue 7) on envs/testbed.py.
+"""The control-rate shield's behaviour battery (issue 7) on envs/testbed/core.py.
 
 After Euro NCAP's AEB car-to-car rear protocol: stationary target (CCRs, ego 20-80 km/h), slower
 target (CCRm, target 20 km/h, ego 30-80 km/h), braking target (CCRb, both 50 km/h, 12 m and
@@ -31,7 +31,7 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
-from envs.testbed import (
+from envs.testbed.core import (
     EGO_LENGTH,
     KMH,
     REAR_END_GROUPS,
@@ -52,7 +52,7 @@ from envs.testbed import (
     run_episode,
     stop_and_go,
 )
-from envs.testbed import testbed_scene as scene_of
+from envs.testbed.core import testbed_scene as scene_of
 
 ROOT = Path(__file__).resolve().parents[1]
 ACTIONS = (ActionSet.CONTINUOUS.value, ActionSet.DISCRETE.value)

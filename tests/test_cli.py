@@ -196,7 +196,7 @@ def _subparsers(parser):
 
 def test_every_argument_has_help_and_lists_valid_values():
     from agents.cli import build_parser
-    from agents.evaluate import CONDITIONS
+    from agents.study.evaluate import CONDITIONS
     from envs.suite import FAMILIES
 
     subs = _subparsers(build_parser())

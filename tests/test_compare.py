@@ -1,8 +1,8 @@
-"""Shield-against-shield comparisons derived from episode rows (agents.compare)."""
+"""Shield-against-shield comparisons derived from episode rows (agents.report.compare)."""
 
 import pytest
 
-from agents import compare
+from agents.report.build import compare
 
 
 def _rows(cond, collided, family="highway", cs=80.0):

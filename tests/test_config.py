@@ -5,8 +5,8 @@ from pathlib import Path
 import pytest
 
 from shield import CRIParams
-from shield.config import ConfigError, RewardParams, ShieldConfig, load_shield_config, resolve_config
-from shield.modes import ShieldParams
+from shield.filter.modes import ShieldParams
+from shield.wrappers.config import ConfigError, RewardParams, ShieldConfig, load_shield_config, resolve_config
 
 ROOT = Path(__file__).resolve().parents[1]
 YAML = ROOT / "configs" / "shield.yaml"

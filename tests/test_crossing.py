@@ -1,4 +1,4 @@
-"""Crossing conflicts (issue 7, item 3) on envs/testbed.py: yield before the zone or clear it.
+"""Crossing conflicts (issue 7, item 3) on envs/testbed/core.py: yield before the zone or clear it.
 
 A car crosses the ego's lane from its left at 30 km/h. In ``crossing-<v>`` both would be on the
 conflict point at t = 4 s at constant speed (the cruising driver, who never brakes, is hit
@@ -16,7 +16,7 @@ import functools
 
 import pytest
 
-from envs.testbed import EGO_LENGTH, SCENARIOS, Group, battery_scenarios, reaction_time, run_episode
+from envs.testbed.core import EGO_LENGTH, SCENARIOS, Group, battery_scenarios, reaction_time, run_episode
 
 ACTIONS = ("continuous", "discrete")
 RATES = {"10Hz": 0.1, "2Hz": 0.5}

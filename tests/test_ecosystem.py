@@ -17,12 +17,12 @@ from gymnasium.utils.env_checker import check_env
 from helpers import run_ok
 
 from envs.factory import ShieldKind, SimRecorder, StackSpec, _decider_for, make_env, make_vec_env
-from envs.providers import highway_scene
+from envs.highway.provider import highway_scene
 from shield import assess
-from shield.chain import find_wrapper
-from shield.config import ConfigError, ShieldConfig, load_shield_config
-from shield.episode import EpisodeStats, mean_of
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
+from shield.wrappers.chain import find_wrapper
+from shield.wrappers.config import ConfigError, ShieldConfig, load_shield_config
+from shield.wrappers.episode import EpisodeStats, mean_of
 
 warnings.filterwarnings("ignore")
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,8 +99,8 @@ def test_recording_env_pickles_and_keeps_recording():
 
 
 def test_stack_spec_from_variant_and_condition():
-    from agents.evaluate import CONDITIONS
-    from agents.train import VARIANTS
+    from agents.study.evaluate import CONDITIONS
+    from agents.train.ppo import VARIANTS
 
     assert StackSpec.from_variant("shield") == StackSpec(shield=ShieldKind.CRI, monitor=True)
     assert StackSpec.from_variant("plain") == StackSpec(info=True, monitor=True)
@@ -151,8 +151,8 @@ def test_make_env_flags_are_gone_or_mapped():
 
 
 def test_decider_for_each_kind():
-    from shield.decide import FloorDecider
-    from shield.rules import RuleShield
+    from shield.filter.deciders import FloorDecider
+    from shield.filter.rule_shield import RuleShield
 
     cfg = ShieldConfig()
     assert _decider_for(ShieldKind.CRI, cfg) is None
@@ -361,7 +361,7 @@ def test_rl_zoo3_yaml_from_the_readme_trains_with_safety_scalars(monkeypatch):
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
 
-    from agents.callbacks import SafetyCallback
+    from agents.train.callbacks import SafetyCallback
 
     text = readme_zoo_yaml()
     assert text == (ROOT / "configs" / "rl_zoo3_ppo.yml").read_text()
@@ -401,7 +401,7 @@ def test_monitor_info_keywords_inside_the_wrappers_fail_so_the_callback_does_not
 def test_safety_callback_without_monitor():
     from stable_baselines3 import PPO
 
-    from agents.callbacks import SafetyCallback
+    from agents.train.callbacks import SafetyCallback
 
     venv = make_vec_env(ENV, 1, seed=0, stack=StackSpec(info=True))
     cb = SafetyCallback()

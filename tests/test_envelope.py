@@ -19,14 +19,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import shield.envelope_rules as er
+import shield.filter.rules as er
 from shield import Ego, Objects, Road, Scene, assess
-from shield.contracts import ActionKind, ActionSpec, Envelope, Mode, RuleCode, Tick
-from shield.decide import CRIDecider, FloorDecider, make_decider
-from shield.envelope_rules import EnvelopeBuilder, RateLimit
-from shield.modes import Directions, ModeSelector
-from shield.rules import RuleParams, RuleShield
-from shield.shield_params import ShieldParams
+from shield.filter.contracts import ActionKind, ActionSpec, Envelope, Mode, RuleCode, Tick
+from shield.filter.deciders import CRIDecider, FloorDecider, make_decider
+from shield.filter.modes import Directions, ModeSelector
+from shield.filter.params import ShieldParams
+from shield.filter.rule_shield import RuleParams, RuleShield
+from shield.filter.rules import EnvelopeBuilder, RateLimit
 
 SPEC = ActionSpec(ActionKind.CONTINUOUS, accel_index=0, low=np.array([-1.0]), high=np.array([1.0]))
 #: comfort rules switched off (never reached onset, no headway), so the floor alone binds

@@ -1,4 +1,4 @@
-"""The fast assessment path (shield.fast) against the numpy reference.
+"""The fast assessment path (shield.cri.fast) against the numpy reference.
 
 The kernel tests run with and without numba: without it ``fast.kernel_single`` and
 ``fast.kernel_batch`` run the kernels as plain Python, so their arithmetic is checked in every
@@ -19,7 +19,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shield import Assessment, CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch, fast
+from shield import Assessment, CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch
+from shield.cri import fast
 
 ROOT = Path(__file__).resolve().parents[1]
 TOL = 1e-12
@@ -183,7 +184,7 @@ def test_numpy_backend_is_the_reference_code():
         assert fast.single(s, CRIParams()) is None
         assert fast.batch(SceneBatch.from_scenes([s]), CRIParams()) is None
         a = assess(s)
-    from shield.assess import _core
+    from shield.cri.assess import _core
 
     e, r = s.ego, s.road
     ref = _core(
@@ -221,11 +222,11 @@ _PROBE = """
 import json, sys
 {prelude}
 import shield
-from shield import fast
+from shield.cri import fast
 imported = "numba" in sys.modules
 s = shield.Scene(shield.Ego(0, 0, 0, 25), shield.Road(30, 3),
                  shield.Objects.from_records([dict(x=20, y=1, heading=0, vx=20, vy=0)]))
-a = shield.assess(s)
+a = shield.cri.assess(s)
 backend, reason = fast.active_backend().value, fast.backend_reason()
 try:
     fast.set_backend("numba")
@@ -269,9 +270,9 @@ def test_compiled_kernel_is_cached_for_new_processes():
     pytest.importorskip("numba")
     code = """
 import json, shield
-from shield import fast
+from shield.cri import fast
 fast.set_backend("numba")
-shield.assess(shield.Scene(shield.Ego(0, 0, 0, 1), shield.Road(30, 3)))
+shield.cri.assess(shield.Scene(shield.Ego(0, 0, 0, 1), shield.Road(30, 3)))
 print(json.dumps(dict(hits=sum(fast._single.stats.cache_hits.values()))))
 """
     _run(code)  # compiles and writes the cache if it is not there yet

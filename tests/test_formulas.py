@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from shield import CRIParams, Ego, Objects, Road, Scene, assess, risk
+from shield import CRIParams, Ego, Objects, Road, Scene, assess
+from shield.cri import risk
 
 P = CRIParams()
 

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch, risk
+from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, assess, assess_batch
+from shield.cri import risk
 
 coord = st.floats(-500, 500, allow_nan=False)
 speed = st.floats(-40, 60, allow_nan=False)

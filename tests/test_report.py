@@ -7,9 +7,9 @@ import shutil
 import pytest
 from helpers import ROOT
 
-from agents.evaluate import CONDITIONS
-from agents.figures import Bar, _draw_metric, panels
-from agents.report import load, write_report
+from agents.report.build import load, write_report
+from agents.report.figures import Bar, _draw_metric, panels
+from agents.study.evaluate import CONDITIONS
 from envs.suite import FAMILIES, SEEDS_PER_CELL
 
 RESULTS = ROOT / "results" / "full"

@@ -24,7 +24,7 @@ def test_bench_wrapper():
     component_rows = (
         "scene extraction",
         "track memory update",
-        "assessment (shield.assess)",
+        "assessment (shield.cri.assess)",
         "assessment, 10 nearest objects",
         "decision (decider.decide)",
         "adaptation (frame hook's clip work)",

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from helpers import one_error_line, run_cli, run_python
 
-from agents.metrics import episode_metrics, jerk_stats, path_length, score_penalty
-from agents.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
+from agents.report.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
+from agents.study.metrics import episode_metrics, jerk_stats, path_length, score_penalty
+from envs.highway.provider import highway_scene
 from envs.perception import VISIBILITY, DegradedPerception, perceived_scene
-from envs.providers import highway_scene
 from envs.suite import FAMILIES, SEEDS_PER_CELL, build_suite
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -209,8 +209,8 @@ def test_plain_training_logs_safety_scalars(tmp_path):
 
 
 def test_train_config_rejects_unknown_keys(tmp_path):
-    from agents.train import load_train_config
-    from shield.config import ConfigError
+    from agents.train.ppo import load_train_config
+    from shield.wrappers.config import ConfigError
 
     cfg = tmp_path / "bad.yaml"
     cfg.write_text("name: x\nlearning_rat: 0.1\n")
@@ -225,9 +225,9 @@ def test_train_config_rejects_unknown_keys(tmp_path):
 
 
 def test_shipped_configs_load():
-    from agents.train import load_train_config
-    from shield.config import load_shield_config
-    from shield.shield_params import ShieldParams
+    from agents.train.ppo import load_train_config
+    from shield.filter.params import ShieldParams
+    from shield.wrappers.config import load_shield_config
 
     for f in sorted((ROOT / "configs").glob("shield*.yaml")):
         load_shield_config(f)
@@ -317,8 +317,8 @@ def _row(scn, cond, status):
 
 
 def test_plan_counts_done_and_retries_errors(tmp_path, defaults_yaml):
-    from agents.evaluate import _append_row, merge_rows, plan_run, read_rows
-    from agents.runs import write_settings
+    from agents.study.evaluate import _append_row, merge_rows, plan_run, read_rows
+    from agents.study.runs import write_settings
 
     run = tmp_path / "run"
     scns = build_suite(0, 1, ("highway",))
@@ -357,8 +357,8 @@ def _copy_models(src, dst, names):
     "change", ["conditions", "definition", "shield", "scenarios", "models", "suite", "copy"]
 )
 def test_other_settings_are_refused(tmp_path, defaults_yaml, change, monkeypatch):
-    from agents.evaluate import plan_run
-    from agents.runs import SettingsMismatch, write_settings
+    from agents.study.evaluate import plan_run
+    from agents.study.runs import SettingsMismatch, write_settings
 
     models = _copy_models(ROOT / "models", tmp_path / "models", ["ppo_plain_highway"])
     run = tmp_path / "run"
@@ -372,7 +372,7 @@ def test_other_settings_are_refused(tmp_path, defaults_yaml, change, monkeypatch
     elif change == "definition":  # the code redefines a condition under the same name
         import dataclasses
 
-        from agents import evaluate
+        from agents.study import evaluate
 
         redefined = dataclasses.replace(evaluate.CONDITIONS["baseline"], extended_speeds=True)
         monkeypatch.setitem(evaluate.CONDITIONS, "baseline", redefined)
@@ -400,8 +400,8 @@ def test_other_settings_are_refused(tmp_path, defaults_yaml, change, monkeypatch
 
 
 def test_rows_without_settings_are_refused(tmp_path, defaults_yaml):
-    from agents.evaluate import _append_row, plan_run
-    from agents.runs import SettingsMismatch, move_aside
+    from agents.study.evaluate import _append_row, plan_run
+    from agents.study.runs import SettingsMismatch, move_aside
 
     run = tmp_path / "run"
     scns = build_suite(0, 1, ("highway",))
@@ -421,8 +421,8 @@ def _mk(path):
 
 
 def test_validation_before_anything_is_written(tmp_path, defaults_yaml):
-    from agents.evaluate import plan_run
-    from shield.config import ConfigError
+    from agents.study.evaluate import plan_run
+    from shield.wrappers.config import ConfigError
 
     run = tmp_path / "run"
     bad = tmp_path / "bad.yaml"
@@ -454,7 +454,7 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
 
 
 def test_failing_episode_is_recorded(tmp_path):
-    from agents.evaluate import run_unit
+    from agents.study.evaluate import run_unit
 
     unit = {
         "family": "highway",
@@ -473,7 +473,7 @@ def test_failing_episode_is_recorded(tmp_path):
 
 
 def test_evaluate_rejects_unknown_condition(tmp_path):
-    from agents.evaluate import evaluate
+    from agents.study.evaluate import evaluate
 
     with pytest.raises(ValueError, match="unknown condition 'nope'"):
         evaluate(tmp_path / "x", build_suite(seeds_per_cell=1)[:1], ["nope"])
@@ -491,7 +491,7 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
 _RESTORE_CHECK = """
 import gymnasium as gym
 from highway_env.vehicle.behavior import IDMVehicle
-from envs.isolation import restore_vehicle_classes
+from envs.highway.isolation import restore_vehicle_classes
 
 restore_vehicle_classes()  # the first call, before any env: the import-time values
 before = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN
@@ -527,7 +527,7 @@ def test_an_episode_row_does_not_depend_on_what_the_worker_ran_before(tmp_path):
     it = ({"family": "intersection", "visibility": "good", "seed": 3}, "baseline")
 
     def last_row(jobs):  # in a fresh process, as a worker
-        r = run_python("-c", "import json; from agents.evaluate import run_unit; "
+        r = run_python("-c", "import json; from agents.study.evaluate import run_unit; "
                        f"print(json.dumps(run_unit({unit(jobs)!r})['rows'][-1]))")  # fmt: skip
         assert r.returncode == 0, r.stderr[-2000:]
         return json.loads(r.stdout.strip().splitlines()[-1])

@@ -1,4 +1,4 @@
-"""Training sweeps (agents/sweep.py, ``cri-shield train CONFIG ... --seeds``)."""
+"""Training sweeps (agents/train/sweep.py, ``cri-shield train CONFIG ... --seeds``)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from helpers import ROOT, one_error_line, run_cli
 
 from agents.backends import LocalBackend, UnitOutcome
-from agents.sweep import (
+from agents.train.sweep import (
     RunStatus,
     SweepRun,
     finished_manifest,
@@ -20,7 +20,7 @@ from agents.sweep import (
     run_sweep,
     train_unit,
 )
-from shield.config import ConfigError
+from shield.wrappers.config import ConfigError
 
 
 def tiny_config(folder: Path, name: str = "tiny", seed: int = 0, env_id: str = "highway-fast-v0") -> Path:
@@ -218,7 +218,7 @@ def test_sweep_json_keeps_seeds_of_an_earlier_sweep(tmp_path):
 
 
 def _weights(folder: Path) -> list:
-    from agents.train import load_policy
+    from agents.train.ppo import load_policy
 
     return list(load_policy(folder).state_dict().values())
 

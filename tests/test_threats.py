@@ -1,4 +1,4 @@
-"""shield.threats on hand-built scenes: the required deceleration and crossing conflicts.
+"""shield.filter.kinematics on hand-built scenes: the required deceleration and crossing conflicts.
 
 Every expected value is computed by hand in the test from the formulas of the module docstring.
 Geometry used throughout: the ego at the origin heading along +x (so ``lon = x``, ``lat = y``),
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from shield import Ego, Objects, Road, Scene, assess
-from shield.shield_params import ShieldParams
-from shield.threats import crossing_conflicts, kinematics, required_decel
+from shield.filter.kinematics import crossing_conflicts, kinematics, required_decel
+from shield.filter.params import ShieldParams
 
 P = ShieldParams()  # standstill_gap 2 m, lead_brake 6 m/s^2, path_margin 0.3 m, conflict_margin 1 s
 MAX_BRAKE = 9.0  # [m/s^2]

@@ -1,4 +1,4 @@
-"""shield.tracks.TrackMemory: object permanence and the acceleration estimate, by hand.
+"""shield.filter.tracks.TrackMemory: object permanence and the acceleration estimate, by hand.
 
 Times are multiples of 1/4 s so that every difference is exact in binary floating point.
 """
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from shield import Ego, Objects, Road, Scene
-from shield.tracks import TrackMemory, TrackParams
+from shield.filter.tracks import TrackMemory, TrackParams
 
 
 def obj(oid, x, y=0.0, vx=0.0, vy=0.0, heading=0.0, length=5.0, width=2.0):

@@ -1,4 +1,4 @@
-"""``cri-shield tune`` (agents/tune.py, agents/tune_output.py): space, choice, folder, study."""
+"""``cri-shield tune`` (agents/tune/study.py, agents/tune/output.py): space, choice, folder, study."""
 
 from __future__ import annotations
 
@@ -18,8 +18,9 @@ from helpers import ROOT, one_error_line, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents.evaluate import COLUMNS, _append_row
-from agents.tune import (
+from agents.study.evaluate import COLUMNS, _append_row
+from agents.tune.output import choose, config_yaml
+from agents.tune.study import (
     OBJECTIVES,
     SPACE,
     TuneSettings,
@@ -32,8 +33,7 @@ from agents.tune import (
     to_overrides,
     trial_config,
 )
-from agents.tune_output import choose, config_yaml
-from shield.config import ShieldConfig, load_shield_config
+from shield.wrappers.config import ShieldConfig, load_shield_config
 
 BASE = load_shield_config(ROOT / "configs" / "shield.yaml")
 
@@ -269,7 +269,7 @@ def test_a_rerun_keeps_the_defaults_marker(tmp_path):
 
 
 def test_one_tune_a_folder(tmp_path):
-    from agents.tune import _lock_folder
+    from agents.tune.study import _lock_folder
 
     held = _lock_folder(tmp_path)
     with pytest.raises(ValueError, match="another cri-shield tune is running") as info:
@@ -281,7 +281,7 @@ def test_one_tune_a_folder(tmp_path):
 
 def test_a_shared_storage_refuses_other_settings(tmp_path):
     pytest.importorskip("optuna")
-    from agents.tune import _claim_study
+    from agents.tune.study import _claim_study
 
     storage = f"sqlite:///{tmp_path / 'study.db'}"
     study = open_study(tmp_path / "a", storage, seed=0, parallel=1)

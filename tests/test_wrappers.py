@@ -9,10 +9,10 @@ from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 
 from envs import HIGHWAY_TRAFFIC_ENVS
-from envs.actions import GenericActions
 from envs.factory import StackSpec, make_env, make_vec_env
+from envs.generic import GenericActions
 from shield import CRIParams, Ego, Objects, Road, Scene
-from shield.shield_params import ShieldParams
+from shield.filter.params import ShieldParams
 from shield.wrappers import CRIObservation, CRIReward, CRIShield
 
 warnings.filterwarnings("ignore")

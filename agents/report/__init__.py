@@ -1,0 +1,1 @@
+"""The report: the paper's table, paired statistics, comparisons and figures from the rows."""

@@ -1,0 +1,301 @@
+"""``cri-shield report RUN_DIR``: the paper's table, paired tests and plots from the episode rows.
+
+Everything here is derived from ``RUN_DIR/episodes.csv`` (and the traces for the case study):
+the table per condition on the full suite (ALL) and on the failure-prone subset (FP: the
+scenarios where the unshielded baseline collided), relative changes against the baseline,
+paired tests over scenarios (exact McNemar for collision or not, Wilcoxon signed-rank for the
+continuous metrics) with bootstrap 95 % confidence intervals of the mean paired difference,
+and figures (per family, per visibility, and the case study: speed and CRI over time).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.fsutil import atomic_write_text
+from agents.report import compare, seeds
+from agents.report.figures import draw, panels, scopes
+from agents.report.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
+from agents.study.evaluate import CONDITIONS, read_rows
+
+METRICS = ("cpr", "cpk", "cs", "sp", "rt", "maj", "saj", "mj")
+EXTRA = ("distance_m", "mean_speed", "intervention_rate")
+LABELS = {"cpr": "CpR", "cpk": "CpK", "cs": "CS", "sp": "SP", "rt": "RT", "maj": "MAJ", "saj": "SAJ",
+          "mj": "MJ", "distance_m": "dist [m]", "mean_speed": "speed [m/s]",
+          "intervention_rate": "interv."}  # fmt: skip
+CONTINUOUS = ("cpk", "cs", "sp", "maj", "saj", "mj", "distance_m")
+
+
+def load(run_dir: str | Path) -> dict[str, dict[str, dict[str, Any]]]:
+    """Rows with status ok, as {condition: {scenario_id: row}} with numbers parsed."""
+    out: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
+    for r in read_rows(run_dir):
+        if r.get("status") != "ok":
+            continue
+        row = dict(r)
+        for k in (*METRICS, *EXTRA, "collision", "completion", "cri_mean", "cri_max",
+                  "mode_share_conservative", "steps"):  # fmt: skip
+            try:
+                row[k] = float(r[k])
+            except (KeyError, TypeError, ValueError):
+                row[k] = math.nan
+        out[r["condition"]][r["scenario_id"]] = row
+    return out
+
+
+def aggregate(rows: list[dict]) -> dict[str, float]:
+    """Table values of a set of rows: means, and CpK pooled (collisions / km over all rows)."""
+    if not rows:
+        return {k: math.nan for k in (*METRICS, *EXTRA, "n")}
+    agg = {k: float(np.nanmean([r[k] for r in rows])) for k in (*METRICS, *EXTRA)}
+    km = sum(r["distance_m"] for r in rows) / 1000.0
+    agg["cpk"] = sum(r["cpr"] for r in rows) / km if km > 0 else math.nan
+    agg["n"] = len(rows)
+    return agg
+
+
+def paired(base: dict[str, dict], cond: dict[str, dict], ids: list[str]) -> dict[str, Any]:
+    """Paired comparison of a condition with the baseline over common scenario ids."""
+    ids = [i for i in ids if i in base and i in cond]
+    res: dict[str, Any] = {"n": len(ids)}
+    if not ids:
+        return res
+    b = [base[i] for i in ids]
+    c = [cond[i] for i in ids]
+    p, n01, n10 = mcnemar_exact_p([r["collision"] > 0 for r in b], [r["collision"] > 0 for r in c])
+    res["collision"] = {"p": p, "only_condition": n01, "only_baseline": n10}
+    for k in ("cpr", *CONTINUOUS):
+        x = np.array([r[k] for r in c])
+        y = np.array([r[k] for r in b])
+        lo, hi = bootstrap_ci(x - y)
+        res[k] = {"p": wilcoxon_p(x, y) if k != "cpr" else p, "diff": float(np.mean(x - y)),
+                  "ci": [lo, hi]}  # fmt: skip
+    ab, ac = aggregate(b), aggregate(c)
+    res["rel"] = {k: relative_change(ac[k], ab[k]) for k in (*METRICS, "distance_m")}
+    return res
+
+
+def _fmt(v: float, nd: int = 2) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{nd}f}"
+
+
+def _p(p: float) -> str:
+    if p is None or math.isnan(p):
+        return "n/a"
+    return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def _run_folder(run_dir: str | Path) -> Path:
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise FileNotFoundError(f"{run_dir}: no such directory")
+    return run
+
+
+def build(run_dir: str | Path) -> dict[str, Any]:
+    """All numbers of the report (also written as summary.json).
+
+    Raises:
+        FileNotFoundError: ``run_dir`` is not a directory.
+        ValueError: It holds no baseline rows.
+    """
+    data = load(_run_folder(run_dir))
+    if "baseline" not in data:
+        raise ValueError(f"{run_dir}: no baseline rows; run `cri-shield evaluate` first")
+    base = data["baseline"]
+    all_ids = sorted(base)
+    fp_ids = sorted(i for i, r in base.items() if r["collision"] > 0)
+    conds = [c for c in CONDITIONS if c in data]
+    summary: dict[str, Any] = {"n_all": len(all_ids), "n_fp": len(fp_ids), "conditions": {}}
+    for c in conds:
+        rows = data[c]
+        ids_all = [i for i in all_ids if i in rows]
+        ids_fp = [i for i in fp_ids if i in rows]
+        summary["conditions"][c] = {
+            "ALL": aggregate([rows[i] for i in ids_all]),
+            "FP": aggregate([rows[i] for i in ids_fp]),
+            "baseline_ALL": aggregate([base[i] for i in ids_all]),
+            "baseline_FP": aggregate([base[i] for i in ids_fp]),
+            "paired_ALL": paired(base, rows, ids_all) if c != "baseline" else None,
+            "paired_FP": paired(base, rows, ids_fp) if c != "baseline" else None,
+            "families": sorted({rows[i]["family"] for i in ids_all}),
+        }
+    summary["per_family"] = _breakdown(data, "family")
+    summary["per_visibility"] = _breakdown(data, "visibility")
+    # like with like: conditions run on some families only, beside the baseline on those families
+    summary["per_visibility_scopes"] = [
+        {"title": title, "families": list(fams),
+         "conditions": _breakdown({c: _restrict(data[c], fams) for c in cs}, "visibility")}
+        for title, fams, cs in scopes(data, CONDITIONS)
+    ]  # fmt: skip
+    summary["comparisons"] = compare.build(data)
+    summary["seeds"] = seeds.build(data, CONDITIONS)
+    return summary
+
+
+def _restrict(rows: dict[str, dict], families) -> dict[str, dict]:
+    return {i: r for i, r in rows.items() if r["family"] in families}
+
+
+def _breakdown(data, key: str) -> dict[str, dict[str, dict[str, float]]]:
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for c, rows in data.items():
+        groups: dict[str, list] = defaultdict(list)
+        for r in rows.values():
+            groups[r[key]].append(r)
+        out[c] = {g: aggregate(v) for g, v in sorted(groups.items())}
+    return out
+
+
+def markdown(summary: dict[str, Any], command: str | None = None) -> str:
+    """The report as Markdown."""
+    lines = ["# CRI shield study", ""]
+    if command:
+        lines += [f"Produced by `{command}`.", ""]
+    lines += [
+        f"Scenarios: {summary['n_all']} (ALL); failure-prone (FP, the baseline collided): "
+        f"{summary['n_fp']}. Conditions restricted to some families are compared with the "
+        "baseline on those families only (column `n`).",
+        "",
+        "## The paper's table",
+        "",
+        "| condition | n | " + " | ".join(LABELS[k] for k in (*METRICS, *EXTRA)) + " |",
+        "|---|---:|" + "---:|" * (len(METRICS) + len(EXTRA)),
+    ]
+    for subset in ("FP", "ALL"):
+        for c, s in summary["conditions"].items():
+            a = s[subset]
+            if not a.get("n"):
+                continue
+            vals = [_fmt(a[k], 3 if k in ("cpr", "sp", "rt", "intervention_rate") else 2)
+                    for k in (*METRICS, *EXTRA)]  # fmt: skip
+            lines.append(f"| {c}_{subset} | {a['n']} | " + " | ".join(vals) + " |")
+    lines += ["", "## Against the baseline (paired over scenarios)", "",
+              "Relative change of the condition's value against the baseline's on the same "
+              "scenarios; p: exact McNemar (collision or not) for CpR, Wilcoxon signed-rank "
+              "otherwise; [CI]: bootstrap 95 % interval of the mean paired difference.", ""]  # fmt: skip
+    keys = ("cpr", "cpk", "cs", "sp", "maj", "saj", "mj", "distance_m")
+    lines += ["| condition | subset | n | " + " | ".join(LABELS[k] for k in keys) + " |",
+              "|---|---|---:|" + "---|" * len(keys)]  # fmt: skip
+    for c, s in summary["conditions"].items():
+        for subset in ("ALL", "FP"):
+            pr = s.get(f"paired_{subset}")
+            if not pr or not pr.get("n"):
+                continue
+            cells = []
+            for k in keys:
+                rel = pr["rel"].get(k, math.nan)
+                d = pr[k]
+                cells.append(f"{_fmt(rel, 1)}% (p {_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]")
+            lines.append(f"| {c} | {subset} | {pr['n']} | " + " | ".join(cells) + " |")
+    lines += ["", "## Collisions per route by family and by visibility", "",
+              "Each cell: CpR (episodes). By visibility, conditions run on some families only are "
+              "listed over those families, beside the baseline on the same scenarios.", ""]  # fmt: skip
+    tables = [("By family", summary["per_family"])]
+    tables += [
+        (f"By visibility, {s['title']}", s["conditions"]) for s in summary.get("per_visibility_scopes", [])
+    ]
+    for title, by_cond in tables:
+        groups = sorted({g for c in by_cond.values() for g in c})
+        lines += [f"{title}:", "", "| condition | " + " | ".join(groups) + " |",
+                  "|---|" + "---:|" * len(groups)]  # fmt: skip
+        for c, by in by_cond.items():
+            cells = [f"{_fmt(by[g]['cpr'], 3)} ({by[g]['n']})" if g in by else "n/a" for g in groups]
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+        lines.append("")
+    if summary.get("comparisons"):
+        lines += compare.markdown(summary["comparisons"])
+    lines += seeds.markdown(summary.get("seeds", []))
+    lines += ["## Figures", "", "![per family](figures/per_family.png)",
+              "![per visibility](figures/per_visibility.png)",
+              "![case study](figures/case_study.png)", ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def plots(data: dict[str, dict[str, dict[str, Any]]], run_dir: Path) -> list[Path]:
+    """Per-family and per-visibility bars of CpR and CS (see :mod:`agents.report.figures`)."""
+    figs = run_dir / "figures"
+    return [draw(panels(data, key, CONDITIONS), figs / f"per_{key}.png") for key in ("family", "visibility")]
+
+
+def case_study(run_dir: Path, shielded: str = "cri_paper") -> Path | None:
+    """Speed and CRI over time for one FP scenario where the shielded run avoided the collision.
+
+    Prefers an intersection scenario (the paper's case study), then any family. The moment of
+    the hazard is the baseline's collision (the end of its trace).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    traces: dict[tuple[str, str], dict] = {}
+    for f in sorted((run_dir / "traces").glob("*.jsonl")):
+        for line in f.read_text().splitlines():
+            if line.strip():
+                t = json.loads(line)
+                traces[(t["condition"], t["scenario_id"])] = t
+    cands = [sid for (c, sid), t in traces.items()
+             if c == "baseline" and t["collision"] and (shielded, sid) in traces
+             and not traces[(shielded, sid)]["collision"]]  # fmt: skip
+    if not cands:
+        return None
+    cands.sort(key=lambda s: (not s.startswith("intersection"), s))
+    sid = cands[0]
+    b, s = traces[("baseline", sid)], traces[(shielded, sid)]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for t, label, style in ((b, "baseline (unshielded)", "-"), (s, f"{shielded} (shielded)", "-")):
+        ts = np.arange(len(t["speeds"])) * t["dt"]
+        ax1.plot(ts, t["speeds"], style, label=label)
+        tc = np.arange(len(t["cri"])) * t["policy_dt"]
+        ax2.step(tc, t["cri"], where="post", label=label)
+    hazard = (len(b["speeds"]) - 1) * b["dt"]
+    for ax in (ax1, ax2):
+        ax.axvline(hazard, color="red", ls="--", lw=1)
+    ax1.text(hazard, ax1.get_ylim()[1] * 0.95, " baseline collision", color="red", fontsize=8, va="top")
+    ax1.set_ylabel("ego speed [m/s]")
+    ax2.set_ylabel("CRI_final")
+    ax2.set_xlabel("time [s]")
+    ax1.legend(fontsize=8)
+    ax1.set_title(f"case study: {sid}")
+    fig.tight_layout()
+    path = run_dir / "figures" / "case_study.png"
+    path.parent.mkdir(exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(run_dir: str | Path) -> Path:
+    """Write RUN_DIR/report.md, RUN_DIR/summary.json and the figures; returns the report path."""
+    run = _run_folder(run_dir)
+    summary = build(run)
+    command = None
+    if (run / "run.json").exists():
+        command = json.loads((run / "run.json").read_text()).get("command")
+    plots(load(run), run)
+    cs = case_study(run)
+    text = markdown(summary, command)
+    if cs is None:
+        text = text.replace("![case study](figures/case_study.png)", "(no case study: no FP scenario "
+                            "with a trace where the shield avoided the collision)")  # fmt: skip
+    atomic_write_text(run / "summary.json", json.dumps(summary, indent=1, default=float) + "\n")
+    return atomic_write_text(run / "report.md", text)
+
+
+def short_table(summary: dict[str, Any]) -> str:
+    """The paper's table for the terminal."""
+    head = f"{'condition':<20}{'n':>5}" + "".join(f"{LABELS[k]:>9}" for k in METRICS)
+    lines = [head]
+    for subset in ("FP", "ALL"):
+        for c, s in summary["conditions"].items():
+            a = s[subset]
+            if a.get("n"):
+                lines.append(f"{c + '_' + subset:<20}{a['n']:>5}" + "".join(f"{a[k]:>9.3f}" for k in METRICS))
+    return "\n".join(lines)

@@ -1,0 +1,203 @@
+"""PPO training from a YAML config: ``cri-shield train CONFIG``.
+
+A training config (see ``configs/train_*.yaml``) names the env, the variant (``plain``,
+``observation``, ``reward``, ``shield``: which CRI wrappers are in the loop, see
+``envs.factory.StackSpec.from_variant``), the seed, the number of steps and envs, and PPO's
+hyperparameters. A run directory gets TensorBoard logs (SB3's scalars plus the ``safety/*``
+scalars of :class:`agents.train.callbacks.SafetyCallback`: ``safety/cri_mean``,
+``safety/collision_rate``, ``safety/intervention_rate``, ``safety/mode_share_<mode>``, the
+safe-RL cost sums), checkpoints every ``checkpoint_every`` steps, and at the end the
+policy weights (``policy.pth``) with a ``manifest.json``. Running the same command again resumes
+from the newest checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, BinaryIO
+
+from agents.fsutil import atomic_path, atomic_write_text
+from envs.factory import VARIANTS, StackSpec
+from shield.wrappers.config import ConfigError, ShieldConfig, load_yaml, shield_config_from_dict
+
+
+@dataclass(frozen=True)
+class PPOParams:
+    """PPO hyperparameters (stable-baselines3 names)."""
+
+    learning_rate: float = 5e-4
+    n_steps: int = 256
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.8
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    net_arch: tuple = (256, 256)
+
+    def __post_init__(self) -> None:
+        for name in ("n_steps", "batch_size", "n_epochs"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"ppo.{name} must be an integer >= 1, got {v!r}")
+        for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"ppo.{name} must be a finite number >= 0, got {v!r}")
+        object.__setattr__(self, "net_arch", tuple(int(x) for x in self.net_arch))
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run."""
+
+    name: str
+    env_id: str = "highway-fast-v0"
+    variant: str = "plain"
+    seed: int = 0
+    total_timesteps: int = 20000
+    n_envs: int = 1
+    subproc: bool = False
+    checkpoint_every: int = 5000
+    env_config: dict = field(default_factory=dict)
+    ppo: PPOParams = field(default_factory=PPOParams)
+    cri: ShieldConfig = field(default_factory=ShieldConfig)
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        for name in ("total_timesteps", "n_envs", "checkpoint_every"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        if not isinstance(self.name, str) or not self.name or "/" in self.name:
+            raise ValueError(f"name must be a plain non-empty string, got {self.name!r}")
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    """Load a training config; unknown keys are an error."""
+    data = load_yaml(path)
+    known = {f.name for f in fields(TrainConfig)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{path}: unknown key(s) {', '.join(unknown)}")
+    ppo = data.pop("ppo", None) or {}
+    unknown = sorted(set(ppo) - {f.name for f in fields(PPOParams)})
+    if unknown:
+        raise ConfigError(f"{path}: ppo: unknown key(s) {', '.join(unknown)}")
+    try:
+        return TrainConfig(
+            **{k: v for k, v in data.items() if k != "cri"},
+            ppo=PPOParams(**ppo),
+            cri=shield_config_from_dict(data.get("cri"), where=f"{path}: cri"),
+        )
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def git_commit() -> str:
+    """The current git commit (or 'unknown')."""
+    try:
+        return subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10,
+            cwd=Path(__file__).resolve().parent,
+        ).stdout.strip() or "unknown"  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _atomic_json(path: Path, data: dict[str, Any]) -> None:
+    atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
+
+
+def _save_state(path: Path, state: dict[str, Any], wall_s: float) -> None:
+    state["wall_s"] += wall_s
+    _atomic_json(path, state)
+
+
+def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Path:
+    """Train (or resume) one PPO run; returns the run directory.
+
+    Layout: ``out_dir/checkpoints/step_<n>.zip`` (full SB3 model, for resuming),
+    ``out_dir/tb/`` (TensorBoard), ``out_dir/policy.pth`` and ``out_dir/manifest.json`` at the end.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from agents.train.callbacks import SafetyCallback, TrainCheckpoints
+    from envs.factory import make_vec_env
+
+    torch.set_num_threads(1)
+    out = Path(out_dir)
+    ckpt_dir = out / "checkpoints"
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    env = make_vec_env(
+        cfg.env_id, cfg.n_envs, seed=cfg.seed, subproc=cfg.subproc, config=cfg.cri,
+        env_config=cfg.env_config or None, stack=StackSpec.from_variant(cfg.variant),
+    )  # fmt: skip
+
+    ckpts = sorted(ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    state_path = out / "train_state.json"
+    state = json.loads(state_path.read_text()) if state_path.exists() else {"wall_s": 0.0}
+    if ckpts:
+        model = PPO.load(ckpts[-1], env=env, device="cpu")
+        print(f"resuming from {ckpts[-1]} ({model.num_timesteps} steps)")
+    else:
+        model = PPO(
+            "MlpPolicy", env, seed=cfg.seed, device="cpu", verbose=0,
+            tensorboard_log=str(out / "tb"),
+            learning_rate=cfg.ppo.learning_rate, n_steps=cfg.ppo.n_steps,
+            batch_size=cfg.ppo.batch_size, n_epochs=cfg.ppo.n_epochs, gamma=cfg.ppo.gamma,
+            gae_lambda=cfg.ppo.gae_lambda, clip_range=cfg.ppo.clip_range, ent_coef=cfg.ppo.ent_coef,
+            policy_kwargs={"net_arch": {"pi": list(cfg.ppo.net_arch),
+                                        "vf": list(cfg.ppo.net_arch)}},
+        )  # fmt: skip
+
+    checkpoints = TrainCheckpoints(
+        ckpt_dir, cfg.checkpoint_every, cfg.total_timesteps, desc=cfg.name, progress=progress,
+        on_save=lambda dt: _save_state(state_path, state, dt),
+    )  # fmt: skip
+    callback = CallbackList([SafetyCallback(), checkpoints])
+    remaining = cfg.total_timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=callback,
+                    reset_num_timesteps=False, tb_log_name="ppo")  # fmt: skip
+    env.close()
+    policy_path = out / "policy.pth"
+    with atomic_path(policy_path) as tmp:
+        model.policy.save(tmp)
+    manifest = {
+        "name": cfg.name,
+        "config": asdict(cfg),
+        "env_id": cfg.env_id,
+        "variant": cfg.variant,
+        "seed": cfg.seed,
+        "steps": int(model.num_timesteps),
+        "train_wall_s": round(state["wall_s"], 1),
+        "git_commit": git_commit(),
+        "torch": torch.__version__,
+        "policy_file": policy_path.name,
+    }
+    _atomic_json(out / "manifest.json", manifest)
+    return out
+
+
+def load_policy(model_dir: str | Path | BinaryIO):
+    """Load policy weights (a model folder, its ``policy.pth``, or that file's bytes as a stream).
+
+    Returns an SB3 ActorCriticPolicy on the CPU.
+    """
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    if hasattr(model_dir, "read"):  # the bytes of a policy.pth (sent to a worker)
+        return ActorCriticPolicy.load(model_dir, device="cpu")
+    path = Path(model_dir)
+    path = path / "policy.pth" if path.is_dir() else path
+    if not path.exists():
+        raise FileNotFoundError(f"no policy weights at {path}")
+    return ActorCriticPolicy.load(str(path), device="cpu")

@@ -1,0 +1,1 @@
+"""highway-env: its scene provider, its action adapter, and every patch on its objects."""

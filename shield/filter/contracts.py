@@ -1,0 +1,337 @@
+"""The doors between the rooms: what providers, adapters, deciders and wrappers exchange.
+
+Everything in ``shield/`` and ``envs/`` types against this module. Data flows one way per
+control tick::
+
+    env --SceneProvider--> Scene --(track memory)--> Scene --assess--> Assessment
+    (Scene, Assessment) --Decider--> Envelope --ActionAdapter--> the env's control
+
+An :class:`Envelope` bounds the ego's longitudinal acceleration [m/s^2], its steering toward the
+risk side and its lane changes for one control tick; it never rewrites an action itself. The
+adapter of an env applies it to that env's controls: clipping a continuous action, choosing the
+allowed meta-action closest to the policy's, or bounding a simulator's controller in every
+simulation frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from shield.cri.assess import Assessment
+from shield.cri.scene import Scene
+
+
+class StrEnum(str, Enum):  # noqa: UP042 - enum.StrEnum is 3.11+, the project supports 3.10
+    """A str-valued Enum whose ``str()`` is its value (``enum.StrEnum`` from Python 3.11)."""
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+
+class Mode(StrEnum):
+    """Driving mode of a decision.
+
+    The paper's three modes, and ``FIXED`` for deciders without risk modes (the rule shield,
+    the kinematic floor alone).
+    """
+
+    AGGRESSIVE = "aggressive"
+    NEUTRAL = "neutral"
+    CONSERVATIVE = "conservative"
+    FIXED = "fixed"
+
+
+#: The paper's modes, in order of caution.
+CRI_MODES = (Mode.AGGRESSIVE, Mode.NEUTRAL, Mode.CONSERVATIVE)
+
+
+class ActionKind(StrEnum):
+    """What the env's actions are."""
+
+    DISCRETE = "discrete"
+    CONTINUOUS = "continuous"
+
+
+class RuleCode(StrEnum):
+    """Machine-readable code of the rule that bound an envelope (beside a human reason).
+
+    ``NONE``: nothing bound beyond the physical limits. ``COMFORT``: the mode's throttle cap.
+    ``SPEED_CAP``: the mode's speed cap (risk that is not in the ego's path). ``HEADWAY``: the
+    mode's comfortable following (headway, comfortable deceleration). ``FOLLOW``: the kinematic
+    floor, an object in or entering the path needs braking near what is available.
+    ``EMERGENCY``: the kinematic floor at full braking, without a jerk bound. ``YIELD``: a
+    crossing conflict, stop or slow before the conflict zone. ``CLEAR``: a crossing conflict,
+    keep going (or speed up) to clear the zone. ``LANE_BLOCKED``: a lane change refused for the
+    target lane's gap or time to contact; ``LANE_RISK``: refused for the side's CRI.
+    ``STEER_BOUND``: steering toward the risk side limited. ``RSS_GAP`` / ``TTC_BRAKE``: the rule
+    shield's RSS gap and TTC rules. ``RATE``: the jerk bound held the envelope back.
+    """
+
+    NONE = "none"
+    COMFORT = "comfort"
+    SPEED_CAP = "speed_cap"
+    HEADWAY = "headway"
+    FOLLOW = "follow"
+    EMERGENCY = "emergency"
+    YIELD = "yield"
+    CLEAR = "clear"
+    LANE_BLOCKED = "lane_blocked"
+    LANE_RISK = "lane_risk"
+    STEER_BOUND = "steer_bound"
+    RSS_GAP = "rss_gap"
+    TTC_BRAKE = "ttc_brake"
+    RATE = "rate"
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The bounds of one control tick.
+
+    Attributes:
+        a_low: Lowest allowed longitudinal acceleration [m/s^2] (above 0: the ego must speed up,
+            for example to clear a crossing conflict zone).
+        a_high: Highest allowed longitudinal acceleration [m/s^2] (below 0: the shield demands
+            braking at least that hard).
+        lane_change_positive: Whether a lane change toward positive lateral is allowed (the
+            right in highway-env).
+        lane_change_negative: Whether a lane change toward negative lateral is allowed.
+        steer_limit: Fraction of the steering range allowed toward ``risk_side``, in [0, 1].
+        risk_side: +1 / -1: the lateral side of the dominant risk; 0: none.
+        mode: The driving mode.
+        code: The first (highest-priority) rule that narrowed the envelope.
+        reason: Human-readable reason ("" when nothing bound).
+        codes: Every rule that narrowed the envelope this tick, in order.
+        jerk_limit: How fast the applied acceleration may change [m/s^3] (the mode's comfort),
+            for adapters whose controller would otherwise jump (highway-env's P-law); None: no
+            limit (an emergency).
+    """
+
+    a_low: float
+    a_high: float
+    lane_change_positive: bool = True
+    lane_change_negative: bool = True
+    steer_limit: float = 1.0
+    risk_side: int = 0
+    mode: Mode = Mode.AGGRESSIVE
+    code: RuleCode = RuleCode.NONE
+    reason: str = ""
+    codes: tuple[RuleCode, ...] = ()
+    jerk_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.jerk_limit is not None and not (
+            isinstance(self.jerk_limit, int | float) and self.jerk_limit > 0
+        ):
+            raise ValueError(f"Envelope.jerk_limit must be None or a number > 0, got {self.jerk_limit!r}")
+        for name in ("a_low", "a_high", "steer_limit"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or math.isnan(v):
+                raise ValueError(f"Envelope.{name} must be a number, got {v!r}")
+        if self.a_low > self.a_high:
+            raise ValueError(f"Envelope.a_low ({self.a_low}) must be <= a_high ({self.a_high})")
+
+    def clip(self, accel: float) -> float:
+        """``accel`` [m/s^2] clipped into [a_low, a_high]."""
+        return min(max(float(accel), self.a_low), self.a_high)
+
+    def lane_change_allowed(self, side: int) -> bool:
+        """Whether a lane change toward ``side`` (+1 positive lateral, -1 negative) is allowed."""
+        return self.lane_change_positive if side > 0 else self.lane_change_negative
+
+    @property
+    def braking(self) -> bool:
+        """Whether the envelope demands braking (``a_high < 0``)."""
+        return self.a_high < 0.0
+
+
+@dataclass(frozen=True)
+class ActionSpec:
+    """What the shield must know about an env's actions (filled in by an adapter).
+
+    Attributes:
+        kind: Discrete meta-actions or a continuous Box.
+        names: Discrete: index -> meta-action name (``IDLE``, ``FASTER``, ``LANE_LEFT``, ...).
+        accelerations: Discrete: name -> the longitudinal acceleration the action asks for
+            [m/s^2] (declared by the adapter).
+        available: Discrete: indices the env can carry out now (None: all).
+        lane_change_side: Discrete: name -> +1 (toward positive lateral) or -1.
+        accel_index: Continuous: position of the acceleration in the action vector, or None.
+        steer_index: Continuous: position of the steering, or None (positive steering turns
+            toward positive lateral).
+        low: Continuous: the space's lower bounds.
+        high: Continuous: the space's upper bounds.
+        dtype: Continuous: the space's dtype (the applied action has it).
+        accel_limits: Physical acceleration at the low and high bound of the acceleration
+            action [m/s^2] (continuous), and the ego's braking and acceleration capability
+            (every kind): (most negative, most positive).
+    """
+
+    kind: ActionKind
+    names: Mapping[int, str] | None = None
+    accelerations: Mapping[str, float] | None = None
+    available: frozenset | None = None
+    lane_change_side: Mapping[str, int] = field(default_factory=lambda: {"LANE_LEFT": -1, "LANE_RIGHT": +1})
+    accel_index: int | None = None
+    steer_index: int | None = None
+    low: np.ndarray | None = None
+    high: np.ndarray | None = None
+    dtype: Any = np.float32
+    accel_limits: tuple[float, float] = (-9.0, 3.0)
+
+    def __post_init__(self) -> None:
+        lo, hi = self.accel_limits
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
+            raise ValueError(
+                f"ActionSpec.accel_limits must be (negative, positive), got {self.accel_limits!r}"
+            )
+
+    @property
+    def max_brake(self) -> float:
+        """The ego's braking capability [m/s^2], positive."""
+        return -float(self.accel_limits[0])
+
+    @property
+    def max_accel(self) -> float:
+        """The ego's acceleration capability [m/s^2]."""
+        return float(self.accel_limits[1])
+
+    def index_of(self, name: str) -> int | None:
+        """The index of a meta-action name, or None."""
+        for i, n in (self.names or {}).items():
+            if n == name:
+                return i
+        return None
+
+    def effective(self, action: int) -> int:
+        """The meta-action the env will carry out: an unavailable one is taken as IDLE.
+
+        Raises:
+            ValueError: If ``action`` is not one of the env's actions.
+        """
+        names = self.names or {}
+        if action not in names:
+            raise ValueError(f"action {action!r} is not one of the env's actions {sorted(names)}")
+        idle = self.index_of("IDLE")
+        if self.available is not None and action not in self.available and idle is not None:
+            return idle
+        return action
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What one step's shield did.
+
+    Attributes:
+        action: The action applied (inside the action space, with its dtype).
+        envelope: The envelope of the decision tick.
+        intervened: Whether the shield changed what the env carries out this step (the
+            action, or the controls in some simulation frame).
+    """
+
+    action: Any
+    envelope: Envelope
+    intervened: bool
+
+    @property
+    def mode(self) -> Mode:
+        """The mode of the decision tick."""
+        return self.envelope.mode
+
+    @property
+    def code(self) -> RuleCode:
+        """The binding rule's code."""
+        return self.envelope.code
+
+    @property
+    def reason(self) -> str:
+        """The binding rule's reason."""
+        return self.envelope.reason
+
+
+@dataclass(frozen=True)
+class Tick:
+    """One control tick's input to a decider.
+
+    Attributes:
+        scene: The scene (with remembered objects) the assessment was made of.
+        assessment: The CRI assessment of ``scene``.
+        spec: The env's action description (braking capability included).
+        dt: Time since the decider's previous tick [s] (the control period).
+        lane_change: The lateral side a lane change is asked for this tick (+1 / -1), or 0;
+            a decider checks lane changes prospectively only for that side.
+        cri_params: The parameters the assessment was made with.
+        object_accel: Observed acceleration of each object of ``scene`` [m/s^2] (object
+            permanence's estimate), or None.
+        lane_sides: The lateral sides whose lane changes are checked this tick (both at a
+            decision; in a simulation frame only the side of a lane change under way, since
+            nothing else reads them there); unchecked sides report allowed.
+    """
+
+    scene: Scene
+    assessment: Assessment
+    spec: ActionSpec
+    dt: float
+    lane_change: int = 0
+    cri_params: Any = None
+    object_accel: np.ndarray | None = None
+    lane_sides: tuple[int, ...] = (1, -1)
+
+
+@runtime_checkable
+class SceneProvider(Protocol):
+    """Any callable ``env -> Scene``."""
+
+    def __call__(self, env: Any) -> Scene:
+        """Read the scene of the env's current state."""
+        ...
+
+
+@runtime_checkable
+class Decider(Protocol):
+    """Turns one control tick into an envelope; keeps its own memory between ticks."""
+
+    def reset(self) -> None:
+        """Forget everything (a new episode)."""
+        ...
+
+    def decide(self, tick: Tick) -> Envelope:
+        """The envelope of this tick."""
+        ...
+
+
+#: A function that computes the envelope of the current simulation frame, given the lateral
+#: sides whose lane changes must be checked (see FrameControl).
+FrameTick = Callable[[tuple[int, ...]], Envelope]
+
+
+@runtime_checkable
+class ActionAdapter(Protocol):
+    """Describes an env's actions and applies envelopes to its controls."""
+
+    def spec(self, env: Any) -> ActionSpec:
+        """Describe the env's action space now."""
+        ...
+
+    def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:
+        """The action to send to the env this step, and whether it differs from ``action``."""
+        ...
+
+    def attach(self, env: Any, frame_tick: FrameTick) -> FrameControl | None:
+        """Bound the env's controls in every simulation frame (None: one tick per env step)."""
+        ...
+
+
+class FrameControl(Protocol):
+    """Per-frame control installed by an adapter (see :meth:`ActionAdapter.attach`)."""
+
+    frames_bounded: int
+
+    def detach(self) -> None:
+        """Remove the hook."""
+        ...

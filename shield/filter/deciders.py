@@ -1,0 +1,162 @@
+"""Deciders: one control tick -> one :class:`~shield.filter.contracts.Envelope`.
+
+* :class:`CRIDecider` -- the CRI shield: the paper's modes (from the sector risks, with memory)
+  set the comfort envelope and gate lane changes; the kinematic floor and the crossing rule keep
+  the ego out of what is in its path, in every mode.
+* :class:`FloorDecider` -- the kinematic floor alone (the study's ablation): the same safety
+  rules and a fixed comfort envelope, no CRI.
+
+Both apply rules of :mod:`shield.filter.rules` in order and then the jerk bound. They keep
+per-episode memory (the mode memory, the speed at mode entry, the ego's heading for its path
+curvature, the previous bound); call :meth:`reset` at every episode start.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from shield.filter.contracts import Envelope, Mode, Tick
+from shield.filter.kinematics import kinematics
+from shield.filter.modes import Directions, ModeSelector
+from shield.filter.params import ShieldParams
+from shield.filter.rules import (
+    ComfortRule,
+    CRILaneRule,
+    CrossingRule,
+    EnvelopeBuilder,
+    HeadwayRule,
+    KinematicFloor,
+    LaneGapRule,
+    RateLimit,
+    RuleContext,
+    SpeedCapRule,
+    SteerRule,
+)
+
+__all__ = ["CRIDecider", "FloorDecider", "make_decider"]
+
+_CAUTION = {Mode.AGGRESSIVE: 0, Mode.NEUTRAL: 1, Mode.CONSERVATIVE: 2, Mode.FIXED: 0}
+
+
+class _RuleDecider:
+    """Shared pipeline: mode -> kinematics -> rules in order -> jerk bound."""
+
+    rules: tuple = ()
+
+    def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8) -> None:
+        if params is not None and not isinstance(params, ShieldParams):
+            raise TypeError(f"params must be ShieldParams, got {type(params).__name__}")
+        self.params = params or ShieldParams()
+        self.n_sectors = int(n_sectors)
+        self.dirs = Directions.for_sectors(self.n_sectors, self.params.front_angle)
+        self.rate = RateLimit(self.params)
+        self._heading: float | None = None
+        self._v_entry: float | None = None
+        self._mode = Mode.AGGRESSIVE
+
+    def reset(self) -> None:
+        """Start a new episode."""
+        self.rate.reset()
+        self._heading = None
+        self._v_entry = None
+        self._mode = Mode.AGGRESSIVE
+
+    def _select(self, tick: Tick) -> tuple[Mode, str]:
+        raise NotImplementedError
+
+    def _curvature(self, tick: Tick) -> float:
+        """The ego's path curvature [1/m] from its heading change since the last tick."""
+        e = tick.scene.ego
+        prev, self._heading = self._heading, float(e.heading)
+        if prev is None or tick.dt <= 0 or e.speed < 1.0:
+            return 0.0
+        dh = math.remainder(e.heading - prev, 2.0 * math.pi)
+        return min(max(dh / (e.speed * tick.dt), -0.2), 0.2)
+
+    def _entry_speed(self, mode: Mode, v: float) -> float | None:
+        if _CAUTION[mode] > _CAUTION[self._mode] or (self._v_entry is None and _CAUTION[mode] > 0):
+            self._v_entry = v
+        elif _CAUTION[mode] == 0:
+            self._v_entry = None
+        self._mode = mode
+        return self._v_entry
+
+    def decide(self, tick: Tick) -> Envelope:
+        """The envelope of one tick."""
+        mode, comfort = self._select(tick)
+        v = max(float(tick.scene.ego.speed), 0.0)
+        kin = kinematics(tick.scene, tick.assessment, self.params, self._curvature(tick))
+        n = kin.lon.shape[0]
+        accel = (
+            tick.object_accel
+            if tick.object_accel is not None and len(tick.object_accel) == n
+            else np.zeros(n)
+        )
+        ctx = RuleContext(tick, kin, self.params, self.dirs, mode, comfort, accel, self._entry_speed(mode, v))
+        b = EnvelopeBuilder(-tick.spec.max_brake, tick.spec.max_accel, mode)
+        for rule in self.rules:
+            rule.apply(ctx, b)
+        return self.rate.apply(b.build(self.params.jerk_limit.get(comfort)), tick.dt, b.emergency)
+
+
+class CRIDecider(_RuleDecider):
+    """The CRI shield's decider (see the module docstring).
+
+    Args:
+        params: Shield parameters.
+        n_sectors: Number of sectors of the assessments it will see.
+    """
+
+    rules = (
+        KinematicFloor(), CrossingRule(), HeadwayRule(), SpeedCapRule(), ComfortRule(),
+        CRILaneRule(), LaneGapRule(), SteerRule(),
+    )  # fmt: skip
+
+    def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8) -> None:
+        super().__init__(params, n_sectors)
+        self.selector = ModeSelector(self.params, self.n_sectors)
+
+    def reset(self) -> None:
+        """Start a new episode (the mode memory too)."""
+        super().reset()
+        self.selector.reset()
+
+    def _select(self, tick: Tick) -> tuple[Mode, str]:
+        mode = self.selector.update(tick.assessment, tick.dt)
+        return mode, str(mode)
+
+
+class FloorDecider(_RuleDecider):
+    """The kinematic floor alone: safety rules and a fixed comfort envelope, no CRI.
+
+    Args:
+        params: Shield parameters (the comfort values of ``comfort_mode`` apply throughout).
+        n_sectors: Unused (kept for a common signature).
+        comfort_mode: Whose comfort values it uses, default ``"neutral"``.
+    """
+
+    rules = (KinematicFloor(), CrossingRule(), HeadwayRule(), ComfortRule(), LaneGapRule())
+
+    def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8, comfort_mode: str = "neutral"):
+        super().__init__(params, n_sectors)
+        if comfort_mode not in ("aggressive", "neutral", "conservative"):
+            raise ValueError(f"comfort_mode must be a CRI mode name, got {comfort_mode!r}")
+        self.comfort_mode = comfort_mode
+
+    def _select(self, tick: Tick) -> tuple[Mode, str]:
+        return Mode.FIXED, self.comfort_mode
+
+
+def make_decider(kind: str, params: ShieldParams | None = None, n_sectors: int = 8):
+    """A decider by name: ``"cri"``, ``"floor"`` or ``"rule"`` (the rule shield)."""
+    if kind == "cri":
+        return CRIDecider(params, n_sectors)
+    if kind == "floor":
+        return FloorDecider(params, n_sectors)
+    if kind == "rule":
+        from shield.filter.rule_shield import RuleShield
+
+        return RuleShield(shield_params=params)
+    raise ValueError(f"unknown decider {kind!r}; known: cri, floor, rule")

@@ -1,0 +1,207 @@
+"""Parameters of the control-rate shield (``shield`` section of ``configs/shield.yaml``).
+
+The paper gives the modes and says that they adapt the controls; thresholds, rates and the
+kinematic rules are the project's, all here, chosen on the calibration split (README).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from shield.filter.contracts import CRI_MODES
+
+MODES = tuple(str(m) for m in CRI_MODES)
+
+
+def _per_mode(name: str, value: Any, lo: float, hi: float) -> dict[str, float]:
+    if not isinstance(value, Mapping):
+        raise TypeError(f"ShieldParams.{name} must map each mode to a number, got {value!r}")
+    unknown = sorted(set(value) - set(MODES))
+    missing = sorted(set(MODES) - set(value))
+    if unknown or missing:
+        raise ValueError(
+            f"ShieldParams.{name} must have exactly the keys {MODES}; unknown {unknown}, missing {missing}"
+        )
+    out = {}
+    for m in MODES:
+        v = value[m]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ValueError(f"ShieldParams.{name}.{m} must be a finite number, got {v!r}")
+        if not lo <= v <= hi:
+            raise ValueError(f"ShieldParams.{name}.{m} must be in [{lo}, {hi}], got {v!r}")
+        out[m] = float(v)
+    return out
+
+
+_NON_NEGATIVE = (
+    "neutral_front", "conservative_front", "neutral_cri", "conservative_cri", "side_block",
+    "lane_change_speed", "standstill_gap", "path_margin", "entering_horizon", "entering_speed",
+    "comfort_onset", "speed_cap_decel", "conflict_margin", "conflict_horizon", "yield_gap",
+    "clear_accel", "lane_gap_time", "lane_ttc", "track_horizon",
+)  # fmt: skip
+_POSITIVE = ("lead_brake", "jerk_brake", "jerk_release", "track_window", "control_dt")
+
+
+@dataclass(frozen=True)
+class ShieldParams:
+    """Thresholds and rules of the control-rate CRI shield (README: "The envelope").
+
+    Mode selection (the CRI):
+        neutral_front: Remembered front-sector risk that makes the mode neutral [-].
+        conservative_front: Remembered front-sector risk for conservative mode [-].
+        neutral_cri: Remembered CRI_final that makes the mode neutral [-].
+        conservative_cri: Remembered CRI_final that makes the mode conservative [-].
+        decay: Decay of the sector memory per second, in [0, 1) (0: no memory); per tick the
+            memory decays by ``decay ** dt``.
+        front_angle: Half-width of the front (and rear) direction cone [deg], in (0, 90].
+        side_block: Side risk (current, or prospective for the side a lane change goes to)
+            that blocks a lane change [-].
+        lane_change_speed: Lateral speed of the ego in the prospective lane-change
+            assessment [m/s] (0: current risk only).
+
+    Comfort envelope per mode (the paper's adaptation):
+        accel_cap: Highest acceleration [m/s^2] per mode.
+        headway: Time headway kept to an object in the path [s] per mode.
+        comfort_decel: Deceleration the comfort rule uses at most [m/s^2] per mode.
+        speed_cap_drop: Fraction of the speed at mode entry the mode may take off while the
+            risk is not in the path, per mode (conservative 0.05: about 5 % speed loss when
+            passing a parked car in the next lane; the issue's bound is 10 %).
+        steer_gain: Fraction of the steering range allowed toward the dominant risk side.
+        jerk_limit: Bound on how fast the applied acceleration changes [m/s^3] per mode, for
+            adapters whose controller would jump (highway-env's P-law); none in an emergency.
+            5 / 4 / 3 chosen on the calibration split (15 / 12 / 10: MAJ 3.63, 4 collisions in
+            48 scenarios; 8 / 6 / 5: 3.00, 3; 5 / 4 / 3: 2.39, 2; 3 / 2.5 / 2: 2.09, 3).
+        comfort_onset: Deceleration need below which the comfort rule leaves the ego alone
+            [m/s^2].
+        speed_cap_decel: Deceleration toward the mode's speed cap [m/s^2].
+
+    Kinematic floor (mode-independent):
+        standstill_gap: Gap kept to a stopped object ahead [m].
+        lead_brake: Deceleration an object ahead is assumed able to brake with [m/s^2]; its
+            stopping distance v^2 / (2 lead_brake) counts as room (a harder observed
+            deceleration replaces it).
+        floor_trigger: Fraction of the ego's braking capability at which the required
+            deceleration makes the floor brake, in (0, 1].
+        emergency_fraction: Fraction at which it brakes fully, without a jerk bound, in
+            [floor_trigger, 1].
+        floor_caution: Fraction of the trigger from which the floor allows no acceleration,
+            in [0, 1].
+        path_margin: Lateral gap [m] below which an object is in the ego's path.
+        entering_horizon: An object closing laterally that reaches the path within this time is
+            entering it [s].
+        entering_speed: Lateral closing speed below which an object is not entering [m/s].
+        jerk_brake: Rate at which the upper acceleration bound may fall [m/s^3] (not in an
+            emergency).
+        jerk_release: Rate at which it may rise again [m/s^3].
+
+    Crossing conflicts:
+        crossing_angle: Objects whose heading differs from the ego's by more than this and
+            less than 180 minus this are crossing traffic [deg], in (0, 90).
+        conflict_margin: Time margin between the two occupancies of the conflict zone [s].
+        conflict_horizon: Conflicts further away in time are ignored [s].
+        yield_gap: Distance kept before the conflict zone when yielding [m].
+        clear_accel: Acceleration used to clear a conflict zone (and the least the ego keeps
+            while inside another car's path) [m/s^2].
+
+    Lane changes (kinematic):
+        lane_gap_time: Gap to keep in the target lane, in seconds of the ego's speed [s].
+        lane_ttc: Time to contact in the target lane below which a lane change is refused [s].
+
+    Object permanence and time:
+        track_horizon: How long a vanished object is kept, predicted at constant velocity [s].
+        track_window: Time base of the object acceleration estimate [s].
+        control_dt: Time between ticks when scenes carry no time [s].
+    """
+
+    neutral_front: float = 0.05
+    conservative_front: float = 0.10
+    neutral_cri: float = 0.30
+    conservative_cri: float = 0.60
+    decay: float = 0.7
+    front_angle: float = 67.5
+    side_block: float = 0.08
+    lane_change_speed: float = 3.0
+    accel_cap: dict = field(default_factory=lambda: {"aggressive": 4.0, "neutral": 2.0, "conservative": 1.0})
+    headway: dict = field(default_factory=lambda: {"aggressive": 0.8, "neutral": 1.2, "conservative": 1.6})
+    comfort_decel: dict = field(
+        default_factory=lambda: {"aggressive": 2.0, "neutral": 2.5, "conservative": 3.0}
+    )
+    speed_cap_drop: dict = field(
+        default_factory=lambda: {"aggressive": 0.0, "neutral": 0.0, "conservative": 0.05}
+    )
+    steer_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3})
+    jerk_limit: dict = field(default_factory=lambda: {"aggressive": 5.0, "neutral": 4.0, "conservative": 3.0})
+    comfort_onset: float = 1.0
+    speed_cap_decel: float = 1.0
+    standstill_gap: float = 2.0
+    lead_brake: float = 6.0
+    floor_trigger: float = 0.5
+    emergency_fraction: float = 0.85
+    floor_caution: float = 0.7
+    path_margin: float = 0.3
+    entering_horizon: float = 1.5
+    entering_speed: float = 0.3
+    jerk_brake: float = 10.0
+    jerk_release: float = 5.0
+    crossing_angle: float = 30.0
+    conflict_margin: float = 1.0
+    conflict_horizon: float = 6.0
+    yield_gap: float = 2.0
+    clear_accel: float = 1.0
+    lane_gap_time: float = 0.5
+    lane_ttc: float = 3.0
+    track_horizon: float = 1.0
+    track_window: float = 0.4
+    control_dt: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in _NON_NEGATIVE + _POSITIVE:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"ShieldParams.{name} must be a finite number, got {v!r}")
+            if v < 0 or (v == 0 and name in _POSITIVE):
+                raise ValueError(
+                    f"ShieldParams.{name} must be {'> 0' if name in _POSITIVE else '>= 0'}, got {v!r}"
+                )
+        if self.conservative_front < self.neutral_front:
+            raise ValueError(
+                f"ShieldParams.conservative_front ({self.conservative_front}) must be >= "
+                f"neutral_front ({self.neutral_front})"
+            )
+        if self.conservative_cri < self.neutral_cri:
+            raise ValueError(
+                f"ShieldParams.conservative_cri ({self.conservative_cri}) must be >= "
+                f"neutral_cri ({self.neutral_cri})"
+            )
+        self._check_range("decay", 0.0, 1.0, hi_open=True)
+        self._check_range("front_angle", 0.0, 90.0, lo_open=True)
+        self._check_range("floor_trigger", 0.0, 1.0, lo_open=True)
+        self._check_range("emergency_fraction", self.floor_trigger, 1.0)
+        self._check_range("floor_caution", 0.0, 1.0)
+        self._check_range("crossing_angle", 0.0, 90.0, lo_open=True, hi_open=True)
+        object.__setattr__(self, "accel_cap", _per_mode("accel_cap", self.accel_cap, 0, 20))
+        object.__setattr__(self, "headway", _per_mode("headway", self.headway, 0, 10))
+        object.__setattr__(self, "comfort_decel", _per_mode("comfort_decel", self.comfort_decel, 0, 20))
+        object.__setattr__(self, "speed_cap_drop", _per_mode("speed_cap_drop", self.speed_cap_drop, 0, 1))
+        object.__setattr__(self, "steer_gain", _per_mode("steer_gain", self.steer_gain, 0, 1))
+        object.__setattr__(self, "jerk_limit", _per_mode("jerk_limit", self.jerk_limit, 0.1, 1000))
+
+    def _check_range(self, name: str, lo: float, hi: float, lo_open: bool = False, hi_open: bool = False):
+        v = getattr(self, name)
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+        ok = ok and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+        if not ok:
+            lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
+            raise ValueError(f"ShieldParams.{name} must be in {lb}{lo}, {hi}{rb}, got {v!r}")
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any] | None) -> ShieldParams:
+        """Build from a mapping of field names; unknown names are an error."""
+        values = dict(values or {})
+        unknown = sorted(set(values) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"unknown ShieldParams field(s): {', '.join(unknown)}")
+        return cls(**values)

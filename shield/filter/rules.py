@@ -1,0 +1,339 @@
+"""The envelope's rules: small named objects, applied in order of priority.
+
+Each rule narrows an :class:`EnvelopeBuilder` that starts at the ego's physical limits
+``[-max_brake, max_accel]`` (declared by the action adapter). A later rule can narrow only within
+what the earlier ones left (``cap`` never goes below the current lower bound, ``floor`` never
+above the upper one), so the order is the priority:
+
+1. :class:`KinematicFloor` (safety, every decider): brake for objects in the path or entering
+   it when the required deceleration (``shield.filter.kinematics.required_decel``) reaches
+   ``floor_trigger`` of the braking capability; fully, without a jerk bound, from
+   ``emergency_fraction``; no acceleration from ``floor_caution`` of the trigger (so that a
+   driver who always asks for speed does not oscillate against the floor). A stopped ego behind
+   a stopped object holds (no creeping). An object pulling away only stops acceleration.
+2. :class:`CrossingRule` (safety): inside another car's path never brake below 0 (and pull
+   away from standstill); a conflict that cannot be cleared: yield, the least deceleration
+   that lets the other car pass first or stops ``yield_gap`` before the zone (when even full
+   braking cannot stop before the zone, clear it: braking would stop the ego inside the other
+   car's path); one that can be cleared by accelerating: accelerate with ``clear_accel``.
+3. :class:`HeadwayRule` (comfort, per mode): approach an object in the path so as to match its
+   speed at the mode's headway, braking at most ``comfort_decel``; no acceleration while the
+   gap is below ``standstill_gap + headway * v``.
+4. :class:`SpeedCapRule` (per mode): risk the CRI sees that is not in the path only caps the
+   speed at ``(1 - speed_cap_drop) * v_entry`` (v_entry: the speed when the mode began).
+5. :class:`ComfortRule` (per mode): the mode's acceleration cap.
+6. Lane changes: :class:`CRILaneRule` (the side's CRI, current and, for the side asked for,
+   prospective with the ego moving sideways) and :class:`LaneGapRule` (kinematic: gap and time
+   to contact in the target lane).
+7. :class:`SteerRule`: steering toward the dominant risk side limited by the mode's gain.
+
+:class:`RateLimit` then bounds how fast the upper bound may fall (``jerk_brake``) and rise
+(``jerk_release``), except in an emergency.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from shield.cri.assess import assess
+from shield.cri.params import CRIParams
+from shield.cri.scene import Objects, Scene
+from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
+from shield.filter.kinematics import Kinematics, crossing_conflicts, required_decel
+from shield.filter.modes import Directions
+from shield.filter.params import ShieldParams
+
+
+class EnvelopeBuilder:
+    """An envelope under construction; rules narrow it (earlier rules keep priority)."""
+
+    def __init__(self, a_low: float, a_high: float, mode: Mode) -> None:
+        self.lo, self.hi, self.mode = float(a_low), float(a_high), mode
+        self.lane = {+1: True, -1: True}
+        self.steer_limit, self.risk_side = 1.0, 0
+        self.codes: list[RuleCode] = []
+        self.reasons: list[str] = []
+        self.emergency = False
+
+    def _mark(self, code: RuleCode, reason: str) -> None:
+        self.codes.append(code)
+        self.reasons.append(reason)
+
+    def cap(self, a_high: float, code: RuleCode, reason: str) -> None:
+        """Lower the upper bound to ``a_high`` (not below the current lower bound)."""
+        new = max(min(self.hi, float(a_high)), self.lo)
+        if new < self.hi - 1e-9:
+            self.hi = new
+            self._mark(code, reason)
+
+    def floor(self, a_low: float, code: RuleCode, reason: str) -> None:
+        """Raise the lower bound to ``a_low`` (not above the current upper bound)."""
+        new = min(max(self.lo, float(a_low)), self.hi)
+        if new > self.lo + 1e-9:
+            self.lo = new
+            self._mark(code, reason)
+
+    def block_lane(self, side: int, code: RuleCode, reason: str) -> None:
+        """Refuse lane changes toward ``side``."""
+        if self.lane[side]:
+            self.lane[side] = False
+            self._mark(code, reason)
+
+    def build(self, jerk_limit: float | None = None) -> Envelope:
+        """The finished envelope; its code is the first (highest-priority) rule that bound.
+
+        Args:
+            jerk_limit: The mode's jerk bound on the applied acceleration [m/s^3]; dropped in an
+                emergency.
+        """
+        return Envelope(
+            jerk_limit=None if self.emergency else jerk_limit,
+            a_low=self.lo, a_high=self.hi, lane_change_positive=self.lane[+1],
+            lane_change_negative=self.lane[-1], steer_limit=self.steer_limit, risk_side=self.risk_side,
+            mode=self.mode, code=self.codes[0] if self.codes else RuleCode.NONE,
+            reason="; ".join(self.reasons), codes=tuple(self.codes),
+        )  # fmt: skip
+
+
+@dataclass
+class RuleContext:
+    """What the rules of one tick read.
+
+    Attributes:
+        tick: The tick.
+        kin: Its kinematics.
+        params: Shield parameters.
+        dirs: Sector directions.
+        mode: The mode of the tick.
+        comfort: The mode whose comfort values apply (FIXED deciders pick one).
+        accel: Observed acceleration per object [m/s^2] (0 where unknown).
+        v_entry: Ego speed when the current cautious mode began [m/s], or None.
+    """
+
+    tick: Tick
+    kin: Kinematics
+    params: ShieldParams
+    dirs: Directions
+    mode: Mode
+    comfort: str
+    accel: np.ndarray
+    v_entry: float | None = None
+    lane_width: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.lane_width = float(self.tick.scene.road.lane_width)
+
+    @property
+    def max_brake(self) -> float:
+        """The ego's braking capability [m/s^2]."""
+        return self.tick.spec.max_brake
+
+
+class KinematicFloor:
+    """Rule 1: brake for what is in or entering the path (see the module docstring)."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        p, k = c.params, c.kin
+        need = required_decel(k, p, c.max_brake, c.accel)
+        if not need.size:
+            return
+        # an object pulling away (faster than the ego) only stops acceleration: the room grows
+        # every tick, and if it brakes it stops pulling away and the floor brakes for it then
+        opening = k.u_lon > k.v + 0.5
+        worst_open = float(need[opening].max(initial=0.0))
+        need = np.where(opening, 0.0, need)
+        i = int(np.argmax(need))
+        worst = float(need[i])
+        if worst_open >= p.floor_caution * p.floor_trigger * c.max_brake:
+            b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst_open:.1f} m/s^2 if the car ahead braked")
+        if worst >= p.emergency_fraction * c.max_brake:
+            b.cap(-c.max_brake, RuleCode.EMERGENCY, f"emergency: {worst:.1f} m/s^2 needed, object {i}")
+            b.emergency = True
+        elif worst >= p.floor_trigger * c.max_brake:
+            b.cap(-min(1.1 * worst, c.max_brake), RuleCode.FOLLOW, f"follow: {worst:.1f} m/s^2 needed")
+        elif worst >= p.floor_caution * p.floor_trigger * c.max_brake:
+            b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst:.1f} m/s^2 would be needed")
+        stopped_close = (k.in_path | k.entering) & ~opening & (k.u_lon < 0.5)
+        stopped_close &= k.gap_lon <= p.standstill_gap + 1.0
+        if stopped_close.any():
+            b.cap(0.0, RuleCode.FOLLOW, "hold behind a stopped object")
+
+
+class CrossingRule:
+    """Rule 2: yield to or clear crossing traffic; never stop inside another car's path."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        p, k = c.params, c.kin
+        cap = min(p.clear_accel, c.tick.spec.max_accel)
+        cf = crossing_conflicts(k, p, cap)
+        if not cf.conflict.any():
+            return
+        if cf.inside.any():
+            b.floor(cap if k.v < 2.0 else 0.0, RuleCode.CLEAR, "inside a crossing path: keep moving")
+        yielding = cf.conflict & ~cf.inside & ~cf.clear
+        if yielding.any():
+            a_y = float(cf.a_yield[yielding].max())
+            if not math.isfinite(a_y) or a_y > c.max_brake:
+                # stopping before the zone is no longer possible: braking would stop the ego in the
+                # other car's path; commit and clear it instead
+                b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
+            elif a_y >= 0.3:
+                b.cap(-a_y, RuleCode.YIELD, f"yield to crossing traffic: {a_y:.1f} m/s^2")
+            return
+        if cf.clear.any():
+            b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
+
+
+class HeadwayRule:
+    """Rule 3: comfortable following at the mode's headway."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        p, k = c.params, c.kin
+        sel = (k.in_path | k.entering) & (k.gap_lon > 0.0)
+        if not sel.any():
+            return
+        th, b_comf = p.headway[c.comfort], p.comfort_decel[c.comfort]
+        v_o = np.maximum(k.u_lon, 0.0)
+        dv = k.v - v_o
+        room = k.gap_lon - p.standstill_gap - th * v_o
+        need = np.where(sel & (dv > 0), dv**2 / (2.0 * np.maximum(room, 0.5)), 0.0)
+        worst = float(need.max())
+        if worst >= p.comfort_onset:
+            b.cap(-min(worst, b_comf), RuleCode.HEADWAY, f"{c.comfort}: approach at {worst:.1f} m/s^2")
+        close = sel & (k.gap_lon < p.standstill_gap + th * k.v) & (dv > -0.5)
+        if close.any():
+            b.cap(0.0, RuleCode.HEADWAY, f"{c.comfort}: below {th:g} s headway")
+
+
+class SpeedCapRule:
+    """Rule 4: risk out of the path only caps the speed (CRI modes)."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        drop = c.params.speed_cap_drop.get(c.comfort, 0.0)
+        if drop <= 0.0 or c.v_entry is None:
+            return
+        v_cap = (1.0 - drop) * c.v_entry
+        if c.kin.v > v_cap:
+            b.cap(-c.params.speed_cap_decel, RuleCode.SPEED_CAP, f"{c.mode}: speed cap {v_cap:.1f} m/s")
+        elif c.kin.v > v_cap - 0.2:
+            b.cap(0.0, RuleCode.SPEED_CAP, f"{c.mode}: at the speed cap {v_cap:.1f} m/s")
+
+
+class ComfortRule:
+    """Rule 5: the mode's acceleration cap."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        b.cap(c.params.accel_cap[c.comfort], RuleCode.COMFORT, f"{c.comfort}: acceleration cap")
+
+
+def _shifted(scene: Scene, lateral_speed: float) -> Scene:
+    """``scene`` as if the ego also moved sideways at ``lateral_speed`` [m/s]."""
+    o, h = scene.objects, scene.ego.heading
+    dvx, dvy = -lateral_speed * math.sin(h), lateral_speed * math.cos(h)
+    moved = Objects(o.x, o.y, o.heading, o.vx - dvx, o.vy - dvy, o.length, o.width, o.ids)
+    return Scene(scene.ego, scene.road, moved, time=scene.time)
+
+
+def prospective(scene: Scene, lateral_speed: float, params: CRIParams | None = None):
+    """Assess ``scene`` as if the ego also moved sideways at ``lateral_speed`` [m/s] (+: positive)."""
+    return assess(_shifted(scene, lateral_speed), params or CRIParams())
+
+
+class CRILaneRule:
+    """Rule 6a: a lane change toward a side whose CRI is at least ``side_block`` is refused.
+
+    The side's risk is its current sector risk; for the side a lane change is asked for this
+    tick, also its prospective risk (the CRI with the ego moving sideways at
+    ``lane_change_speed``), computed only then.
+    """
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        p, a = c.params, c.tick.assessment
+        for side in c.tick.lane_sides:
+            r = float(a.sectors[c.dirs.side(side)].max(initial=0.0))
+            asked = c.tick.lane_change == side
+            if asked and r < p.side_block and p.lane_change_speed > 0 and len(c.tick.scene.objects):
+                pa = prospective(c.tick.scene, side * p.lane_change_speed, c.tick.cri_params)
+                r = max(r, float(pa.sectors[c.dirs.side(side)].max(initial=0.0)))
+            if r >= p.side_block:
+                b.block_lane(side, RuleCode.LANE_RISK, f"lane change {side:+d} blocked: side risk {r:.3f}")
+
+
+class LaneGapRule:
+    """Rule 6b: a lane change needs a gap and no near contact in the target lane (kinematic)."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        p, k, w = c.params, c.kin, c.lane_width
+        if not k.lon.size:
+            return
+        if not c.tick.lane_sides:
+            return
+        gap = k.gap_lon
+        short = gap < p.standstill_gap + p.lane_gap_time * k.v
+        rel = k.u_lon - k.v  # object minus ego along the heading
+        closing = np.where(k.lon > 0, -rel, rel)
+        ttc = np.where(closing > 0.1, np.maximum(gap, 0.0) / np.maximum(closing, 0.1), np.inf)
+        risky = short | (ttc < p.lane_ttc)
+        for side in c.tick.lane_sides:
+            target = np.abs(k.lat_p - side * w) < 0.5 * w + 0.5 * (k.half_lat - 2.0)
+            if (target & risky).any():
+                b.block_lane(side, RuleCode.LANE_BLOCKED, f"lane change {side:+d} blocked: target lane gap")
+
+
+class SteerRule:
+    """Rule 7: steering toward the dominant risk side is limited by the mode's gain."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        a = c.tick.assessment
+        if a.dominant_sector < 0:
+            return
+        s = math.sin(float(a.dominant_angle))
+        gain = c.params.steer_gain.get(c.comfort, 1.0)
+        if abs(s) > 1e-9 and gain < 1.0:
+            b.steer_limit, b.risk_side = gain, (1 if s > 0 else -1)
+            b._mark(RuleCode.STEER_BOUND, f"{c.comfort}: steering toward risk x{gain:g}")
+
+
+class RateLimit:
+    """Bounds how fast the upper acceleration bound changes between ticks (a jerk bound).
+
+    The bound may fall by at most ``jerk_brake * dt`` and rise by ``jerk_release * dt`` per
+    tick; an emergency takes effect at once. A falling bound starts from at most 0.5 m/s^2, so
+    the ramp does not spend time above what the ego is doing anyway; a rising one is free below
+    0 (releasing the brake is never held back: that would be braking for nothing) and limited
+    above it (re-acceleration).
+    """
+
+    def __init__(self, params: ShieldParams) -> None:
+        self.params = params
+        self.prev: float | None = None
+
+    def reset(self) -> None:
+        """Forget the previous bound."""
+        self.prev = None
+
+    def apply(self, env: Envelope, dt: float, emergency: bool) -> Envelope:
+        """The rate-limited envelope."""
+        p, hi = self.params, env.a_high
+        if self.prev is not None and not emergency and dt > 0:
+            prev = self.prev
+            if hi < prev:
+                hi = max(hi, min(prev, 0.5) - p.jerk_brake * dt)
+            else:
+                hi = min(hi, max(prev, 0.0) + p.jerk_release * dt)
+            hi = max(hi, env.a_low)
+        self.prev = hi
+        if hi == env.a_high:
+            return env
+        return replace(env, a_high=hi, codes=env.codes + (RuleCode.RATE,))

@@ -1,0 +1,130 @@
+"""Object permanence: the shield keeps objects that left the scene for a short horizon.
+
+A missed detection, a perception range edge or an occlusion can make an object vanish for a
+frame or two; a safety layer must not take that as a clear road. :class:`TrackMemory` follows
+objects by their ``ids`` from one control tick to the next and, while an object is missing for
+at most ``horizon`` seconds, puts it back into the scene predicted at constant velocity from its
+last sighting:
+
+    x(t) = x(t_seen) + vx * (t - t_seen),   y(t) = y(t_seen) + vy * (t - t_seen)
+
+It also estimates each tracked object's acceleration along its own velocity from its speed
+``window`` seconds earlier (a plain finite difference over the window):
+
+    a = (|v|(t) - |v|(t - window)) / window
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from shield.cri.scene import Objects, Scene
+
+
+@dataclass(frozen=True)
+class TrackParams:
+    """Object permanence settings.
+
+    Attributes:
+        horizon: How long a vanished object is kept [s], >= 0 (0: no permanence).
+        window: Time base of the acceleration estimate [s], > 0.
+        fallback_dt: Time between ticks when scenes carry no ``time`` [s], > 0.
+    """
+
+    horizon: float = 1.0
+    window: float = 0.4
+    fallback_dt: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"TrackParams.{name} must be a finite number, got {v!r}")
+            if v < 0 or (v == 0 and not lo_ok):
+                raise ValueError(f"TrackParams.{name} must be {'>= 0' if lo_ok else '> 0'}, got {v!r}")
+
+
+class _Track:
+    __slots__ = ("state", "seen", "speeds")
+
+    def __init__(self, state: np.ndarray, t: float) -> None:
+        self.state = state  # x, y, heading, vx, vy, length, width
+        self.seen = t
+        self.speeds: deque[tuple[float, float]] = deque()
+
+
+class TrackMemory:
+    """Follows objects by id across ticks; see the module docstring.
+
+    Args:
+        params: Permanence settings.
+    """
+
+    def __init__(self, params: TrackParams | None = None) -> None:
+        self.params = params or TrackParams()
+        self._tracks: dict = {}
+        self._ticks = 0
+        self.time: float | None = None
+        self.accel: dict = {}
+
+    def reset(self) -> None:
+        """Forget every track (a new episode)."""
+        self._tracks.clear()
+        self.accel = {}
+        self._ticks = 0
+        self.time = None
+
+    def _clock(self, scene: Scene) -> float:
+        self._ticks += 1
+        if scene.time is not None:
+            return float(scene.time)
+        return self._ticks * self.params.fallback_dt
+
+    def update(self, scene: Scene) -> Scene:
+        """Fold in one scene; return it with the remembered objects added (predicted)."""
+        p = self.params
+        t = self._clock(scene)
+        self.time = t
+        o = scene.objects
+        state = o.state  # (7, N)
+        seen = set()
+        accel = {}
+        for i, oid in enumerate(o.ids):
+            seen.add(oid)
+            col = state[:, i].copy()
+            tr = self._tracks.get(oid)
+            if tr is None:
+                tr = self._tracks[oid] = _Track(col, t)
+            tr.state, tr.seen = col, t
+            speed = math.hypot(col[3], col[4])
+            tr.speeds.append((t, speed))
+            while len(tr.speeds) > 1 and t - tr.speeds[1][0] >= p.window:
+                tr.speeds.popleft()
+            t0, v0 = tr.speeds[0]
+            accel[oid] = (speed - v0) / (t - t0) if t - t0 >= p.window * 0.999 else 0.0
+        kept, kept_ids = [], []
+        for oid in list(self._tracks):
+            if oid in seen:
+                continue
+            tr = self._tracks[oid]
+            age = t - tr.seen
+            if age > p.horizon or age < 0:
+                del self._tracks[oid]
+                continue
+            s = tr.state.copy()
+            s[0] += s[3] * age
+            s[1] += s[4] * age
+            kept.append(s)
+            kept_ids.append(oid)
+            accel[oid] = 0.0
+        self.accel = accel
+        if not kept:
+            return scene
+        extra = np.stack(kept, axis=1)
+        full = np.concatenate([state, extra], axis=1)
+        objects = Objects(*full, ids=tuple(o.ids) + tuple(kept_ids))
+        return Scene(scene.ego, scene.road, objects, time=scene.time)

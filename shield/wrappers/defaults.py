@@ -1,0 +1,65 @@
+"""Default scene provider and action adapter, supplied by a plugin (``shield`` never imports them).
+
+The wrappers need a scene provider and an action adapter when the user gives none. ``shield``
+knows no env: the defaults are *registered* by the package that knows one, either by calling
+:func:`register` or through the ``cri_shield.defaults`` entry point group (this project's
+``envs`` package registers highway-env's, see ``pyproject.toml``). The first entry point found
+is loaded the first time a default is needed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from typing import Any
+
+GROUP = "cri_shield.defaults"
+
+
+@dataclass(frozen=True)
+class Defaults:
+    """What a plugin supplies.
+
+    Attributes:
+        provider: The default scene provider (callable env -> Scene).
+        actions: A factory of the default action adapter.
+        name: Which plugin supplied them (for messages).
+    """
+
+    provider: Callable[[Any], Any]
+    actions: Callable[[], Any]
+    name: str = ""
+
+
+_registered: Defaults | None = None
+
+
+def register(defaults: Defaults) -> None:
+    """Make ``defaults`` the wrappers' defaults (replaces any registered before)."""
+    if not isinstance(defaults, Defaults):
+        raise TypeError(
+            f"register() takes a shield.wrappers.defaults.Defaults, got {type(defaults).__name__}"
+        )
+    global _registered
+    _registered = defaults
+
+
+def get() -> Defaults:
+    """The registered defaults, loading the first ``cri_shield.defaults`` entry point if needed.
+
+    Raises:
+        LookupError: If nothing is registered and no entry point is installed.
+    """
+    global _registered
+    if _registered is None:
+        for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
+            found = ep.load()
+            register(found() if callable(found) and not isinstance(found, Defaults) else found)
+            break
+    if _registered is None:
+        raise LookupError(
+            "no default scene provider / action adapter is registered (entry point group "
+            f"{GROUP!r}); pass scene_provider= and action_adapter= explicitly"
+        )
+    return _registered

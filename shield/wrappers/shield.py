@@ -1,0 +1,212 @@
+"""``CRIShield``: the control-rate CRI shield (an envelope every control tick, applied by an adapter)."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from shield.filter.apply import is_finite_action
+from shield.filter.contracts import ActionSpec, Decider, Envelope, Tick
+from shield.filter.deciders import CRIDecider
+from shield.filter.params import ShieldParams
+from shield.filter.tracks import TrackMemory, TrackParams
+from shield.wrappers.base import (
+    ConfigLike,
+    CRIParamsLike,
+    SceneProvider,
+    _CRIWrapper,
+    _default_actions,
+    _put,
+)
+from shield.wrappers.episode import EpisodeStats
+
+
+class CRIShield(_CRIWrapper):
+    """The control-rate CRI shield: an action envelope every control tick, applied by an adapter.
+
+    Every control tick (one env step for most envs; every simulation frame in highway-env, whose
+    adapter bounds the ego's controller frame by frame) the decider turns the tick's scene and
+    assessment into an :class:`~shield.filter.contracts.Envelope` (acceleration bounds, steering bound,
+    allowed lane changes, a rule code and a reason); the adapter applies it to the policy's
+    action. The shield installs object permanence (a track memory) in the stack's shared state.
+
+    Args:
+        env: The env (Discrete or 1-D Box actions).
+        shield_params: Thresholds and rules (``ShieldParams`` or a mapping of its fields).
+        scene_provider: Callable env -> Scene (default: highway-env's).
+        cri_params: CRI parameters (``CRIParams`` or a mapping).
+        action_adapter: Describes the actions and applies envelopes (default: the highway-env
+            adapter ``envs.highway.actions.HighwayActions``; ``envs.generic.GenericActions`` for other
+            envs).
+        decider: The decider (default: ``shield.filter.deciders.CRIDecider``); anything with ``reset()``
+            and ``decide(tick) -> Envelope``: ``shield.filter.deciders.FloorDecider``,
+            ``shield.filter.rule_shield.RuleShield``.
+        config: A ``ShieldConfig``, a YAML path or a mapping (sections ``cri``, ``shield``).
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        shield_params: ShieldParams | Mapping[str, Any] | None = None,
+        scene_provider: SceneProvider | None = None,
+        cri_params: CRIParamsLike = None,
+        action_adapter: Any = None,
+        decider: Any = None,
+        config: ConfigLike = None,
+    ) -> None:
+        if not isinstance(env.action_space, spaces.Discrete | spaces.Box):
+            raise TypeError(f"CRIShield supports Discrete and Box actions, got {env.action_space}")
+        if decider is not None and not isinstance(decider, Decider):
+            raise TypeError(f"decider must have reset() and decide(tick), got {type(decider).__name__}")
+        gym.utils.RecordConstructorArgs.__init__(
+            self, shield_params=shield_params, scene_provider=scene_provider, cri_params=cri_params,
+            action_adapter=action_adapter, decider=decider, config=config,
+        )  # fmt: skip
+        super().__init__(env, scene_provider, cri_params, config=config, shield_params=shield_params)
+        sp = self.config.shield
+        self.actions = action_adapter or _default_actions()
+        self.decider = decider or CRIDecider(sp, self.cri_state.params.n_sectors)
+        self.tracker = TrackMemory(TrackParams(sp.track_horizon, sp.track_window, sp.control_dt))
+        self.cri_state.set_tracker(self.tracker)
+        self.cri_state.clock = getattr(self.actions, "frame_key", None)
+        self._control: Any = None
+        self._spec: ActionSpec | None = None
+        self._last: tuple[Any, Envelope] | None = None
+        self._last_time: float | None = None
+        self._control_dt: float | None = None
+        self._step_codes: set = set()
+        self._step_a_high = float("inf")
+        self._stats = EpisodeStats()
+
+    @property
+    def shield(self):
+        """The decider (older name)."""
+        return self.decider
+
+    def _envelope(self, lane_change: int = 0, lane_sides: tuple[int, ...] = (1, -1)) -> Envelope:
+        """The current tick's envelope (decided once per tick)."""
+        scene, a = self.cri_state.get(self.env)
+        if scene.time is None:
+            _ = self._dt  # warns once if nothing declares the period
+        t = self.cri_state.time  # the scene's time, or the track memory's clock
+        if self._last is not None and t is not None and t == self._last[0]:
+            return self._last[1]
+        if t is not None and self._last_time is not None and t > self._last_time:
+            dt = t - self._last_time
+        else:  # the first tick of an episode: no period yet, and none needed
+            dt = self._control_dt or self.config.shield.control_dt
+        self._last_time = t
+        accel = self.cri_state.object_accel()
+        tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel, lane_sides)
+        env = self.decider.decide(tick)
+        self._last = (t, env)
+        self._step_codes.update(env.codes)
+        self._step_a_high = min(self._step_a_high, env.a_high)
+        return env
+
+    def _frame_tick(self, lane_sides: tuple[int, ...] = ()) -> Envelope:
+        return self._envelope(0, lane_sides)
+
+    def reset(self, **kwargs):
+        """Reset the env, the decider, the track memory; attach the per-frame control."""
+        if self._control is not None:
+            self._control.detach()
+        out = self._inner_reset(**kwargs)
+        self.cri_state.reset()
+        self.decider.reset()
+        self._last, self._last_time = None, None
+        self._stats = EpisodeStats()
+        self._spec = self.actions.spec(self.env)
+        self._control = self.actions.attach(self.env, self._frame_tick)
+        # the track memory's clock for scenes without time: the declared period (or control_dt)
+        declared = self._declared_dt()
+        fallback = float(declared) if declared is not None else self.config.shield.control_dt
+        self.tracker.params = replace(self.tracker.params, fallback_dt=fallback)
+        scene, _ = self.cri_state.get(self.env)  # the first tick (shared with the other wrappers)
+        if scene.time is None:
+            _ = self._dt  # warns once if nothing declares the period
+        return out
+
+    def _declared_dt(self) -> float | None:
+        """The control period the adapter (or the env) declares [s], or None."""
+        get = getattr(self.actions, "control_dt", None)
+        return get(self.env) if get is not None else None
+
+    @property
+    def _dt(self) -> float:
+        """The control period [s] when scenes carry no time; warns once when nothing declares it."""
+        if self._control_dt is None:
+            dt = self._declared_dt()
+            if dt is None:
+                dt = self.config.shield.control_dt
+                warnings.warn(
+                    f"CRIShield: the scenes carry no time and the env declares no dt; assuming "
+                    f"{dt} s per step (pass GenericActions(dt=...) or stamp Scene.time)",
+                    stacklevel=3,
+                )
+            self._control_dt = float(dt)
+        return self._control_dt
+
+    def _check_action(self, action: Any) -> None:
+        if isinstance(self.action_space, spaces.Discrete):
+            a = np.asarray(action)
+            if a.size != 1 or not self.action_space.contains(np.int64(a.reshape(-1)[0])):
+                raise ValueError(f"action {action!r} is outside the action space {self.action_space}")
+        elif not is_finite_action(action) or np.size(action) != int(np.prod(self.action_space.shape)):
+            raise ValueError(f"action {action!r} does not fit the action space {self.action_space}")
+
+    def step(self, action):
+        """Decide this tick's envelope, apply it, step (per-frame control inside), report."""
+        self._check_action(action)
+        if self._spec is None:
+            raise RuntimeError("CRIShield.step called before reset")
+        self._spec = self.actions.spec(self.env)
+        lane_of = getattr(self.actions, "lane_change_of", None)
+        lane = lane_of(action, self._spec) if lane_of is not None else 0
+        _, a = self.cri_state.get(self.env)
+        self._step_codes, self._step_a_high = set(), float("inf")
+        env = self._envelope(lane)
+        applied, changed = self.actions.apply(self.env, action, env, self._spec)
+        if isinstance(self.action_space, spaces.Discrete):
+            if isinstance(action, bool):  # a bool is an int to gymnasium; keep the index, not its truth
+                applied = int(applied)
+            else:
+                applied = type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
+        before = getattr(self._control, "frames_bounded", 0)
+        obs, reward, terminated, truncated, info = self._inner_step(applied)
+        bounded = getattr(self._control, "frames_bounded", 0) - before
+        intervened = bool(changed or bounded > 0)
+        info = dict(info)
+        _put(info, "cri", float(a.cri))
+        _put(info, "cri_sectors", np.array(a.sectors, dtype=float))
+        _put(info, "cri_dominant_sector", int(a.dominant_sector))
+        _put(info, "cri_mode", str(env.mode))
+        _put(info, "shield_intervened", intervened)
+        _put(info, "shield_code", str(env.code))
+        _put(info, "shield_reason", env.reason)
+        _put(info, "shield_a_low", float(env.a_low))
+        _put(info, "shield_a_high", float(env.a_high))
+        _put(info, "shield_frames_bounded", int(bounded))
+        _put(info, "shield_codes_step", sorted(str(c) for c in self._step_codes))
+        _put(info, "shield_a_high_min", float(self._step_a_high))
+        _put(info, "action_original", action)
+        _put(info, "action_applied", applied)
+        self._write_safety_info(info, terminated or truncated)
+        self._stats.add(float(a.cri), intervened, str(env.mode))
+        if terminated or truncated:
+            for k, v in self._stats.summary().items():
+                _put(info, k, v)
+        return obs, reward, terminated, truncated, info
+
+    def close(self):
+        """Detach the per-frame control and close the env."""
+        if self._control is not None:
+            self._control.detach()
+            self._control = None
+        return super().close()
