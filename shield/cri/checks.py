@@ -1,0 +1,48 @@
+"""The one number check of the project: a real, finite number (bools and NaN refused).
+
+Every room validates user input with these, so a bad field gets the same kind of one-line
+error everywhere: the field's name and the value it was given.
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+from typing import Any
+
+
+def is_finite_number(value: Any) -> bool:
+    """Whether ``value`` is a real, finite number (a bool is not; numpy scalars are)."""
+    return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def finite_number(
+    name: str,
+    value: Any,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    error: type[Exception] = ValueError,
+) -> float:
+    """``value`` as a float, or ``error`` naming ``name`` and the value.
+
+    Args:
+        name: The field's name, as the user wrote it (``"CRIParams.alpha"``, ``"dt"``).
+        value: The value given.
+        low: Smallest allowed value (None: no bound).
+        high: Largest allowed value (None: no bound).
+        low_open: Whether ``low`` itself is refused (``> low`` rather than ``>= low``).
+        error: The exception class raised (``ValueError`` unless a room has its own).
+
+    Raises:
+        Exception: ``error`` with one line: ``"{name} must be ..., got {value!r}"``.
+    """
+    if not is_finite_number(value):
+        raise error(f"{name} must be a finite number, got {value!r}")
+    v = float(value)
+    if low is not None and (v <= low if low_open else v < low):
+        raise error(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
+    if high is not None and v > high:
+        raise error(f"{name} must be <= {high}, got {value!r}")
+    return v
