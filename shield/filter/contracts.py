@@ -51,6 +51,21 @@ class Mode(StrEnum):
 CRI_MODES = (Mode.AGGRESSIVE, Mode.NEUTRAL, Mode.CONSERVATIVE)
 
 
+class ShieldKind(StrEnum):
+    """Which safety layer a stack runs: none, the CRI shield, the rule shield or the floor alone.
+
+    ``CRI``: ``CRIShield`` with its default decider (:class:`~shield.filter.deciders.CRIDecider`).
+    ``RULE``: the rule-based comparison shield (:class:`~shield.filter.rule_shield.RuleShield`).
+    ``FLOOR``: the kinematic floor alone (:class:`~shield.filter.deciders.FloorDecider`).
+    ``NONE``: unshielded.
+    """
+
+    NONE = "none"
+    CRI = "cri"
+    RULE = "rule"
+    FLOOR = "floor"
+
+
 class ActionKind(StrEnum):
     """What the env's actions are."""
 
