@@ -1,0 +1,91 @@
+"""Behaviour unchanged: the battery and a slice of the study rerun and give the committed rows.
+
+The committed rows (``results/battery/battery.json``, ``results/full/episodes.csv``) were made
+before the redesign (issue 14) with the ``[fast]`` extra's compiled kernel. With the kernel the
+rerun must give the same values to the last digit; without it (CI's first stage runs numpy) the
+assessment's transcendental functions may round differently in the last place, so floats are
+compared to 1e-9.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import math
+
+import pytest
+from helpers import ROOT, run_cli, run_python
+
+EXACT = importlib.util.find_spec("numba") is not None
+
+
+def _same(a, b) -> bool:
+    if EXACT or isinstance(a, bool) or isinstance(b, bool):
+        return a == b
+    try:
+        fa, fb = float(a), float(b)
+    except (TypeError, ValueError):
+        return a == b
+    return fa == fb or math.isclose(fa, fb, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _differences(row: dict, ref: dict) -> dict:
+    assert row.keys() == ref.keys(), sorted(set(row) ^ set(ref))
+    return {k: (row[k], ref[k]) for k in row if not _same(row[k], ref[k])}
+
+
+@pytest.mark.slow
+def test_the_battery_gives_the_committed_rows(tmp_path):
+    out = tmp_path / "battery.json"
+    r = run_python("scripts/battery.py", "--json", str(out), timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    new = json.loads(out.read_text())
+    ref = json.loads((ROOT / "results" / "battery" / "battery.json").read_text())
+    assert new["settings"] == ref["settings"]
+    assert len(new["rows"]) == len(ref["rows"]) == 544
+
+    def key(row: dict) -> tuple:
+        return (row["scenario"], row["action_set"], row["dt"], row["shield"])
+
+    refs = {key(row): row for row in ref["rows"]}
+    assert len(refs) == len(ref["rows"])
+    bad = {key(row): d for row in new["rows"] if (d := _differences(row, refs[key(row)]))}
+    assert not bad, list(bad.items())[:5]
+
+
+#: Every shield of the study (unshielded, the paper's CRI shield, the kinematic floor alone, the
+#: rule shield) on the first seed of every family x visibility cell: 24 scenarios x 4 = 96 rows.
+STUDY_CONDITIONS = ("baseline", "cri_paper", "floor", "rule")
+
+
+@pytest.mark.slow
+def test_the_study_gives_the_committed_rows(tmp_path):
+    run = tmp_path / "run"
+    r = run_cli(
+        "evaluate",
+        "--seeds-per-cell",
+        "1",
+        "--conditions",
+        ",".join(STUDY_CONDITIONS),
+        "--no-progress",
+        "--run-dir",
+        str(run),
+        timeout=1500,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    with open(run / "episodes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    with open(ROOT / "results" / "full" / "episodes.csv", newline="") as f:
+        committed = {(c["condition"], c["scenario_id"]): c for c in csv.DictReader(f)}
+    families = {row["family"] for row in rows}
+    assert len(rows) == 96 and len(families) == 6, (len(rows), families)
+    assert {row["condition"] for row in rows} == set(STUDY_CONDITIONS)
+    bad = {}
+    for row in rows:
+        ref = dict(committed[(row["condition"], row["scenario_id"])])
+        row, ref = dict(row), ref
+        row.pop("wall_s"), ref.pop("wall_s")
+        if d := _differences(row, ref):
+            bad[(row["condition"], row["scenario_id"])] = d
+    assert not bad, list(bad.items())[:5]
