@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from shield import CRIParams
-from shield.filter.modes import ShieldParams
+from shield.filter.params import ShieldParams
 from shield.wrappers.config import ConfigError, RewardParams, ShieldConfig, load_shield_config, resolve_config
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -24,8 +24,8 @@ from shield import Ego, Objects, Road, Scene, assess
 from shield.filter.contracts import ActionKind, ActionSpec, Envelope, Mode, RuleCode, Tick
 from shield.filter.deciders import CRIDecider, FloorDecider, make_decider
 from shield.filter.modes import Directions, ModeSelector
-from shield.filter.params import ShieldParams
-from shield.filter.rule_shield import RuleParams, RuleShield
+from shield.filter.params import RuleParams, ShieldParams
+from shield.filter.rule_shield import RuleShield
 from shield.filter.rules import EnvelopeBuilder, RateLimit
 
 SPEC = ActionSpec(ActionKind.CONTINUOUS, accel_index=0, low=np.array([-1.0]), high=np.array([1.0]))

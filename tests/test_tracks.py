@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from shield import Ego, Objects, Road, Scene
-from shield.filter.tracks import TrackMemory, TrackParams
+from shield.filter.params import TrackParams
+from shield.filter.tracks import TrackMemory
 
 
 def obj(oid, x, y=0.0, vx=0.0, vy=0.0, heading=0.0, length=5.0, width=2.0):

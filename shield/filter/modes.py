@@ -29,9 +29,9 @@ import numpy as np
 
 from shield.cri.assess import Assessment
 from shield.filter.contracts import Mode
-from shield.filter.params import MODES, ShieldParams
+from shield.filter.params import ShieldParams
 
-__all__ = ["MODES", "Directions", "ModeSelector", "ShieldParams"]
+__all__ = ["Directions", "ModeSelector"]
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,21 @@
-"""Parameters of the control-rate shield (``shield`` section of ``configs/shield.yaml``).
+"""The safety filter's parameters, all in one place.
 
-The paper gives the modes and says that they adapt the controls; thresholds, rates and the
-kinematic rules are the project's, all here, chosen on the calibration split (README).
+* :class:`ShieldParams`: the control-rate CRI shield (``shield`` section of
+  ``configs/shield.yaml``). The paper gives the modes and says that they adapt the controls;
+  thresholds, rates and the kinematic rules are the project's, chosen on the calibration split
+  (README).
+* :class:`RuleParams`: the rule-based comparison shield (:mod:`shield.filter.rule_shield`).
+* :class:`TrackParams`: object permanence (:mod:`shield.filter.tracks`).
+
+The CRI's own parameters are :class:`shield.cri.params.CRIParams`; reward shaping's are
+:class:`shield.wrappers.config.RewardParams`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 from shield.filter.contracts import CRI_MODES
@@ -197,11 +204,48 @@ class ShieldParams:
             lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
             raise ValueError(f"ShieldParams.{name} must be in {lb}{lo}, {hi}{rb}, got {v!r}")
 
-    @classmethod
-    def from_dict(cls, values: Mapping[str, Any] | None) -> ShieldParams:
-        """Build from a mapping of field names; unknown names are an error."""
-        values = dict(values or {})
-        unknown = sorted(set(values) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f"unknown ShieldParams field(s): {', '.join(unknown)}")
-        return cls(**values)
+
+@dataclass(frozen=True)
+class RuleParams:
+    """Thresholds of the rule shield (:class:`shield.filter.rule_shield.RuleShield`).
+
+    Attributes:
+        ttc_brake: Gap TTC to the lead below which it brakes fully [s].
+        rss_brake_fraction: Fraction of the RSS distance below which it brakes, in [0, 1].
+        rss_brake: Deceleration when the RSS gap is violated [m/s^2].
+        min_gap: Smallest gap counted as RSS-safe [m].
+    """
+
+    ttc_brake: float = 2.0
+    rss_brake_fraction: float = 0.5
+    rss_brake: float = 4.0
+    min_gap: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("ttc_brake", "rss_brake_fraction", "rss_brake", "min_gap"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"RuleParams.{name} must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class TrackParams:
+    """Object permanence settings (:class:`shield.filter.tracks.TrackMemory`).
+
+    Attributes:
+        horizon: How long a vanished object is kept [s], >= 0 (0: no permanence).
+        window: Time base of the acceleration estimate [s], > 0.
+        fallback_dt: Time between ticks when scenes carry no ``time`` [s], > 0.
+    """
+
+    horizon: float = 1.0
+    window: float = 0.4
+    fallback_dt: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValueError(f"TrackParams.{name} must be a finite number, got {v!r}")
+            if v < 0 or (v == 0 and not lo_ok):
+                raise ValueError(f"TrackParams.{name} must be {'>= 0' if lo_ok else '> 0'}, got {v!r}")

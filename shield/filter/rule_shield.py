@@ -17,38 +17,14 @@ assessment (offsets, gaps, relative speeds), none of the CRI factors:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from shield.cri.params import CRIParams
 from shield.cri.risk import d_rss
 from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
-from shield.filter.params import ShieldParams
+from shield.filter.params import RuleParams, ShieldParams
 from shield.filter.rules import EnvelopeBuilder, RateLimit
-
-
-@dataclass(frozen=True)
-class RuleParams:
-    """Thresholds of the rule shield.
-
-    Attributes:
-        ttc_brake: Gap TTC to the lead below which it brakes fully [s].
-        rss_brake_fraction: Fraction of the RSS distance below which it brakes, in [0, 1].
-        rss_brake: Deceleration when the RSS gap is violated [m/s^2].
-        min_gap: Smallest gap counted as RSS-safe [m].
-    """
-
-    ttc_brake: float = 2.0
-    rss_brake_fraction: float = 0.5
-    rss_brake: float = 4.0
-    min_gap: float = 5.0
-
-    def __post_init__(self) -> None:
-        for name in ("ttc_brake", "rss_brake_fraction", "rss_brake", "min_gap"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"RuleParams.{name} must be a finite number >= 0, got {v!r}")
 
 
 class RuleShield:

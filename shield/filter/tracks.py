@@ -18,34 +18,11 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
 from shield.cri.scene import Objects, Scene
-
-
-@dataclass(frozen=True)
-class TrackParams:
-    """Object permanence settings.
-
-    Attributes:
-        horizon: How long a vanished object is kept [s], >= 0 (0: no permanence).
-        window: Time base of the acceleration estimate [s], > 0.
-        fallback_dt: Time between ticks when scenes carry no ``time`` [s], > 0.
-    """
-
-    horizon: float = 1.0
-    window: float = 0.4
-    fallback_dt: float = 0.1
-
-    def __post_init__(self) -> None:
-        for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"TrackParams.{name} must be a finite number, got {v!r}")
-            if v < 0 or (v == 0 and not lo_ok):
-                raise ValueError(f"TrackParams.{name} must be {'>= 0' if lo_ok else '> 0'}, got {v!r}")
+from shield.filter.params import TrackParams
 
 
 class _Track:

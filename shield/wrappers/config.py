@@ -1,7 +1,7 @@
 """Commented YAML configs loaded into typed, validated dataclasses (unknown keys are an error).
 
 A shield config has up to three sections: ``cri`` (:class:`~shield.cri.params.CRIParams` fields),
-``shield`` (:class:`~shield.filter.modes.ShieldParams` fields) and ``reward`` (:class:`RewardParams`).
+``shield`` (:class:`~shield.filter.params.ShieldParams` fields) and ``reward`` (:class:`RewardParams`).
 :func:`resolve_config` turns whatever a caller holds (nothing, a :class:`ShieldConfig`, a YAML
 path, a mapping shaped like the YAML, plus per-section overrides) into one :class:`ShieldConfig`;
 the wrappers and ``envs.factory.make_env`` accept all of these through it.
@@ -14,31 +14,18 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import yaml
 
 from shield.cri.params import CRIParams
-
-if TYPE_CHECKING:  # the class may move (issue 7); ``shield.filter.modes.ShieldParams`` keeps working
-    from shield.filter.modes import ShieldParams
+from shield.filter.params import ShieldParams
 
 SECTIONS = ("cri", "shield", "reward")
 
 
 class ConfigError(ValueError):
     """A config holds an unknown key or a bad value; the message names the source and the key."""
-
-
-def _shield_params_cls() -> type:
-    """``ShieldParams``, imported when first needed (the decision core imports it early)."""
-    from shield.filter.modes import ShieldParams
-
-    return ShieldParams
-
-
-def _default_shield_params() -> ShieldParams:
-    return _shield_params_cls()()
 
 
 @dataclass(frozen=True)
@@ -71,11 +58,11 @@ class ShieldConfig:
     """All CRI settings of one run: the ``cri``, ``shield`` and ``reward`` sections."""
 
     cri: CRIParams = field(default_factory=CRIParams)
-    shield: ShieldParams = field(default_factory=_default_shield_params)
+    shield: ShieldParams = field(default_factory=ShieldParams)
     reward: RewardParams = field(default_factory=RewardParams)
 
     def __post_init__(self) -> None:
-        expected = {"cri": CRIParams, "shield": _shield_params_cls(), "reward": RewardParams}
+        expected = {"cri": CRIParams, "shield": ShieldParams, "reward": RewardParams}
         for name, cls in expected.items():
             value = getattr(self, name)
             if not isinstance(value, cls):
@@ -116,7 +103,7 @@ def shield_config_from_dict(data: Mapping[str, Any] | None, where: str = "config
         )
     return ShieldConfig(
         cri=_build(CRIParams, data.get("cri"), f"{where}: cri"),
-        shield=_build(_shield_params_cls(), data.get("shield"), f"{where}: shield"),
+        shield=_build(ShieldParams, data.get("shield"), f"{where}: shield"),
         reward=_build(RewardParams, data.get("reward"), f"{where}: reward"),
     )
 
@@ -199,6 +186,6 @@ def resolve_config(
         )
     return ShieldConfig(
         cri=_override(cfg.cri, cri_params, CRIParams, "cri_params"),
-        shield=_override(cfg.shield, shield_params, _shield_params_cls(), "shield_params"),
+        shield=_override(cfg.shield, shield_params, ShieldParams, "shield_params"),
         reward=_override(cfg.reward, reward_params, RewardParams, "reward_params"),
     )
