@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any, Protocol
 
+from agents.checks import integer_at_least
 from shield.filter.contracts import StrEnum
 
 UnitFn = Callable[[Any, Any], Any]
@@ -121,11 +122,8 @@ class LocalBackend(_Closing):
     kind = BackendKind.LOCAL
 
     def __init__(self, workers: int = 2, retries: int = 1) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers (--jobs) must be an integer >= 1, got {workers!r}")
-        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
-            raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
-        self.workers, self.retries = workers, retries
+        self.workers = integer_at_least("workers (--jobs)", workers, 1)
+        self.retries = integer_at_least("retries", retries, 0)
         self._pool: ProcessPoolExecutor | None = None
         self._shared: Any = None
 
@@ -134,9 +132,11 @@ class LocalBackend(_Closing):
             self.close()  # other shared data: new workers get it from their initializer
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=get_context("spawn"),
-                initializer=_init_worker, initargs=(shared,),
-            )  # fmt: skip
+                max_workers=self.workers,
+                mp_context=get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(shared,),
+            )
             self._shared = shared
         return self._pool
 
@@ -225,10 +225,9 @@ class RayBackend(_Closing):
     kind = BackendKind.RAY
 
     def __init__(self, workers: int | None = 2, address: str | None = None, retries: int = 1) -> None:
-        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-            raise ValueError(f"workers (--jobs) must be an integer >= 1, got {workers!r}")
-        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
-            raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+        if workers is not None:
+            integer_at_least("workers (--jobs)", workers, 1)
+        integer_at_least("retries", retries, 0)
         ray = _import_ray()
         self._ray, self.retries, self._owned = ray, retries, False
         if not ray.is_initialized():
@@ -272,8 +271,9 @@ class RayBackend(_Closing):
             self._owned = False
 
 
-def make_backend(kind: str | BackendKind = BackendKind.LOCAL, workers: int = 2,
-                 address: str | None = None) -> LocalBackend | RayBackend:  # fmt: skip
+def make_backend(
+    kind: str | BackendKind = BackendKind.LOCAL, workers: int = 2, address: str | None = None
+) -> LocalBackend | RayBackend:
     """The backend of a command line: ``kind`` ``local`` or ``ray`` (``address``: a Ray cluster).
 
     Raises:

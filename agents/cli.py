@@ -27,6 +27,8 @@ import json
 import sys
 from collections.abc import Sequence
 
+from agents.checks import integer_at_least
+
 
 def _cmd_risk(args: argparse.Namespace) -> int:
     from shield.cri.io import assess_json_line
@@ -99,23 +101,33 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from agents.backends import make_backend
     from agents.train.sweep import RunStatus, plan_sweep, run_sweep
 
-    if args.jobs < 1:
-        raise ValueError(f"--jobs must be an integer >= 1, got {args.jobs}")
+    integer_at_least("--jobs", args.jobs, 1)
     single = len(args.config) == 1 and args.seeds is None  # --out: the run folder itself
-    runs = plan_sweep(args.config, args.seeds, (None if single else args.out) or "runs/train",
-                      total_timesteps=args.steps, run_dir=args.out if single else None)  # fmt: skip
+    runs = plan_sweep(
+        args.config,
+        args.seeds,
+        (None if single else args.out) or "runs/train",
+        total_timesteps=args.steps,
+        run_dir=args.out if single else None,
+    )
     backend = make_backend(args.backend, min(args.jobs, len(runs)), args.address)
-    print(f"# {len(runs)} run(s) of {len(args.config)} config(s), {args.backend} backend, "
-          f"{backend.workers} worker(s)", flush=True)  # fmt: skip
+    print(
+        f"# {len(runs)} run(s) of {len(args.config)} config(s), {args.backend} backend, "
+        f"{backend.workers} worker(s)",
+        flush=True,
+    )
 
     def done(o) -> None:
         print(o.line(), file=sys.stdout if o.status is RunStatus.OK else sys.stderr, flush=True)
 
     with backend:
-        result = run_sweep(runs, backend, progress=not args.no_progress,
-                           models_dir=args.models_dir, on_done=done)  # fmt: skip
-    print(f"# {len(runs) - len(result.failed)} ok, {len(result.failed)} failed; "
-          f"sweep manifests: {', '.join(map(str, result.sweep_files))}")  # fmt: skip
+        result = run_sweep(
+            runs, backend, progress=not args.no_progress, models_dir=args.models_dir, on_done=done
+        )
+    print(
+        f"# {len(runs) - len(result.failed)} ok, {len(result.failed)} failed; "
+        f"sweep manifests: {', '.join(map(str, result.sweep_files))}"
+    )
     return 1 if result.failed else 0
 
 
@@ -134,8 +146,13 @@ def _suite(args: argparse.Namespace, seeds: int, levels: str | None, split: str)
 
     fams = tuple(_split_list(args.families, "families") or FAMILIES)
     lv = tuple(_split_list(levels, "levels") or LEVELS)
-    suite = {"split": split, "base_seed": args.base_seed, "seeds_per_cell": seeds,
-             "families": list(fams), "levels": list(lv)}  # fmt: skip
+    suite = {
+        "split": split,
+        "base_seed": args.base_seed,
+        "seeds_per_cell": seeds,
+        "families": list(fams),
+        "levels": list(lv),
+    }
     return build_suite(args.base_seed, seeds, fams, lv, split=split), suite
 
 
@@ -144,7 +161,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     from agents.backends import make_backend
     from agents.report.build import build, short_table, write_report
-    from agents.study.evaluate import CONDITIONS, plan_run, run_plan
+    from agents.study.conditions import CONDITIONS
+    from agents.study.evaluate import run_plan
+    from agents.study.plan import plan_run
     from envs.suite import SEEDS_PER_CELL
 
     seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (SEEDS_PER_CELL if args.full else 2)
@@ -152,21 +171,35 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     scenarios, suite = _suite(args, seeds, None, args.split)
     run = args.run_dir or f"runs/eval/{'full' if args.full else 'quick'}"
     # everything is validated (and the folder's settings checked) before anything is written
-    if args.unit_size < 1:
-        raise ValueError(f"--unit-size must be >= 1, got {args.unit_size}")
-    plan = plan_run(run, scenarios, conds, models=args.models, shield_config=args.shield_config,
-                    tuned_config=args.tuned_config, suite=suite, new=args.new)  # fmt: skip
+    integer_at_least("--unit-size", args.unit_size, 1)
+    plan = plan_run(
+        run,
+        scenarios,
+        conds,
+        models=args.models,
+        shield_config=args.shield_config,
+        tuned_config=args.tuned_config,
+        suite=suite,
+        new=args.new,
+    )
     kind = "full suite" if args.full else "quick subset (use --full for all 216 scenarios)"
     where = f"Ray at {args.address}" if args.address else f"{args.jobs} workers ({args.backend})"
     print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {where} -> {run}")
     print(plan.describe())
     t0 = _time.time()
     with make_backend(args.backend, args.jobs, args.address) as backend:
-        run_plan(plan, backend=backend, progress=not args.no_progress, unit_size=args.unit_size,
-                 argv=sys.argv[1:] if args.argv is None else args.argv)  # fmt: skip
+        run_plan(
+            plan,
+            backend=backend,
+            progress=not args.no_progress,
+            unit_size=args.unit_size,
+            argv=sys.argv[1:] if args.argv is None else args.argv,
+        )
     if "baseline" not in conds:  # the report compares with the baseline: rows only
-        print(f"# {_time.time() - t0:.0f} s; rows: {run}/episodes.csv (no report: it needs the baseline "
-              "condition in the run)")  # fmt: skip
+        print(
+            f"# {_time.time() - t0:.0f} s; rows: {run}/episodes.csv (no report: it needs the baseline "
+            "condition in the run)"
+        )
         return 0
     report = write_report(run)
     print(short_table(build(run)))
@@ -184,10 +217,20 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     print(f"# {len(scenarios)} calibration scenarios a trial, {args.trials} trials -> {args.run_dir}")
     t0 = _time.time()
     with make_backend(args.backend, args.jobs, args.address) as backend:
-        chosen = tune(args.run_dir, trials=args.trials, backend=backend, scenarios=scenarios, suite=suite,
-                      base_config=args.base_config, storage=args.storage, seed=args.seed,
-                      parallel=args.parallel, new=args.new, progress=not args.no_progress,
-                      choose=args.choose)  # fmt: skip
+        chosen = tune(
+            args.run_dir,
+            trials=args.trials,
+            backend=backend,
+            scenarios=scenarios,
+            suite=suite,
+            base_config=args.base_config,
+            storage=args.storage,
+            seed=args.seed,
+            parallel=args.parallel,
+            new=args.new,
+            progress=not args.no_progress,
+            choose=args.choose,
+        )
     print(f"# {_time.time() - t0:.0f} s; front: {chosen.parent / 'pareto.md'}; chosen config: {chosen}")
     return 0
 
@@ -202,12 +245,18 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _backend_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local: a pool of worker processes (default); ray: Ray tasks "
-                   '(pip install -e ".[ray]")')  # fmt: skip
-    p.add_argument("--address", default=None,
-                   help="with --backend ray: a running Ray cluster (ray start --head prints it; "
-                   "'auto' finds a local one); default: start a local Ray of --jobs CPUs")  # fmt: skip
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help='local: a pool of worker processes (default); ray: Ray tasks (pip install -e ".[ray]")',
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: a running Ray cluster (ray start --head prints it; "
+        "'auto' finds a local one); default: start a local Ray of --jobs CPUs",
+    )
 
 
 def _add_risk(sub: argparse._SubParsersAction) -> None:
@@ -242,24 +291,30 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
         "a run failed (after all ran).",
     )
     t.add_argument("config", nargs="+", help="configs/train_*.yaml files")
-    t.add_argument("--seeds", default=None,
-                   help="comma-separated seeds for every config, e.g. 0,1,2 (default: its own)")  # fmt: skip
-    t.add_argument("--out", default=None,
-                   help="run folder of one config without --seeds (default runs/train/NAME); "
-                   "else the root of the run folders (default runs/train)")  # fmt: skip
+    t.add_argument(
+        "--seeds", default=None, help="comma-separated seeds for every config, e.g. 0,1,2 (default: its own)"
+    )
+    t.add_argument(
+        "--out",
+        default=None,
+        help="run folder of one config without --seeds (default runs/train/NAME); "
+        "else the root of the run folders (default runs/train)",
+    )
     t.add_argument("--steps", type=int, default=None, help="override total_timesteps")
     t.add_argument("--jobs", type=int, default=2, help="runs trained at the same time (default 2)")
     _backend_args(t)
-    t.add_argument("--models-dir", default=None,
-                   help="copy each ok run's policy.pth + manifest.json to DIR/NAME (DIR/NAME_sSEED "
-                   "with several seeds)")  # fmt: skip
+    t.add_argument(
+        "--models-dir",
+        default=None,
+        help="copy each ok run's policy.pth + manifest.json to DIR/NAME (DIR/NAME_sSEED with several seeds)",
+    )
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_train)
 
 
 def _add_evaluate(sub: argparse._SubParsersAction) -> None:
     """The ``evaluate`` subcommand."""
-    from agents.study.evaluate import CONDITIONS
+    from agents.study.conditions import CONDITIONS
     from envs.suite import FAMILIES
 
     e = sub.add_parser(
@@ -277,22 +332,33 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         help="seeds per (family, visibility) (default 2, or 9 with --full)",
     )
     e.add_argument("--base-seed", type=int, default=0, help="base seed of the suite (default 0)")
-    e.add_argument("--split", choices=("evaluation", "calibration"), default="evaluation",
-                   help="scenario seeds: evaluation (default) or the disjoint calibration split")  # fmt: skip
-    e.add_argument("--families", default=None,
-                   help=f"comma-separated subset of: {','.join(FAMILIES)} (default all)")  # fmt: skip
-    e.add_argument("--conditions", default=None,
-                   help=f"comma-separated subset of: {','.join(CONDITIONS)} (default all)")  # fmt: skip
+    e.add_argument(
+        "--split",
+        choices=("evaluation", "calibration"),
+        default="evaluation",
+        help="scenario seeds: evaluation (default) or the disjoint calibration split",
+    )
+    e.add_argument(
+        "--families", default=None, help=f"comma-separated subset of: {','.join(FAMILIES)} (default all)"
+    )
+    e.add_argument(
+        "--conditions", default=None, help=f"comma-separated subset of: {','.join(CONDITIONS)} (default all)"
+    )
     e.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     _backend_args(e)
-    e.add_argument("--unit-size", type=int, default=4,
-                   help="episodes per work unit sent to a worker (default 4)")  # fmt: skip
-    e.add_argument("--tuned-config", default=None,
-                   help="shield YAML of cri_tuned (default results/tune/chosen.yaml)")  # fmt: skip
+    e.add_argument(
+        "--unit-size", type=int, default=4, help="episodes per work unit sent to a worker (default 4)"
+    )
+    e.add_argument(
+        "--tuned-config", default=None, help="shield YAML of cri_tuned (default results/tune/chosen.yaml)"
+    )
     e.add_argument("--models", default=None, help="models folder (default: the shipped models/)")
     e.add_argument("--shield-config", default=None, help="shield YAML (default configs/shield.yaml)")
-    e.add_argument("--new", action="store_true",
-                   help="start afresh: move an existing run folder aside (RUN_DIR.old-<time>)")  # fmt: skip
+    e.add_argument(
+        "--new",
+        action="store_true",
+        help="start afresh: move an existing run folder aside (RUN_DIR.old-<time>)",
+    )
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.set_defaults(func=_cmd_evaluate, argv=None)
 
@@ -312,12 +378,19 @@ def _add_tune(sub: argparse._SubParsersAction) -> None:
     tu.add_argument("--families", default=None, help="comma-separated families (default all)")
     tu.add_argument("--levels", default=None, help="comma-separated visibility levels (default all)")
     tu.add_argument("--base-config", default=None, help="the hand-set config (default configs/shield.yaml)")
-    tu.add_argument("--storage", default=None,
-                    help="an Optuna storage URL (sqlite:///FILE); default RUN_DIR/study.journal")  # fmt: skip
+    tu.add_argument(
+        "--storage",
+        default=None,
+        help="an Optuna storage URL (sqlite:///FILE); default RUN_DIR/study.journal",
+    )
     tu.add_argument("--parallel", type=int, default=1, help="trials evaluated at once (default 1)")
     tu.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
-    tu.add_argument("--choose", choices=("safety_first", "balanced"), default="safety_first",
-                    help="rule picking the chosen point of the front (default safety_first)")  # fmt: skip
+    tu.add_argument(
+        "--choose",
+        choices=("safety_first", "balanced"),
+        default="safety_first",
+        help="rule picking the chosen point of the front (default safety_first)",
+    )
     tu.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     _backend_args(tu)
     tu.add_argument("--new", action="store_true", help="move an existing study folder aside")

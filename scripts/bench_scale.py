@@ -33,13 +33,16 @@ if str(ROOT) not in sys.path:
 
 def _rows(run: Path) -> dict:
     with open(run / "episodes.csv", newline="", encoding="utf-8") as f:
-        return {(r["condition"], r["scenario_id"]): {k: v for k, v in r.items() if k != "wall_s"}
-                for r in csv.DictReader(f)}  # fmt: skip
+        return {
+            (r["condition"], r["scenario_id"]): {k: v for k, v in r.items() if k != "wall_s"}
+            for r in csv.DictReader(f)
+        }
 
 
 def _one(kind: str, workers: int, scenarios: list, conds: list[str], tmp: Path, unit_size: int) -> dict:
     from agents.backends import make_backend, overhead_per_unit
-    from agents.study.evaluate import plan_run, run_plan
+    from agents.study.evaluate import run_plan
+    from agents.study.plan import plan_run
 
     run = tmp / f"{kind}_{workers}"
     plan = plan_run(run, scenarios, conds)
@@ -49,10 +52,16 @@ def _one(kind: str, workers: int, scenarios: list, conds: list[str], tmp: Path, 
         run_plan(plan, backend=backend, progress=False, unit_size=unit_size)
         t2 = time.perf_counter()
         per_unit = overhead_per_unit(backend, n=200)
-    return {"backend": kind, "workers": workers, "episodes": plan.pending,
-            "units": len(plan.units(unit_size)), "start_s": round(t1 - t0, 2),
-            "run_s": round(t2 - t1, 2), "noop_unit_ms": round(per_unit * 1000, 3),
-            "rows": _rows(run)}  # fmt: skip
+    return {
+        "backend": kind,
+        "workers": workers,
+        "episodes": plan.pending,
+        "units": len(plan.units(unit_size)),
+        "start_s": round(t1 - t0, 2),
+        "run_s": round(t2 - t1, 2),
+        "noop_unit_ms": round(per_unit * 1000, 3),
+        "rows": _rows(run),
+    }
 
 
 def _markdown(results: list[dict], meta: dict) -> str:
@@ -66,8 +75,10 @@ def _markdown(results: list[dict], meta: dict) -> str:
     ]
     for r in results:
         sp = base[r["backend"]] / r["run_s"] if r["backend"] in base else float("nan")
-        lines.append(f"| {r['backend']} | {r['workers']} | {r['start_s']:.2f} | {r['run_s']:.1f} | "
-                     f"{sp:.2f}x | {r['episodes'] / r['run_s']:.2f} | {r['noop_unit_ms']:.2f} |")  # fmt: skip
+        lines.append(
+            f"| {r['backend']} | {r['workers']} | {r['start_s']:.2f} | {r['run_s']:.1f} | "
+            f"{sp:.2f}x | {r['episodes'] / r['run_s']:.2f} | {r['noop_unit_ms']:.2f} |"
+        )
     lines += ["", f"Rows identical across all runs (every column but wall_s): {meta['identical']}."]
     for w, extra in meta.get("ray_extra_per_unit_ms", {}).items():
         lines.append(f"Ray's run against the local pool's at {w} workers: {extra:+.1f} ms per work unit.")
@@ -102,15 +113,20 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     identical = all(r["rows"] == results[0]["rows"] for r in results)
-    meta = {"scenarios": len(scenarios), "conditions": conds, "episodes": results[0]["episodes"],
-            "unit_size": a.unit_size, "identical": identical,
-            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, "
-                       f"Python {platform.python_version()}"}  # fmt: skip
+    meta = {
+        "scenarios": len(scenarios),
+        "conditions": conds,
+        "episodes": results[0]["episodes"],
+        "unit_size": a.unit_size,
+        "identical": identical,
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
+    }
     by = {(r["backend"], r["workers"]): r for r in results}
     meta["ray_extra_per_unit_ms"] = {
         w: round((by["ray", w]["run_s"] - by["local", w]["run_s"]) * 1000 / by["ray", w]["units"], 1)
-        for w in workers if ("ray", w) in by and ("local", w) in by
-    }  # fmt: skip
+        for w in workers
+        if ("ray", w) in by and ("local", w) in by
+    }
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from agents.fsutil import atomic_write_text

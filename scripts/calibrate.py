@@ -60,22 +60,38 @@ def calibrate(args: argparse.Namespace) -> list[tuple]:
         candidates.append((name, cfg))
     fams = tuple(args.families.split(","))
     scenarios = build_suite(0, args.seeds_per_cell, fams, LEVELS, split="calibration")
-    suite = {"split": "calibration", "base_seed": 0, "seeds_per_cell": args.seeds_per_cell,
-             "families": list(fams), "levels": list(LEVELS)}  # fmt: skip
+    suite = {
+        "split": "calibration",
+        "base_seed": 0,
+        "seeds_per_cell": args.seeds_per_cell,
+        "families": list(fams),
+        "levels": list(LEVELS),
+    }
     conds = args.conditions.split(",")
     out = Path(args.out)
     # the unshielded baseline does not depend on the shield settings: run it once, in its own
     # folder (its own settings), and compare every candidate with its rows
     evaluate(out / "baseline", scenarios, ["baseline"], jobs=args.jobs, progress=False, suite=suite)
     base = _table(load(out / "baseline")["baseline"])
-    rows = [("(unshielded)", "baseline", base["n"], base["cpr"], base["cs"], base["maj"],
-             base["distance_m"], base["rt"])]  # fmt: skip
+    rows = [
+        (
+            "(unshielded)",
+            "baseline",
+            base["n"],
+            base["cpr"],
+            base["cs"],
+            base["maj"],
+            base["distance_m"],
+            base["rt"],
+        )
+    ]
     for name, cfg in candidates:
         run = out / name
         shield_yaml = run.parent / f"{name}.yaml"  # beside the run folder: not one of its rows
         atomic_write_text(shield_yaml, yaml.safe_dump(cfg))
-        evaluate(run, scenarios, conds, shield_config=shield_yaml, jobs=args.jobs, progress=False,
-                 suite=suite)  # fmt: skip
+        evaluate(
+            run, scenarios, conds, shield_config=shield_yaml, jobs=args.jobs, progress=False, suite=suite
+        )
         data = load(run)
         for c in conds:
             a = _table(data[c])

@@ -189,8 +189,18 @@ def _episodes(run: Path) -> list[dict]:
 @pytest.mark.slow
 def test_a_four_episode_evaluation_on_ray_has_the_local_rows(tmp_path):
     pytest.importorskip("ray")
-    args = ["evaluate", "--families", "highway", "--seeds-per-cell", "1", "--conditions", "baseline",
-            "--no-progress", "--jobs", "2"]  # fmt: skip
+    args = [
+        "evaluate",
+        "--families",
+        "highway",
+        "--seeds-per-cell",
+        "1",
+        "--conditions",
+        "baseline",
+        "--no-progress",
+        "--jobs",
+        "2",
+    ]
     runs = {}
     for kind in ("ray", "local"):
         runs[kind] = tmp_path / kind
@@ -198,7 +208,11 @@ def test_a_four_episode_evaluation_on_ray_has_the_local_rows(tmp_path):
         assert r.returncode == 0, r.stderr[-3000:]
     ray_rows, local_rows = _episodes(runs["ray"]), _episodes(runs["local"])
     assert len(local_rows) == 4 and {r["visibility"] for r in local_rows} == {
-        "good", "moderate", "poor", "very_poor"}  # fmt: skip
+        "good",
+        "moderate",
+        "poor",
+        "very_poor",
+    }
     assert all(r["status"] == "ok" and r["condition"] == "baseline" for r in local_rows)
     assert ray_rows == local_rows
 
@@ -207,7 +221,7 @@ def test_a_four_episode_evaluation_on_ray_has_the_local_rows(tmp_path):
 
 
 def test_cri_tuned_needs_its_config(tmp_path):
-    from agents.study.evaluate import plan_run
+    from agents.study.plan import plan_run
 
     missing = tmp_path / "no" / "chosen.yaml"
     with pytest.raises(ValueError, match="cri_tuned") as info:
@@ -217,7 +231,7 @@ def test_cri_tuned_needs_its_config(tmp_path):
 
 
 def test_cri_tuned_runs_with_its_config_and_it_is_in_the_fingerprint(tmp_path):
-    from agents.study.evaluate import plan_run
+    from agents.study.plan import plan_run
 
     def plan(text: str, name: str, conditions=("baseline", "cri_tuned")):
         path = tmp_path / name
@@ -229,9 +243,9 @@ def test_cri_tuned_runs_with_its_config_and_it_is_in_the_fingerprint(tmp_path):
     a = plan("shield:\n  decay: 0.5\n", "a.yaml")
     assert len(a.tasks) == 4 and a.pending == 8
     for t in a.tasks:
-        assert t["condition_configs"]["cri_tuned"].shield.decay == 0.5
-        assert t["shield_config"].shield.decay == 0.7  # the run's own config is unchanged
-        assert set(t["condition_configs"]) == {"cri_tuned"}
+        assert t.condition_configs["cri_tuned"].shield.decay == 0.5
+        assert t.shield_config.shield.decay == 0.7  # the run's own config is unchanged
+        assert set(t.condition_configs) == {"cri_tuned"}
     assert a.settings.info["cri_tuned_shield_config_path"] == str(tmp_path / "a.yaml")
     b = plan("shield:\n  decay: 0.6\n", "b.yaml")
     assert b.settings.condition_defs["cri_tuned"] != a.settings.condition_defs["cri_tuned"]
@@ -240,18 +254,22 @@ def test_cri_tuned_runs_with_its_config_and_it_is_in_the_fingerprint(tmp_path):
     same = plan("shield: {decay: 0.5}  # the same values, written otherwise\n", "c.yaml")
     assert same.settings.condition_defs == a.settings.condition_defs
     units = a.units(1)
-    assert len(units) == 8 and all(len(u["jobs"]) == 1 for u in units)
-    assert [len(u["jobs"]) for u in a.units(4)] == [2, 2, 2, 2]
+    assert len(units) == 8 and all(len(u.jobs) == 1 for u in units)
+    assert [len(u.jobs) for u in a.units(4)] == [2, 2, 2, 2]
     with pytest.raises(ValueError, match="--unit-size must be an integer >= 1, got 0"):
         a.units(0)
 
 
 def test_conditions_without_their_own_config_ignore_tuned_config(tmp_path):
-    from agents.study.evaluate import plan_run
+    from agents.study.plan import plan_run
 
-    plan = plan_run(tmp_path / "run", build_suite(0, 1, ("highway",)), ["baseline"],
-                    tuned_config=tmp_path / "missing.yaml")  # fmt: skip
-    assert plan.pending == 4 and all(t["condition_configs"] == {} for t in plan.tasks)
+    plan = plan_run(
+        tmp_path / "run",
+        build_suite(0, 1, ("highway",)),
+        ["baseline"],
+        tuned_config=tmp_path / "missing.yaml",
+    )
+    assert plan.pending == 4 and all(t.condition_configs == {} for t in plan.tasks)
     assert str(ROOT) in plan.settings.info["models_dir"]
 
 
@@ -262,9 +280,25 @@ def test_one_ray_worker_running_intersection_then_merge_gives_the_committed_rows
     # rows equal the committed study's (which equal the earlier run's, a fresh process per cell)
     pytest.importorskip("ray")
     run = tmp_path / "ray1"
-    r = run_cli("evaluate", "--families", "intersection,merge", "--seeds-per-cell", "1", "--conditions",
-                "baseline", "--no-progress", "--backend", "ray", "--jobs", "1", "--unit-size", "1",
-                "--run-dir", str(run), timeout=600)  # fmt: skip
+    r = run_cli(
+        "evaluate",
+        "--families",
+        "intersection,merge",
+        "--seeds-per-cell",
+        "1",
+        "--conditions",
+        "baseline",
+        "--no-progress",
+        "--backend",
+        "ray",
+        "--jobs",
+        "1",
+        "--unit-size",
+        "1",
+        "--run-dir",
+        str(run),
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     rows = _episodes(run)
     assert len(rows) == 8 and {r_["family"] for r_ in rows} == {"intersection", "merge"}
@@ -275,8 +309,10 @@ def test_one_ray_worker_running_intersection_then_merge_gives_the_committed_rows
         assert row.keys() == ref.keys()
         # the committed rows were made with the [fast] extra's kernel, CI's first stage runs the
         # numpy path: the same to ~1e-16 (the last digit of a mean may differ)
-        assert all(_same(row[k], ref[k]) for k in row), (row["scenario_id"], {k: (row[k], ref[k]) for k in row
-                                                         if not _same(row[k], ref[k])})  # fmt: skip
+        assert all(_same(row[k], ref[k]) for k in row), (
+            row["scenario_id"],
+            {k: (row[k], ref[k]) for k in row if not _same(row[k], ref[k])},
+        )
 
 
 def _same(a: str, b: str) -> bool:

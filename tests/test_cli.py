@@ -179,8 +179,16 @@ def test_evaluate_bad_shield_config_is_one_line_before_anything_is_written(tmp_p
     one_error_line(r, "unknown condition 'nope'", "known: baseline, cri_paper")
     defaults = tmp_path / "defaults.yaml"
     defaults.write_text("{}\n")  # every shield setting at its default
-    args = ["evaluate", "--models", str(tmp_path / "empty"), "--shield-config", str(defaults),
-            "--run-dir", str(out), "--no-progress"]  # fmt: skip
+    args = [
+        "evaluate",
+        "--models",
+        str(tmp_path / "empty"),
+        "--shield-config",
+        str(defaults),
+        "--run-dir",
+        str(out),
+        "--no-progress",
+    ]
     one_error_line(run(args), "models folder", "no such directory")
     (tmp_path / "empty").mkdir()
     one_error_line(run(args), "no policy weights", "ppo_plain_highway/policy.pth")
@@ -196,7 +204,7 @@ def _subparsers(parser):
 
 def test_every_argument_has_help_and_lists_valid_values():
     from agents.cli import build_parser
-    from agents.study.evaluate import CONDITIONS
+    from agents.study.conditions import CONDITIONS
     from envs.suite import FAMILIES
 
     subs = _subparsers(build_parser())

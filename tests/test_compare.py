@@ -20,8 +20,10 @@ def _rows(cond, collided, family="highway", cs=80.0):
 
 def test_pair_counts_and_exact_mcnemar():
     # a collides in 1 of 10 scenarios, b in 6, every a-collision also a b-collision: b-only = 5
-    data = {"cri_paper": _rows("cri", [1, 0, 0, 0, 0, 0, 0, 0, 0, 0]),
-            "rule": _rows("rule", [1, 1, 1, 1, 1, 1, 0, 0, 0, 0])}  # fmt: skip
+    data = {
+        "cri_paper": _rows("cri", [1, 0, 0, 0, 0, 0, 0, 0, 0, 0]),
+        "rule": _rows("rule", [1, 1, 1, 1, 1, 1, 0, 0, 0, 0]),
+    }
     r = compare.pair(data, "cri_paper", "rule")
     assert (r["n"], r["collided_a"], r["collided_b"], r["only_a"], r["only_b"]) == (10, 1, 6, 0, 5)
     # exact two-sided binomial test of 0 successes in 5 discordant pairs: 2 * 0.5^5

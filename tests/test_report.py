@@ -9,7 +9,7 @@ from helpers import ROOT
 
 from agents.report.build import load, write_report
 from agents.report.figures import Bar, _draw_metric, panels
-from agents.study.evaluate import CONDITIONS
+from agents.study.conditions import CONDITIONS
 from envs.suite import FAMILIES, SEEDS_PER_CELL
 
 RESULTS = ROOT / "results" / "full"
@@ -22,14 +22,20 @@ def full():
 
 def _rate(condition, family, visibility):
     """CpR of one group straight from the CSV (collision is 0/1)."""
-    rows = [r for r in csv.DictReader(open(RESULTS / "episodes.csv"))
-            if (r["condition"], r["family"], r["visibility"]) == (condition, family, visibility)]  # fmt: skip
+    rows = [
+        r
+        for r in csv.DictReader(open(RESULTS / "episodes.csv"))
+        if (r["condition"], r["family"], r["visibility"]) == (condition, family, visibility)
+    ]
     return sum(float(r["collision"]) for r in rows) / len(rows), len(rows)
 
 
 def _family_rate(condition, family):
-    rows = [r for r in csv.DictReader(open(RESULTS / "episodes.csv"))
-            if (r["condition"], r["family"]) == (condition, family)]  # fmt: skip
+    rows = [
+        r
+        for r in csv.DictReader(open(RESULTS / "episodes.csv"))
+        if (r["condition"], r["family"]) == (condition, family)
+    ]
     return sum(float(r["collision"]) for r in rows) / len(rows), len(rows)
 
 
@@ -38,8 +44,13 @@ def test_per_visibility_keeps_like_with_like(full):
     assert all_fams.title == "all families" and highway.title.startswith("highway only")
     assert not [c for c in all_fams.conditions if c.startswith("trained_")]
     highway_only = tuple(c for c, d in CONDITIONS.items() if d.families == ("highway",))
-    assert highway_only == ("trained_obs", "trained_reward", "trained_shield", "trained_reward_s1",
-                            "trained_reward_s2")  # fmt: skip
+    assert highway_only == (
+        "trained_obs",
+        "trained_reward",
+        "trained_shield",
+        "trained_reward_s1",
+        "trained_reward_s2",
+    )
     assert highway.conditions == ("baseline", *highway_only)
     assert highway.families == ("highway",)
     for p in (all_fams, highway):

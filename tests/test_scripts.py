@@ -162,8 +162,13 @@ def _repo_copy(tmp_path):
 
 def _train_all(fake, *args, **env):
     path = {"PATH": os.environ.get("PATH", "/usr/bin:/bin")}  # no VIRTUAL_ENV, no CLI
-    return run(["bash", str(fake / "scripts" / "train_all.sh"), *args], env={**path, **env},
-               inherit_env=False, cwd=fake.parent, timeout=60)  # fmt: skip
+    return run(
+        ["bash", str(fake / "scripts" / "train_all.sh"), *args],
+        env={**path, **env},
+        inherit_env=False,
+        cwd=fake.parent,
+        timeout=60,
+    )
 
 
 def test_train_all_without_the_venv_fails_loudly(tmp_path):
@@ -188,8 +193,9 @@ def test_train_all_dry_run_is_one_sweep_of_every_config():
 def test_train_all_runs_the_sweep_and_passes_its_exit_status(tmp_path):
     fake = _repo_copy(tmp_path)
     cli = tmp_path / "fake-cli"  # records its arguments, reports one failed run, exits 1
-    cli.write_text('#!/usr/bin/env bash\necho "$@" > "$0.args"\n'
-                   'echo "failed ppo_x seed 0: boom" >&2\nexit 1\n')  # fmt: skip
+    cli.write_text(
+        '#!/usr/bin/env bash\necho "$@" > "$0.args"\necho "failed ppo_x seed 0: boom" >&2\nexit 1\n'
+    )
     cli.chmod(0o755)
     r = _train_all(fake, CLI=str(cli))
     assert r.returncode == 1 and "failed ppo_x seed 0: boom" in r.stderr
@@ -204,9 +210,21 @@ def test_bench_scale(tmp_path):
     pytest.importorskip("ray")
     import json
 
-    out = run_ok("scripts/bench_scale.py", "--families", "highway", "--seeds-per-cell", "1",
-                 "--conditions", "baseline", "--workers", "1,2", "--backends", "local,ray",
-                 "--out", str(tmp_path))  # fmt: skip
+    out = run_ok(
+        "scripts/bench_scale.py",
+        "--families",
+        "highway",
+        "--seeds-per-cell",
+        "1",
+        "--conditions",
+        "baseline",
+        "--workers",
+        "1,2",
+        "--backends",
+        "local,ray",
+        "--out",
+        str(tmp_path),
+    )
     data = json.loads((tmp_path / "scale.json").read_text())
     runs = {(r["backend"], r["workers"]): r for r in data["runs"]}
     assert set(runs) == {("local", 1), ("local", 2), ("ray", 1), ("ray", 2)}

@@ -138,9 +138,14 @@ def test_perception_degrades_policy_and_shield_alike():
             obs, _ = env.reset(seed=seed)
             u = env.unwrapped
             ot = u.observation_type
-            query = u.road.close_objects_to(u.vehicle, u.PERCEPTION_DISTANCE, count=None,
-                                            see_behind=ot.see_behind, sort=ot.order == "sorted",
-                                            vehicles_only=not ot.include_obstacles)  # fmt: skip
+            query = u.road.close_objects_to(
+                u.vehicle,
+                u.PERCEPTION_DISTANCE,
+                count=None,
+                see_behind=ot.see_behind,
+                sort=ot.order == "sorted",
+                vehicles_only=not ot.include_obstacles,
+            )
             seen = {id(getattr(g, "_real", g)) for g in env.ghosts}
             perceived = [o for o in query if id(o) in seen]
             rows = ot.vehicles_count - 1
@@ -312,12 +317,20 @@ def defaults_yaml(tmp_path):
 
 
 def _row(scn, cond, status):
-    return {"scenario_id": scn.id, "family": scn.family, "visibility": scn.visibility,
-            "seed": scn.seed, "condition": cond, "status": status, "error": ""}  # fmt: skip
+    from agents.study.rows import EpisodeRow
+
+    return EpisodeRow(scn.id, scn.family, scn.visibility, scn.seed, cond, status=status)
+
+
+def _append_row(path, row):
+    from agents.study.rows import append_rows
+
+    append_rows(path, [row])
 
 
 def test_plan_counts_done_and_retries_errors(tmp_path, defaults_yaml):
-    from agents.study.evaluate import _append_row, merge_rows, plan_run, read_rows
+    from agents.study.plan import plan_run
+    from agents.study.rows import merge_rows, read_rows
     from agents.study.runs import write_settings
 
     run = tmp_path / "run"
@@ -332,7 +345,7 @@ def test_plan_counts_done_and_retries_errors(tmp_path, defaults_yaml):
     _append_row(part, _row(scns[0], "cri_paper", "error"))
     plan = plan_run(run, scns, ["cri_paper", "baseline"], shield_config=defaults_yaml)
     assert (plan.action, plan.done, plan.retry, plan.pending) == ("resume", 1, 1, 7)
-    jobs = [(j[0]["seed"], j[1]) for t in plan.tasks for j in t["jobs"]]
+    jobs = [(j.scenario.seed, j.condition) for t in plan.tasks for j in t.jobs]
     assert (scns[0].seed, "cri_paper") in jobs and (scns[0].seed, "baseline") not in jobs
     assert "retrying 1 that failed" in plan.describe()
     # the retried episode's new row supersedes the error in episodes.csv
@@ -357,7 +370,7 @@ def _copy_models(src, dst, names):
     "change", ["conditions", "definition", "shield", "scenarios", "models", "suite", "copy"]
 )
 def test_other_settings_are_refused(tmp_path, defaults_yaml, change, monkeypatch):
-    from agents.study.evaluate import plan_run
+    from agents.study.plan import plan_run
     from agents.study.runs import SettingsMismatch, write_settings
 
     models = _copy_models(ROOT / "models", tmp_path / "models", ["ppo_plain_highway"])
@@ -372,10 +385,10 @@ def test_other_settings_are_refused(tmp_path, defaults_yaml, change, monkeypatch
     elif change == "definition":  # the code redefines a condition under the same name
         import dataclasses
 
-        from agents.study import evaluate
+        from agents.study import conditions
 
-        redefined = dataclasses.replace(evaluate.CONDITIONS["baseline"], extended_speeds=True)
-        monkeypatch.setitem(evaluate.CONDITIONS, "baseline", redefined)
+        redefined = dataclasses.replace(conditions.CONDITIONS["baseline"], extended_speeds=True)
+        monkeypatch.setitem(conditions.CONDITIONS, "baseline", redefined)
         named = "conditions: baseline is defined differently"
     elif change == "shield":
         other = tmp_path / "other.yaml"
@@ -400,7 +413,7 @@ def test_other_settings_are_refused(tmp_path, defaults_yaml, change, monkeypatch
 
 
 def test_rows_without_settings_are_refused(tmp_path, defaults_yaml):
-    from agents.study.evaluate import _append_row, plan_run
+    from agents.study.plan import plan_run
     from agents.study.runs import SettingsMismatch, move_aside
 
     run = tmp_path / "run"
@@ -421,7 +434,7 @@ def _mk(path):
 
 
 def test_validation_before_anything_is_written(tmp_path, defaults_yaml):
-    from agents.study.evaluate import plan_run
+    from agents.study.plan import plan_run
     from shield.wrappers.config import ConfigError
 
     run = tmp_path / "run"
@@ -454,21 +467,24 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
 
 
 def test_failing_episode_is_recorded(tmp_path):
-    from agents.study.evaluate import run_unit
+    from agents.study.plan import Job, WorkUnit
+    from agents.study.workers import run_unit
+    from envs.suite import Scenario
+    from shield.wrappers.config import load_shield_config
 
-    unit = {
-        "family": "highway",
-        "visibility": "good",
-        "run_dir": str(tmp_path / "eval"),
-        "models": str(tmp_path / "no_models"),
-        "shield_config": str(ROOT / "configs/shield.yaml"),
-        "jobs": [({"family": "highway", "visibility": "good", "seed": 0}, "baseline")],
-    }
+    unit = WorkUnit(
+        "highway",
+        "good",
+        (Job(Scenario("highway", "good", 0), "baseline"),),
+        run_dir=tmp_path / "eval",
+        models=tmp_path / "no_models",
+        shield_config=load_shield_config(ROOT / "configs/shield.yaml"),
+    )
     out = run_unit(unit)
-    assert out["traces"] == [] and len(out["rows"]) == 1
-    row = out["rows"][0]
-    assert row["status"] == "error" and "no policy weights" in row["error"]
-    assert row["scenario_id"] == "highway/good/0" and row["condition"] == "baseline"
+    assert out.traces == () and len(out.rows) == 1
+    row = out.rows[0]
+    assert row.status == "error" and "no policy weights" in row.error
+    assert row.scenario_id == "highway/good/0" and row.condition == "baseline"
     assert not (tmp_path / "eval").exists()  # a unit writes nothing: the driver does
 
 
@@ -518,17 +534,23 @@ def test_vehicle_class_constants_are_restored_between_episodes():
 def test_an_episode_row_does_not_depend_on_what_the_worker_ran_before(tmp_path):
     # a highway episode after an intersection episode in the same process == alone in a new one
 
-    def unit(jobs):
-        return {"family": "highway", "visibility": "good", "run_dir": str(tmp_path),
-                "models": str(ROOT / "models"), "shield_config": str(ROOT / "configs/shield.yaml"),
-                "jobs": jobs}  # fmt: skip
+    def script(jobs):
+        return (
+            "import json\nfrom pathlib import Path\nfrom agents.study.plan import Job, WorkUnit\n"
+            "from agents.study.workers import run_unit\nfrom envs.suite import Scenario\n"
+            "from shield.wrappers.config import load_shield_config\n"
+            f"jobs = tuple(Job(Scenario(*s), c) for s, c in {jobs!r})\n"
+            f"unit = WorkUnit('highway', 'good', jobs, Path({str(tmp_path)!r}), "
+            f"Path({str(ROOT / 'models')!r}), "
+            f"load_shield_config({str(ROOT / 'configs/shield.yaml')!r}))\n"
+            "print(json.dumps(run_unit(unit).rows[-1].cells()))\n"
+        )
 
-    hw = ({"family": "highway", "visibility": "good", "seed": 3}, "cri_paper")
-    it = ({"family": "intersection", "visibility": "good", "seed": 3}, "baseline")
+    hw = (("highway", "good", 3), "cri_paper")
+    it = (("intersection", "good", 3), "baseline")
 
     def last_row(jobs):  # in a fresh process, as a worker
-        r = run_python("-c", "import json; from agents.study.evaluate import run_unit; "
-                       f"print(json.dumps(run_unit({unit(jobs)!r})['rows'][-1]))")  # fmt: skip
+        r = run_python("-c", script(jobs))
         assert r.returncode == 0, r.stderr[-2000:]
         return json.loads(r.stdout.strip().splitlines()[-1])
 

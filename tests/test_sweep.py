@@ -38,8 +38,13 @@ def fake_manifest(run: SweepRun, steps: int | None = None, **config_changes) -> 
     """Write what train() leaves in a finished run folder (manifest + a policy file)."""
     cfg = replace(run.cfg, **config_changes)
     run.out_dir.mkdir(parents=True, exist_ok=True)
-    manifest = {"name": cfg.name, "config": asdict(cfg), "seed": cfg.seed,
-                "steps": cfg.total_timesteps if steps is None else steps, "train_wall_s": 1.5}  # fmt: skip
+    manifest = {
+        "name": cfg.name,
+        "config": asdict(cfg),
+        "seed": cfg.seed,
+        "steps": cfg.total_timesteps if steps is None else steps,
+        "train_wall_s": 1.5,
+    }
     (run.out_dir / "manifest.json").write_text(json.dumps(manifest, default=str))
     (run.out_dir / "policy.pth").write_bytes(b"weights of " + run.out_dir.name.encode())
 
@@ -259,8 +264,17 @@ def test_two_seeds_in_parallel_then_rerun_skips_then_resumes(tmp_path):
 def test_a_failing_run_does_not_stop_the_others(tmp_path):
     good, broken = tiny_config(tmp_path), tiny_config(tmp_path, "broken", env_id="highway-nope-v0")
     out, models = tmp_path / "out", tmp_path / "models"
-    r = run_cli("train", str(broken), str(good), "--out", str(out), "--models-dir", str(models),
-                "--no-progress", timeout=600)  # fmt: skip
+    r = run_cli(
+        "train",
+        str(broken),
+        str(good),
+        "--out",
+        str(out),
+        "--models-dir",
+        str(models),
+        "--no-progress",
+        timeout=600,
+    )
     assert r.returncode == 1, r.stderr[-3000:]
     failed = [ln for ln in r.stderr.splitlines() if ln.startswith("failed")]
     assert len(failed) == 1 and failed[0].startswith("failed broken seed 0: NameNotFound")

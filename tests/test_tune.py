@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import socket
@@ -18,7 +19,7 @@ from helpers import ROOT, one_error_line, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents.study.evaluate import COLUMNS, _append_row
+from agents.study.rows import COLUMNS, EpisodeRow, append_rows
 from agents.tune.output import choose, config_yaml
 from agents.tune.study import (
     OBJECTIVES,
@@ -66,8 +67,13 @@ def test_a_base_config_outside_the_space_is_one_line(tmp_path):
 
 
 def test_derived_knobs_keep_the_order_of_the_modes():
-    params = {**default_params(BASE), "shield.headway_scale": 0.5, "shield.jerk_scale": 1.5,
-              "shield.neutral_front": 0.04, "shield.conservative_front_ratio": 2.5}  # fmt: skip
+    params = {
+        **default_params(BASE),
+        "shield.headway_scale": 0.5,
+        "shield.jerk_scale": 1.5,
+        "shield.neutral_front": 0.04,
+        "shield.conservative_front_ratio": 2.5,
+    }
     ov = to_overrides(params, BASE)["shield"]
     assert ov["headway"] == {"aggressive": 0.4, "neutral": 0.6, "conservative": 0.8}
     assert ov["jerk_limit"] == {"aggressive": 7.5, "neutral": 6.0, "conservative": 4.5}
@@ -127,7 +133,7 @@ def test_suggest_asks_every_parameter_on_its_grid():
     optuna = pytest.importorskip("optuna")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(
-        directions=[d for _, d in OBJECTIVES], sampler=optuna.samplers.RandomSampler(0)
+        directions=[o.direction for o in OBJECTIVES], sampler=optuna.samplers.RandomSampler(0)
     )
     params = suggest(study.ask())
     assert list(params) == [p.key for p in SPACE]
@@ -142,8 +148,13 @@ def _trial(number: int, cpr: float, cs: float, maj: float):
 
 
 def test_safety_first_is_collisions_then_score_then_jerk():
-    front = [_trial(0, 0.2, 90, 1.0), _trial(1, 0.1, 60, 3.0), _trial(2, 0.1, 70, 3.0),
-             _trial(3, 0.1, 70, 2.0), _trial(4, 0.3, 99, 0.1)]  # fmt: skip
+    front = [
+        _trial(0, 0.2, 90, 1.0),
+        _trial(1, 0.1, 60, 3.0),
+        _trial(2, 0.1, 70, 3.0),
+        _trial(3, 0.1, 70, 2.0),
+        _trial(4, 0.3, 99, 0.1),
+    ]
     assert choose(front, "safety_first").number == 3
     assert choose(front).number == 3  # the default rule
     assert choose(front[:3]).number == 2  # the same CpR: the higher CS
@@ -152,10 +163,12 @@ def test_safety_first_is_collisions_then_score_then_jerk():
 
 def test_balanced_is_nearest_the_scaled_ideal():
     # scaled over the front: CpR 0..0.4, CS 50..90, MAJ 1..3
-    front = [_trial(0, 0.0, 50, 3.0),  # (0, 0, 1): 1.414 from the ideal (0, 1, 0)
-             _trial(1, 0.4, 90, 1.0),  # (1, 1, 0): 1.0
-             _trial(2, 0.1, 80, 1.5),  # (0.25, 0.75, 0.25): 0.433
-             _trial(3, 0.2, 70, 2.0)]  # (0.5, 0.5, 0.5): 0.866  # fmt: skip
+    front = [
+        _trial(0, 0.0, 50, 3.0),  # (0, 0, 1): 1.414 from the ideal (0, 1, 0)
+        _trial(1, 0.4, 90, 1.0),  # (1, 1, 0): 1.0
+        _trial(2, 0.1, 80, 1.5),  # (0.25, 0.75, 0.25): 0.433
+        _trial(3, 0.2, 70, 2.0),
+    ]  # (0.5, 0.5, 0.5): 0.866
     assert choose(front, "balanced").number == 2
     assert choose(front, "safety_first").number == 0
     assert choose(front[:1], "balanced").number == 0  # one point: every objective scales to 0
@@ -172,8 +185,16 @@ def test_choose_rejects_unknown_rules_and_empty_fronts():
 
 
 def _settings(**changes) -> TuneSettings:
-    kw = {"split": "calibration", "base_seed": 0, "seeds_per_cell": 1, "families": ("highway",),
-          "levels": ("good",), "base_config": "b" * 16, "space": "s" * 16, "models": "m" * 16}  # fmt: skip
+    kw = {
+        "split": "calibration",
+        "base_seed": 0,
+        "seeds_per_cell": 1,
+        "families": ("highway",),
+        "levels": ("good",),
+        "base_config": "b" * 16,
+        "space": "s" * 16,
+        "models": "m" * 16,
+    }
     return TuneSettings(**{**kw, **changes})
 
 
@@ -205,13 +226,21 @@ def test_objective_values_of_a_trial_folder(tmp_path):
     part = run / "parts" / "highway_good.csv"
     part.parent.mkdir(parents=True)
     assert objective_values(run) is None  # nothing ran
-    base = {k: "0" for k in COLUMNS} | {"family": "highway", "visibility": "good", "condition": "cri_paper",
-                                        "status": "ok", "error": "", "distance_m": "100"}  # fmt: skip
+    cells = {k: "0" for k in COLUMNS} | {
+        "family": "highway",
+        "visibility": "good",
+        "condition": "cri_paper",
+        "status": "ok",
+        "error": "",
+        "distance_m": "100",
+    }
+    base = EpisodeRow.from_csv(cells)
     for seed, cpr, cs, maj in ((0, 0, 50, 1.0), (1, 1, 70, 2.0)):
-        _append_row(part, {**base, "scenario_id": f"highway/good/{seed}", "seed": seed, "cpr": cpr, "cs": cs,
-                           "maj": maj})  # fmt: skip
+        sid = f"highway/good/{seed}"
+        row = dataclasses.replace(base, scenario_id=sid, seed=seed, cpr=cpr, cs=cs, maj=maj)
+        append_rows(part, [row])
     assert objective_values(run) == (0.5, 60.0, 1.5)
-    _append_row(part, {**base, "scenario_id": "highway/good/2", "seed": 2, "status": "error"})
+    append_rows(part, [dataclasses.replace(base, scenario_id="highway/good/2", seed=2, status="error")])
     assert objective_values(run) is None  # an episode failed: the trial has no values
 
 
@@ -229,7 +258,7 @@ def test_recover_stale_reruns_the_trials_of_dead_processes(tmp_path):
     from optuna.trial import TrialState
 
     study = open_study(tmp_path, None, seed=0, parallel=1)  # the journal file in the folder
-    assert [d.name.lower() for d in study.directions] == [d for _, d in OBJECTIVES]
+    assert [d.name.lower() for d in study.directions] == [o.direction for o in OBJECTIVES]
     assert (tmp_path / "study.journal").exists()
     here = socket.gethostname()
     owners = {"dead": (here, _dead_pid()), "alive": (here, 1), "elsewhere": ("another-host", _dead_pid())}
@@ -360,9 +389,24 @@ def test_parallel_trials_on_ray(tmp_path):
     # two trials at once, their episodes together on a local Ray of 2 CPUs; a journal on disk
     pytest.importorskip("ray")
     d = tmp_path / "tune"
-    r = run_cli("tune", "--run-dir", str(d), "--families", "highway", "--levels", "good,poor",
-                "--seeds-per-cell", "1", "--trials", "3", "--parallel", "2", "--backend", "ray",
-                "--no-progress")  # fmt: skip
+    r = run_cli(
+        "tune",
+        "--run-dir",
+        str(d),
+        "--families",
+        "highway",
+        "--levels",
+        "good,poor",
+        "--seeds-per-cell",
+        "1",
+        "--trials",
+        "3",
+        "--parallel",
+        "2",
+        "--backend",
+        "ray",
+        "--no-progress",
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     rows = _rows(d / "pareto.csv")
     assert [r_["trial"] for r_ in rows] == ["0", "1", "2"]

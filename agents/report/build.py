@@ -21,31 +21,40 @@ import numpy as np
 from agents.fsutil import atomic_write_text
 from agents.report import compare, seeds
 from agents.report.figures import draw, panels, scopes
-from agents.report.stats import bootstrap_ci, mcnemar_exact_p, relative_change, wilcoxon_p
-from agents.study.evaluate import CONDITIONS, read_rows
+from agents.report.stats import bootstrap_ci, format_p, mcnemar_exact_p, relative_change, wilcoxon_p
+from agents.study.conditions import CONDITIONS
+from agents.study.metrics import LABELS
+from agents.study.rows import read_rows
 
 METRICS = ("cpr", "cpk", "cs", "sp", "rt", "maj", "saj", "mj")
 EXTRA = ("distance_m", "mean_speed", "intervention_rate")
-LABELS = {"cpr": "CpR", "cpk": "CpK", "cs": "CS", "sp": "SP", "rt": "RT", "maj": "MAJ", "saj": "SAJ",
-          "mj": "MJ", "distance_m": "dist [m]", "mean_speed": "speed [m/s]",
-          "intervention_rate": "interv."}  # fmt: skip
 CONTINUOUS = ("cpk", "cs", "sp", "maj", "saj", "mj", "distance_m")
+_NUMBERS = (
+    *METRICS,
+    *EXTRA,
+    "collision",
+    "completion",
+    "cri_mean",
+    "cri_max",
+    "mode_share_conservative",
+    "steps",
+)
 
 
 def load(run_dir: str | Path) -> dict[str, dict[str, dict[str, Any]]]:
-    """Rows with status ok, as {condition: {scenario_id: row}} with numbers parsed."""
+    """Rows with status ok, as ``{condition: {scenario_id: row}}``.
+
+    A row here is the report's own form of an :class:`~agents.study.rows.EpisodeRow`: its cells
+    by column name, the numbers the report reads as floats (NaN where missing), so that tables,
+    tests and figures loop over metric names.
+    """
     out: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
     for r in read_rows(run_dir):
-        if r.get("status") != "ok":
+        if not r.ok:
             continue
-        row = dict(r)
-        for k in (*METRICS, *EXTRA, "collision", "completion", "cri_mean", "cri_max",
-                  "mode_share_conservative", "steps"):  # fmt: skip
-            try:
-                row[k] = float(r[k])
-            except (KeyError, TypeError, ValueError):
-                row[k] = math.nan
-        out[r["condition"]][r["scenario_id"]] = row
+        row: dict[str, Any] = r.cells()
+        row.update((k, r.value(k)) for k in _NUMBERS)
+        out[r.condition][r.scenario_id] = row
     return out
 
 
@@ -74,8 +83,7 @@ def paired(base: dict[str, dict], cond: dict[str, dict], ids: list[str]) -> dict
         x = np.array([r[k] for r in c])
         y = np.array([r[k] for r in b])
         lo, hi = bootstrap_ci(x - y)
-        res[k] = {"p": wilcoxon_p(x, y) if k != "cpr" else p, "diff": float(np.mean(x - y)),
-                  "ci": [lo, hi]}  # fmt: skip
+        res[k] = {"p": wilcoxon_p(x, y) if k != "cpr" else p, "diff": float(np.mean(x - y)), "ci": [lo, hi]}
     ab, ac = aggregate(b), aggregate(c)
     res["rel"] = {k: relative_change(ac[k], ab[k]) for k in (*METRICS, "distance_m")}
     return res
@@ -83,12 +91,6 @@ def paired(base: dict[str, dict], cond: dict[str, dict], ids: list[str]) -> dict
 
 def _fmt(v: float, nd: int = 2) -> str:
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{nd}f}"
-
-
-def _p(p: float) -> str:
-    if p is None or math.isnan(p):
-        return "n/a"
-    return "<0.001" if p < 0.001 else f"{p:.3f}"
 
 
 def _run_folder(run_dir: str | Path) -> Path:
@@ -130,10 +132,13 @@ def build(run_dir: str | Path) -> dict[str, Any]:
     summary["per_visibility"] = _breakdown(data, "visibility")
     # like with like: conditions run on some families only, beside the baseline on those families
     summary["per_visibility_scopes"] = [
-        {"title": title, "families": list(fams),
-         "conditions": _breakdown({c: _restrict(data[c], fams) for c in cs}, "visibility")}
+        {
+            "title": title,
+            "families": list(fams),
+            "conditions": _breakdown({c: _restrict(data[c], fams) for c in cs}, "visibility"),
+        }
         for title, fams, cs in scopes(data, CONDITIONS)
-    ]  # fmt: skip
+    ]
     summary["comparisons"] = compare.build(data)
     summary["seeds"] = seeds.build(data, CONDITIONS)
     return summary
@@ -173,16 +178,25 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
             a = s[subset]
             if not a.get("n"):
                 continue
-            vals = [_fmt(a[k], 3 if k in ("cpr", "sp", "rt", "intervention_rate") else 2)
-                    for k in (*METRICS, *EXTRA)]  # fmt: skip
+            vals = [
+                _fmt(a[k], 3 if k in ("cpr", "sp", "rt", "intervention_rate") else 2)
+                for k in (*METRICS, *EXTRA)
+            ]
             lines.append(f"| {c}_{subset} | {a['n']} | " + " | ".join(vals) + " |")
-    lines += ["", "## Against the baseline (paired over scenarios)", "",
-              "Relative change of the condition's value against the baseline's on the same "
-              "scenarios; p: exact McNemar (collision or not) for CpR, Wilcoxon signed-rank "
-              "otherwise; [CI]: bootstrap 95 % interval of the mean paired difference.", ""]  # fmt: skip
+    lines += [
+        "",
+        "## Against the baseline (paired over scenarios)",
+        "",
+        "Relative change of the condition's value against the baseline's on the same "
+        "scenarios; p: exact McNemar (collision or not) for CpR, Wilcoxon signed-rank "
+        "otherwise; [CI]: bootstrap 95 % interval of the mean paired difference.",
+        "",
+    ]
     keys = ("cpr", "cpk", "cs", "sp", "maj", "saj", "mj", "distance_m")
-    lines += ["| condition | subset | n | " + " | ".join(LABELS[k] for k in keys) + " |",
-              "|---|---|---:|" + "---|" * len(keys)]  # fmt: skip
+    lines += [
+        "| condition | subset | n | " + " | ".join(LABELS[k] for k in keys) + " |",
+        "|---|---|---:|" + "---|" * len(keys),
+    ]
     for c, s in summary["conditions"].items():
         for subset in ("ALL", "FP"):
             pr = s.get(f"paired_{subset}")
@@ -192,19 +206,30 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
             for k in keys:
                 rel = pr["rel"].get(k, math.nan)
                 d = pr[k]
-                cells.append(f"{_fmt(rel, 1)}% (p {_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]")
+                cells.append(
+                    f"{_fmt(rel, 1)}% (p {format_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]"
+                )
             lines.append(f"| {c} | {subset} | {pr['n']} | " + " | ".join(cells) + " |")
-    lines += ["", "## Collisions per route by family and by visibility", "",
-              "Each cell: CpR (episodes). By visibility, conditions run on some families only are "
-              "listed over those families, beside the baseline on the same scenarios.", ""]  # fmt: skip
+    lines += [
+        "",
+        "## Collisions per route by family and by visibility",
+        "",
+        "Each cell: CpR (episodes). By visibility, conditions run on some families only are "
+        "listed over those families, beside the baseline on the same scenarios.",
+        "",
+    ]
     tables = [("By family", summary["per_family"])]
     tables += [
         (f"By visibility, {s['title']}", s["conditions"]) for s in summary.get("per_visibility_scopes", [])
     ]
     for title, by_cond in tables:
         groups = sorted({g for c in by_cond.values() for g in c})
-        lines += [f"{title}:", "", "| condition | " + " | ".join(groups) + " |",
-                  "|---|" + "---:|" * len(groups)]  # fmt: skip
+        lines += [
+            f"{title}:",
+            "",
+            "| condition | " + " | ".join(groups) + " |",
+            "|---|" + "---:|" * len(groups),
+        ]
         for c, by in by_cond.items():
             cells = [f"{_fmt(by[g]['cpr'], 3)} ({by[g]['n']})" if g in by else "n/a" for g in groups]
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
@@ -212,9 +237,14 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
     if summary.get("comparisons"):
         lines += compare.markdown(summary["comparisons"])
     lines += seeds.markdown(summary.get("seeds", []))
-    lines += ["## Figures", "", "![per family](figures/per_family.png)",
-              "![per visibility](figures/per_visibility.png)",
-              "![case study](figures/case_study.png)", ""]  # fmt: skip
+    lines += [
+        "## Figures",
+        "",
+        "![per family](figures/per_family.png)",
+        "![per visibility](figures/per_visibility.png)",
+        "![case study](figures/case_study.png)",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -241,9 +271,14 @@ def case_study(run_dir: Path, shielded: str = "cri_paper") -> Path | None:
             if line.strip():
                 t = json.loads(line)
                 traces[(t["condition"], t["scenario_id"])] = t
-    cands = [sid for (c, sid), t in traces.items()
-             if c == "baseline" and t["collision"] and (shielded, sid) in traces
-             and not traces[(shielded, sid)]["collision"]]  # fmt: skip
+    cands = [
+        sid
+        for (c, sid), t in traces.items()
+        if c == "baseline"
+        and t["collision"]
+        and (shielded, sid) in traces
+        and not traces[(shielded, sid)]["collision"]
+    ]
     if not cands:
         return None
     cands.sort(key=lambda s: (not s.startswith("intersection"), s))
@@ -283,8 +318,10 @@ def write_report(run_dir: str | Path) -> Path:
     cs = case_study(run)
     text = markdown(summary, command)
     if cs is None:
-        text = text.replace("![case study](figures/case_study.png)", "(no case study: no FP scenario "
-                            "with a trace where the shield avoided the collision)")  # fmt: skip
+        text = text.replace(
+            "![case study](figures/case_study.png)",
+            "(no case study: no FP scenario with a trace where the shield avoided the collision)",
+        )
     atomic_write_text(run / "summary.json", json.dumps(summary, indent=1, default=float) + "\n")
     return atomic_write_text(run / "report.md", text)
 

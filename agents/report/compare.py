@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.report.stats import mcnemar_exact_p, wilcoxon_p
+from agents.report.stats import format_p, mcnemar_exact_p, wilcoxon_p
 
 #: Pairs (a, b) compared when both were run: is a better than b?
 PAIRS = (
@@ -39,8 +39,14 @@ def pair(data: dict[str, dict[str, dict]], a: str, b: str) -> dict[str, Any] | N
         return None
     ca, cb = _collided(data[a], ids), _collided(data[b], ids)
     p, only_b, only_a = mcnemar_exact_p(ca, cb)  # (p, only second collided, only first collided)
-    out: dict[str, Any] = {"n": len(ids), "collided_a": int(sum(ca)), "collided_b": int(sum(cb)),
-                           "only_a": only_a, "only_b": only_b, "mcnemar_p": p}  # fmt: skip
+    out: dict[str, Any] = {
+        "n": len(ids),
+        "collided_a": int(sum(ca)),
+        "collided_b": int(sum(cb)),
+        "only_a": only_a,
+        "only_b": only_b,
+        "mcnemar_p": p,
+    }
     for k in ("cs", "maj", "distance_m"):
         x = np.array([data[a][i][k] for i in ids], dtype=float)
         y = np.array([data[b][i][k] for i in ids], dtype=float)
@@ -74,30 +80,34 @@ def build(data: dict[str, dict[str, dict]]) -> dict[str, Any]:
     return {"pairs": {k: v for k, v in pairs.items() if v}, "families": families(data)}
 
 
-def _p(p: float) -> str:
-    if p is None or (isinstance(p, float) and math.isnan(p)):
-        return "n/a"
-    return "<0.001" if p < 0.001 else f"{p:.3f}"
-
-
 def markdown(comp: dict[str, Any]) -> list[str]:
     """Report lines for the comparisons."""
-    lines = ["## Shield against shield (paired over scenarios)", "",
-             "Collided scenarios of each, those where only one of the two collided, exact McNemar p; "
-             "mean CS, MAJ and distance of each with the Wilcoxon signed-rank p.", "",
-             "| a vs b | n | collided a / b | only a / only b | p | CS a / b (p) | MAJ a / b (p) | "
-             "distance [m] a / b (p) |", "|---|---:|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "## Shield against shield (paired over scenarios)",
+        "",
+        "Collided scenarios of each, those where only one of the two collided, exact McNemar p; "
+        "mean CS, MAJ and distance of each with the Wilcoxon signed-rank p.",
+        "",
+        "| a vs b | n | collided a / b | only a / only b | p | CS a / b (p) | MAJ a / b (p) | "
+        "distance [m] a / b (p) |",
+        "|---|---:|---|---|---|---|---|---|",
+    ]
     for name, r in comp["pairs"].items():
         cells = [
-            f"{r[k]['a']:.2f} / {r[k]['b']:.2f} ({_p(r[k]['wilcoxon_p'])})"
+            f"{r[k]['a']:.2f} / {r[k]['b']:.2f} ({format_p(r[k]['wilcoxon_p'])})"
             for k in ("cs", "maj", "distance_m")
         ]
         head = f"| {name.replace('_vs_', ' vs ')} | {r['n']} | {r['collided_a']} / {r['collided_b']} | "
-        head += f"{r['only_a']} / {r['only_b']} | {_p(r['mcnemar_p'])} | "
+        head += f"{r['only_a']} / {r['only_b']} | {format_p(r['mcnemar_p'])} | "
         lines.append(head + " | ".join(cells) + " |")
-    lines += ["", "## Collided scenarios by family", "",
-              "Each cell: collided / scenarios; against the baseline on the same scenarios: fixed "
-              "(only the baseline collided), new (only the condition), exact McNemar p.", ""]  # fmt: skip
+    lines += [
+        "",
+        "## Collided scenarios by family",
+        "",
+        "Each cell: collided / scenarios; against the baseline on the same scenarios: fixed "
+        "(only the baseline collided), new (only the condition), exact McNemar p.",
+        "",
+    ]
     conds = sorted({c for f in comp["families"].values() for c in f}, key=lambda c: (c != "baseline", c))
     lines += ["| family | " + " | ".join(conds) + " |", "|---|" + "---|" * len(conds)]
     for fam, by in comp["families"].items():
@@ -109,8 +119,10 @@ def markdown(comp: dict[str, Any]) -> list[str]:
             elif c == "baseline":
                 cells.append(f"{e['collided']} / {e['n']}")
             else:
-                cells.append(f"{e['collided']} / {e['n']} (fixed {e.get('fixed', 0)}, new {e.get('new', 0)}, "
-                             f"p {_p(e.get('p', math.nan))})")  # fmt: skip
+                cells.append(
+                    f"{e['collided']} / {e['n']} (fixed {e.get('fixed', 0)}, new {e.get('new', 0)}, "
+                    f"p {format_p(e.get('p', math.nan))})"
+                )
         lines.append(f"| {fam} | " + " | ".join(cells) + " |")
     lines.append("")
     return lines

@@ -94,8 +94,9 @@ def scopes(
     return out
 
 
-def panels(data: dict[str, dict[str, dict]], key: str, order: Iterable[str],
-           metrics: tuple[str, ...] = ("cpr", "cs")) -> list[Panel]:  # fmt: skip
+def panels(
+    data: dict[str, dict[str, dict]], key: str, order: Iterable[str], metrics: tuple[str, ...] = ("cpr", "cs")
+) -> list[Panel]:
     """The panels of the per-``key`` figure (``key``: ``"family"`` or ``"visibility"``)."""
     order = list(order)
     if key == "family":  # each group is one family: every condition in it covers the same scenarios
@@ -108,8 +109,10 @@ def panels(data: dict[str, dict[str, dict]], key: str, order: Iterable[str],
     for title, fams, conds in parts:
         rows = {c: [r for r in data[c].values() if r["family"] in fams] for c in conds}
         groups = tuple(sorted({r[key] for rs in rows.values() for r in rs}))
-        bars = {m: {c: {g: Bar.of(r[m] for r in rows[c] if r[key] == g) for g in groups} for c in conds}
-                for m in metrics}  # fmt: skip
+        bars = {
+            m: {c: {g: Bar.of(r[m] for r in rows[c] if r[key] == g) for g in groups} for c in conds}
+            for m in metrics
+        }
         out.append(Panel(title, fams, tuple(conds), groups, bars))
     return out
 
@@ -130,15 +133,31 @@ def _draw_metric(ax: Any, p: Panel, metric: str) -> None:
         xs = x + j * w
         vals = np.array([b.value for b in bs])
         err = np.array([[b.value - b.lo for b in bs], [b.hi - b.value for b in bs]])
-        drawn = ax.bar(xs, np.nan_to_num(vals), w, label=c, yerr=np.nan_to_num(err), capsize=2,
-                       error_kw={"lw": 0.8}, color=_colour(j, len(p.conditions)))  # fmt: skip
+        drawn = ax.bar(
+            xs,
+            np.nan_to_num(vals),
+            w,
+            label=c,
+            yerr=np.nan_to_num(err),
+            capsize=2,
+            error_kw={"lw": 0.8},
+            color=_colour(j, len(p.conditions)),
+        )
         colour = drawn.patches[0].get_facecolor() if drawn.patches else None
         for xi, b in zip(xs, bs):
             if b.n and b.value == 0:  # a zero-height bar: a marker on the axis
                 ax.plot([xi - w / 2, xi + w / 2], [0, 0], color=colour, lw=3, solid_capstyle="butt")
             y = (b.hi if b.n else 0.0) + 0.02 * top
-            ax.text(xi, y, b.label, ha="center", va="bottom", rotation=90, fontsize=5.5,
-                    color="0.45" if b.n == 0 else "black")  # fmt: skip
+            ax.text(
+                xi,
+                y,
+                b.label,
+                ha="center",
+                va="bottom",
+                rotation=90,
+                fontsize=5.5,
+                color="0.45" if b.n == 0 else "black",
+            )
     ax.set_xticks(x + 0.4 - w / 2, p.groups, rotation=20)
     ax.set_ylim(0, top * 1.35)
     ax.set_ylabel(METRIC_LABELS.get(metric, metric))
@@ -157,8 +176,13 @@ def draw(ps: list[Panel], path: Path, metrics: tuple[str, ...] = ("cpr", "cs")) 
         for ax, m in zip(row, metrics):
             _draw_metric(ax, p, m)
         row[0].legend(fontsize=7, ncol=2)
-    fig.text(0.01, 0.002, "bars: mean over episodes; error bars: bootstrap 95 % CI of the mean; "
-             "n: episodes; '0': the mean is 0; 'n/a': no episode", fontsize=7)  # fmt: skip
+    fig.text(
+        0.01,
+        0.002,
+        "bars: mean over episodes; error bars: bootstrap 95 % CI of the mean; "
+        "n: episodes; '0': the mean is 0; 'n/a': no episode",
+        fontsize=7,
+    )
     fig.tight_layout(rect=(0, 0.02, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

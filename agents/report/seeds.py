@@ -14,7 +14,9 @@ from typing import Any
 
 import numpy as np
 
-KEYS = ("cpr", "cs", "maj")
+from agents.study.metrics import LABELS, OBJECTIVE_KEYS
+
+KEYS = OBJECTIVE_KEYS  # CpR, CS, MAJ
 
 
 def groups(conditions: dict[str, Any], present: set[str]) -> dict[str, list[str]]:
@@ -37,16 +39,21 @@ def build(data: dict[str, dict[str, dict]], conditions: dict[str, Any]) -> list[
         rows = []
         for m in members:
             agg = aggregate([data[m][i] for i in ids])
-            rows.append({"condition": m, "seed": getattr(conditions[m], "train_seed", 0),
-                         **{k: agg[k] for k in KEYS}})  # fmt: skip
+            rows.append(
+                {"condition": m, "seed": getattr(conditions[m], "train_seed", 0), **{k: agg[k] for k in KEYS}}
+            )
         vals = {k: np.array([r[k] for r in rows], dtype=float) for k in KEYS}
         base = aggregate([data["baseline"][i] for i in ids if i in data.get("baseline", {})])
-        out.append({
-            "group": root, "n": len(ids), "members": rows,
-            "mean": {k: float(v.mean()) for k, v in vals.items()},
-            "sd": {k: float(v.std(ddof=1)) if len(v) > 1 else math.nan for k, v in vals.items()},
-            "baseline": {k: base[k] for k in KEYS},
-        })  # fmt: skip
+        out.append(
+            {
+                "group": root,
+                "n": len(ids),
+                "members": rows,
+                "mean": {k: float(v.mean()) for k, v in vals.items()},
+                "sd": {k: float(v.std(ddof=1)) if len(v) > 1 else math.nan for k, v in vals.items()},
+                "baseline": {k: base[k] for k in KEYS},
+            }
+        )
     return out
 
 
@@ -58,15 +65,20 @@ def markdown(entries: list[dict[str, Any]]) -> list[str]:
     """The report's section (empty without replicates)."""
     if not entries:
         return []
-    from agents.report.build import LABELS  # (the report imports this module)
-
-    lines = ["## Trained variants over training seeds", "",
-             "Each seed's values on the same scenarios; mean and sample standard deviation over "
-             "the seeds (the spread of the variant, not of the scenarios).", ""]  # fmt: skip
+    lines = [
+        "## Trained variants over training seeds",
+        "",
+        "Each seed's values on the same scenarios; mean and sample standard deviation over "
+        "the seeds (the spread of the variant, not of the scenarios).",
+        "",
+    ]
     for e in entries:
-        lines += [f"{e['group']} ({len(e['members'])} seeds, {e['n']} scenarios each):", "",
-                  "| condition | seed | " + " | ".join(LABELS[k] for k in KEYS) + " |",
-                  "|---|---:|" + "---:|" * len(KEYS)]  # fmt: skip
+        lines += [
+            f"{e['group']} ({len(e['members'])} seeds, {e['n']} scenarios each):",
+            "",
+            "| condition | seed | " + " | ".join(LABELS[k] for k in KEYS) + " |",
+            "|---|---:|" + "---:|" * len(KEYS),
+        ]
         for r in e["members"]:
             lines.append(f"| {r['condition']} | {r['seed']} | " + _cells(f"{r[k]:.3f}" for k in KEYS))
         lines.append("| mean ± sd | | " + _cells(f"{e['mean'][k]:.3f} ± {e['sd'][k]:.3f}" for k in KEYS))

@@ -47,8 +47,14 @@ def bootstrap_ci(
     if d.size < 2 or np.all(d == d[0]):
         m = float(d.mean()) if d.size else math.nan
         return m, m
-    res = stats.bootstrap((d,), np.mean, n_resamples=n_resamples, confidence_level=confidence,
-                          method="percentile", random_state=seed)  # fmt: skip
+    res = stats.bootstrap(
+        (d,),
+        np.mean,
+        n_resamples=n_resamples,
+        confidence_level=confidence,
+        method="percentile",
+        random_state=seed,
+    )
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
@@ -57,3 +63,10 @@ def relative_change(new: float, old: float) -> float:
     if old == 0 or not math.isfinite(old) or not math.isfinite(new):
         return math.nan
     return 100.0 * (new - old) / abs(old)
+
+
+def format_p(p: float | None) -> str:
+    """A p-value for a table: ``<0.001``, three decimals, or ``n/a`` (None or NaN)."""
+    if p is None or math.isnan(p):
+        return "n/a"
+    return "<0.001" if p < 0.001 else f"{p:.3f}"

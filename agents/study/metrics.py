@@ -7,6 +7,9 @@
 * CS: composed score = 100 * route completion * SP.
 * MAJ, SAJ, MJ: mean, standard deviation and maximum of the absolute jerk [m/s^3] of the ego,
   from its speed recorded after every simulation step (a = diff(v) / dt, jerk = diff(a) / dt).
+
+:class:`Objective`: the three a tuning study optimises and a trained variant is reported by
+(CpR down, CS up, MAJ down), written once.
 """
 
 from __future__ import annotations
@@ -16,8 +19,56 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from shield.filter.contracts import StrEnum
+
 PENALTY_VEHICLE = 0.6
 PENALTY_STATIC = 0.65
+#: Each row metric's name in tables.
+LABELS = {
+    "cpr": "CpR",
+    "cpk": "CpK",
+    "cs": "CS",
+    "sp": "SP",
+    "rt": "RT",
+    "maj": "MAJ",
+    "saj": "SAJ",
+    "mj": "MJ",
+    "distance_m": "dist [m]",
+    "mean_speed": "speed [m/s]",
+    "intervention_rate": "interv.",
+}
+
+
+class Objective(StrEnum):
+    """The study's headline metrics, in their order: collisions per route, composed score, jerk."""
+
+    CPR = "cpr"
+    CS = "cs"
+    MAJ = "maj"
+
+    @property
+    def direction(self) -> str:
+        """``"minimize"`` or ``"maximize"`` (Optuna's words)."""
+        return "maximize" if self is Objective.CS else "minimize"
+
+    @property
+    def label(self) -> str:
+        """The paper's name (``CpR``, ``CS``, ``MAJ``)."""
+        return LABELS[self.value]
+
+    @property
+    def decimals(self) -> int:
+        """Decimals a table shows it with."""
+        return 2 if self is Objective.CS else 3
+
+
+#: The objectives' column names, in order.
+OBJECTIVE_KEYS: tuple[str, ...] = tuple(o.value for o in Objective)
+
+
+def objectives_text(values: Sequence[float]) -> str:
+    """``CpR 0.100, CS 71.25, MAJ 0.512``: the objectives' values (in their order) in words."""
+    return ", ".join(f"{o.label} {v:.{o.decimals}f}" for o, v in zip(Objective, values))
 
 
 def jerk_stats(speeds: Sequence[float], dt: float) -> tuple[float, float, float]:

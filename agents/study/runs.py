@@ -134,8 +134,11 @@ class RunSettings:
             if self.condition_defs.get(c) != new.condition_defs.get(c):
                 return f"conditions: {c} is defined differently from when the folder's rows were made"
         if self.shield_config != new.shield_config:
-            return _differ("shield config", f"another ({self.info.get('shield_config_path', '?')})",
-                           new.info.get("shield_config_path", "?"))  # fmt: skip
+            return _differ(
+                "shield config",
+                f"another ({self.info.get('shield_config_path', '?')})",
+                new.info.get("shield_config_path", "?"),
+            )
         for k in sorted(set(self.models) | set(new.models)):
             if k not in new.models or k not in self.models:
                 return _differ("models", sorted(self.models), sorted(new.models))
@@ -201,3 +204,28 @@ def move_aside(run: Path) -> Path:
 def write_settings(run: Path, settings: RunSettings) -> Path:
     """Write ``run/settings.json`` (atomically)."""
     return atomic_write_text(run / SETTINGS_FILE, json.dumps(settings.to_dict(), indent=2) + "\n")
+
+
+def write_run_info(run_dir: str | Path, argv: list[str], **extra: Any) -> None:
+    """Record how the run was made (``run.json``); a resumed run's commands are added to it.
+
+    The first command stays ``command`` (it made the rows, and a resumed run has the same
+    settings); each later one is appended to ``resumed``.
+    """
+    from agents.train.ppo import git_commit
+
+    path = Path(run_dir) / "run.json"
+    now = {
+        "command": "cri-shield " + " ".join(argv),
+        "git_commit": git_commit(),
+        "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    info = {**now, **extra, "resumed": []}
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError:
+            old = None
+        if isinstance(old, dict) and "command" in old:
+            info = {**old, "resumed": [*old.get("resumed", []), now]}
+    atomic_write_text(path, json.dumps(info, indent=2) + "\n")

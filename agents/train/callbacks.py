@@ -21,8 +21,6 @@ wrappers). At the end of every rollout it records the mean over the episodes tha
 
 from __future__ import annotations
 
-import math
-import numbers
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -30,7 +28,9 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from agents.checks import integer_at_least
 from agents.fsutil import atomic_path
+from shield.cri.checks import is_finite_number
 from shield.wrappers.episode import mean_of
 
 #: Episode keys of the CRI wrappers that are logged when present.
@@ -52,7 +52,7 @@ def episode_row(info: Mapping[str, Any]) -> dict[str, float]:
     row = {"collision_rate": float(collided)}
     for k, v in info.items():
         wanted = k in EPISODE_KEYS or k.startswith("mode_share_")
-        if wanted and isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v):
+        if wanted and is_finite_number(v):
             row[k] = float(v)
     return row
 
@@ -116,8 +116,7 @@ class TrainCheckpoints(BaseCallback):
         on_save: Callable[[float], None] | None = None,
     ) -> None:
         super().__init__()
-        if not isinstance(every, int) or every < 1:
-            raise ValueError(f"TrainCheckpoints.every must be an integer >= 1, got {every!r}")
+        integer_at_least("TrainCheckpoints.every", every, 1)
         self.ckpt_dir, self.every, self.total, self.desc = Path(ckpt_dir), every, total, desc
         self.progress, self.on_save = progress, on_save
         self.bar = None

@@ -14,14 +14,15 @@ from the newest checkpoint.
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from agents.checks import integer_at_least
 from agents.fsutil import atomic_path, atomic_write_text
 from envs.factory import VARIANTS, StackSpec
+from shield.cri.checks import finite_number
 from shield.wrappers.config import ConfigError, ShieldConfig, load_yaml, shield_config_from_dict
 
 
@@ -41,13 +42,9 @@ class PPOParams:
 
     def __post_init__(self) -> None:
         for name in ("n_steps", "batch_size", "n_epochs"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"ppo.{name} must be an integer >= 1, got {v!r}")
+            integer_at_least(f"ppo.{name}", getattr(self, name), 1)
         for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef"):
-            v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"ppo.{name} must be a finite number >= 0, got {v!r}")
+            finite_number(f"ppo.{name}", getattr(self, name), low=0)
         object.__setattr__(self, "net_arch", tuple(int(x) for x in self.net_arch))
 
 
@@ -71,9 +68,7 @@ class TrainConfig:
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
         for name in ("total_timesteps", "n_envs", "checkpoint_every"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+            integer_at_least(name, getattr(self, name), 1)
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
             raise ValueError(f"name must be a plain non-empty string, got {self.name!r}")
 
@@ -102,10 +97,16 @@ def load_train_config(path: str | Path) -> TrainConfig:
 def git_commit() -> str:
     """The current git commit (or 'unknown')."""
     try:
-        return subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10,
-            cwd=Path(__file__).resolve().parent,
-        ).stdout.strip() or "unknown"  # fmt: skip
+        return (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"],
+                capture_output=True,
+                text=True,
+                timeout=10,
+                cwd=Path(__file__).resolve().parent,
+            ).stdout.strip()
+            or "unknown"
+        )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
@@ -137,9 +138,14 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(
-        cfg.env_id, cfg.n_envs, seed=cfg.seed, subproc=cfg.subproc, config=cfg.cri,
-        env_config=cfg.env_config or None, stack=StackSpec.from_variant(cfg.variant),
-    )  # fmt: skip
+        cfg.env_id,
+        cfg.n_envs,
+        seed=cfg.seed,
+        subproc=cfg.subproc,
+        config=cfg.cri,
+        env_config=cfg.env_config or None,
+        stack=StackSpec.from_variant(cfg.variant),
+    )
 
     ckpts = sorted(ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
     state_path = out / "train_state.json"
@@ -149,24 +155,37 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
         print(f"resuming from {ckpts[-1]} ({model.num_timesteps} steps)")
     else:
         model = PPO(
-            "MlpPolicy", env, seed=cfg.seed, device="cpu", verbose=0,
+            "MlpPolicy",
+            env,
+            seed=cfg.seed,
+            device="cpu",
+            verbose=0,
             tensorboard_log=str(out / "tb"),
-            learning_rate=cfg.ppo.learning_rate, n_steps=cfg.ppo.n_steps,
-            batch_size=cfg.ppo.batch_size, n_epochs=cfg.ppo.n_epochs, gamma=cfg.ppo.gamma,
-            gae_lambda=cfg.ppo.gae_lambda, clip_range=cfg.ppo.clip_range, ent_coef=cfg.ppo.ent_coef,
-            policy_kwargs={"net_arch": {"pi": list(cfg.ppo.net_arch),
-                                        "vf": list(cfg.ppo.net_arch)}},
-        )  # fmt: skip
+            learning_rate=cfg.ppo.learning_rate,
+            n_steps=cfg.ppo.n_steps,
+            batch_size=cfg.ppo.batch_size,
+            n_epochs=cfg.ppo.n_epochs,
+            gamma=cfg.ppo.gamma,
+            gae_lambda=cfg.ppo.gae_lambda,
+            clip_range=cfg.ppo.clip_range,
+            ent_coef=cfg.ppo.ent_coef,
+            policy_kwargs={"net_arch": {"pi": list(cfg.ppo.net_arch), "vf": list(cfg.ppo.net_arch)}},
+        )
 
     checkpoints = TrainCheckpoints(
-        ckpt_dir, cfg.checkpoint_every, cfg.total_timesteps, desc=cfg.name, progress=progress,
+        ckpt_dir,
+        cfg.checkpoint_every,
+        cfg.total_timesteps,
+        desc=cfg.name,
+        progress=progress,
         on_save=lambda dt: _save_state(state_path, state, dt),
-    )  # fmt: skip
+    )
     callback = CallbackList([SafetyCallback(), checkpoints])
     remaining = cfg.total_timesteps - model.num_timesteps
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=callback,
-                    reset_num_timesteps=False, tb_log_name="ppo")  # fmt: skip
+        model.learn(
+            total_timesteps=remaining, callback=callback, reset_num_timesteps=False, tb_log_name="ppo"
+        )
     env.close()
     policy_path = out / "policy.pth"
     with atomic_path(policy_path) as tmp:

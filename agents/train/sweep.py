@@ -196,8 +196,9 @@ def plan_sweep(
     return runs
 
 
-def _runs_of(path: Path, cfg: TrainConfig, seeds: tuple[int, ...] | None, root: Path,
-             run_dir: str | Path | None) -> list[SweepRun]:  # fmt: skip
+def _runs_of(
+    path: Path, cfg: TrainConfig, seeds: tuple[int, ...] | None, root: Path, run_dir: str | Path | None
+) -> list[SweepRun]:
     if seeds is None:
         out = Path(run_dir) if run_dir is not None else root / cfg.name
         return [SweepRun(path, cfg, out, out / "sweep.json", cfg.name)]
@@ -209,7 +210,7 @@ def _runs_of(path: Path, cfg: TrainConfig, seeds: tuple[int, ...] | None, root: 
             group / f"seed_{s}",
             group / "sweep.json",
             f"{cfg.name}_s{s}",  # with --seeds never the config's own name: no shipped model replaced
-        )  # fmt: skip
+        )
         for s in seeds
     ]
 
@@ -303,8 +304,13 @@ def train_unit(unit: tuple[TrainConfig, str], shared: Any) -> dict[str, Any]:
 
 
 def _outcome(run: SweepRun, manifest: dict[str, Any], skipped: bool = False) -> RunOutcome:
-    return RunOutcome(run, RunStatus.OK, steps=manifest.get("steps"),
-                      train_wall_s=manifest.get("train_wall_s"), skipped=skipped)  # fmt: skip
+    return RunOutcome(
+        run,
+        RunStatus.OK,
+        steps=manifest.get("steps"),
+        train_wall_s=manifest.get("train_wall_s"),
+        skipped=skipped,
+    )
 
 
 def _copy_to_models(run: SweepRun, files: dict[str, bytes], models_dir: Path) -> None:

@@ -28,10 +28,10 @@ from typing import Any
 import yaml
 
 from agents.fsutil import atomic_path, atomic_write_text
-from agents.report.build import LABELS
+from agents.study.metrics import LABELS, OBJECTIVE_KEYS, Objective
 
 RULES = ("safety_first", "balanced")
-_KEYS = ("cpr", "cs", "maj")  # the order of the objectives (agents.tune.study.OBJECTIVES)
+_KEYS = OBJECTIVE_KEYS  # the order of the objectives (a trial's values)
 
 
 def _value_text(v: Any) -> str:
@@ -94,25 +94,41 @@ def front_table(study: Any, rule: str) -> tuple[list[dict], Any, Any]:
     trials = complete_trials(study)
     front = {t.number for t in study.best_trials}
     chosen = choose([t for t in trials if t.number in front], rule)
-    rows = [{"trial": t.number, "pareto": t.number in front, "chosen": t.number == chosen.number,
-             "defaults": bool(t.user_attrs.get("defaults")),
-             **{k: round(v, 4) for k, v in zip(_KEYS, t.values)},
-             **t.params, "folder": t.user_attrs.get("folder", "")}
-            for t in trials]  # fmt: skip
+    rows = [
+        {
+            "trial": t.number,
+            "pareto": t.number in front,
+            "chosen": t.number == chosen.number,
+            "defaults": bool(t.user_attrs.get("defaults")),
+            **{k: round(v, 4) for k, v in zip(_KEYS, t.values)},
+            **t.params,
+            "folder": t.user_attrs.get("folder", ""),
+        }
+        for t in trials
+    ]
     return rows, chosen, _defaults_trial(trials)
 
 
 def _markdown(rows: list[dict], chosen: Any, defaults: Any, rule: str) -> str:
-    out = [f"# Tuning: the Pareto front ({len(rows)} complete trials; chosen by `{rule}`)", "",
-           "| trial | front | CpR | CS | MAJ | note |", "|---:|:---:|---:|---:|---:|---|"]  # fmt: skip
+    head = " | ".join(o.label for o in Objective)
+    out = [
+        f"# Tuning: the Pareto front ({len(rows)} complete trials; chosen by `{rule}`)",
+        "",
+        f"| trial | front | {head} | note |",
+        "|---:|:---:|" + "---:|" * len(Objective) + "---|",
+    ]
     for r in sorted(rows, key=lambda r: (not r["pareto"], r["cpr"], -r["cs"])):
         note = ", ".join(n for n, on in (("chosen", r["chosen"]), ("hand-set defaults", r["defaults"])) if on)
-        out.append(f"| {r['trial']} | {'x' if r['pareto'] else ''} | {r['cpr']:.3f} | {r['cs']:.2f} | "
-                   f"{r['maj']:.3f} | {note} |")  # fmt: skip
+        values = " | ".join(f"{r[o.value]:.{o.decimals}f}" for o in Objective)
+        out.append(f"| {r['trial']} | {'x' if r['pareto'] else ''} | {values} | {note} |")
     if defaults is not None:
-        out += ["", f"Chosen trial {chosen.number} against the defaults (trial {defaults.number}): "
-                + ", ".join(f"{LABELS[k]} {a:.3f} against {b:.3f}" for k, a, b in
-                            zip(_KEYS, chosen.values, defaults.values))]  # fmt: skip
+        against = ", ".join(
+            f"{LABELS[k]} {a:.3f} against {b:.3f}" for k, a, b in zip(_KEYS, chosen.values, defaults.values)
+        )
+        out += [
+            "",
+            f"Chosen trial {chosen.number} against the defaults (trial {defaults.number}): " + against,
+        ]
     return "\n".join(out) + "\n"
 
 
@@ -127,12 +143,23 @@ def _figure(rows: list[dict], path: Path) -> Path:
     for ax, (y, label) in zip(axes, panels):
         for group, style in (("all", {"c": "0.7", "s": 18}), ("pareto", {"c": "tab:red", "s": 30})):
             sel = [r for r in rows if group == "all" or r["pareto"]]
-            ax.scatter([r["cpr"] for r in sel], [r[y] for r in sel], label={"all": "trial",
-                       "pareto": "Pareto front"}[group], **style)  # fmt: skip
+            ax.scatter(
+                [r["cpr"] for r in sel],
+                [r[y] for r in sel],
+                label={"all": "trial", "pareto": "Pareto front"}[group],
+                **style,
+            )
         for key, marker, name in (("defaults", "s", "hand-set defaults"), ("chosen", "*", "chosen")):
             sel = [r for r in rows if r[key]]
-            ax.scatter([r["cpr"] for r in sel], [r[y] for r in sel], marker=marker, s=160,
-                       facecolors="none", edgecolors="k", label=name)  # fmt: skip
+            ax.scatter(
+                [r["cpr"] for r in sel],
+                [r[y] for r in sel],
+                marker=marker,
+                s=160,
+                facecolors="none",
+                edgecolors="k",
+                label=name,
+            )
         ax.set_xlabel("collisions per route CpR (down)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
@@ -154,8 +181,9 @@ def _csv(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-def _provenance(study: Any, run: Path, settings: Any, chosen: Any, defaults: Any, rule: str,
-                base_path: Path, n: int) -> list[str]:  # fmt: skip
+def _provenance(
+    study: Any, run: Path, settings: Any, chosen: Any, defaults: Any, rule: str, base_path: Path, n: int
+) -> list[str]:
     from optuna.trial import TrialState
 
     from agents.train.ppo import git_commit
@@ -176,15 +204,18 @@ def _provenance(study: Any, run: Path, settings: Any, chosen: Any, defaults: Any
         dv = ", ".join(f"{LABELS[k]} {v:.4g}" for k, v in zip(_KEYS, defaults.values))
         lines.append(f"hand-set defaults ({base_path.name}, trial {defaults.number}): {dv}")
     commits = sorted({str(t.user_attrs.get("commit", "not recorded")) for t in complete_trials(study)})
-    lines += [f"trials run at commit(s): {', '.join(commits)}",
-              f"written at commit {git_commit()}, {time.strftime('%Y-%m-%d %H:%M:%S')}; the values below are "
-              f"those trial {chosen.number} was evaluated with (its folder's shield.yaml)",
-              f"'# was X': the value in {base_path.name}"]  # fmt: skip
+    lines += [
+        f"trials run at commit(s): {', '.join(commits)}",
+        f"written at commit {git_commit()}, {time.strftime('%Y-%m-%d %H:%M:%S')}; the values below are "
+        f"those trial {chosen.number} was evaluated with (its folder's shield.yaml)",
+        f"'# was X': the value in {base_path.name}",
+    ]
     return lines
 
 
-def write_outputs(study: Any, run: Path, base: Any, base_path: Path, settings: Any,
-                  rule: str = "safety_first") -> Path:  # fmt: skip
+def write_outputs(
+    study: Any, run: Path, base: Any, base_path: Path, settings: Any, rule: str = "safety_first"
+) -> Path:
     """Write pareto.csv, pareto.md, pareto.png and chosen.yaml into ``run``; returns chosen.yaml."""
     rows, chosen, defaults = front_table(study, rule)
     atomic_write_text(run / "pareto.csv", _csv(rows))

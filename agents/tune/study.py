@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 import os
 import socket
 import time
@@ -49,13 +48,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.checks import integer_at_least
 from agents.fsutil import atomic_write_text
+from agents.study.metrics import Objective, objectives_text
 from agents.study.runs import config_hash, move_aside
+from shield.cri.checks import is_finite_number
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_BASE = ROOT / "configs" / "shield.yaml"
 STUDY_NAME = "cri_shield"
-OBJECTIVES = (("cpr", "minimize"), ("cs", "maximize"), ("maj", "minimize"))
+OBJECTIVES: tuple[Objective, ...] = tuple(Objective)  # CpR down, CS up, MAJ down: a trial's values
 MAPPING_VERSION = 2  # 2: values put on their grid before the config is built
 MAX_FAILED_IN_A_ROW = 3  # a study whose trials keep failing stops instead of asking forever
 TUNE_CONDITION = "cri_paper"  # the CRI shield, paper-exact index; the trial's config replaces the run's
@@ -125,9 +127,12 @@ def default_params(base: Any, space: tuple[Param, ...] = SPACE) -> dict[str, flo
         ValueError: The base config lies outside the space (a value off its range).
     """
     sh = base.shield
-    derived = {"conservative_front_ratio": sh.conservative_front / sh.neutral_front,
-               "conservative_cri_ratio": sh.conservative_cri / sh.neutral_cri,
-               "headway_scale": 1.0, "jerk_scale": 1.0}  # fmt: skip
+    derived = {
+        "conservative_front_ratio": sh.conservative_front / sh.neutral_front,
+        "conservative_cri_ratio": sh.conservative_cri / sh.neutral_cri,
+        "headway_scale": 1.0,
+        "jerk_scale": 1.0,
+    }
     out = {}
     for p in space:
         v = derived[p.name] if p.name in _DERIVED else getattr(getattr(base, p.section), p.name)
@@ -188,7 +193,7 @@ class TuneSettings:
     space: str  # hash of the search space
     models: str  # hash of the policies used
     condition: str = TUNE_CONDITION
-    objectives: tuple[str, ...] = tuple(f"{k} ({d})" for k, d in OBJECTIVES)
+    objectives: tuple[str, ...] = tuple(f"{o.value} ({o.direction})" for o in OBJECTIVES)
     mapping: int = MAPPING_VERSION  # how a point becomes a config (to_overrides): bump on a change
 
     def as_dict(self) -> dict[str, Any]:
@@ -210,8 +215,10 @@ def check_tune_folder(run: Path, settings: TuneSettings, new: bool) -> str:
     old = json.loads(path.read_text(encoding="utf-8")).get("settings", {})
     for k, v in settings.as_dict().items():
         if old.get(k) != v:
-            raise ValueError(f"{run}: made with other settings ({k}: the folder has {old.get(k)!r}, "
-                             f"this command {v!r}); use another --run-dir or --new")  # fmt: skip
+            raise ValueError(
+                f"{run}: made with other settings ({k}: the folder has {old.get(k)!r}, "
+                f"this command {v!r}); use another --run-dir or --new"
+            )
     return "resume"
 
 
@@ -254,8 +261,10 @@ def _lock_folder(run: Path) -> Any:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         f.close()
-        raise ValueError(f"{run}: another cri-shield tune is running on this folder (share a --storage "
-                         "from another --run-dir instead)") from None  # fmt: skip
+        raise ValueError(
+            f"{run}: another cri-shield tune is running on this folder (share a --storage "
+            "from another --run-dir instead)"
+        ) from None
     return f
 
 
@@ -264,17 +273,20 @@ def _claim_study(study: Any, settings: TuneSettings) -> None:
     digest = config_hash(settings.as_dict())
     found = study.user_attrs.get("settings_hash")
     if found is None and study.trials:
-        raise ValueError(f"study {study.study_name}: has trials but no settings of cri-shield tune; "
-                         "use another --storage")  # fmt: skip
+        raise ValueError(
+            f"study {study.study_name}: has trials but no settings of cri-shield tune; use another --storage"
+        )
     if found is None:
         study.set_user_attr("settings_hash", digest)
         study.set_user_attr("settings", settings.as_dict())
     elif found != digest:
         theirs = study.user_attrs.get("settings", {})
         diff = next((k for k, v in settings.as_dict().items() if theirs.get(k) != v), "settings")
-        raise ValueError(f"study {study.study_name} in the storage was made with other settings ({diff}: "
-                         f"{theirs.get(diff)!r} there, {settings.as_dict().get(diff)!r} here); use another "
-                         "--storage")  # fmt: skip
+        raise ValueError(
+            f"study {study.study_name} in the storage was made with other settings ({diff}: "
+            f"{theirs.get(diff)!r} there, {settings.as_dict().get(diff)!r} here); use another "
+            "--storage"
+        )
 
 
 def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> Any:
@@ -293,41 +305,44 @@ def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> Any:
         store: Any = storage
     else:
         store = JournalStorage(JournalFileBackend(str(run / "study.journal")))
-    directions = [d for _, d in OBJECTIVES]
+    directions = [o.direction for o in OBJECTIVES]
     where = storage or run / "study.journal"
     try:
-        study = optuna.create_study(storage=store, study_name=STUDY_NAME, directions=directions,
-                                    load_if_exists=True)  # fmt: skip
+        study = optuna.create_study(
+            storage=store, study_name=STUDY_NAME, directions=directions, load_if_exists=True
+        )
     except Exception as exc:  # noqa: BLE001 - a bad URL, a missing driver (sqlalchemy's own errors)
         raise ValueError(f"--storage {where}: {str(exc).splitlines()[0]}") from None
     found = [d.name.lower() for d in study.directions]
     if found != directions:
-        raise ValueError(f"--storage {where}: study {STUDY_NAME} there has other objectives' directions "
-                         f"({found})")  # fmt: skip
+        raise ValueError(
+            f"--storage {where}: study {STUDY_NAME} there has other objectives' directions ({found})"
+        )
     # seeded by the trials already there: a resumed study draws new points, not its first ones again
     # (with a shared --storage, several processes open it at once: their pids keep them apart)
     start = seed + len(study.trials) + (os.getpid() if storage else 0)
-    study.sampler = optuna.samplers.TPESampler(seed=start, multivariate=True,
-                                               n_startup_trials=10, constant_liar=parallel > 1)  # fmt: skip
+    study.sampler = optuna.samplers.TPESampler(
+        seed=start, multivariate=True, n_startup_trials=10, constant_liar=parallel > 1
+    )
     return study
 
 
 def objective_values(run_dir: Path) -> tuple[float, ...] | None:
     """(CpR, CS, MAJ) of a finished trial folder; None when an episode failed."""
     from agents.report.build import aggregate, load
-    from agents.study.evaluate import latest_rows, read_rows
+    from agents.study.rows import latest_rows, read_rows
 
     rows = list(latest_rows(read_rows(run_dir)).values())
-    if not rows or any(r.get("status") != "ok" for r in rows):
+    if not rows or not all(r.ok for r in rows):
         return None
     agg = aggregate(list(load(run_dir)[TUNE_CONDITION].values()))
-    values = tuple(float(agg[k]) for k, _ in OBJECTIVES)
-    return values if all(math.isfinite(v) for v in values) else None
+    values = tuple(float(agg[o.value]) for o in OBJECTIVES)
+    return values if all(is_finite_number(v) for v in values) else None
 
 
 def _plan_trial(run: Path, params: dict[str, float], base: Any, scenarios: list, suite: dict) -> Any:
     """The trial's run folder (by its config's hash) with its YAML, and its evaluation plan."""
-    from agents.study.evaluate import plan_run
+    from agents.study.plan import plan_run
     from agents.tune.output import config_yaml
 
     cfg = trial_config(params, base)
@@ -364,8 +379,18 @@ def _finished(study: Any) -> int:
     return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
 
 
-def run_trials(study: Any, run: Path, base: Any, scenarios: list, suite: dict, *, trials: int,
-               backend: Any, parallel: int = 1, progress: bool = False) -> int:  # fmt: skip
+def run_trials(
+    study: Any,
+    run: Path,
+    base: Any,
+    scenarios: list,
+    suite: dict,
+    *,
+    trials: int,
+    backend: Any,
+    parallel: int = 1,
+    progress: bool = False,
+) -> int:
     """Ask, evaluate and tell until the study has ``trials`` complete trials; returns how many ran."""
     from optuna.trial import TrialState
 
@@ -374,8 +399,10 @@ def run_trials(study: Any, run: Path, base: Any, scenarios: list, suite: dict, *
     ran = failed_in_a_row = 0
     while _finished(study) < trials:
         if failed_in_a_row >= MAX_FAILED_IN_A_ROW:
-            raise ValueError(f"{run}: {failed_in_a_row} trials in a row failed (their episodes' errors are "
-                             "in DIR/trials/*/episodes.csv); stopped")  # fmt: skip
+            raise ValueError(
+                f"{run}: {failed_in_a_row} trials in a row failed (their episodes' errors are "
+                "in DIR/trials/*/episodes.csv); stopped"
+            )
         batch = _ask(study, min(parallel, trials - _finished(study)))
         plans = [_plan_trial(run, params, base, scenarios, suite) for _, params in batch]
         unique = {p.run: p for p in plans}  # two trials of a batch on one grid point: run it once
@@ -391,7 +418,7 @@ def run_trials(study: Any, run: Path, base: Any, scenarios: list, suite: dict, *
             else:
                 study.tell(trial, list(values))
                 failed_in_a_row = 0
-                print(f"trial {trial.number}: CpR {values[0]:.3f}, CS {values[1]:.2f}, MAJ {values[2]:.3f}")
+                print(f"trial {trial.number}: {objectives_text(values)}")
             ran += 1
     return ran
 
@@ -399,38 +426,53 @@ def run_trials(study: Any, run: Path, base: Any, scenarios: list, suite: dict, *
 def tune_settings(base: Any, scenarios: list, suite: dict, models: dict[str, str]) -> TuneSettings:
     """The settings fingerprint of a tuning folder."""
     return TuneSettings(
-        split=suite["split"], base_seed=suite["base_seed"], seeds_per_cell=suite["seeds_per_cell"],
-        families=tuple(suite["families"]), levels=tuple(suite["levels"]), base_config=config_hash(base),
+        split=suite["split"],
+        base_seed=suite["base_seed"],
+        seeds_per_cell=suite["seeds_per_cell"],
+        families=tuple(suite["families"]),
+        levels=tuple(suite["levels"]),
+        base_config=config_hash(base),
         space=config_hash({"space": [p.__dict__ for p in SPACE]}),
         models=config_hash(models),
-    )  # fmt: skip
+    )
 
 
-def tune(run_dir: str | Path, *, trials: int, backend: Any, scenarios: list, suite: dict,
-         base_config: str | Path | None = None, storage: str | None = None, seed: int = 0,
-         parallel: int = 1, new: bool = False, progress: bool = False,
-         choose: str = "safety_first") -> Path:  # fmt: skip
+def tune(
+    run_dir: str | Path,
+    *,
+    trials: int,
+    backend: Any,
+    scenarios: list,
+    suite: dict,
+    base_config: str | Path | None = None,
+    storage: str | None = None,
+    seed: int = 0,
+    parallel: int = 1,
+    new: bool = False,
+    progress: bool = False,
+    choose: str = "safety_first",
+) -> Path:
     """Run (or resume) a tuning study to ``trials`` complete trials, then write its outputs.
 
     Raises:
         ValueError: Bad sizes, a base config that does not load or lies outside the space, a
             folder made with other settings, an unusable storage: one line each.
     """
-    from agents.study.evaluate import DEFAULT_MODELS, _used_models
+    from agents.study.conditions import DEFAULT_MODELS
+    from agents.study.plan import used_models
     from agents.tune.output import RULES, write_outputs
     from shield.wrappers.config import load_shield_config
 
     if choose not in RULES:
         raise ValueError(f"--choose must be one of {', '.join(RULES)}, got {choose!r}")
-    for name, v, lo in (("--trials", trials, 1), ("--parallel", parallel, 1)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    integer_at_least("--trials", trials, 1)
+    integer_at_least("--parallel", parallel, 1)
     if suite.get("split") != "calibration":
         raise ValueError(f"tuning runs on the calibration split only, got split {suite.get('split')!r}")
     base_path = Path(base_config) if base_config else DEFAULT_BASE
     base = load_shield_config(base_path)
     start = default_params(base)
-    models = _used_models(DEFAULT_MODELS, scenarios, [TUNE_CONDITION])
+    models = used_models(DEFAULT_MODELS, scenarios, [TUNE_CONDITION])
     settings = tune_settings(base, scenarios, suite, models)
     run = Path(run_dir)
     action = check_tune_folder(run, settings, new)
@@ -440,9 +482,18 @@ def tune(run_dir: str | Path, *, trials: int, backend: Any, scenarios: list, sui
     lock = _lock_folder(run)  # held until this function returns
     study = open_study(run, storage, seed, parallel)
     _claim_study(study, settings)
-    atomic_write_text(run / "tune.json", json.dumps({"settings": settings.as_dict(),
-                      "base_config_path": str(base_path), "updated": time.strftime("%Y-%m-%d %H:%M:%S")},
-                      indent=2) + "\n")  # fmt: skip
+    atomic_write_text(
+        run / "tune.json",
+        json.dumps(
+            {
+                "settings": settings.as_dict(),
+                "base_config_path": str(base_path),
+                "updated": time.strftime("%Y-%m-%d %H:%M:%S"),
+            },
+            indent=2,
+        )
+        + "\n",
+    )
     if not any(t.user_attrs.get("defaults") for t in study.trials):
         study.enqueue_trial(start, user_attrs={"defaults": True})
     stale = recover_stale(study)
@@ -450,8 +501,17 @@ def tune(run_dir: str | Path, *, trials: int, backend: Any, scenarios: list, sui
         print(f"# {stale} trial(s) left running by a dead process: marked failed, their parameters rerun")
     done = _finished(study)
     print(f"# study {STUDY_NAME} in {run}: {done} complete trial(s); running to {trials}")
-    run_trials(study, run, base, scenarios, suite, trials=trials, backend=backend, parallel=parallel,
-               progress=progress)  # fmt: skip
+    run_trials(
+        study,
+        run,
+        base,
+        scenarios,
+        suite,
+        trials=trials,
+        backend=backend,
+        parallel=parallel,
+        progress=progress,
+    )
     try:
         return write_outputs(study, run, base, base_path, settings, rule=choose)
     finally:

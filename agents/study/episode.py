@@ -1,0 +1,193 @@
+"""One study episode: a (scenario, condition) run through its stack, to its row and trace.
+
+The stack is the family's env under the scenario's perception degradation, wrapped as the
+condition says (:meth:`envs.factory.StackSpec.from_condition`); the policy acts
+deterministically; the passive CRI (paper-exact) is assessed before every policy step, on what
+the degraded perception sees. Metrics: :mod:`agents.study.metrics`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from agents.study.conditions import Condition
+from agents.study.rows import EpisodeRow, EpisodeTrace
+
+if TYPE_CHECKING:
+    from envs.suite import Family, Scenario
+    from shield.wrappers.config import ShieldConfig
+
+MAX_STEPS = 500  # an episode that has not ended by then is an error (a family's limit is lower)
+_SUMMARY_KEYS = (
+    "cri_mean",
+    "cri_max",
+    "intervention_rate",
+    "mode_share_aggressive",
+    "mode_share_neutral",
+    "mode_share_conservative",
+)
+
+
+def _completion(
+    env: Any, family: Family, start_x: float, dist: float, terminated: bool, crashed: bool
+) -> float:
+    """Route completion in [0, 1]: by x on straight roads, by arrival or distance elsewhere."""
+    u = env.unwrapped
+    if family.end_x is not None:
+        x = float(u.vehicle.position[0])
+        if terminated and not crashed and x >= family.end_x:
+            return 1.0
+        return float(min(max((x - start_x) / (family.end_x - start_x), 0.0), 1.0))
+    if hasattr(u, "has_arrived"):
+        try:
+            if u.has_arrived(u.vehicle):
+                return 1.0
+        except Exception:  # noqa: BLE001 - arrival is a bonus; distance still counts
+            pass
+        return float(min(dist / family.route_m, 0.99))
+    return float(min(dist / family.route_m, 1.0))
+
+
+def _collision_kind(env: Any) -> tuple[int, int]:
+    """(vehicle collisions, static collisions) of the ego in this episode (0 or 1 each)."""
+    u = env.unwrapped
+    ego = u.vehicle
+    if not ego.crashed:
+        return 0, 0
+    from highway_env.vehicle.kinematics import Vehicle
+
+    partners = [o for o in list(u.road.vehicles) + list(u.road.objects) if o is not ego and o.crashed]
+    if not partners:
+        return 1, 0
+    near = min(partners, key=lambda o: float(((o.position - ego.position) ** 2).sum()))
+    return (1, 0) if isinstance(near, Vehicle) else (0, 1)
+
+
+def _make_env(scn: Scenario, cond: Condition, cfg: ShieldConfig) -> Any:
+    """The condition's stack on the scenario's family, under the scenario's perception."""
+    from envs.factory import StackSpec, make_env
+    from envs.perception import DegradedPerception, perceived_scene
+    from envs.suite import FAMILIES
+
+    fam = FAMILIES[scn.family]
+    return make_env(
+        fam.env_id,
+        StackSpec.from_condition(cond),
+        config=cfg,
+        env_config=fam.env_config or None,
+        max_episode_steps=fam.max_episode_steps,
+        scene_provider=perceived_scene,
+        wrappers=[lambda e: DegradedPerception(e, scn.visibility, seed=scn.seed)],
+    )
+
+
+@dataclass
+class _Drive:
+    """What one episode's loop records."""
+
+    cris: list[float] = field(default_factory=list)
+    modes: list[str] = field(default_factory=list)
+    steps: int = 0
+    terminated: bool = False
+    truncated: bool = False
+
+
+def _drive(env: Any, obs: Any, policy: Any, cfg: ShieldConfig, stats: Any) -> _Drive:
+    """Step the env with the policy until the episode ends; the passive CRI before every step."""
+    import numpy as np
+
+    from envs.perception import perceived_scene
+    from shield import assess
+
+    passive_params = cfg.cri.replace(ttc_mode="paper")
+    d = _Drive()
+    while not (d.terminated or d.truncated):
+        d.cris.append(float(assess(perceived_scene(env), passive_params).cri))
+        action, _ = policy.predict(np.asarray(obs), deterministic=True)
+        action = (
+            int(np.asarray(action).reshape(-1)[0]) if np.asarray(action).size == 1 else np.asarray(action)
+        )
+        obs, _, d.terminated, d.truncated, info = env.step(action)
+        d.steps += 1
+        stats.add(d.cris[-1], info.get("shield_intervened"), info.get("cri_mode"))
+        if "cri_mode" in info:
+            d.modes.append(info["cri_mode"])
+        if d.steps > MAX_STEPS:
+            raise RuntimeError(f"episode did not end within {MAX_STEPS} steps")
+    return d
+
+
+def run_episode(
+    scn: Scenario, cond: Condition, policy: Any, shield_cfg: ShieldConfig, trace: bool = False
+) -> tuple[EpisodeRow, EpisodeTrace | None]:
+    """Run one (scenario, condition) episode.
+
+    Args:
+        scn: The scenario (family, visibility, seed).
+        cond: The condition (its TTC variant replaces the config's).
+        policy: Anything with SB3's ``predict(obs, deterministic=True)``.
+        shield_cfg: The shield config of the run (or of the condition).
+        trace: Whether to return the episode's trace too.
+
+    Returns:
+        The episode's row and, if asked, its trace (else None).
+    """
+    from agents.study.metrics import episode_metrics, path_length
+    from envs.factory import SimRecorder
+    from envs.suite import FAMILIES
+    from shield.wrappers.chain import find_wrapper
+    from shield.wrappers.config import ShieldConfig
+    from shield.wrappers.episode import EpisodeStats
+
+    fam = FAMILIES[scn.family]
+    cfg = ShieldConfig(
+        cri=shield_cfg.cri.replace(ttc_mode=cond.ttc_mode), shield=shield_cfg.shield, reward=shield_cfg.reward
+    )
+    t0 = time.time()
+    env = _make_env(scn, cond, cfg)
+    recorder = find_wrapper(env, SimRecorder)
+    obs, _ = env.reset(seed=scn.seed)
+    start_x = float(env.unwrapped.vehicle.position[0])
+    stats = EpisodeStats()
+    d = _drive(env, obs, policy, cfg, stats)
+    veh, static = _collision_kind(env)
+    dist = path_length(recorder.positions)
+    m = episode_metrics(
+        speeds=recorder.speeds,
+        positions=recorder.positions,
+        dt=recorder.dt,
+        vehicle_collisions=veh,
+        static_collisions=static,
+        completion=_completion(env, fam, start_x, dist, d.terminated, bool(veh or static)),
+        truncated=d.truncated,
+    )
+    summary = stats.summary()
+    row = EpisodeRow(
+        scenario_id=scn.id,
+        family=scn.family,
+        visibility=scn.visibility,
+        seed=scn.seed,
+        condition=cond.name,
+        steps=d.steps,
+        vehicle_collisions=veh,
+        static_collisions=static,
+        **m,
+        **{k: summary.get(k, 0.0) for k in _SUMMARY_KEYS},
+        wall_s=round(time.time() - t0, 3),
+    )
+    tr = None
+    if trace:
+        tr = EpisodeTrace(
+            scenario_id=scn.id,
+            condition=cond.name,
+            dt=recorder.dt,
+            policy_dt=1.0 / float(env.unwrapped.config.get("policy_frequency", 1)),
+            speeds=[round(v, 3) for v in recorder.speeds],
+            cri=[round(c, 5) for c in d.cris],
+            modes=d.modes,
+            collision=bool(veh or static),
+        )
+    env.close()
+    return row, tr

@@ -1,0 +1,217 @@
+"""Planning a study run: validate every input, check the run folder, list the work to do.
+
+:func:`plan_run` writes nothing: it loads the shield configs, hashes the policies the run
+needs, compares the settings with the folder's (:mod:`agents.study.runs`) and, on a resume,
+leaves out the episodes that finished (a failed one runs again). The pending episodes are
+grouped by (family, visibility) cell into :class:`WorkUnit` s, which a backend runs
+(:func:`agents.study.workers.run_unit`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from agents.study.conditions import (
+    CONDITIONS,
+    DEFAULT_MODELS,
+    ROOT,
+    check_conditions,
+    condition_configs,
+    condition_hash,
+)
+from agents.study.rows import latest_rows, read_rows
+from agents.study.runs import RunSettings, check_folder, config_hash, model_hash, scenarios_hash
+
+if TYPE_CHECKING:
+    from envs.suite import Scenario
+    from shield.wrappers.config import ShieldConfig
+
+DEFAULT_UNIT_SIZE = 4  # episodes per work unit: small enough to balance, large enough to be cheap
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to run: a scenario under a condition (by name)."""
+
+    scenario: Scenario
+    condition: str
+
+
+@dataclass(frozen=True)
+class WorkUnit:
+    """Episodes of one (family, visibility) cell, sent to a worker as one piece of work.
+
+    Attributes:
+        family: The cell's family.
+        visibility: The cell's visibility level.
+        jobs: The episodes, in order.
+        run_dir: The run folder the driver writes the rows to (a worker writes nothing).
+        models: The models folder (where a worker without shared weights reads the policies).
+        shield_config: The run's parsed shield config.
+        condition_configs: The parsed configs of the conditions that bring their own.
+    """
+
+    family: str
+    visibility: str
+    jobs: tuple[Job, ...]
+    run_dir: Path
+    models: Path
+    shield_config: ShieldConfig
+    condition_configs: Mapping[str, ShieldConfig] = field(default_factory=dict)
+
+    @property
+    def cell(self) -> str:
+        """``<family>_<visibility>``: the name of the cell's part and trace files."""
+        return f"{self.family}_{self.visibility}"
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """A validated evaluation run, ready to start (see :func:`plan_run`).
+
+    Attributes:
+        run: The run folder.
+        settings: Its settings fingerprint (``settings.json``).
+        action: ``"fresh"``, ``"resume"`` or ``"replace"`` (``--new``: move the old folder aside).
+        tasks: One work unit per (family, visibility) cell with episodes to run (all of them).
+        done: Episodes already finished (status ok).
+        retry: Episodes that errored before and run again.
+        pending: Episodes to run in all (``retry`` included).
+    """
+
+    run: Path
+    settings: RunSettings
+    action: str
+    tasks: tuple[WorkUnit, ...]
+    done: int
+    retry: int
+    pending: int
+
+    def units(self, size: int = DEFAULT_UNIT_SIZE) -> list[WorkUnit]:
+        """The pending episodes as work units of at most ``size`` episodes, cell by cell."""
+        from agents.checks import integer_at_least
+
+        integer_at_least("--unit-size", size, 1)
+        return [
+            replace(t, jobs=t.jobs[i : i + size]) for t in self.tasks for i in range(0, len(t.jobs), size)
+        ]
+
+    def describe(self) -> str:
+        """One line on what the run will do."""
+        if self.action == "resume":
+            return (
+                f"# resuming {self.run}: {self.done} episodes done, retrying {self.retry} that "
+                f"failed, {self.pending} to run"
+            )
+        if self.action == "replace":
+            return f"# --new: the old {self.run} is moved aside; {self.pending} episodes to run"
+        return f"# {self.pending} episodes to run"
+
+
+def used_models(models: Path, scenarios: list[Scenario], conditions: list[str]) -> dict[str, str]:
+    """Hash of every policy the run needs, by model name; a missing one is a ValueError naming it."""
+    out: dict[str, str] = {}
+    for fam in dict.fromkeys(s.family for s in scenarios):  # in the suite's order
+        for c in conditions:
+            cond = CONDITIONS[c]
+            if not cond.applies_to(fam):
+                continue
+            pdir = cond.policy_dir(models, fam)
+            if pdir.name in out:
+                continue
+            if not (pdir / "policy.pth").is_file():
+                raise ValueError(
+                    f"models folder {models}: no policy weights {pdir.name}/policy.pth "
+                    f"(condition {c}, family {fam})"
+                )
+            out[pdir.name] = model_hash(pdir)
+    return out
+
+
+def _pending(
+    scenarios: list[Scenario], conditions: list[str], latest: Mapping[tuple[str, str], Any]
+) -> tuple[dict[tuple[str, str], list[Job]], int, int]:
+    """The episodes to run by cell, and how many are done and how many are retried."""
+    cells: dict[tuple[str, str], list[Job]] = {}
+    done = retry = 0
+    for scn in scenarios:
+        for c in conditions:
+            if not CONDITIONS[c].applies_to(scn.family):
+                continue
+            prev = latest.get((c, scn.id))
+            if prev is not None and prev.ok:
+                done += 1
+                continue
+            retry += prev is not None
+            cells.setdefault((scn.family, scn.visibility), []).append(Job(scn, c))
+    return cells, done, retry
+
+
+def plan_run(
+    run_dir: str | Path,
+    scenarios: list[Scenario],
+    conditions: list[str],
+    *,
+    models: str | Path | None = None,
+    shield_config: str | Path | None = None,
+    tuned_config: str | Path | None = None,
+    suite: dict[str, Any] | None = None,
+    new: bool = False,
+) -> RunPlan:
+    """Validate every input and the run folder, and list what is to run; writes nothing.
+
+    Args:
+        run_dir: The run folder.
+        scenarios: The scenarios (:func:`envs.suite.build_suite`).
+        conditions: Condition names (:data:`~agents.study.conditions.CONDITIONS`).
+        models: The models folder (default: the shipped ``models/``).
+        shield_config: The run's shield YAML (default ``configs/shield.yaml``).
+        tuned_config: Replaces the shield config of the conditions that bring their own
+            (``cri_tuned``: by default ``results/tune/chosen.yaml``).
+        suite: How the scenarios were asked for (part of the settings; None: not given).
+        new: Move a folder with other settings aside instead of refusing it.
+
+    Raises:
+        ValueError: An unknown condition, a shield config that does not load (ConfigError), a
+            missing policy, no scenario, or a folder holding rows made with other settings
+            (:class:`~agents.study.runs.SettingsMismatch`), each with one line naming it.
+    """
+    from shield.wrappers.config import load_shield_config
+
+    check_conditions(conditions)
+    if not scenarios:
+        raise ValueError("no scenario to run")
+    models = Path(models) if models else DEFAULT_MODELS
+    shield_config = Path(shield_config) if shield_config else ROOT / "configs" / "shield.yaml"
+    cfg = load_shield_config(shield_config)
+    if not models.is_dir():
+        raise ValueError(f"models folder {models}: no such directory")
+    own = condition_configs(conditions, tuned_config)
+    names = sorted(set(conditions))
+    settings = RunSettings(
+        scenarios=scenarios_hash(scenarios),
+        n_scenarios=len(scenarios),
+        conditions=tuple(names),
+        shield_config=config_hash(cfg),
+        models=used_models(models, scenarios, conditions),
+        suite=suite,
+        condition_defs={c: condition_hash(c, own) for c in names},
+        info={
+            "shield_config_path": str(shield_config),
+            "models_dir": str(models),
+            **{f"{c}_shield_config_path": str(p) for c, (p, _) in own.items()},
+        },
+    )
+    run = Path(run_dir)
+    action = check_folder(run, settings, new=new)
+    latest = latest_rows(read_rows(run)) if action == "resume" else {}
+    cells, done, retry = _pending(scenarios, conditions, latest)
+    own_cfgs = {c: c_cfg for c, (_, c_cfg) in own.items()}
+    tasks = tuple(
+        WorkUnit(f, v, tuple(jobs), run, models, cfg, own_cfgs) for (f, v), jobs in sorted(cells.items())
+    )
+    pending = sum(len(t.jobs) for t in tasks)
+    return RunPlan(run, settings, action, tasks, done, retry, pending)
