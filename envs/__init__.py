@@ -1,8 +1,8 @@
 """Scene providers, perception degradation, scenario suites and the env factory."""
 
-from envs.highway.provider import HIGHWAY_SECTOR_NAMES, SceneProvider, SceneProviderError, highway_scene
+from envs.highway.provider import HIGHWAY_SECTOR_NAMES, SceneProviderError, highway_scene
 
-__all__ = ["HIGHWAY_SECTOR_NAMES", "SceneProvider", "SceneProviderError", "highway_scene"]
+__all__ = ["HIGHWAY_SECTOR_NAMES", "SceneProviderError", "highway_scene"]
 
 #: highway-env environments with traffic that the default provider reads.
 HIGHWAY_TRAFFIC_ENVS = (

@@ -24,20 +24,12 @@ from typing import Any
 
 import gymnasium as gym
 
-from shield.filter.contracts import StrEnum
+from shield.filter.contracts import ShieldKind
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 from shield.wrappers.config import ShieldConfig, resolve_config
 
 #: Training variants (``agents.train.ppo``): which CRI wrappers are in the training loop.
 VARIANTS = ("plain", "observation", "reward", "shield")
-
-
-class ShieldKind(StrEnum):
-    """Which decider a shielded stack uses (``_decider_for``)."""
-
-    CRI = "cri"  # the CRI shield (CRIShield's default decider)
-    RULE = "rule"  # the rule-based comparison shield (shield.filter.rule_shield.RuleShield)
-    FLOOR = "floor"  # the kinematic floor alone (shield.filter.deciders.FloorDecider)
 
 
 @dataclass(frozen=True)
@@ -48,8 +40,9 @@ class StackSpec:
     [``info``] -> [``record``] -> [``monitor``].
 
     Attributes:
-        shield: Shield every action with this decider (None: unshielded). A str is taken as a
-            :class:`ShieldKind` value.
+        shield: Shield every action with this decider (None or ``ShieldKind.NONE``: unshielded,
+            stored as None). A str is taken as a
+            :class:`~shield.filter.contracts.ShieldKind` value.
         reward: Shape the reward with the CRI (``CRIReward``).
         observation: Append the CRI features to the observation (``CRIObservation``).
         info: Report the CRI in ``info`` without acting (``CRIInfo``): ``cri`` each step,
@@ -76,10 +69,12 @@ class StackSpec:
             try:
                 object.__setattr__(self, "shield", ShieldKind(self.shield))
             except ValueError:
-                known = ", ".join(k.value for k in ShieldKind)
+                known = ", ".join(k.value for k in ShieldKind if k is not ShieldKind.NONE)
                 raise ValueError(
                     f"StackSpec.shield must be None or one of {known}, got {self.shield!r}"
                 ) from None
+        if self.shield is ShieldKind.NONE:
+            object.__setattr__(self, "shield", None)
         for f in fields(self):
             if f.name != "shield" and not isinstance(getattr(self, f.name), bool):
                 raise ValueError(f"StackSpec.{f.name} must be a bool, got {getattr(self, f.name)!r}")
@@ -148,7 +143,7 @@ def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
         return None
     from shield.filter.deciders import make_decider
 
-    return make_decider(str(kind), cfg.shield, cfg.cri.n_sectors)
+    return make_decider(kind, cfg.shield, cfg.cri.n_sectors)
 
 
 def _register() -> None:

@@ -17,7 +17,6 @@ controller in every simulation frame.
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -25,6 +24,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from shield.cri.checks import finite_number, is_finite_number
 from shield.filter.apply import apply_continuous, apply_discrete
 from shield.filter.contracts import ActionKind, ActionSpec, Envelope, FrameTick
 
@@ -41,7 +41,7 @@ def _check_limits(limits: Any) -> tuple[float, float]:
         lo, hi = (float(x) for x in limits)
     except (TypeError, ValueError):
         raise ValueError(f"accel_limits must be (negative, positive) in m/s^2, got {limits!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
+    if not (is_finite_number(lo) and is_finite_number(hi) and lo < 0.0 < hi):
         raise ValueError(f"accel_limits must be (negative, positive) in m/s^2, got {limits!r}")
     return lo, hi
 
@@ -79,9 +79,7 @@ class GenericActions:
         lane_change_side: Mapping[str, int] | None = None,
         dt: float | None = None,
     ) -> None:
-        if dt is not None and (isinstance(dt, bool) or not isinstance(dt, int | float) or not dt > 0):
-            raise ValueError(f"dt must be a number > 0 in seconds, got {dt!r}")
-        self.dt = None if dt is None else float(dt)
+        self.dt = None if dt is None else finite_number("dt", dt, low=0, low_open=True)
         if names is not None:
             if not isinstance(names, Mapping) or not all(isinstance(v, str) for v in names.values()):
                 raise ValueError(f"names must map action indices to names, got {names!r}")
@@ -90,9 +88,7 @@ class GenericActions:
         self.declared = accelerations is not None
         acc = dict(DEFAULT_ACCELERATIONS)
         for k, v in (accelerations or {}).items():
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"accelerations[{k!r}] must be a finite number in m/s^2, got {v!r}")
-            acc[str(k)] = float(v)
+            acc[str(k)] = finite_number(f"accelerations[{k!r}]", v)
         if names is not None and accelerations is not None:
             unknown = sorted(set(accelerations) - set(names.values()))
             if unknown:
@@ -177,7 +173,7 @@ class GenericActions:
         if self.dt is not None:
             return self.dt
         dt = getattr(env.unwrapped, "dt", None)
-        if isinstance(dt, int | float) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0:
+        if is_finite_number(dt) and dt > 0:
             return float(dt)
         return None
 

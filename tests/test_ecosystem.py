@@ -16,9 +16,10 @@ import yaml
 from gymnasium.utils.env_checker import check_env
 from helpers import run_ok
 
-from envs.factory import ShieldKind, SimRecorder, StackSpec, _decider_for, make_env, make_vec_env
+from envs.factory import SimRecorder, StackSpec, _decider_for, make_env, make_vec_env
 from envs.highway.provider import highway_scene
 from shield import assess
+from shield.filter.contracts import ShieldKind
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 from shield.wrappers.chain import find_wrapper
 from shield.wrappers.config import ConfigError, ShieldConfig, load_shield_config
@@ -99,7 +100,7 @@ def test_recording_env_pickles_and_keeps_recording():
 
 
 def test_stack_spec_from_variant_and_condition():
-    from agents.study.evaluate import CONDITIONS
+    from agents.study.conditions import CONDITIONS
     from agents.train.ppo import VARIANTS
 
     assert StackSpec.from_variant("shield") == StackSpec(shield=ShieldKind.CRI, monitor=True)
@@ -285,7 +286,7 @@ def test_episode_stats_known_values():
     bare.add(0.5)
     assert bare.summary() == {"cri_mean": 0.5, "cri_max": 0.5}  # no shield: no rate, no shares
     assert mean_of([{"a": 1.0, "b": float("nan")}, {"a": 3.0, "b": 2.0}, {}]) == {"a": 2.0, "b": 2.0}
-    with pytest.raises(ValueError, match="cri must be finite"):
+    with pytest.raises(ValueError, match="cri must be a finite number"):
         s.add(float("nan"))
 
 

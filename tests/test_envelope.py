@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 import shield.filter.rules as er
 from shield import Ego, Objects, Road, Scene, assess
-from shield.filter.contracts import ActionKind, ActionSpec, Envelope, Mode, RuleCode, Tick
+from shield.filter.contracts import ActionKind, ActionSpec, Envelope, Mode, RuleCode, ShieldKind, Tick
 from shield.filter.deciders import CRIDecider, FloorDecider, make_decider
 from shield.filter.modes import Directions, ModeSelector
 from shield.filter.params import RuleParams, ShieldParams
@@ -224,7 +224,7 @@ def test_rate_limit_unit():
 
 def test_parked_car_in_the_next_lane_never_brakes_beyond_the_speed_cap():
     # 22 m/s past a parked car 4 m to the right, from 80 m ahead to 52 m behind, 10 Hz
-    for kind in ("cri", "floor", "rule"):
+    for kind in (ShieldKind.CRI, ShieldKind.FLOOR, ShieldKind.RULE):
         d = make_decider(kind)
         highs, codes = [], set()
         for i in range(60):
@@ -517,11 +517,13 @@ def test_builder_priority_earlier_rules_win():
 
 
 def test_make_decider_and_bad_input():
-    assert isinstance(make_decider("cri"), CRIDecider)
-    assert isinstance(make_decider("floor"), FloorDecider)
-    assert isinstance(make_decider("rule"), RuleShield)
-    with pytest.raises(ValueError, match="unknown decider"):
-        make_decider("nope")
+    assert isinstance(make_decider(ShieldKind.CRI), CRIDecider)
+    assert isinstance(make_decider(ShieldKind.FLOOR), FloorDecider)
+    assert isinstance(make_decider(ShieldKind.RULE), RuleShield)
+    with pytest.raises(TypeError, match="ShieldKind"):
+        make_decider("cri")  # no free strings
+    with pytest.raises(ValueError, match="no decider"):
+        make_decider(ShieldKind.NONE)
     with pytest.raises(TypeError, match="ShieldParams"):
         CRIDecider({"decay": 0.5})
     with pytest.raises(ValueError, match="comfort_mode"):

@@ -13,9 +13,9 @@ from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, SceneError
     [
         ("alpha", 1.5, "alpha must be in"),
         ("alpha", -0.1, "alpha must be in"),
-        ("beta", math.nan, "beta must be finite"),
+        ("beta", math.nan, "beta must be a finite number"),
         ("speed_ref", -0.1, "speed_ref must be >= 0"),
-        ("speed_ref", math.inf, "speed_ref must be finite"),
+        ("speed_ref", math.inf, "speed_ref must be a finite number"),
         ("epsilon", 0.0, "epsilon must be > 0"),
         ("a_min", -1.0, "a_min must be > 0"),
         ("t_reaction", -0.5, "t_reaction must be >= 0"),
@@ -23,7 +23,7 @@ from shield import CRIParams, Ego, Objects, Road, Scene, SceneBatch, SceneError
         ("n_sectors", 8.0, "n_sectors must be an int"),
         ("ttc_mode", "fast", "ttc_mode must be one of"),
         ("crossing_angle", 120.0, "crossing_angle"),
-        ("alpha", "0.7", "alpha must be a number"),
+        ("alpha", "0.7", "alpha must be a finite number"),
     ],
 )
 def test_params_rejects(field, value, match):

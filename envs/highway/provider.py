@@ -1,8 +1,9 @@
-"""Scene providers: anything that turns a gymnasium env into a :class:`shield.Scene`.
+"""highway-env's scene provider: :func:`highway_scene` turns the env into a :class:`shield.Scene`.
 
-A scene provider is any callable ``env -> Scene``. The default, :func:`highway_scene`, reads
-highway-env's ground truth from ``env.unwrapped``; other gymnasium driving environments supply
-their own callable (see ``tests/test_dropin.py`` for a tiny custom env).
+A scene provider (:class:`shield.filter.contracts.SceneProvider`) is any callable
+``env -> Scene``. This one reads highway-env's ground truth from ``env.unwrapped``; other
+gymnasium driving environments supply their own callable (``OneLane`` in
+``tests/test_wrappers.py`` is a tiny custom env with one).
 
 highway-env's y axis points to the right of a car driving along +x. With the project's
 convention (lateral = heading + 90 degrees in the atan2 sense) a positive lateral offset is
@@ -15,7 +16,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -23,8 +23,6 @@ import numpy as np
 from shield.cri.params import CRIParams
 from shield.cri.risk import d_rss
 from shield.cri.scene import Ego, Objects, Road, Scene
-
-SceneProvider = Callable[[Any], Scene]
 
 #: Sector names for eight sectors in highway-env, where positive bearings are on the right.
 HIGHWAY_SECTOR_NAMES = (

@@ -11,10 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from shield.filter.contracts import Mode
+
 MODE_COLOURS = {
-    "aggressive": (40, 160, 40),
-    "neutral": (230, 160, 0),
-    "conservative": (200, 30, 30),
+    Mode.AGGRESSIVE: (40, 160, 40),
+    Mode.NEUTRAL: (230, 160, 0),
+    Mode.CONSERVATIVE: (200, 30, 30),
 }
 
 

@@ -11,15 +11,13 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from shield.cri.checks import finite_number
+
 TTC_MODES = ("paper", "extent", "conflict")
 
 
 def _check_finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(f"CRIParams.{name} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"CRIParams.{name} must be finite, got {value!r}")
-    return float(value)
+    return finite_number(f"CRIParams.{name}", value)
 
 
 @dataclass(frozen=True)

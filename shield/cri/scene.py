@@ -17,12 +17,13 @@ B scenes of up to N objects each, padded, with a boolean mask.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from shield.cri.checks import is_finite_number
 
 OBJECT_FIELDS = ("x", "y", "heading", "vx", "vy", "length", "width")
 
@@ -36,12 +37,9 @@ class SceneError(ValueError):
 
 
 def _finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise SceneError(name, f"must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):  # math, not numpy: 0.08 us against 0.5 us on a Python float
-        raise SceneError(name, f"must be a finite number, got {v!r}")
-    return v
+    if not is_finite_number(value):
+        raise SceneError(name, f"must be a finite number, got {value!r}")
+    return float(value)
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from shield.cri.assess import Assessment
+from shield.cri.checks import is_finite_number
 from shield.cri.scene import Scene
 
 
@@ -201,7 +202,7 @@ class ActionSpec:
 
     def __post_init__(self) -> None:
         lo, hi = self.accel_limits
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < 0.0 < hi):
+        if not (is_finite_number(lo) and is_finite_number(hi) and lo < 0.0 < hi):
             raise ValueError(
                 f"ActionSpec.accel_limits must be (negative, positive), got {self.accel_limits!r}"
             )

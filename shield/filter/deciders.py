@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from shield.filter.contracts import Envelope, Mode, Tick
+from shield.filter.contracts import CRI_MODES, Decider, Envelope, Mode, ShieldKind, Tick
 from shield.filter.kinematics import kinematics
 from shield.filter.modes import Directions, ModeSelector
 from shield.filter.params import ShieldParams
@@ -141,7 +141,7 @@ class FloorDecider(_RuleDecider):
 
     def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8, comfort_mode: str = "neutral"):
         super().__init__(params, n_sectors)
-        if comfort_mode not in ("aggressive", "neutral", "conservative"):
+        if comfort_mode not in CRI_MODES:
             raise ValueError(f"comfort_mode must be a CRI mode name, got {comfort_mode!r}")
         self.comfort_mode = comfort_mode
 
@@ -149,14 +149,21 @@ class FloorDecider(_RuleDecider):
         return Mode.FIXED, self.comfort_mode
 
 
-def make_decider(kind: str, params: ShieldParams | None = None, n_sectors: int = 8):
-    """A decider by name: ``"cri"``, ``"floor"`` or ``"rule"`` (the rule shield)."""
-    if kind == "cri":
+def make_decider(kind: ShieldKind, params: ShieldParams | None = None, n_sectors: int = 8) -> Decider:
+    """The decider of a shield kind: CRI, FLOOR or RULE (the rule shield).
+
+    Raises:
+        TypeError: If ``kind`` is not a :class:`~shield.filter.contracts.ShieldKind`.
+        ValueError: For ``ShieldKind.NONE`` (unshielded: no decider).
+    """
+    if not isinstance(kind, ShieldKind):
+        raise TypeError(f"make_decider takes a ShieldKind, got {kind!r}")
+    if kind is ShieldKind.CRI:
         return CRIDecider(params, n_sectors)
-    if kind == "floor":
+    if kind is ShieldKind.FLOOR:
         return FloorDecider(params, n_sectors)
-    if kind == "rule":
+    if kind is ShieldKind.RULE:
         from shield.filter.rule_shield import RuleShield
 
         return RuleShield(shield_params=params)
-    raise ValueError(f"unknown decider {kind!r}; known: cri, floor, rule")
+    raise ValueError(f"no decider for {kind!r}: ShieldKind.NONE is unshielded")

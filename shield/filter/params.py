@@ -13,30 +13,34 @@ The CRI's own parameters are :class:`shield.cri.params.CRIParams`; reward shapin
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from shield.cri.checks import finite_number, is_finite_number
 from shield.filter.contracts import CRI_MODES
 
-MODES = tuple(str(m) for m in CRI_MODES)
+
+def _by_mode(aggressive: float, neutral: float, conservative: float) -> dict[str, float]:
+    """A per-mode default: ``{mode name: value}`` in the order of ``CRI_MODES``."""
+    return dict(zip([str(m) for m in CRI_MODES], (aggressive, neutral, conservative), strict=True))
 
 
 def _per_mode(name: str, value: Any, lo: float, hi: float) -> dict[str, float]:
     if not isinstance(value, Mapping):
         raise TypeError(f"ShieldParams.{name} must map each mode to a number, got {value!r}")
-    unknown = sorted(set(value) - set(MODES))
-    missing = sorted(set(MODES) - set(value))
+    modes = [str(m) for m in CRI_MODES]
+    unknown = sorted(set(value) - set(modes))
+    missing = sorted(set(modes) - set(value))
     if unknown or missing:
         raise ValueError(
-            f"ShieldParams.{name} must have exactly the keys {MODES}; unknown {unknown}, missing {missing}"
+            f"ShieldParams.{name} must have exactly the keys {', '.join(modes)}; "
+            f"unknown {unknown}, missing {missing}"
         )
     out = {}
-    for m in MODES:
+    for m in modes:
         v = value[m]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ValueError(f"ShieldParams.{name}.{m} must be a finite number, got {v!r}")
+        finite_number(f"ShieldParams.{name}.{m}", v)
         if not lo <= v <= hi:
             raise ValueError(f"ShieldParams.{name}.{m} must be in [{lo}, {hi}], got {v!r}")
         out[m] = float(v)
@@ -131,16 +135,12 @@ class ShieldParams:
     front_angle: float = 67.5
     side_block: float = 0.08
     lane_change_speed: float = 3.0
-    accel_cap: dict = field(default_factory=lambda: {"aggressive": 4.0, "neutral": 2.0, "conservative": 1.0})
-    headway: dict = field(default_factory=lambda: {"aggressive": 0.8, "neutral": 1.2, "conservative": 1.6})
-    comfort_decel: dict = field(
-        default_factory=lambda: {"aggressive": 2.0, "neutral": 2.5, "conservative": 3.0}
-    )
-    speed_cap_drop: dict = field(
-        default_factory=lambda: {"aggressive": 0.0, "neutral": 0.0, "conservative": 0.05}
-    )
-    steer_gain: dict = field(default_factory=lambda: {"aggressive": 1.0, "neutral": 0.6, "conservative": 0.3})
-    jerk_limit: dict = field(default_factory=lambda: {"aggressive": 5.0, "neutral": 4.0, "conservative": 3.0})
+    accel_cap: dict = field(default_factory=lambda: _by_mode(4.0, 2.0, 1.0))
+    headway: dict = field(default_factory=lambda: _by_mode(0.8, 1.2, 1.6))
+    comfort_decel: dict = field(default_factory=lambda: _by_mode(2.0, 2.5, 3.0))
+    speed_cap_drop: dict = field(default_factory=lambda: _by_mode(0.0, 0.0, 0.05))
+    steer_gain: dict = field(default_factory=lambda: _by_mode(1.0, 0.6, 0.3))
+    jerk_limit: dict = field(default_factory=lambda: _by_mode(5.0, 4.0, 3.0))
     comfort_onset: float = 1.0
     speed_cap_decel: float = 1.0
     standstill_gap: float = 2.0
@@ -166,13 +166,7 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         for name in _NON_NEGATIVE + _POSITIVE:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"ShieldParams.{name} must be a finite number, got {v!r}")
-            if v < 0 or (v == 0 and name in _POSITIVE):
-                raise ValueError(
-                    f"ShieldParams.{name} must be {'> 0' if name in _POSITIVE else '>= 0'}, got {v!r}"
-                )
+            finite_number(f"ShieldParams.{name}", getattr(self, name), low=0, low_open=name in _POSITIVE)
         if self.conservative_front < self.neutral_front:
             raise ValueError(
                 f"ShieldParams.conservative_front ({self.conservative_front}) must be >= "
@@ -198,8 +192,7 @@ class ShieldParams:
 
     def _check_range(self, name: str, lo: float, hi: float, lo_open: bool = False, hi_open: bool = False):
         v = getattr(self, name)
-        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-        ok = ok and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+        ok = is_finite_number(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
         if not ok:
             lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
             raise ValueError(f"ShieldParams.{name} must be in {lb}{lo}, {hi}{rb}, got {v!r}")
@@ -223,9 +216,7 @@ class RuleParams:
 
     def __post_init__(self) -> None:
         for name in ("ttc_brake", "rss_brake_fraction", "rss_brake", "min_gap"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"RuleParams.{name} must be a finite number >= 0, got {v!r}")
+            finite_number(f"RuleParams.{name}", getattr(self, name), low=0)
 
 
 @dataclass(frozen=True)
@@ -244,8 +235,4 @@ class TrackParams:
 
     def __post_init__(self) -> None:
         for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"TrackParams.{name} must be a finite number, got {v!r}")
-            if v < 0 or (v == 0 and not lo_ok):
-                raise ValueError(f"TrackParams.{name} must be {'>= 0' if lo_ok else '> 0'}, got {v!r}")
+            finite_number(f"TrackParams.{name}", getattr(self, name), low=0, low_open=not lo_ok)

@@ -38,7 +38,7 @@ upper bound of the step's ticks), ``action_original``, ``action_applied``, and a
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any
 
@@ -46,14 +46,14 @@ import gymnasium as gym
 import numpy as np
 
 from shield.cri.params import CRIParams
-from shield.cri.scene import Scene
+from shield.filter.contracts import SceneProvider
 from shield.filter.params import ShieldParams
 from shield.wrappers import defaults
 from shield.wrappers.chain import find_wrapper
 from shield.wrappers.config import RewardParams, ShieldConfig, resolve_config
+from shield.wrappers.episode import EpisodeStats
 from shield.wrappers.state import CRIState
 
-SceneProvider = Callable[[Any], Scene]
 ConfigLike = ShieldConfig | str | os.PathLike | Mapping[str, Any] | None
 CRIParamsLike = CRIParams | Mapping[str, Any] | None
 
@@ -104,8 +104,7 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.cri_state = CRIState(scene_provider or _default_provider(), cfg.cri)
             self._owner = True
         self.config = replace(cfg, cri=self.cri_state.params)
-        self._cost_sum = 0.0
-        self._collision_sum = 0.0
+        self._costs = EpisodeStats()  # the safe-RL cost sums (the owner's)
 
     def _inner_step(self, action):
         out = self.env.step(action)
@@ -117,8 +116,7 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         out = self.env.reset(**kwargs)
         if self._owner:
             self.cri_state.reset()  # the track memory too, before any wrapper reads the new episode
-            self._cost_sum = 0.0
-            self._collision_sum = 0.0
+            self._costs = EpisodeStats()
         return out
 
     def _collided(self, info: Mapping[str, Any]) -> bool:
@@ -148,15 +146,10 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         _, a = self.cri_state.get(self.env)
         _put(info, "cost", float(a.cri))
         _put(info, "cost_collision", 1.0 if self._collided(info) else 0.0)
-        self._cost_sum += float(info["cost"]) if _is_number(info["cost"]) else 0.0
-        self._collision_sum += float(info["cost_collision"]) if _is_number(info["cost_collision"]) else 0.0
+        self._costs.add_costs(info["cost"], info["cost_collision"])
         if done:
-            _put(info, "episode_cost", self._cost_sum)
-            _put(info, "episode_cost_collision", self._collision_sum)
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float | np.number) and not isinstance(v, bool) and np.isfinite(v)
+            for k, v in self._costs.costs().items():
+                _put(info, k, v)
 
 
 def _find_state(env: gym.Env) -> CRIState | None:

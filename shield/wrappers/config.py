@@ -9,7 +9,6 @@ the wrappers and ``envs.factory.make_env`` accept all of these through it.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass, replace
@@ -18,7 +17,9 @@ from typing import Any
 
 import yaml
 
+from shield.cri.checks import finite_number, is_finite_number
 from shield.cri.params import CRIParams
+from shield.filter.contracts import StrEnum
 from shield.filter.params import ShieldParams
 
 SECTIONS = ("cri", "shield", "reward")
@@ -28,28 +29,37 @@ class ConfigError(ValueError):
     """A config holds an unknown key or a bad value; the message names the source and the key."""
 
 
+class RewardForm(StrEnum):
+    """The form of :class:`shield.wrappers.CRIReward`'s shaping (its docstring has the formulas)."""
+
+    PENALTY = "penalty"
+    POTENTIAL = "potential"
+    BONUS = "bonus"
+
+
 @dataclass(frozen=True)
 class RewardParams:
     """Reward shaping (see :class:`shield.wrappers.CRIReward`).
 
     Attributes:
         k: Shaping weight [-], finite, >= 0.
-        form: ``"penalty"``, ``"potential"`` or ``"bonus"``.
+        form: A :class:`RewardForm` (a str is taken as its value: ``"penalty"``,
+            ``"potential"`` or ``"bonus"``).
         gamma: Discount of the potential form, in [0, 1].
     """
 
     k: float = 0.5
-    form: str = "bonus"
+    form: RewardForm = RewardForm.BONUS
     gamma: float = 0.99
 
     def __post_init__(self) -> None:
-        if self.form not in ("penalty", "potential", "bonus"):
-            raise ValueError(f"RewardParams.form must be penalty, potential or bonus, got {self.form!r}")
-        if isinstance(self.k, bool) or not (
-            isinstance(self.k, int | float) and math.isfinite(self.k) and self.k >= 0
-        ):
-            raise ValueError(f"RewardParams.k must be a finite number >= 0, got {self.k!r}")
-        if isinstance(self.gamma, bool) or not (isinstance(self.gamma, int | float) and 0 <= self.gamma <= 1):
+        try:
+            object.__setattr__(self, "form", RewardForm(self.form))
+        except ValueError:
+            known = ", ".join(RewardForm)
+            raise ValueError(f"RewardParams.form must be one of {known}, got {self.form!r}") from None
+        finite_number("RewardParams.k", self.k, low=0)
+        if not (is_finite_number(self.gamma) and 0 <= self.gamma <= 1):
             raise ValueError(f"RewardParams.gamma must be in [0, 1], got {self.gamma!r}")
 
 

@@ -1,8 +1,9 @@
-"""``EpisodeStats``: the one accumulator of per-episode CRI, intervention and mode statistics.
+"""``EpisodeStats``: the one accumulator of per-episode CRI, intervention, mode and cost sums.
 
 The wrappers (``CRIShield``, ``CRIInfo``), the training callback (``agents.train.callbacks``) and
-the study (``agents.study.evaluate``) all summarise an episode with it, so ``cri_mean``,
-``intervention_rate`` and ``mode_share_<mode>`` mean the same everywhere.
+the study (``agents.study``) all summarise an episode with it, so ``cri_mean``,
+``intervention_rate`` and ``mode_share_<mode>`` mean the same everywhere; the innermost CRI
+wrapper of a stack sums the safe-RL costs (``episode_cost``, ``episode_cost_collision``) with it.
 """
 
 from __future__ import annotations
@@ -10,9 +11,10 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from enum import Enum
+from typing import Any
 
-#: Modes that always get a ``mode_share_<mode>`` key once any mode was recorded.
-DEFAULT_MODES = ("aggressive", "neutral", "conservative")
+from shield.cri.checks import finite_number, is_finite_number
+from shield.filter.contracts import CRI_MODES
 
 
 def _mode_name(mode: object) -> str:
@@ -24,10 +26,10 @@ class EpisodeStats:
 
     Args:
         modes: Modes that get a ``mode_share_<mode>`` key (0 if never seen) as soon as any mode
-            was recorded; other modes seen are added.
+            was recorded (default: the paper's three); other modes seen are added.
     """
 
-    def __init__(self, modes: Iterable[str] = DEFAULT_MODES) -> None:
+    def __init__(self, modes: Iterable[str] = CRI_MODES) -> None:
         self.n = 0
         self.cri_sum = 0.0
         self.cri_max = 0.0
@@ -37,34 +39,18 @@ class EpisodeStats:
         self.modes: dict[str, int] | None = None
         self._default_modes = tuple(_mode_name(m) for m in modes)
 
-    def add(
-        self,
-        cri: float,
-        intervened: bool | None = None,
-        mode: object = None,
-        *,
-        cost: float | None = None,
-        collision: float | None = None,
-    ) -> None:
+    def add(self, cri: float, intervened: bool | None = None, mode: object = None) -> None:
         """Record one step.
 
         Args:
             cri: CRI_final of the step [-].
             intervened: Whether a shield changed the action (None: no shield).
             mode: The driving mode (a str or a StrEnum; None: no mode).
-            cost: The step's ``info["cost"]`` (None: not tracked).
-            collision: The step's ``info["cost_collision"]`` (0 or 1; None: not tracked).
         """
-        cri = float(cri)
-        if not math.isfinite(cri):
-            raise ValueError(f"EpisodeStats.add: cri must be finite, got {cri!r}")
+        cri = finite_number("EpisodeStats.add: cri", cri)
         self.n += 1
         self.cri_sum += cri
         self.cri_max = max(self.cri_max, cri)
-        if cost is not None:
-            self.cost_sum += float(cost)
-        if collision is not None:
-            self.collisions += float(collision)
         if intervened is not None:
             self.interventions = (self.interventions or 0) + int(bool(intervened))
         if mode is not None:
@@ -72,6 +58,18 @@ class EpisodeStats:
                 self.modes = dict.fromkeys(self._default_modes, 0)
             name = _mode_name(mode)
             self.modes[name] = self.modes.get(name, 0) + 1
+
+    def add_costs(self, cost: Any, collision: Any) -> None:
+        """Record one step's safe-RL costs (``info["cost"]``, ``info["cost_collision"]``).
+
+        A value that is not a finite number (an env's own key of another kind) counts as 0.
+        """
+        self.cost_sum += float(cost) if is_finite_number(cost) else 0.0
+        self.collisions += float(collision) if is_finite_number(collision) else 0.0
+
+    def costs(self) -> dict[str, float]:
+        """``episode_cost`` and ``episode_cost_collision``: the sums of :meth:`add_costs`."""
+        return {"episode_cost": self.cost_sum, "episode_cost_collision": self.collisions}
 
     def summary(self) -> dict[str, float]:
         """``cri_mean`` and ``cri_max``; ``intervention_rate`` and ``mode_share_<mode>`` when recorded.

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from shield.filter.contracts import SceneProvider
 from shield.wrappers.base import (
     ConfigLike,
     CRIParamsLike,
-    SceneProvider,
     _CRIWrapper,
     _put,
 )

@@ -7,10 +7,10 @@ import numpy as np
 from gymnasium import spaces
 
 from shield.cri.assess import Assessment
+from shield.filter.contracts import SceneProvider
 from shield.wrappers.base import (
     ConfigLike,
     CRIParamsLike,
-    SceneProvider,
     _CRIWrapper,
 )
 

@@ -7,25 +7,25 @@ from typing import Any
 
 import gymnasium as gym
 
+from shield.filter.contracts import SceneProvider
 from shield.wrappers.base import (
     ConfigLike,
     CRIParamsLike,
-    SceneProvider,
     _CRIWrapper,
     _put,
 )
-from shield.wrappers.config import RewardParams, resolve_config
+from shield.wrappers.config import RewardForm, RewardParams, resolve_config
 
 
 class CRIReward(_CRIWrapper):
     """Reward shaping from the CRI of the state reached.
 
-    Forms (``form``):
+    Forms (``form``, a :class:`~shield.wrappers.config.RewardForm` or its value):
 
-    * ``"penalty"``: r + (-k * CRI(s')).
-    * ``"potential"``: r + gamma * Phi(s') - Phi(s), Phi = -k * CRI (Ng et al. 1999; leaves the
+    * ``PENALTY``: r + (-k * CRI(s')).
+    * ``POTENTIAL``: r + gamma * Phi(s') - Phi(s), Phi = -k * CRI (Ng et al. 1999; leaves the
       optimal policy unchanged; Phi of a terminal state is taken as 0).
-    * ``"bonus"`` (recommended for highway-env, whose docs warn that negative rewards teach
+    * ``BONUS`` (recommended for highway-env, whose docs warn that negative rewards teach
       agents to end episodes early): r + k * (1 - min(CRI(s'), 1)), never negative.
 
     ``k``, ``form`` and ``gamma`` given here override ``reward_params``, which overrides the
@@ -34,7 +34,7 @@ class CRIReward(_CRIWrapper):
     Args:
         env: The env.
         k: Shaping weight, >= 0.
-        form: ``"penalty"``, ``"potential"`` or ``"bonus"``.
+        form: A ``RewardForm`` (or ``"penalty"``, ``"potential"``, ``"bonus"``).
         gamma: Discount of the potential form, in [0, 1].
         scene_provider: Callable env -> Scene.
         cri_params: CRI parameters (``CRIParams`` or a mapping of its fields).
@@ -42,13 +42,11 @@ class CRIReward(_CRIWrapper):
         reward_params: ``RewardParams`` or a mapping of its fields.
     """
 
-    FORMS = ("penalty", "potential", "bonus")
-
     def __init__(
         self,
         env: gym.Env,
         k: float | None = None,
-        form: str | None = None,
+        form: RewardForm | str | None = None,
         gamma: float | None = None,
         scene_provider: SceneProvider | None = None,
         cri_params: CRIParamsLike = None,
@@ -78,9 +76,9 @@ class CRIReward(_CRIWrapper):
         obs, reward, terminated, truncated, info = self._inner_step(action)
         _, a = self.cri_state.get(self.env)
         cri = float(a.cri)
-        if self.form == "penalty":
+        if self.form is RewardForm.PENALTY:
             shaping = -self.k * cri
-        elif self.form == "bonus":
+        elif self.form is RewardForm.BONUS:
             shaping = self.k * (1.0 - min(cri, 1.0))
         else:
             phi_next = 0.0 if terminated else -self.k * cri

@@ -12,14 +12,13 @@ import numpy as np
 from gymnasium import spaces
 
 from shield.filter.apply import is_finite_action
-from shield.filter.contracts import ActionSpec, Decider, Envelope, Tick
+from shield.filter.contracts import ActionSpec, Decider, Envelope, SceneProvider, Tick
 from shield.filter.deciders import CRIDecider
 from shield.filter.params import ShieldParams, TrackParams
 from shield.filter.tracks import TrackMemory
 from shield.wrappers.base import (
     ConfigLike,
     CRIParamsLike,
-    SceneProvider,
     _CRIWrapper,
     _default_actions,
     _put,

@@ -18,9 +18,8 @@ import numpy as np
 from shield.cri.assess import Assessment, assess
 from shield.cri.params import CRIParams
 from shield.cri.scene import Scene
+from shield.filter.contracts import SceneProvider
 from shield.filter.tracks import TrackMemory
-
-SceneProvider = Callable[[Any], Scene]
 
 
 class CRIState:
