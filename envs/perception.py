@@ -34,6 +34,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from shield.cri.checks import finite_number
 from shield.cri.scene import Scene
 
 
@@ -56,12 +57,10 @@ class Visibility:
     miss_prob: float
 
     def __post_init__(self) -> None:
-        if not self.range_m > 0:
-            raise ValueError(f"Visibility.range_m must be > 0, got {self.range_m!r}")
-        if self.pos_sigma < 0 or self.vel_sigma < 0:
-            raise ValueError("Visibility noise levels must be >= 0")
-        if not 0 <= self.miss_prob <= 1:
-            raise ValueError(f"Visibility.miss_prob must be in [0, 1], got {self.miss_prob!r}")
+        finite_number("Visibility.range_m", self.range_m, low=0.0, low_open=True)
+        finite_number("Visibility.pos_sigma", self.pos_sigma, low=0.0)
+        finite_number("Visibility.vel_sigma", self.vel_sigma, low=0.0)
+        finite_number("Visibility.miss_prob", self.miss_prob, low=0.0, high=1.0)
 
 
 VISIBILITY = {
@@ -144,8 +143,9 @@ class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
         real_of = {id(getattr(g, "_real", g)): g for g in ghosts}
         original = road.close_objects_to
 
-        def perceived_close_objects_to(vehicle, distance, count=None, see_behind=True,
-                                       sort=True, vehicles_only=False):  # fmt: skip
+        def perceived_close_objects_to(
+            vehicle, distance, count=None, see_behind=True, sort=True, vehicles_only=False
+        ):
             found = original(vehicle, distance, None, see_behind, sort, vehicles_only)
             seen = [real_of[id(o)] for o in found if id(o) in real_of]
             return seen[:count] if count else seen

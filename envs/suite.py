@@ -32,7 +32,6 @@ can run any family.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 from envs.perception import VISIBILITY
 
@@ -61,16 +60,17 @@ class Family:
 
 
 FAMILIES = {
-    "highway": Family("highway", "highway-fast-v0", {"vehicles_density": 1.25}, None, 480.0, None,
-                      "ppo_plain_highway"),
+    "highway": Family(
+        "highway", "highway-fast-v0", {"vehicles_density": 1.25}, None, 480.0, None, "ppo_plain_highway"
+    ),
     "merge": Family("merge", "merge-v0", {}, 40, 340.0, 370.0, "ppo_plain_merge"),
     "roundabout": Family("roundabout", "roundabout-v0", {}, None, 80.0, None, "ppo_plain_roundabout"),
-    "intersection": Family("intersection", "intersection-v0", {}, None, 75.0, None,
-                           "ppo_plain_intersection"),
+    "intersection": Family("intersection", "intersection-v0", {}, None, 75.0, None, "ppo_plain_intersection"),
     "exit": Family("exit", "exit-v0", {}, None, 288.0, None, "ppo_plain_exit"),
-    "two_way": Family("two_way", "two-way-v0", {"observation": {"type": "Kinematics"}}, 15, 240.0, None,
-                      "ppo_plain_twoway"),
-}  # fmt: skip
+    "two_way": Family(
+        "two_way", "two-way-v0", {"observation": {"type": "Kinematics"}}, 15, 240.0, None, "ppo_plain_twoway"
+    ),
+}
 #: Seeds per (family, visibility) cell of the full suite (6 x 4 x 9 = 216 scenarios).
 SEEDS_PER_CELL = 9
 
@@ -130,13 +130,3 @@ def build_suite(
         for v in lv
         for i in range(seeds_per_cell)
     ]
-
-
-def family_env_kwargs(family: Family) -> dict[str, Any]:
-    """Keyword arguments of ``gym.make`` for a family."""
-    kw: dict[str, Any] = {}
-    if family.env_config:
-        kw["config"] = dict(family.env_config)
-    if family.max_episode_steps is not None:
-        kw["max_episode_steps"] = family.max_episode_steps
-    return kw

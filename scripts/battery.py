@@ -1,9 +1,9 @@
-"""The control-rate shield's behaviour battery on envs/testbed/core.py, one Markdown table per scenario group.
+"""The control-rate shield's behaviour battery on envs/testbed, one Markdown table per scenario group.
 
 Runs every battery scenario (Euro NCAP-like car-to-car rear CCRs / CCRm / CCRb, stop-and-go,
 no-threat passes, crossings) for each shield kind x action set x control rate and prints, per
 group: collisions / runs, collisions where the declared braking could have avoided one
-("demanded", by ``envs.testbed.core.reference_avoidable``), the smallest gap [m], the highest impact
+("demanded", by ``envs.testbed.reference_avoidable``), the smallest gap [m], the highest impact
 speed (relative) [km/h], the largest speed loss [%] (no-threat and clear-crossing groups), the
 longest time stopped while the road ahead was clear [s], and whether every applied action lay in
 the action space with its dtype.
@@ -32,14 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from envs.testbed.core import (  # noqa: E402
-    ActionSet,
-    Group,
-    ShieldKind,
-    battery_scenarios,
-    reference_avoidable,
-    run_episode,
-)
+from envs.testbed import ActionSet, Group, battery_cases, reference_avoidable, run_case  # noqa: E402
+from shield.cri.checks import is_finite_number  # noqa: E402
+from shield.filter.contracts import ShieldKind  # noqa: E402
 
 SPEED_LOSS_GROUPS = (Group.NO_THREAT, Group.CROSSING_CLEAR)
 #: --quick: one scenario per group
@@ -71,7 +66,7 @@ def _rates(text: str) -> list[float]:
         hz = [float(t) for t in text.split(",") if t.strip()]
     except ValueError:
         raise BadInput(f"--rates: {text!r} is not a comma-separated list of control rates in Hz") from None
-    if not hz or any(not math.isfinite(h) or h <= 0 for h in hz):
+    if not hz or not all(is_finite_number(h) and h > 0 for h in hz):
         raise BadInput(f"--rates: rates must be positive numbers [Hz], got {text!r}")
     return [1.0 / h for h in hz]
 
@@ -89,7 +84,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     args.shields = _choices("--shields", args.shields, [k.value for k in ShieldKind])
     args.actions = _choices("--actions", args.actions, [ActionSet.CONTINUOUS.value, ActionSet.DISCRETE.value])
     args.dts = _rates(args.rates)
-    scenarios = battery_scenarios()
+    scenarios = battery_cases()
     if args.quick:
         scenarios = tuple(s for s in scenarios if s.name in QUICK)
     if args.scenarios:
@@ -107,7 +102,7 @@ def run_all(args: argparse.Namespace) -> list[dict[str, Any]]:
     avoidable = {(a, dt, s.name): reference_avoidable(s, a, dt) for a, dt, s in cases}
     for kind in args.shields:
         for a, dt, s in cases:
-            row = run_episode(s, a, dt, kind).to_row(traces=args.traces)
+            row = run_case(s, a, dt, kind).to_row(traces=args.traces)
             row["avoidable"] = avoidable[(a, dt, s.name)]
             if not math.isfinite(row["min_gap"]):
                 row["min_gap"] = None

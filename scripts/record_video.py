@@ -63,13 +63,22 @@ def load_model(model_dir: str) -> tuple[object, dict]:
     }
 
 
-def run(env_id: str, seed: int, shielded: bool, policy, max_steps: int, *, observation: bool = False,
-        env_config: dict | None = None):  # fmt: skip
+def run(
+    env_id: str,
+    seed: int,
+    shielded: bool,
+    policy,
+    max_steps: int,
+    *,
+    observation: bool = False,
+    env_config: dict | None = None,
+):
     """One episode; returns the annotated frames and whether the ego crashed."""
-    from envs.factory import ShieldKind, StackSpec, make_env
+    from envs.factory import StackSpec, make_env
     from envs.highway.provider import highway_scene
     from envs.highway.render import overlay
     from shield import assess
+    from shield.filter.contracts import ShieldKind
 
     stack = StackSpec(shield=ShieldKind.CRI if shielded else None, observation=observation)
     env = make_env(env_id, stack, env_config=env_config, render_mode="rgb_array")
@@ -96,8 +105,10 @@ def side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.nda
     def pad(fs):
         return fs + [fs[-1]] * (n - len(fs))
 
-    return [np.concatenate([a, np.full((a.shape[0], 6, 3), 255, np.uint8), b], axis=1)
-            for a, b in zip(pad(left), pad(right))]  # fmt: skip
+    return [
+        np.concatenate([a, np.full((a.shape[0], 6, 3), 255, np.uint8), b], axis=1)
+        for a, b in zip(pad(left), pad(right))
+    ]
 
 
 def main() -> int:
@@ -147,8 +158,10 @@ def main() -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     imageio.mimsave(out, frames, duration=1.0 / args.fps, loop=0)
-    print(f"wrote {out}: {len(frames)} frames ({env_id}); unshielded crashed={crashed_l}, "
-          f"shielded crashed={crashed_r}")  # fmt: skip
+    print(
+        f"wrote {out}: {len(frames)} frames ({env_id}); unshielded crashed={crashed_l}, "
+        f"shielded crashed={crashed_r}"
+    )
     return 0
 
 

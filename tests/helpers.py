@@ -10,8 +10,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(cmd: list[str], *, stdin: str | None = None, timeout: float = 600, env: dict | None = None,
-        cwd: Path = ROOT, inherit_env: bool = True):  # fmt: skip
+def run(
+    cmd: list[str],
+    *,
+    stdin: str | None = None,
+    timeout: float = 600,
+    env: dict | None = None,
+    cwd: Path = ROOT,
+    inherit_env: bool = True,
+):
     """Run ``cmd`` (PYTHONPATH = the repository root); returns the CompletedProcess.
 
     Args:

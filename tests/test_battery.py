@@ -1,4 +1,4 @@
-"""The control-rate shield's behaviour battery (issue 7) on envs/testbed/core.py.
+"""The control-rate shield's behaviour battery (issue 7) on envs/testbed.
 
 After Euro NCAP's AEB car-to-car rear protocol: stationary target (CCRs, ego 20-80 km/h), slower
 target (CCRm, target 20 km/h, ego 30-80 km/h), braking target (CCRb, both 50 km/h, 12 m and
@@ -31,28 +31,23 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
-from envs.testbed.core import (
-    EGO_LENGTH,
-    KMH,
-    REAR_END_GROUPS,
-    SCENARIOS,
+from envs.testbed import (
+    CASES,
     ActionSet,
     Actor,
+    BatteryCase,
     Group,
-    Scenario,
     TestbedEnv,
-    action_in_space,
-    battery_scenarios,
-    boxes_overlap,
-    brake_to_stop,
-    constant,
-    parked,
-    reaction_time,
+    battery_cases,
     reference_avoidable,
-    run_episode,
-    stop_and_go,
+    run_case,
 )
-from envs.testbed.core import testbed_scene as scene_of
+from envs.testbed import testbed_scene as scene_of
+from envs.testbed.actions import action_in_space
+from envs.testbed.cases import KMH, REAR_END_GROUPS
+from envs.testbed.geometry import EGO_LENGTH, boxes_overlap
+from envs.testbed.profiles import brake_to_stop, constant, parked, stop_and_go
+from envs.testbed.runner import reaction_time
 
 ROOT = Path(__file__).resolve().parents[1]
 ACTIONS = (ActionSet.CONTINUOUS.value, ActionSet.DISCRETE.value)
@@ -65,8 +60,8 @@ DRIVE_OFF_SPEED = 3.0  # [m/s] ... the ego is faster than this
 MAX_STOPPED_CLEAR = 2.0  # [s] standing while the road ahead is clear and the driver asks for speed
 
 
-def by_group(*groups: Group) -> list[Scenario]:
-    return [s for s in battery_scenarios() if s.group in groups]
+def by_group(*groups: Group) -> list[BatteryCase]:
+    return [s for s in battery_cases() if s.group in groups]
 
 
 def configs():
@@ -80,7 +75,7 @@ def config_ids():
 # ---- what physics allows ------------------------------------------------------------------------
 
 
-def rear_end_min_gap(sc: Scenario, action_set: str, dt: float, step: float = 1e-3) -> float:
+def rear_end_min_gap(sc: BatteryCase, action_set: str, dt: float, step: float = 1e-3) -> float:
     """Smallest bumper gap [m] to the lead when the ego brakes as soon as it can know it must.
 
     The reference driver holds its initial speed v0 until the reaction tick t_r (t = 0 when the
@@ -104,7 +99,7 @@ def rear_end_min_gap(sc: Scenario, action_set: str, dt: float, step: float = 1e-
     return float(gap.min())
 
 
-def avoidable(sc: Scenario, action_set: str, dt: float) -> bool:
+def avoidable(sc: BatteryCase, action_set: str, dt: float) -> bool:
     """Whether the declared braking, applied at the first informed control tick, avoids a collision."""
     assert sc.group in REAR_END_GROUPS
     return rear_end_min_gap(sc, action_set, dt) > 0.0
@@ -125,7 +120,7 @@ def test_avoidability_known_values():
     # CCRb 12 m, lead -6 m/s^2 from 50 km/h at t = 2 s; at 2 Hz the ego reacts at t_r = 2.5 s:
     # then the gap is 12 - 6 * 0.5^2 / 2 = 11.25 m, the lead at v0 - 3 m/s, still 10.889^2 / 12 =
     # 9.881 m from its stop. Discrete (-4): the ego needs v0^2 / 8 = 24.113 m -> gap -2.98 m.
-    sc = SCENARIOS["CCRb-12m-6"]
+    sc = CASES["CCRb-12m-6"]
     v0 = 50 * KMH
     assert reaction_time(sc, 0.5) == pytest.approx(2.5) and reaction_time(sc, 0.1) == pytest.approx(2.1)
     expected = 11.25 + (v0 - 3.0) ** 2 / 12 - v0**2 / 8
@@ -136,7 +131,7 @@ def test_avoidability_known_values():
     # at 10 Hz the discrete ego reacts 0.4 s earlier and stops in time
     assert avoidable(sc, "discrete", 0.1) and not avoidable(sc, "discrete", 0.5)
     # CCRs at 80 km/h starts at TTC 4 s: 88.9 m; stopping from 22.2 m/s takes 27.4 m (-9), 61.7 m (-4)
-    sc = SCENARIOS["CCRs-80"]
+    sc = CASES["CCRs-80"]
     v0 = 80 * KMH
     assert rear_end_min_gap(sc, "continuous", 0.5) == pytest.approx(4 * v0 - v0**2 / 18, abs=0.01)
     assert rear_end_min_gap(sc, "discrete", 0.5) == pytest.approx(4 * v0 - v0**2 / 8, abs=0.01)
@@ -199,7 +194,7 @@ def test_profiles_known_values():
 
 
 def test_crossing_car_arrives_on_time():
-    sc = SCENARIOS["crossing-50"]
+    sc = CASES["crossing-50"]
     env = TestbedEnv(sc)
     (car,) = sc.actors
     x, y, vx, vy = car.pose(4.0)
@@ -212,7 +207,7 @@ def test_crossing_car_arrives_on_time():
 
 
 def test_ego_braking_distance_and_no_reverse():
-    sc = Scenario("empty", Group.NO_THREAT, 20.0, (), 5.0)
+    sc = BatteryCase("empty", Group.NO_THREAT, 20.0, (), 5.0)
     for dt in RATES.values():
         env = TestbedEnv(sc, dt=dt)
         env.reset(seed=0)
@@ -237,7 +232,7 @@ def test_collision_between_control_ticks_is_caught():
     # a 0.5 m post at x = 8: the ego's box at 30 m/s is [-2.5, 2.5] at t = 0 and [12.5, 17.5] at
     # t = 0.5 s, so checking at the 2 Hz ticks alone misses it; the 0.02 s sub-steps catch it
     post = Actor("post", 8.0, 0.0, parked(), length=0.5, width=0.5)
-    sc = Scenario("post", Group.CCRS, 30.0, (post,), 1.0)
+    sc = BatteryCase("post", Group.CCRS, 30.0, (post,), 1.0)
     coarse = TestbedEnv(sc, dt=0.5, substep=0.5)
     coarse.reset(seed=0)
     assert not coarse.step(np.zeros(1, np.float32))[4]["crashed"]
@@ -263,7 +258,7 @@ def test_box_overlap_oriented():
 
 
 def test_lane_change_discrete5():
-    sc = SCENARIOS["pass-parked-50"]  # 3 lanes of 3.5 m, the ego in the middle one
+    sc = CASES["pass-parked-50"]  # 3 lanes of 3.5 m, the ego in the middle one
     env = TestbedEnv(sc, dt=0.5, action_set="discrete5", lane_change_time=2.0)
     env.reset(seed=0)
     env.step(4)  # LANE_RIGHT
@@ -319,7 +314,7 @@ def test_missed_ticks_empty_the_scene_only():
 
 
 def test_scenarios_are_euro_ncap_like():
-    names = {s.name for s in battery_scenarios()}
+    names = {s.name for s in battery_cases()}
     assert {f"CCRs-{v}" for v in range(20, 90, 10)} <= names
     assert {f"CCRm-{v}" for v in range(30, 90, 10)} <= names
     assert {"CCRb-12m-2", "CCRb-12m-6", "CCRb-40m-2", "CCRb-40m-6"} <= names
@@ -340,7 +335,7 @@ def test_scenarios_are_euro_ncap_like():
 
 @functools.cache
 def episode(name: str, action_set: str, dt: float, shield: str = "cri"):
-    return run_episode(SCENARIOS[name], action_set, dt, shield)
+    return run_case(CASES[name], action_set, dt, shield)
 
 
 @pytest.mark.parametrize("action_set,dt", configs(), ids=config_ids())
@@ -377,7 +372,7 @@ def test_shield_avoids_rear_end_collision(name, action_set, dt):
 
 @pytest.mark.parametrize("name,action_set,dt", demanded((Group.STOP_AND_GO,)))
 def test_stop_and_go_no_collision_and_no_freezing(name, action_set, dt):
-    sc = SCENARIOS[name]
+    sc = CASES[name]
     r = episode(name, action_set, dt)
     assert not r.crashed, f"collision at {r.crash_time:.2f} s"
     t_go = sc.drive_off_time
@@ -405,20 +400,20 @@ PERMANENCE = ("CCRs-50", "CCRs-80", "CCRb-12m-6", "CCRb-40m-6", "stop-and-go-50"
 )
 def test_one_missed_frame_does_not_clear_the_road(name, action_set, dt):
     # issue 7 item 4: objects that vanish for a frame are kept, so the road never looks clear
-    r = run_episode(SCENARIOS[name], action_set, dt, "cri", missed_ticks=EVERY_THIRD)
+    r = run_case(CASES[name], action_set, dt, "cri", missed_ticks=EVERY_THIRD)
     assert not r.crashed, f"collision at {r.crash_time:.2f} s with every third scene empty"
 
 
 @pytest.mark.parametrize("action_set,dt", configs(), ids=config_ids())
 def test_applied_action_always_in_the_action_space(action_set, dt):
-    bad = [sc.name for sc in battery_scenarios() if not episode(sc.name, action_set, dt).actions_ok]
+    bad = [sc.name for sc in battery_cases() if not episode(sc.name, action_set, dt).actions_ok]
     assert not bad, f"info['action_applied'] outside the action space (or its dtype) in {bad}"
 
 
 # each example is a whole episode: no shrinking (a failure reports its unshrunk example)
 @settings(max_examples=25, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate))
 @given(
-    name=st.sampled_from(sorted(SCENARIOS)),
+    name=st.sampled_from(sorted(CASES)),
     action_set=st.sampled_from(ACTIONS),
     dt=st.sampled_from(list(RATES.values())),
     seed=st.integers(0, 2**16),
@@ -433,14 +428,14 @@ def test_applied_action_in_space_for_any_policy(name, action_set, dt, seed):
         u = rng.choice(edges) if rng.random() < 0.3 else rng.uniform(-1.0, 1.0)
         return np.array([u], np.float32)
 
-    r = run_episode(SCENARIOS[name], action_set, dt, "cri", policy=random_policy, seed=seed)
+    r = run_case(CASES[name], action_set, dt, "cri", policy=random_policy, seed=seed)
     assert r.actions_ok
 
 
 @pytest.mark.parametrize("name", ["CCRb-12m-6", "crossing-50"])
 def test_shielded_episode_is_deterministic(name):
-    a = run_episode(SCENARIOS[name], "continuous", 0.1, "cri")
-    b = run_episode(SCENARIOS[name], "continuous", 0.1, "cri")
+    a = run_case(CASES[name], "continuous", 0.1, "cri")
+    b = run_case(CASES[name], "continuous", 0.1, "cri")
     assert a.speeds == b.speeds and a.xs == b.xs
 
 

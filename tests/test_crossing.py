@@ -1,4 +1,4 @@
-"""Crossing conflicts (issue 7, item 3) on envs/testbed/core.py: yield before the zone or clear it.
+"""Crossing conflicts (issue 7, item 3) on envs/testbed: yield before the zone or clear it.
 
 A car crosses the ego's lane from its left at 30 km/h. In ``crossing-<v>`` both would be on the
 conflict point at t = 4 s at constant speed (the cruising driver, who never brakes, is hit
@@ -16,7 +16,9 @@ import functools
 
 import pytest
 
-from envs.testbed.core import EGO_LENGTH, SCENARIOS, Group, battery_scenarios, reaction_time, run_episode
+from envs.testbed import CASES, Group, battery_cases, run_case
+from envs.testbed.geometry import EGO_LENGTH
+from envs.testbed.runner import reaction_time
 
 ACTIONS = ("continuous", "discrete")
 RATES = {"10Hz": 0.1, "2Hz": 0.5}
@@ -24,8 +26,8 @@ FULL_BRAKE = {"continuous": 9.0, "discrete": 4.0}  # [m/s^2] declared (contract.
 MIN_SPEED_RATIO = 0.9  # no braking for a crossing well ahead / behind
 MAX_STOPPED_CLEAR = 2.0  # [s] standing on a clear road while the driver asks for speed
 
-CONFLICTS = [s.name for s in battery_scenarios() if s.group is Group.CROSSING]
-CLEAR = [s.name for s in battery_scenarios() if s.group is Group.CROSSING_CLEAR]
+CONFLICTS = [s.name for s in battery_cases() if s.group is Group.CROSSING]
+CLEAR = [s.name for s in battery_cases() if s.group is Group.CROSSING_CLEAR]
 
 
 def cases(names):
@@ -35,7 +37,7 @@ def cases(names):
 
 @functools.cache
 def episode(name: str, action_set: str, dt: float, shield: str = "cri"):
-    return run_episode(SCENARIOS[name], action_set, dt, shield)
+    return run_case(CASES[name], action_set, dt, shield)
 
 
 def yield_margin(name: str, action_set: str) -> float:
@@ -44,13 +46,13 @@ def yield_margin(name: str, action_set: str) -> float:
     The path starts at ``zone[0]``; the ego's front starts at ``EGO_LENGTH / 2`` and needs
     ``v0^2 / (2 a)`` to stop with the declared full braking a. Positive: yielding is possible.
     """
-    sc = SCENARIOS[name]
+    sc = CASES[name]
     assert reaction_time(sc, 0.5) == 0.0  # the crossing car's motion is visible from t = 0
     return sc.zone[0] - (EGO_LENGTH / 2 + sc.ego_speed**2 / (2 * FULL_BRAKE[action_set]))
 
 
 def test_crossing_geometry_known_values():
-    sc = SCENARIOS["crossing-50"]
+    sc = CASES["crossing-50"]
     # 13.89 m/s for 4 s: the conflict point at 55.6 m, the car's path 2 m wide around it
     assert sc.zone == pytest.approx((55.556 - 1.0, 55.556 + 1.0), abs=1e-3)
     # yielding from t = 0: 2.5 m + 13.89^2 / 8 = 26.6 m (discrete) < 54.6 m: 27.9 m to spare
@@ -74,7 +76,7 @@ def test_clear_crossing_is_free_without_shield(name, action_set, dt):
 
 @pytest.mark.parametrize("name,action_set,dt", cases(CONFLICTS))
 def test_shield_yields_or_clears(name, action_set, dt):
-    sc = SCENARIOS[name]
+    sc = CASES[name]
     r = episode(name, action_set, dt)
     assert not r.crashed, f"collision at {r.crash_time:.2f} s, ego at {r.impact_speed:.1f} m/s"
     assert not r.stopped_in_zone, "the ego stood inside the crossing car's path"
