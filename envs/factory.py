@@ -116,21 +116,6 @@ class StackSpec:
             record=True,
         )
 
-    @classmethod
-    def from_flags(cls, **flags: bool) -> StackSpec:
-        """The spec of ``make_env``'s former boolean keywords (``shield``, ``cri_info``, ...).
-
-        Kept for callers not yet moved to ``StackSpec``; the former default ``monitor=True``
-        holds here.
-        """
-        names = {"shield", "observation", "reward", "cri_info", "record", "monitor", "extended_speeds"}
-        unknown = sorted(set(flags) - names)
-        if unknown:
-            raise TypeError(f"make_env: unknown keyword argument(s) {', '.join(unknown)}")
-        shield = flags.pop("shield", False)
-        info = flags.pop("cri_info", False)
-        return cls(shield=ShieldKind.CRI if shield else None, info=bool(info), **{"monitor": True, **flags})
-
 
 def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
     """The decider object of a shield kind (None: CRIShield's own default, the CRI decider).
@@ -152,9 +137,6 @@ def _register() -> None:
     warnings.filterwarnings("ignore", message=".*is out of date.*")
 
 
-_LEGACY_FLAGS = ("shield", "observation", "reward", "cri_info", "record", "monitor", "extended_speeds")
-
-
 def make_env(
     env_id: str,
     stack: StackSpec | None = None,
@@ -168,7 +150,6 @@ def make_env(
     decider: Any = None,
     render_mode: str | None = None,
     wrappers: Sequence[Callable[[gym.Env], gym.Env]] = (),
-    **legacy_flags: bool,
 ) -> gym.Env:
     """Make one env: gym.make -> [wrappers] -> the stack ``stack`` describes.
 
@@ -186,20 +167,7 @@ def make_env(
         render_mode: Passed to ``gym.make``.
         wrappers: Callables applied right after ``gym.make`` (for example perception noise);
             for ``gym.make(env.spec)`` they must record their arguments too.
-        **legacy_flags: The former booleans (``shield=True``, ``cri_info=True``, ...), mapped
-            by :meth:`StackSpec.from_flags` with a ``DeprecationWarning``; not with ``stack``.
     """
-    if legacy_flags:
-        if stack is not None:
-            raise TypeError(
-                f"make_env: give stack= or the former flags ({', '.join(legacy_flags)}), not both"
-            )
-        warnings.warn(
-            "make_env(shield=..., observation=..., ...) is deprecated: pass stack=StackSpec(...)",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        stack = StackSpec.from_flags(**legacy_flags)
     stack = StackSpec() if stack is None else stack
     if not isinstance(stack, StackSpec):
         raise TypeError(f"make_env: stack must be a StackSpec, got {type(stack).__name__}")

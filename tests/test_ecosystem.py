@@ -130,20 +130,17 @@ def test_stack_spec_rejects_contradictions(kwargs, match):
         StackSpec(**kwargs)
 
 
-def test_make_env_flags_are_gone_or_mapped():
-    # the former booleans still work (deprecated), and the silently dropped combination is an error
-    with pytest.warns(DeprecationWarning, match="stack=StackSpec"):
-        env = make_env(ENV, shield=True, monitor=False)
-    assert names(env) == ["CRIShield"]
-    with pytest.raises(ValueError, match="info=True with shield"), pytest.warns(DeprecationWarning):
-        make_env(ENV, shield=True, cri_info=True)
-    with (
-        pytest.raises(TypeError, match="unknown keyword argument\\(s\\) sheild"),
-        pytest.warns(DeprecationWarning),
-    ):
-        make_env(ENV, sheild=True)
-    with pytest.raises(TypeError, match="not both"):
-        make_env(ENV, StackSpec(), shield=True)
+def test_make_env_takes_a_stack_spec_only():
+    # the former booleans are gone: a StackSpec says what the stack does
+    assert not hasattr(StackSpec, "from_flags")
+    with pytest.raises(TypeError, match="shield"):
+        make_env(ENV, shield=True)
+    with pytest.raises(TypeError, match="stack must be a StackSpec"):
+        make_env(ENV, {"shield": "cri"})
+    assert names(make_env(ENV, StackSpec(shield=ShieldKind.CRI))) == ["CRIShield"]
+    assert StackSpec(shield=ShieldKind.NONE) == StackSpec() and StackSpec(shield="none").shield is None
+    with pytest.raises(ValueError, match="info=True with shield"):
+        StackSpec(shield=ShieldKind.CRI, info=True)
     with pytest.raises(ValueError, match="decider= needs a shielded stack"):
         make_env(ENV, StackSpec(), decider=object())
     assert names(make_env(ENV, FULL)) == [

@@ -108,10 +108,6 @@ class Assessment:
         """Lateral TTC [s] behind f_lat (= -ln f_lat; +inf where f_lat is 0)."""
         return _ttc_of(self.f_lat)
 
-    def sector_risk(self, sector: int) -> float:
-        """R_d of one sector (single-scene assessments)."""
-        return float(self.sectors[..., sector])
-
 
 def _ttc_of(f: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):

@@ -83,11 +83,6 @@ class CRIShield(_CRIWrapper):
         self._step_a_high = float("inf")
         self._stats = EpisodeStats()
 
-    @property
-    def shield(self):
-        """The decider (older name)."""
-        return self.decider
-
     def _envelope(self, lane_change: int = 0, lane_sides: tuple[int, ...] = (1, -1)) -> Envelope:
         """The current tick's envelope (decided once per tick)."""
         scene, a = self.cri_state.get(self.env)
