@@ -111,7 +111,7 @@ class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self.ghosts
 
     def _draw(self, rng: np.random.Generator) -> list[Any]:
-        u = self.env.unwrapped
+        u: Any = self.env.unwrapped  # highway-env (untyped): its vehicle and road
         ego = u.vehicle
         v = self.visibility
         ghosts = []
@@ -134,7 +134,7 @@ class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return ghosts
 
     def _observe(self, obs):
-        u = self.env.unwrapped
+        u: Any = self.env.unwrapped  # highway-env (untyped): its road and observation type
         road = u.road
         obs_type = getattr(u, "observation_type", None)
         if obs_type is None or not hasattr(obs_type, "vehicles_count"):

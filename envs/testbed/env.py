@@ -96,6 +96,8 @@ class TestbedEnv(gym.Env):
     __test__ = False  # not a pytest test class despite its name
     metadata = {"render_modes": []}
 
+    observation_space: spaces.Box
+
     def __init__(
         self,
         scenario: BatteryCase | str | None = None,
@@ -256,10 +258,9 @@ class TestbedEnv(gym.Env):
             if math.hypot(x - self.x, y - self.y) <= self.sensor_range and self.tick not in self.missed_ticks
         ]
         cols = list(zip(*rows)) if rows else [()] * 8
+        x, y, heading, vx, vy, length, width = (np.array(c, dtype=float) for c in cols[1:])
         objects = (
-            Objects(*(np.array(c, dtype=float) for c in cols[1:]), ids=tuple(cols[0]))
-            if rows
-            else Objects.empty()
+            Objects(x, y, heading, vx, vy, length, width, ids=tuple(cols[0])) if rows else Objects.empty()
         )
         ego = Ego(self.x, self.y, self.ego_heading, math.hypot(self.v, self.vy), EGO_LENGTH, EGO_WIDTH)
         return Scene(ego, Road(sc.speed_limit, sc.lanes, sc.lane_width), objects, time=self.t)

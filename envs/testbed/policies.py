@@ -36,7 +36,11 @@ def make_policy(kind: PolicyKind | str, env: gym.Env, v_set: float | None = None
     Returns:
         A callable observation -> action.
     """
+    from envs.testbed.env import TestbedEnv  # env.py imports the cases, which import this module
+
     u = env.unwrapped
+    if not isinstance(u, TestbedEnv):
+        raise TypeError(f"make_policy needs a TestbedEnv, got {type(u).__name__}")
     kind = PolicyKind(kind)
     v_set = float(u.scenario.ego_speed if v_set is None else v_set)
     if u.names is None:

@@ -182,6 +182,8 @@ def reference_avoidable(scenario: BatteryCase | str, action_set: ActionSet | str
     sc = CASES[scenario] if isinstance(scenario, str) else scenario
     probe = TestbedEnv(sc, dt=dt, action_set=action_set)
     t_react = reaction_time(sc, probe.dt)
+    hold: Any
+    brake: Any
     if probe.names is None:
         hold, brake = np.zeros(1, np.float32), -np.ones(1, np.float32)
     else:
