@@ -17,7 +17,7 @@ on the backend.
 ==========  ===================================================================================
 
 A unit function must not depend on which units ran before it in the same process: both
-backends reuse their worker processes (see :mod:`envs.highway.isolation` for the one piece of
+backends reuse their worker processes (see :mod:`envs.highway.patches` for the one piece of
 process-wide state highway-env leaves behind, which the study's unit function restores).
 """
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from envs.highway.patches import ExtendedSpeeds, install_road_recorder
 from shield.filter.contracts import ShieldKind
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 from shield.wrappers.config import ShieldConfig, resolve_config
@@ -261,27 +262,13 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-class _RecordingStep:
-    """Replaces ``road.step``: the road's own step, then the ego's speed and position.
-
-    A plain class (not a closure), so a recording env pickles.
-    """
-
-    def __init__(self, road: Any, ego: Any, speeds: list, positions: list) -> None:
-        self.road, self.ego, self.speeds, self.positions = road, ego, speeds, positions
-
-    def __call__(self, dt: float) -> None:
-        type(self.road).step(self.road, dt)
-        self.speeds.append(float(self.ego.speed))
-        self.positions.append((float(self.ego.position[0]), float(self.ego.position[1])))
-
-
 class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Record the ego's speed [m/s] and position [m] after every highway-env simulation step.
 
     highway-env runs ``simulation_frequency / policy_frequency`` simulation steps per env step;
-    the recorder hooks the road's ``step`` (re-hooked after every reset, which rebuilds the
-    road). ``speeds``, ``positions`` and ``dt`` [s] hold the episode so far.
+    the recorder hooks the road's ``step`` (``envs.highway.patches.install_road_recorder``,
+    re-hooked after every reset, which rebuilds the road). ``speeds``, ``positions`` and
+    ``dt`` [s] hold the episode so far.
     """
 
     def __init__(self, env: gym.Env) -> None:
@@ -300,19 +287,17 @@ class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.positions.clear()
         self.speeds.append(float(u.vehicle.speed))
         self.positions.append((float(u.vehicle.position[0]), float(u.vehicle.position[1])))
-        u.road.step = _RecordingStep(u.road, u.vehicle, self.speeds, self.positions)
+        install_road_recorder(u.road, u.vehicle, self.speeds, self.positions)
         return out
 
 
 class ExtendedSpeedsWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Extend the ego's target speeds down to ``floor`` [m/s] at every reset.
 
-    See ``envs.highway.actions.ExtendedSpeeds``.
+    See ``envs.highway.patches.ExtendedSpeeds``.
     """
 
     def __init__(self, env: gym.Env, floor: float = 0.0) -> None:
-        from envs.highway.actions import ExtendedSpeeds
-
         gym.utils.RecordConstructorArgs.__init__(self, floor=floor)
         super().__init__(env)
         self._ext = ExtendedSpeeds(floor)
@@ -320,7 +305,7 @@ class ExtendedSpeedsWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def reset(self, **kwargs):
         """Reset, then extend the speed grid."""
         out = self.env.reset(**kwargs)
-        self._ext.apply(self.env)
+        self._ext.install(self.env)
         return out
 
 

@@ -1,14 +1,19 @@
 """Action adapters: describe an env's actions and apply the shield's envelope to its controls.
 
-An adapter (``shield.filter.contracts.ActionAdapter``) has four methods:
+An adapter (``shield.filter.contracts.ActionAdapter``) has six methods:
 
 * ``spec(env) -> ActionSpec``: the action kind, meta-action names, what each asks for
   (acceleration [m/s^2]) and which are available now (discrete), or where acceleration and
   steering sit and what acceleration the bounds mean (continuous).
 * ``lane_change_of(action, spec) -> +1 / -1 / 0``: the side a lane change goes to.
 * ``apply(env, action, envelope, spec) -> (action, changed)``: the action to send this step.
+* ``frame_key(env)``: the key of the current control tick below the env step (highway-env: the
+  simulation frame), or None when one env step is one control tick.
+* ``control_dt(env) -> float | None``: the period of one control tick [s], if declared.
 * ``attach(env, frame_tick) -> FrameControl | None``: bound the env's controls in every
   simulation frame (highway-env), or None when one env step is one control tick.
+
+The per-frame control path is explained in :mod:`shield.wrappers.shield`.
 
 :class:`GenericActions` serves any gymnasium env from the action space and the declarations
 the user gives; :class:`HighwayActions` reads highway-env's action types and bounds the ego's

@@ -25,7 +25,7 @@ two_way        two-way-v0 (Kinematics observation), 15 s             240 m (16 m
 oncoming traffic) is where the paper's f_orientation is weakest (0.036 head-on).
 
 Creating intersection-v0 changes IDMVehicle class attributes for the whole process; the
-evaluation's workers restore them before every episode (:mod:`envs.highway.isolation`), so any worker
+evaluation's workers restore them before every episode (:mod:`envs.highway.patches`), so any worker
 can run any family.
 """
 

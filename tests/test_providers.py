@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from envs import HIGHWAY_TRAFFIC_ENVS, SceneProviderError, highway_scene
-from envs.highway.provider import DEFAULT_REACH_M, HIGHWAY_MAX_SPEED, envelope_reach, track_id
+from envs.highway.patches import track_id
+from envs.highway.provider import DEFAULT_REACH_M, HIGHWAY_MAX_SPEED, envelope_reach
 from shield import CRIParams, assess
 
 warnings.filterwarnings("ignore")

@@ -507,7 +507,7 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
 _RESTORE_CHECK = """
 import gymnasium as gym
 from highway_env.vehicle.behavior import IDMVehicle
-from envs.highway.isolation import restore_vehicle_classes
+from envs.highway.patches import restore_vehicle_classes
 
 restore_vehicle_classes()  # the first call, before any env: the import-time values
 before = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN

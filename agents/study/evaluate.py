@@ -35,7 +35,7 @@ where it stopped and loses no finished episode; a failing episode is recorded wi
 ``status = error``, the run goes on, and a resumed run retries it. A run folder resumes only
 with the same settings (``RUN_DIR/settings.json``, see :mod:`agents.study.runs`); every input is
 validated before anything is written. Workers restore highway-env's vehicle class constants
-before every episode (:mod:`envs.highway.isolation`: intersection-v0 changes them for the whole
+before every episode (:mod:`envs.highway.patches`: intersection-v0 changes them for the whole
 process), so a row is the same whatever ran before it in that worker, on either backend. At the
 end the parts are merged into ``RUN_DIR/episodes.csv``.
 """

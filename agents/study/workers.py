@@ -59,7 +59,7 @@ def run_unit(unit: WorkUnit, shared: SharedWeights | None = None) -> UnitResult:
     """Run one work unit (a few episodes of one cell) in a worker; returns its rows and traces.
 
     Writes nothing: the driver is the only writer of rows. Before each episode highway-env's
-    vehicle class constants are restored (:mod:`envs.highway.isolation`), so a row does not
+    vehicle class constants are restored (:mod:`envs.highway.patches`), so a row does not
     depend on what the worker process ran before. Without ``shared``, the policies are read
     from ``unit.models``. A failing episode is a row with ``status = error``.
     """
@@ -69,7 +69,7 @@ def run_unit(unit: WorkUnit, shared: SharedWeights | None = None) -> UnitResult:
     import torch
 
     torch.set_num_threads(1)
-    from envs.highway.isolation import restore_vehicle_classes
+    from envs.highway.patches import restore_vehicle_classes
 
     rows, traces = [], []
     for job in unit.jobs:

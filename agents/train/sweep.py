@@ -293,7 +293,7 @@ def train_unit(unit: tuple[TrainConfig, str], shared: Any) -> dict[str, Any]:
     """
     import torch
 
-    from envs.highway.isolation import restore_vehicle_classes
+    from envs.highway.patches import restore_vehicle_classes
 
     torch.set_num_threads(1)
     restore_vehicle_classes()  # an earlier unit in this worker may have built intersection-v0

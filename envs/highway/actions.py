@@ -1,4 +1,8 @@
-"""The highway-env action adapter: bounds the ego's controller in every simulation frame."""
+"""The highway-env action adapter: bounds the ego's controller in every simulation frame.
+
+Its hook is installed as the ego's ``act`` through ``envs.highway.patches``; the per-frame
+control path it takes part in is explained in :mod:`shield.wrappers.shield`.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from envs.generic import ActionAdapterError, GenericActions
+from envs.highway.patches import install_ego_act, remove_ego_act
 from shield.filter.apply import apply_continuous
 from shield.filter.contracts import ActionKind, ActionSpec, Envelope, FrameTick
 
@@ -84,8 +89,7 @@ class _EgoFrameHook:
 
     def detach(self) -> None:
         """Give the vehicle its own ``act`` back."""
-        if self.vehicle.__dict__.get("act") is self:
-            del self.vehicle.act
+        remove_ego_act(self.vehicle, self)
 
 
 class HighwayActions(GenericActions):
@@ -161,30 +165,5 @@ class HighwayActions(GenericActions):
         if ego is None or not hasattr(ego, "action"):
             return None
         hook = _EgoFrameHook(ego, frame_tick, self.control_dt(env) or 1.0 / 15.0)
-        ego.act = hook
+        install_ego_act(ego, hook)
         return hook
-
-
-class ExtendedSpeeds:
-    """Braking authority without CRI (the study's ablation): the ego's speed grid extended down.
-
-    ``target_speeds`` [20, 25, 30] with step 5 becomes [0, 5, ..., 30], so the policy's own
-    SLOWER can take the ego below 20 m/s. Applied at every reset.
-    """
-
-    def __init__(self, floor: float = 0.0) -> None:
-        self.floor = float(floor)
-
-    def apply(self, env: Any) -> None:
-        """Extend the ego's target speeds (highway-env MDPVehicle)."""
-        ego = getattr(env.unwrapped, "vehicle", None)
-        speeds = getattr(ego, "target_speeds", None)
-        if speeds is None or len(speeds) < 2:
-            return
-        s = np.asarray(speeds, dtype=float)
-        step = float(s[1] - s[0])
-        if step <= 0 or s[0] <= self.floor:
-            return
-        low = np.arange(s[0] - step, self.floor - 1e-9, -step)[::-1]
-        ego.target_speeds = np.concatenate([low, s])
-        ego.speed_index = int(ego.speed_to_index(ego.target_speed))

@@ -14,12 +14,12 @@ rear-left, 0 ahead and 4 behind.
 
 from __future__ import annotations
 
-import itertools
 import math
 from typing import Any
 
 import numpy as np
 
+from envs.highway.patches import track_id
 from shield.cri.params import CRIParams
 from shield.cri.risk import d_rss
 from shield.cri.scene import Ego, Objects, Road, Scene
@@ -171,17 +171,6 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
     )
 
 
-_NEXT_ID = itertools.count(1)
-
-
-def track_id(obj: Any) -> int:
-    """The road user's tracking id: a number given the first time it is seen, kept on it."""
-    tid = obj.__dict__.get("_cri_track_id")
-    if tid is None:
-        tid = obj._cri_track_id = next(_NEXT_ID)
-    return tid
-
-
 def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     """Objects of the road users within ``reach_m`` of ``centre`` (all of them for None)."""
     if not others:
@@ -204,8 +193,5 @@ def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     heading, speed = rest[:, 0], rest[:, 1]
     # highway-env's Vehicle.velocity is speed * (cos h, sin h) (no slip); computed here at once
     vx, vy = speed * np.cos(heading), speed * np.sin(heading)
-    # ids: one per road user, never reused (a perceived copy carries its original's), so that
-    # the shield follows objects from one control tick to the next; not id(), which a new
-    # vehicle may inherit from a removed one depending on what the process ran before
     ids = tuple([track_id(getattr(o, "_real", o)) for o in others])
     return Objects(pos[:, 0], pos[:, 1], heading, vx, vy, rest[:, 2], rest[:, 3], ids)

@@ -328,14 +328,34 @@ FrameTick = Callable[[tuple[int, ...]], Envelope]
 
 @runtime_checkable
 class ActionAdapter(Protocol):
-    """Describes an env's actions and applies envelopes to its controls."""
+    """Describes an env's actions and applies envelopes to its controls.
+
+    Every method the shield calls is declared here (the per-frame control path that uses
+    ``frame_key``, ``control_dt`` and ``attach`` is explained in :mod:`shield.wrappers.shield`).
+    """
 
     def spec(self, env: Any) -> ActionSpec:
         """Describe the env's action space now."""
         ...
 
+    def lane_change_of(self, action: Any, spec: ActionSpec) -> int:
+        """+1 / -1 when ``action`` asks for a lane change toward that lateral side, else 0."""
+        ...
+
     def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:
         """The action to send to the env this step, and whether it differs from ``action``."""
+        ...
+
+    def frame_key(self, env: Any) -> Any:
+        """The key of the env's current control tick below the env step, or None.
+
+        highway-env: the simulation frame counter, so a new frame is a new tick (its scene read
+        and assessed anew); None for envs where one env step is one control tick.
+        """
+        ...
+
+    def control_dt(self, env: Any) -> float | None:
+        """The period of one control tick [s] the env declares, or None."""
         ...
 
     def attach(self, env: Any, frame_tick: FrameTick) -> FrameControl | None:
@@ -343,9 +363,11 @@ class ActionAdapter(Protocol):
         ...
 
 
+@runtime_checkable
 class FrameControl(Protocol):
     """Per-frame control installed by an adapter (see :meth:`ActionAdapter.attach`)."""
 
+    #: Simulation frames in which the control was changed by more than a small tolerance.
     frames_bounded: int
 
     def detach(self) -> None:

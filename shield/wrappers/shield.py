@@ -1,4 +1,31 @@
-"""``CRIShield``: the control-rate CRI shield (an envelope every control tick, applied by an adapter)."""
+"""``CRIShield``: the control-rate CRI shield (an envelope every control tick, applied by an adapter).
+
+The per-frame control path (the one place it is explained)
+----------------------------------------------------------
+A *control tick* is one scene, one assessment and one envelope. For most envs one env step is
+one tick; highway-env runs several simulation frames per env step and the shield bounds the
+ego's controller in each, so there every frame is a tick. The calls always go one way, from the
+outside in, and every object is owned by one wrapper:
+
+1. At construction the shield registers with the stack's shared
+   :class:`~shield.wrappers.state.CRIState` (:meth:`CRIState.attach_shield`): its track memory
+   and its adapter's :meth:`~shield.filter.contracts.ActionAdapter.frame_key`. From then on the
+   state tells a new tick itself (a new key: read and assess anew); nothing writes into it.
+2. At reset the shield asks its adapter to :meth:`~shield.filter.contracts.ActionAdapter.attach`
+   a per-frame control, handing it :meth:`CRIShield._frame_tick` (lane sides -> envelope). The
+   highway-env adapter installs it as the ego's ``act`` (``envs.highway.patches``); adapters of
+   envs without frames return None.
+3. At ``step`` the shield decides the step's first tick (:meth:`CRIShield._envelope` with the
+   lane change the action asks for), the adapter applies the envelope to the policy's action,
+   and the env steps.
+4. Inside the env step, every simulation frame runs the ego's ``act``: the vehicle's own
+   controller, then ``_frame_tick``, which asks the state for the frame's scene and assessment
+   (the provider and the assessment run once per frame key) and the decider for the frame's
+   envelope (once per tick time), and clips the controller's acceleration into it. The frame
+   control counts the frames it bounded (:attr:`~shield.filter.contracts.FrameControl.frames_bounded`).
+5. After the step the owner wrapper invalidates the state, and the shield reports the step in
+   ``info``.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +38,17 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from shield.cri.assess import Assessment
 from shield.filter.apply import is_finite_action
-from shield.filter.contracts import ActionSpec, Decider, Envelope, SceneProvider, Tick
+from shield.filter.contracts import (
+    ActionAdapter,
+    ActionSpec,
+    Decider,
+    Envelope,
+    FrameControl,
+    SceneProvider,
+    Tick,
+)
 from shield.filter.deciders import CRIDecider
 from shield.filter.params import ShieldParams, TrackParams
 from shield.filter.tracks import TrackMemory
@@ -55,26 +91,36 @@ class CRIShield(_CRIWrapper):
         shield_params: ShieldParams | Mapping[str, Any] | None = None,
         scene_provider: SceneProvider | None = None,
         cri_params: CRIParamsLike = None,
-        action_adapter: Any = None,
-        decider: Any = None,
+        action_adapter: ActionAdapter | None = None,
+        decider: Decider | None = None,
         config: ConfigLike = None,
     ) -> None:
         if not isinstance(env.action_space, spaces.Discrete | spaces.Box):
             raise TypeError(f"CRIShield supports Discrete and Box actions, got {env.action_space}")
         if decider is not None and not isinstance(decider, Decider):
             raise TypeError(f"decider must have reset() and decide(tick), got {type(decider).__name__}")
+        if action_adapter is not None and not isinstance(action_adapter, ActionAdapter):
+            raise TypeError(
+                "action_adapter must have every method of shield.filter.contracts.ActionAdapter "
+                f"(spec, lane_change_of, apply, frame_key, control_dt, attach), got "
+                f"{type(action_adapter).__name__}"
+            )
         gym.utils.RecordConstructorArgs.__init__(
-            self, shield_params=shield_params, scene_provider=scene_provider, cri_params=cri_params,
-            action_adapter=action_adapter, decider=decider, config=config,
-        )  # fmt: skip
+            self,
+            shield_params=shield_params,
+            scene_provider=scene_provider,
+            cri_params=cri_params,
+            action_adapter=action_adapter,
+            decider=decider,
+            config=config,
+        )
         super().__init__(env, scene_provider, cri_params, config=config, shield_params=shield_params)
         sp = self.config.shield
-        self.actions = action_adapter or _default_actions()
-        self.decider = decider or CRIDecider(sp, self.cri_state.params.n_sectors)
+        self.actions: ActionAdapter = action_adapter or _default_actions()
+        self.decider: Decider = decider or CRIDecider(sp, self.cri_state.params.n_sectors)
         self.tracker = TrackMemory(TrackParams(sp.track_horizon, sp.track_window, sp.control_dt))
-        self.cri_state.set_tracker(self.tracker)
-        self.cri_state.clock = getattr(self.actions, "frame_key", None)
-        self._control: Any = None
+        self.cri_state.attach_shield(self.tracker, self.actions.frame_key)  # step 1 (module docstring)
+        self._control: FrameControl | None = None
         self._spec: ActionSpec | None = None
         self._last: tuple[Any, Envelope] | None = None
         self._last_time: float | None = None
@@ -105,6 +151,7 @@ class CRIShield(_CRIWrapper):
         return env
 
     def _frame_tick(self, lane_sides: tuple[int, ...] = ()) -> Envelope:
+        """One simulation frame's envelope (step 4 of the module docstring)."""
         return self._envelope(0, lane_sides)
 
     def reset(self, **kwargs):
@@ -117,9 +164,9 @@ class CRIShield(_CRIWrapper):
         self._last, self._last_time = None, None
         self._stats = EpisodeStats()
         self._spec = self.actions.spec(self.env)
-        self._control = self.actions.attach(self.env, self._frame_tick)
+        self._control = self.actions.attach(self.env, self._frame_tick)  # step 2 (module docstring)
         # the track memory's clock for scenes without time: the declared period (or control_dt)
-        declared = self._declared_dt()
+        declared = self.actions.control_dt(self.env)
         fallback = float(declared) if declared is not None else self.config.shield.control_dt
         self.tracker.params = replace(self.tracker.params, fallback_dt=fallback)
         scene, _ = self.cri_state.get(self.env)  # the first tick (shared with the other wrappers)
@@ -127,16 +174,11 @@ class CRIShield(_CRIWrapper):
             _ = self._dt  # warns once if nothing declares the period
         return out
 
-    def _declared_dt(self) -> float | None:
-        """The control period the adapter (or the env) declares [s], or None."""
-        get = getattr(self.actions, "control_dt", None)
-        return get(self.env) if get is not None else None
-
     @property
     def _dt(self) -> float:
         """The control period [s] when scenes carry no time; warns once when nothing declares it."""
         if self._control_dt is None:
-            dt = self._declared_dt()
+            dt = self.actions.control_dt(self.env)
             if dt is None:
                 dt = self.config.shield.control_dt
                 warnings.warn(
@@ -160,23 +202,38 @@ class CRIShield(_CRIWrapper):
         self._check_action(action)
         if self._spec is None:
             raise RuntimeError("CRIShield.step called before reset")
-        self._spec = self.actions.spec(self.env)
-        lane_of = getattr(self.actions, "lane_change_of", None)
-        lane = lane_of(action, self._spec) if lane_of is not None else 0
+        self._spec = self.actions.spec(self.env)  # step 3 (module docstring)
+        lane = self.actions.lane_change_of(action, self._spec)
         _, a = self.cri_state.get(self.env)
         self._step_codes, self._step_a_high = set(), float("inf")
         env = self._envelope(lane)
         applied, changed = self.actions.apply(self.env, action, env, self._spec)
-        if isinstance(self.action_space, spaces.Discrete):
-            if isinstance(action, bool):  # a bool is an int to gymnasium; keep the index, not its truth
-                applied = int(applied)
-            else:
-                applied = type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
-        before = getattr(self._control, "frames_bounded", 0)
-        obs, reward, terminated, truncated, info = self._inner_step(applied)
-        bounded = getattr(self._control, "frames_bounded", 0) - before
+        applied = self._like(action, applied)
+        before = self._frames_bounded()
+        obs, reward, terminated, truncated, info = self._inner_step(applied)  # step 4 inside
+        bounded = self._frames_bounded() - before
         intervened = bool(changed or bounded > 0)
         info = dict(info)
+        self._report(info, a, env, intervened, bounded)
+        _put(info, "action_original", action)
+        _put(info, "action_applied", applied)
+        self._write_safety_info(info, terminated or truncated)
+        self._stats.add(float(a.cri), intervened, str(env.mode))
+        if terminated or truncated:
+            for k, v in self._stats.summary().items():
+                _put(info, k, v)
+        return obs, reward, terminated, truncated, info
+
+    def _like(self, action: Any, applied: Any) -> Any:
+        """A discrete ``applied`` action with the type of the policy's ``action``."""
+        if not isinstance(self.action_space, spaces.Discrete):
+            return applied
+        if isinstance(action, bool):  # a bool is an int to gymnasium; keep the index, not its truth
+            return int(applied)
+        return type(action)(applied) if isinstance(action, int | np.integer) else np.int64(applied)
+
+    def _report(self, info: dict, a: Assessment, env: Envelope, intervened: bool, bounded: int) -> None:
+        """The decision tick's CRI and envelope, and the step's ticks, into ``info``."""
         _put(info, "cri", float(a.cri))
         _put(info, "cri_sectors", np.array(a.sectors, dtype=float))
         _put(info, "cri_dominant_sector", int(a.dominant_sector))
@@ -189,14 +246,10 @@ class CRIShield(_CRIWrapper):
         _put(info, "shield_frames_bounded", int(bounded))
         _put(info, "shield_codes_step", sorted(str(c) for c in self._step_codes))
         _put(info, "shield_a_high_min", float(self._step_a_high))
-        _put(info, "action_original", action)
-        _put(info, "action_applied", applied)
-        self._write_safety_info(info, terminated or truncated)
-        self._stats.add(float(a.cri), intervened, str(env.mode))
-        if terminated or truncated:
-            for k, v in self._stats.summary().items():
-                _put(info, k, v)
-        return obs, reward, terminated, truncated, info
+
+    def _frames_bounded(self) -> int:
+        """Frames the per-frame control has bounded so far (0 without one)."""
+        return 0 if self._control is None else self._control.frames_bounded
 
     def close(self):
         """Detach the per-frame control and close the env."""

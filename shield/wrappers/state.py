@@ -2,10 +2,12 @@
 
 Every CRI wrapper of a stack reads the same :class:`CRIState`, so a tick's scene is read and
 assessed once whatever reads it (observation, reward, cost, shield). The state's owner (the
-innermost CRI wrapper) invalidates it after every env step and reset; a per-frame controller
-(the highway-env adapter) invalidates it in every new simulation frame. When a shield is in the
-stack it installs a :class:`~shield.filter.tracks.TrackMemory`, and every reader then sees the
-objects the shield remembers (object permanence), not only the ones perceived this tick.
+innermost CRI wrapper) invalidates it after every env step and reset. A shield in the stack
+registers itself once, at construction (:meth:`CRIState.attach_shield`): its
+:class:`~shield.filter.tracks.TrackMemory`, so that every reader sees the objects the shield
+remembers (object permanence), not only the ones perceived this tick, and its adapter's
+``frame_key``, from which the state itself tells a new simulation frame (a new tick) below the
+env step. How a tick runs frame by frame is explained once, in :mod:`shield.wrappers.shield`.
 """
 
 from __future__ import annotations
@@ -37,14 +39,24 @@ class CRIState:
         self._assessment: Assessment | None = None
         self._scene: Scene | None = None
         self._accel: np.ndarray | None = None
-        self.clock: Callable[[Any], Any] | None = None
+        self._frame_key: Callable[[Any], Any] | None = None
         self._key: Any = None
 
-    def set_tracker(self, tracker: TrackMemory | None) -> None:
-        """Use ``tracker`` for object permanence (one per state; a shield installs it)."""
-        if self.tracker is not None and tracker is not None and tracker is not self.tracker:
+    def attach_shield(self, tracker: TrackMemory, frame_key: Callable[[Any], Any]) -> None:
+        """Register the stack's shield: its track memory and its adapter's tick key.
+
+        Args:
+            tracker: Object permanence for every reader of this state.
+            frame_key: ``ActionAdapter.frame_key``: env -> the key of the current control tick
+                below the env step (a simulation frame), or None; a new key is a new tick.
+
+        Raises:
+            ValueError: If another shield registered already (one shield per stack).
+        """
+        if self.tracker is not None and tracker is not self.tracker:
             raise ValueError("this env's CRI state has a track memory already (one shield per stack)")
         self.tracker = tracker
+        self._frame_key = frame_key
 
     def reset(self) -> None:
         """A new episode: forget the track memory and the current tick."""
@@ -62,11 +74,10 @@ class CRIState:
     def get(self, env: Any) -> tuple[Scene, Assessment]:
         """The scene and assessment of the env's current tick (computed at most once a tick).
 
-        With a ``clock`` (a callable env -> tick key, set by a per-frame controller such as the
-        highway-env adapter: the simulation frame counter) a new key is a new tick.
+        With a shield's ``frame_key`` (:meth:`attach_shield`) a new key is a new tick.
         """
-        if self.clock is not None:
-            key = self.clock(env)
+        if self._frame_key is not None:
+            key = self._frame_key(env)
             if key != self._key:
                 self.invalidate()
                 self._key = key
