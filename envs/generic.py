@@ -127,9 +127,12 @@ class GenericActions:
         # what the meta-actions can do is the ego's capability here (SLOWER's -4 m/s^2, say)
         limits = (min(min(accs.values()), -0.1), max(max(accs.values()), 0.1))
         return ActionSpec(
-            kind=ActionKind.DISCRETE, names=self.names, accelerations=accs,
-            lane_change_side=self.lane_change_side, accel_limits=limits,
-        )  # fmt: skip
+            kind=ActionKind.DISCRETE,
+            names=self.names,
+            accelerations=accs,
+            lane_change_side=self.lane_change_side,
+            accel_limits=limits,
+        )
 
     def spec(self, env: Any) -> ActionSpec:
         """Describe ``env.action_space``."""
@@ -147,10 +150,14 @@ class GenericActions:
                         f"[{space.low[i]}, {space.high[i]}]; the shield needs what its bounds mean"
                     )
             return ActionSpec(
-                kind=ActionKind.CONTINUOUS, accel_index=acc, steer_index=steer,
-                low=np.asarray(space.low, dtype=float), high=np.asarray(space.high, dtype=float),
-                dtype=space.dtype, accel_limits=self.accel_limits,
-            )  # fmt: skip
+                kind=ActionKind.CONTINUOUS,
+                accel_index=acc,
+                steer_index=steer,
+                low=np.asarray(space.low, dtype=float),
+                high=np.asarray(space.high, dtype=float),
+                dtype=space.dtype,
+                accel_limits=self.accel_limits,
+            )
         raise ActionAdapterError(
             f"{type(env.unwrapped).__name__}: the shield supports Discrete and 1-D Box action "
             f"spaces, got {space}"

@@ -166,9 +166,15 @@ def capture(env_id: str, seeds: list[int], steps: int, calls: int) -> Capture:
                 env.reset(seed=int(rng.integers(1 << 30)))
     frame_dt = shield.actions.control_dt(env) or 1.0 / 15.0
     out = Capture(
-        env_id, frames, [e for e in episodes if e.ticks], pristine, shield.tracker.params,
-        shield.cri_state.params, frame_dt, step_us,
-    )  # fmt: skip
+        env_id,
+        frames,
+        [e for e in episodes if e.ticks],
+        pristine,
+        shield.tracker.params,
+        shield.cri_state.params,
+        frame_dt,
+        step_us,
+    )
     env.close()
     return out
 

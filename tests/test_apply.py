@@ -30,9 +30,14 @@ WIDE = Envelope(a_low=-9.0, a_high=3.0)
 
 def box_spec(low, high, accel_index=0, steer_index=1, dtype=np.float32, limits=(-9.0, 3.0)):
     return ActionSpec(
-        ActionKind.CONTINUOUS, accel_index=accel_index, steer_index=steer_index, dtype=dtype,
-        low=np.asarray(low, dtype=float), high=np.asarray(high, dtype=float), accel_limits=limits,
-    )  # fmt: skip
+        ActionKind.CONTINUOUS,
+        accel_index=accel_index,
+        steer_index=steer_index,
+        dtype=dtype,
+        low=np.asarray(low, dtype=float),
+        high=np.asarray(high, dtype=float),
+        accel_limits=limits,
+    )
 
 
 SYM = box_spec([-1.0, -1.0], [1.0, 1.0])
@@ -122,9 +127,12 @@ ACC = {"LANE_LEFT": 0.0, "IDLE": 0.0, "LANE_RIGHT": 0.0, "FASTER": 2.0, "SLOWER"
 
 def dspec(available=None, accelerations=ACC):
     return ActionSpec(
-        ActionKind.DISCRETE, names=NAMES, accelerations=accelerations, accel_limits=(-4.0, 2.0),
+        ActionKind.DISCRETE,
+        names=NAMES,
+        accelerations=accelerations,
+        accel_limits=(-4.0, 2.0),
         available=None if available is None else frozenset(available),
-    )  # fmt: skip
+    )
 
 
 def test_allowed_policy_action_is_kept():
@@ -207,10 +215,13 @@ def box_and_spec(draw):
 def envelopes(draw):
     a, b = sorted([draw(st.floats(-20, 20)), draw(st.floats(-20, 20))])
     return Envelope(
-        a_low=a, a_high=b, lane_change_positive=draw(st.booleans()),
-        lane_change_negative=draw(st.booleans()), steer_limit=draw(st.floats(0, 1)),
+        a_low=a,
+        a_high=b,
+        lane_change_positive=draw(st.booleans()),
+        lane_change_negative=draw(st.booleans()),
+        steer_limit=draw(st.floats(0, 1)),
         risk_side=draw(st.sampled_from([-1, 0, 1])),
-    )  # fmt: skip
+    )
 
 
 @settings(max_examples=200, deadline=None)
@@ -228,14 +239,16 @@ def test_continuous_output_always_inside_the_space(bs, env, raw):
 @given(
     names=st.lists(
         st.sampled_from(["IDLE", "FASTER", "SLOWER", "LANE_LEFT", "LANE_RIGHT", "HONK"]),
-        min_size=1, max_size=6, unique=True,
+        min_size=1,
+        max_size=6,
+        unique=True,
     ),
     accs=st.lists(st.floats(-10, 10), min_size=6, max_size=6),
     avail=st.lists(st.booleans(), min_size=6, max_size=6),
     env=envelopes(),
     pick=st.integers(0, 5),
     tol=st.floats(0, 2),
-)  # fmt: skip
+)
 def test_discrete_output_always_inside_the_space(names, accs, avail, env, pick, tol):
     table = dict(enumerate(names))
     accelerations = {n: a for n, a in zip(names, accs, strict=False)}
@@ -291,9 +304,11 @@ def provider(env):
     u = env.unwrapped
     lead = {"x": u.lead_x, "y": 0.0, "heading": 0.0, "vx": u.lead_speed, "vy": 0.0, "id": "lead"}
     return Scene(
-        Ego(u.x, 0.0, 0.0, u.v), Road(30.0, 1, 4.0), Objects.from_records([lead]),
+        Ego(u.x, 0.0, 0.0, u.v),
+        Road(30.0, 1, 4.0),
+        Objects.from_records([lead]),
         time=round(u.t, 9) if u.stamp_time else None,
-    )  # fmt: skip
+    )
 
 
 class Counting:
@@ -393,9 +408,12 @@ def test_scene_time_silences_the_warning_and_gives_the_period():
     # (the shield's control_dt 0.5 s is not the env's 0.1 s, so the two can be told apart)
     dec = Counting()
     env = CRIShield(
-        Follow(stamp_time=True), scene_provider=provider, action_adapter=GenericActions(**CONT),
-        decider=dec, shield_params={"control_dt": 0.5},
-    )  # fmt: skip
+        Follow(stamp_time=True),
+        scene_provider=provider,
+        action_adapter=GenericActions(**CONT),
+        decider=dec,
+        shield_params={"control_dt": 0.5},
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         env.reset(seed=0)

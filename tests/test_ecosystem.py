@@ -144,8 +144,13 @@ def test_make_env_takes_a_stack_spec_only():
     with pytest.raises(ValueError, match="decider= needs a shielded stack"):
         make_env(ENV, StackSpec(), decider=object())
     assert names(make_env(ENV, FULL)) == [
-        "ExtendedSpeedsWrapper", "CRIShield", "CRIReward", "CRIObservation", "SimRecorder", "SpecMonitor",
-    ]  # fmt: skip
+        "ExtendedSpeedsWrapper",
+        "CRIShield",
+        "CRIReward",
+        "CRIObservation",
+        "SimRecorder",
+        "SpecMonitor",
+    ]
 
 
 def test_decider_for_each_kind():
@@ -387,8 +392,9 @@ def test_rl_zoo3_yaml_from_the_readme_trains_with_safety_scalars(monkeypatch):
 def test_monitor_info_keywords_inside_the_wrappers_fail_so_the_callback_does_not_use_them():
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
 
-    venv = sb3_make_vec_env(ENV, n_envs=1, seed=0, wrapper_class=CRIShield,
-                            monitor_kwargs={"info_keywords": ("cri_mean",)})  # fmt: skip
+    venv = sb3_make_vec_env(
+        ENV, n_envs=1, seed=0, wrapper_class=CRIShield, monitor_kwargs={"info_keywords": ("cri_mean",)}
+    )
     venv.reset()
     with pytest.raises(KeyError, match="cri_mean"):
         for _ in range(100):

@@ -188,9 +188,13 @@ def test_numpy_backend_is_the_reference_code():
 
     e, r = s.ego, s.road
     ref = _core(
-        (e.x, e.y, e.heading, e.speed, e.length, e.width), (r.speed_limit, 3.0, r.lane_width),
-        s.objects.state, None, CRIParams(), batch=False,
-    )  # fmt: skip
+        (e.x, e.y, e.heading, e.speed, e.length, e.width),
+        (r.speed_limit, 3.0, r.lane_width),
+        s.objects.state,
+        None,
+        CRIParams(),
+        batch=False,
+    )
     for f in dataclasses.fields(Assessment):
         np.testing.assert_array_equal(getattr(a, f.name), getattr(ref, f.name))
 

@@ -123,19 +123,26 @@ class HighwayActions(GenericActions):
             except Exception:  # noqa: BLE001 - some action types cannot tell; then all count
                 available = None
             return ActionSpec(
-                kind=ActionKind.DISCRETE, names=dict(actions), available=available,
-                accelerations={n: 0.0 for n in actions.values()}, lane_change_side=self.lane_change_side,
+                kind=ActionKind.DISCRETE,
+                names=dict(actions),
+                available=available,
+                accelerations={n: 0.0 for n in actions.values()},
+                lane_change_side=self.lane_change_side,
                 accel_limits=self.accel_limits,
-            )  # fmt: skip
+            )
         if hasattr(at, "acceleration_range"):  # ContinuousAction
             lon, lat = bool(getattr(at, "longitudinal", True)), bool(getattr(at, "lateral", True))
             space = env.action_space
             lo, hi = (float(x) for x in at.acceleration_range)
             return ActionSpec(
-                kind=ActionKind.CONTINUOUS, accel_index=0 if lon else None,
-                steer_index=(1 if lon else 0) if lat else None, low=np.asarray(space.low, dtype=float),
-                high=np.asarray(space.high, dtype=float), dtype=space.dtype, accel_limits=(lo, hi),
-            )  # fmt: skip
+                kind=ActionKind.CONTINUOUS,
+                accel_index=0 if lon else None,
+                steer_index=(1 if lon else 0) if lat else None,
+                low=np.asarray(space.low, dtype=float),
+                high=np.asarray(space.high, dtype=float),
+                dtype=space.dtype,
+                accel_limits=(lo, hi),
+            )
         raise ActionAdapterError(f"unsupported highway-env action type {type(at).__name__}")
 
     def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:

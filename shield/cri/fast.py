@@ -221,9 +221,25 @@ def _fuse(sectors, q, pk):
 def _scalars(pk):
     """The packed scalar parameters as a tuple (registers in the compiled loop, not reloads)."""
     return (
-        pk[0], pk[1], pk[2], pk[3], pk[4], pk[5], pk[6], pk[7], pk[8],
-        pk[9], pk[10], pk[11], pk[12], pk[13], pk[14], pk[15], pk[16], pk[17],
-    )  # fmt: skip
+        pk[0],
+        pk[1],
+        pk[2],
+        pk[3],
+        pk[4],
+        pk[5],
+        pk[6],
+        pk[7],
+        pk[8],
+        pk[9],
+        pk[10],
+        pk[11],
+        pk[12],
+        pk[13],
+        pk[14],
+        pk[15],
+        pk[16],
+        pk[17],
+    )
 
 
 def _single(ex, ey, eh, ev, el, ew, limit, lanes, lane_w, state, pk):
@@ -451,16 +467,45 @@ def kernel_single(scene: Scene, params: CRIParams) -> Assessment:
     """Assess one scene with the kernel (compiled, or plain Python without numba)."""
     e, r = scene.ego, scene.road
     out, in_env, sec, sectors, rv, rm, final, dom, angle, fs, mod = _single(
-        e.x, e.y, e.heading, e.speed, e.length, e.width, r.speed_limit, float(r.lanes), r.lane_width,
-        scene.objects.state, _packed(params),
-    )  # fmt: skip
+        e.x,
+        e.y,
+        e.heading,
+        e.speed,
+        e.length,
+        e.width,
+        r.speed_limit,
+        float(r.lanes),
+        r.lane_width,
+        scene.objects.state,
+        _packed(params),
+    )
     f_or, f_lon, f_lat, spatial, cri, d, bearing, lon, lat, v_lon, v_lat, gap_lon, gap_lat = out
     return _assessment_class()(
-        f_orientation=f_or, f_lon=f_lon, f_lat=f_lat, f_spatial=spatial, cri_objects=cri,
-        in_envelope=in_env, d_rss=d, sector=sec, bearing=bearing, lon=lon, lat=lat, v_lon=v_lon,
-        v_lat=v_lat, gap_lon=gap_lon, gap_lat=gap_lat, sectors=sectors, r_vector=rv, r_max=rm,
-        cri=final, dominant_sector=dom, dominant_angle=angle, f_speed=fs, modulation=mod, mask=None,
-    )  # fmt: skip
+        f_orientation=f_or,
+        f_lon=f_lon,
+        f_lat=f_lat,
+        f_spatial=spatial,
+        cri_objects=cri,
+        in_envelope=in_env,
+        d_rss=d,
+        sector=sec,
+        bearing=bearing,
+        lon=lon,
+        lat=lat,
+        v_lon=v_lon,
+        v_lat=v_lat,
+        gap_lon=gap_lon,
+        gap_lat=gap_lat,
+        sectors=sectors,
+        r_vector=rv,
+        r_max=rm,
+        cri=final,
+        dominant_sector=dom,
+        dominant_angle=angle,
+        f_speed=fs,
+        modulation=mod,
+        mask=None,
+    )
 
 
 def batch(scenes: SceneBatch, params: CRIParams) -> Assessment | None:
@@ -486,10 +531,19 @@ def kernel_batch(scenes: SceneBatch, params: CRIParams) -> Assessment:
     rows = out.reshape(_N_ROWS, nb, n)
     fields = dict(zip(_ROW_NAMES, rows))
     return _assessment_class()(
-        **fields, in_envelope=in_env.reshape(nb, n), sector=sec.reshape(nb, n), sectors=sectors,
-        r_vector=scal[0], r_max=scal[1], cri=scal[2], dominant_sector=dom, dominant_angle=scal[3],
-        f_speed=fs, modulation=mod, mask=b.mask,
-    )  # fmt: skip
+        **fields,
+        in_envelope=in_env.reshape(nb, n),
+        sector=sec.reshape(nb, n),
+        sectors=sectors,
+        r_vector=scal[0],
+        r_max=scal[1],
+        cri=scal[2],
+        dominant_sector=dom,
+        dominant_angle=scal[3],
+        f_speed=fs,
+        modulation=mod,
+        mask=b.mask,
+    )
 
 
 def _assessment_class():

@@ -110,9 +110,15 @@ class CRIDecider(_RuleDecider):
     """
 
     rules = (
-        KinematicFloor(), CrossingRule(), HeadwayRule(), SpeedCapRule(), ComfortRule(),
-        CRILaneRule(), LaneGapRule(), SteerRule(),
-    )  # fmt: skip
+        KinematicFloor(),
+        CrossingRule(),
+        HeadwayRule(),
+        SpeedCapRule(),
+        ComfortRule(),
+        CRILaneRule(),
+        LaneGapRule(),
+        SteerRule(),
+    )
 
     def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8) -> None:
         super().__init__(params, n_sectors)

@@ -113,10 +113,21 @@ def kinematics(scene: Scene, a: Assessment, p: ShieldParams, curvature: float = 
     crossing = (rel > lim) & (rel < math.pi - lim)
     entering = ahead & ~in_path & ~crossing & (t_enter <= p.entering_horizon) & (gap_at_entry > 0.0)
     return Kinematics(
-        v=v, u_lon=u_lon, u_lat=u_lat, gap_lon=a.gap_lon, lat_p=lat_p, gap_path=gap_path, ahead=ahead,
-        in_path=in_path, entering=entering, crossing=crossing, half_lon=half_lon, half_lat=half_lat,
-        lon=lon, lat=lat,
-    )  # fmt: skip
+        v=v,
+        u_lon=u_lon,
+        u_lat=u_lat,
+        gap_lon=a.gap_lon,
+        lat_p=lat_p,
+        gap_path=gap_path,
+        ahead=ahead,
+        in_path=in_path,
+        entering=entering,
+        crossing=crossing,
+        half_lon=half_lon,
+        half_lat=half_lat,
+        lon=lon,
+        lat=lat,
+    )
 
 
 def required_decel(

@@ -48,11 +48,26 @@ def _per_mode(name: str, value: Any, lo: float, hi: float) -> dict[str, float]:
 
 
 _NON_NEGATIVE = (
-    "neutral_front", "conservative_front", "neutral_cri", "conservative_cri", "side_block",
-    "lane_change_speed", "standstill_gap", "path_margin", "entering_horizon", "entering_speed",
-    "comfort_onset", "speed_cap_decel", "conflict_margin", "conflict_horizon", "yield_gap",
-    "clear_accel", "lane_gap_time", "lane_ttc", "track_horizon",
-)  # fmt: skip
+    "neutral_front",
+    "conservative_front",
+    "neutral_cri",
+    "conservative_cri",
+    "side_block",
+    "lane_change_speed",
+    "standstill_gap",
+    "path_margin",
+    "entering_horizon",
+    "entering_speed",
+    "comfort_onset",
+    "speed_cap_decel",
+    "conflict_margin",
+    "conflict_horizon",
+    "yield_gap",
+    "clear_accel",
+    "lane_gap_time",
+    "lane_ttc",
+    "track_horizon",
+)
 _POSITIVE = ("lead_brake", "jerk_brake", "jerk_release", "track_window", "control_dt")
 
 

@@ -91,11 +91,17 @@ class EnvelopeBuilder:
         """
         return Envelope(
             jerk_limit=None if self.emergency else jerk_limit,
-            a_low=self.lo, a_high=self.hi, lane_change_positive=self.lane[+1],
-            lane_change_negative=self.lane[-1], steer_limit=self.steer_limit, risk_side=self.risk_side,
-            mode=self.mode, code=self.codes[0] if self.codes else RuleCode.NONE,
-            reason="; ".join(self.reasons), codes=tuple(self.codes),
-        )  # fmt: skip
+            a_low=self.lo,
+            a_high=self.hi,
+            lane_change_positive=self.lane[+1],
+            lane_change_negative=self.lane[-1],
+            steer_limit=self.steer_limit,
+            risk_side=self.risk_side,
+            mode=self.mode,
+            code=self.codes[0] if self.codes else RuleCode.NONE,
+            reason="; ".join(self.reasons),
+            codes=tuple(self.codes),
+        )
 
 
 @dataclass

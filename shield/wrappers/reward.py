@@ -56,9 +56,15 @@ class CRIReward(_CRIWrapper):
         explicit = {n: v for n, v in (("k", k), ("form", form), ("gamma", gamma)) if v is not None}
         reward = resolve_config(resolve_config(config, reward_params=reward_params), reward_params=explicit)
         gym.utils.RecordConstructorArgs.__init__(
-            self, k=k, form=form, gamma=gamma, scene_provider=scene_provider, cri_params=cri_params,
-            config=config, reward_params=reward_params,
-        )  # fmt: skip
+            self,
+            k=k,
+            form=form,
+            gamma=gamma,
+            scene_provider=scene_provider,
+            cri_params=cri_params,
+            config=config,
+            reward_params=reward_params,
+        )
         super().__init__(env, scene_provider, cri_params, config=config, reward_params=reward.reward)
         r = self.config.reward
         self.k, self.form, self.gamma = float(r.k), r.form, float(r.gamma)
