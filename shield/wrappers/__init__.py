@@ -5,7 +5,7 @@
 :class:`~shield.wrappers.state.CRIState`, so a stack assesses each tick once.
 """
 
-from shield.wrappers.config import RewardParams, ShieldConfig, load_shield_config
+from shield.wrappers.config import RewardForm, RewardParams, ShieldConfig, load_shield_config
 from shield.wrappers.episode import EpisodeStats
 from shield.wrappers.info import CRIInfo
 from shield.wrappers.observation import CRIObservation
@@ -18,6 +18,7 @@ __all__ = [
     "CRIReward",
     "CRIShield",
     "EpisodeStats",
+    "RewardForm",
     "RewardParams",
     "ShieldConfig",
     "load_shield_config",
