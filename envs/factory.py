@@ -276,12 +276,13 @@ class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
         super().__init__(env)
         self.speeds: list[float] = []
         self.positions: list[tuple[float, float]] = []
-        self.dt = 1.0 / float(env.unwrapped.config.get("simulation_frequency", 15))
+        u: Any = env.unwrapped  # highway-env (untyped)
+        self.dt = 1.0 / float(u.config.get("simulation_frequency", 15))
 
     def reset(self, **kwargs):
         """Reset, start a new record, hook the new road."""
         out = self.env.reset(**kwargs)
-        u = self.env.unwrapped
+        u: Any = self.env.unwrapped  # highway-env (untyped)
         self.dt = 1.0 / float(u.config.get("simulation_frequency", 15))
         self.speeds.clear()
         self.positions.clear()
@@ -338,5 +339,5 @@ def make_vec_env(
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    fns = [_EnvThunk(env_id, seed + i, kwargs) for i in range(n_envs)]
+    fns: list[Callable[[], gym.Env]] = [_EnvThunk(env_id, seed + i, kwargs) for i in range(n_envs)]
     return SubprocVecEnv(fns, start_method="spawn") if subproc else DummyVecEnv(fns)

@@ -149,6 +149,8 @@ class HighwayActions(GenericActions):
         """Discrete: refuse lane changes the envelope refuses; continuous: clip."""
         if spec.kind == ActionKind.CONTINUOUS:
             return apply_continuous(action, envelope, spec)
+        if spec.names is None:
+            raise ActionAdapterError("a discrete ActionSpec needs its meta-action names")
         a = spec.effective(int(np.asarray(action).reshape(-1)[0]))
         side = spec.lane_change_side.get(spec.names[a])
         idle = spec.index_of("IDLE")

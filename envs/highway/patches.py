@@ -101,7 +101,7 @@ class ExtendedSpeeds:
 
     def install(self, env: Any) -> None:
         """Extend the ego's target speeds (highway-env MDPVehicle)."""
-        ego = getattr(env.unwrapped, "vehicle", None)
+        ego: Any = getattr(env.unwrapped, "vehicle", None)  # highway-env's MDPVehicle (untyped)
         speeds = getattr(ego, "target_speeds", None)
         if speeds is None or len(speeds) < 2:
             return

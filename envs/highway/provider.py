@@ -151,7 +151,7 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
         others += [o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)]
     else:
         others = [o for o in objects if o is not ego and getattr(o, "solid", True)]
-    objects = _objects_near(others, ego.position, reach_m)
+    near = _objects_near(others, ego.position, reach_m)
     cfg = getattr(u, "config", None) or {}
     frames = getattr(u, "steps", None)
     sim_hz = cfg.get("simulation_frequency") if isinstance(cfg, dict) else None
@@ -166,7 +166,7 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
             width=float(getattr(ego, "WIDTH", 2.0)),
         ),
         road=Road(speed_limit=float(speed_limit), lanes=lanes, lane_width=lane_width),
-        objects=objects,
+        objects=near,
         time=time,
     )
 

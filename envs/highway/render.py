@@ -13,7 +13,7 @@ import numpy as np
 
 from shield.filter.contracts import Mode
 
-MODE_COLOURS = {
+MODE_COLOURS: dict[str, tuple[int, int, int]] = {
     Mode.AGGRESSIVE: (40, 160, 40),
     Mode.NEUTRAL: (230, 160, 0),
     Mode.CONSERVATIVE: (200, 30, 30),

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -89,14 +90,14 @@ class Assessment:
     gap_lon: np.ndarray
     gap_lat: np.ndarray
     sectors: np.ndarray
-    r_vector: np.ndarray
-    r_max: np.ndarray
-    cri: np.ndarray
-    dominant_sector: np.ndarray
-    dominant_angle: np.ndarray
-    f_speed: np.ndarray
-    modulation: np.ndarray
-    mask: np.ndarray
+    r_vector: float | np.ndarray
+    r_max: float | np.ndarray
+    cri: float | np.ndarray
+    dominant_sector: int | np.ndarray
+    dominant_angle: float | np.ndarray
+    f_speed: float | np.ndarray
+    modulation: float | np.ndarray
+    mask: np.ndarray | None
 
     @property
     def ttc_lon(self) -> np.ndarray:
@@ -222,6 +223,7 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
     bearing = np.arctan2(lat, lon)
     sec = risk.sector_index(bearing, n)
     contrib = cri_obj * in_env
+    sectors: np.ndarray
     if batch:
         b = lon.shape[0]
         flat = np.zeros(b * n)
@@ -230,9 +232,11 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
     else:
         sectors = np.zeros(n)
         np.maximum.at(sectors, sec, contrib)
-    r_vector = np.hypot(sectors @ cos_c, sectors @ sin_c)
-    r_max = sectors.max(axis=-1)
+    r_vector: Any = np.hypot(sectors @ cos_c, sectors @ sin_c)  # (B,) for a batch, else a float
+    r_max: Any = sectors.max(axis=-1)
     final = p.beta * r_vector + (1.0 - p.beta) * r_max
+    dom: Any
+    angle: Any
     if batch:
         dom = np.where(r_max > 0.0, np.argmax(sectors, axis=-1), -1)
         angle = np.where(dom >= 0, angles[np.maximum(dom, 0)], 0.0)

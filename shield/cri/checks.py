@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 from numbers import Real
-from typing import Any
+from typing import Any, TypeGuard
 
 
-def is_finite_number(value: Any) -> bool:
+def is_finite_number(value: Any) -> TypeGuard[float]:
     """Whether ``value`` is a real, finite number (a bool is not; numpy scalars are)."""
     return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
 

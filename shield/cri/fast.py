@@ -33,7 +33,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from enum import Enum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -347,7 +347,7 @@ def _compile() -> None:
 
     g = globals()
     for name in _KERNELS:  # callees first: a kernel's callees must be compiled when it is typed
-        inline = "never" if name in _ENTRY_POINTS else "always"
+        inline: Literal["never", "always"] = "never" if name in _ENTRY_POINTS else "always"
         g[name] = numba.njit(cache=True, nogil=True, inline=inline)(PYTHON_KERNELS[name])
     try:  # compile (or load) the single-scene kernel now, with the argument types assess uses
         state = np.zeros((7, 1))

@@ -15,6 +15,8 @@ import json
 import math
 from typing import Any
 
+import numpy as np
+
 from shield.cri.assess import Assessment, assess
 from shield.cri.params import CRIParams
 from shield.cri.scene import Scene, SceneError
@@ -48,9 +50,9 @@ def _load(text: str) -> dict[str, Any]:
         literal = "NaN" if math.isnan(v) else ("Infinity" if v > 0 else "-Infinity")
         raise SceneError(path, f"non-finite number {literal} is not allowed")
     for key in LABELS:
-        v = data.get(key)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, str | int)):
-            raise SceneError(key, f"must be a string or an integer, got {v!r}")
+        label = data.get(key)
+        if label is not None and (isinstance(label, bool) or not isinstance(label, str | int)):
+            raise SceneError(key, f"must be a string or an integer, got {label!r}")
     return data
 
 
@@ -80,7 +82,7 @@ def parse_scene_json(text: str, base: CRIParams | None = None) -> tuple[Scene, C
     return scene, params
 
 
-def _num(v: float) -> float:
+def _num(v: float | np.ndarray) -> float:
     v = float(v)
     if not math.isfinite(v):  # cannot happen for validated scenes; never emit NaN or Infinity
         raise SceneError("result", f"non-finite value {v!r}")

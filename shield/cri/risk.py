@@ -150,7 +150,7 @@ def f_speed_scalar(v_ego: float, v_limit: float, lanes: float) -> float:
 
 def f_spatial(*factors):
     """Cumulative spatial risk f_spatial = 1 - prod_i (1 - f_i), f_i in [0, 1]."""
-    out = 1.0
+    out: float | np.ndarray = 1.0
     for f in factors:
         out = out * (1.0 - np.asarray(f, dtype=float))
     return 1.0 - out

@@ -103,5 +103,6 @@ class TrackMemory:
             return scene
         extra = np.stack(kept, axis=1)
         full = np.concatenate([state, extra], axis=1)
-        objects = Objects(*full, ids=tuple(o.ids) + tuple(kept_ids))
+        x, y, heading, vx, vy, length, width = full
+        objects = Objects(x, y, heading, vx, vy, length, width, ids=tuple(o.ids) + tuple(kept_ids))
         return Scene(scene.ego, scene.road, objects, time=scene.time)

@@ -10,7 +10,7 @@ W = TypeVar("W")
 MAX_DEPTH = 1000
 
 
-def find_wrapper(env: Any, cls: type[W] | tuple[type, ...]) -> W | None:
+def find_wrapper(env: Any, cls: type[W]) -> W | None:
     """The outermost object of type ``cls`` in ``env``'s wrapper chain, ``env`` itself included.
 
     Follows ``.env`` (gymnasium's ``Wrapper.env``) from ``env`` inward, down to and including

@@ -118,7 +118,7 @@ def shield_config_from_dict(data: Mapping[str, Any] | None, where: str = "config
     )
 
 
-def load_yaml(path: str | Path) -> dict[str, Any]:
+def load_yaml(path: str | os.PathLike) -> dict[str, Any]:
     """Read a YAML mapping."""
     p = Path(path)
     try:
@@ -134,7 +134,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def load_shield_config(path: str | Path) -> ShieldConfig:
+def load_shield_config(path: str | os.PathLike) -> ShieldConfig:
     """Load a shield config file (``configs/shield.yaml``)."""
     return shield_config_from_dict(load_yaml(path), where=str(path))
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
-from typing import Any
+
+from shield.filter.contracts import ActionAdapter, SceneProvider
 
 GROUP = "cri_shield.defaults"
 
@@ -27,8 +28,8 @@ class Defaults:
         name: Which plugin supplied them (for messages).
     """
 
-    provider: Callable[[Any], Any]
-    actions: Callable[[], Any]
+    provider: SceneProvider
+    actions: Callable[[], ActionAdapter]
     name: str = ""
 
 

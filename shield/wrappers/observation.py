@@ -61,9 +61,8 @@ class CRIObservation(_CRIWrapper):
         high = np.concatenate(
             [np.ravel(space.high), np.full(n, self.cri_state.params.cri_object_bound), [bound], np.ones(k)]
         )
-        self.observation_space = spaces.Box(
-            low=low.astype(np.float32), high=high.astype(np.float32), dtype=np.float32
-        )
+        self._space = spaces.Box(low=low.astype(np.float32), high=high.astype(np.float32), dtype=np.float32)
+        self.observation_space = self._space
 
     def features(self, a: Assessment) -> np.ndarray:
         """The appended features of one assessment."""
@@ -83,7 +82,7 @@ class CRIObservation(_CRIWrapper):
     def _extend(self, obs) -> np.ndarray:
         _, a = self.cri_state.get(self.env)
         out = np.concatenate([np.ravel(obs).astype(np.float32), self.features(a).astype(np.float32)])
-        return np.clip(out, self.observation_space.low, self.observation_space.high)
+        return np.clip(out, self._space.low, self._space.high)
 
     def reset(self, **kwargs):
         """Reset and extend the observation."""

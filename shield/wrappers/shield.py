@@ -143,6 +143,8 @@ class CRIShield(_CRIWrapper):
             dt = self._control_dt or self.config.shield.control_dt
         self._last_time = t
         accel = self.cri_state.object_accel()
+        if self._spec is None:
+            raise RuntimeError("CRIShield: no action spec before reset")
         tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel, lane_sides)
         env = self.decider.decide(tick)
         self._last = (t, env)
@@ -194,7 +196,7 @@ class CRIShield(_CRIWrapper):
             a = np.asarray(action)
             if a.size != 1 or not self.action_space.contains(np.int64(a.reshape(-1)[0])):
                 raise ValueError(f"action {action!r} is outside the action space {self.action_space}")
-        elif not is_finite_action(action) or np.size(action) != int(np.prod(self.action_space.shape)):
+        elif not is_finite_action(action) or np.size(action) != int(np.prod(self.action_space.shape or ())):
             raise ValueError(f"action {action!r} does not fit the action space {self.action_space}")
 
     def step(self, action):

@@ -81,15 +81,16 @@ class CRIState:
             if key != self._key:
                 self.invalidate()
                 self._key = key
-        if self._assessment is None:
+        scene, a = self._scene, self._assessment
+        if scene is None or a is None:
             scene = self.provider(env)
             if self.tracker is not None:
                 scene = self.tracker.update(scene)
                 acc = self.tracker.accel
                 self._accel = np.array([acc.get(i, 0.0) for i in scene.objects.ids], dtype=float)
-            self._scene = scene
-            self._assessment = assess(scene, self.params)
-        return self._scene, self._assessment
+            a = assess(scene, self.params)
+            self._scene, self._assessment = scene, a
+        return scene, a
 
     def object_accel(self) -> np.ndarray | None:
         """Observed accelerations of the current tick's objects [m/s^2], or None (no tracker)."""
