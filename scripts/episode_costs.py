@@ -24,8 +24,9 @@ warnings.filterwarnings("ignore")
 def run(env_id: str, model: str | None, seeds: list[int], shielded: bool) -> list[dict]:
     """One episode per seed; returns a row per episode (seed, steps, cost, cost_collision)."""
     from envs.factory import StackSpec, make_env
+    from shield.filter.contracts import ShieldKind
 
-    stack = StackSpec(shield="cri") if shielded else StackSpec(info=True)
+    stack = StackSpec(shield=ShieldKind.CRI) if shielded else StackSpec(info=True)
     env = make_env(env_id, stack)
     if model:
         from agents.train.ppo import load_policy

@@ -158,16 +158,9 @@ def _breakdown(data, key: str) -> dict[str, dict[str, dict[str, float]]]:
     return out
 
 
-def markdown(summary: dict[str, Any], command: str | None = None) -> str:
-    """The report as Markdown."""
-    lines = ["# CRI shield study", ""]
-    if command:
-        lines += [f"Produced by `{command}`.", ""]
-    lines += [
-        f"Scenarios: {summary['n_all']} (ALL); failure-prone (FP, the baseline collided): "
-        f"{summary['n_fp']}. Conditions restricted to some families are compared with the "
-        "baseline on those families only (column `n`).",
-        "",
+def _paper_table(summary: dict[str, Any]) -> list[str]:
+    """The paper's table: every condition on FP, then on ALL."""
+    lines = [
         "## The paper's table",
         "",
         "| condition | n | " + " | ".join(LABELS[k] for k in (*METRICS, *EXTRA)) + " |",
@@ -183,8 +176,12 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
                 for k in (*METRICS, *EXTRA)
             ]
             lines.append(f"| {c}_{subset} | {a['n']} | " + " | ".join(vals) + " |")
-    lines += [
-        "",
+    return lines
+
+
+def _paired_table(summary: dict[str, Any]) -> list[str]:
+    """Each condition against the baseline: relative change, p and CI per metric."""
+    lines = [
         "## Against the baseline (paired over scenarios)",
         "",
         "Relative change of the condition's value against the baseline's on the same "
@@ -210,8 +207,12 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
                     f"{_fmt(rel, 1)}% (p {format_p(d['p'])}) [{_fmt(d['ci'][0])}, {_fmt(d['ci'][1])}]"
                 )
             lines.append(f"| {c} | {subset} | {pr['n']} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
+    return lines
+
+
+def _cpr_tables(summary: dict[str, Any]) -> list[str]:
+    """CpR by family, and by visibility per scope (like with like)."""
+    lines = [
         "## Collisions per route by family and by visibility",
         "",
         "Each cell: CpR (episodes). By visibility, conditions run on some families only are "
@@ -234,6 +235,21 @@ def markdown(summary: dict[str, Any], command: str | None = None) -> str:
             cells = [f"{_fmt(by[g]['cpr'], 3)} ({by[g]['n']})" if g in by else "n/a" for g in groups]
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
         lines.append("")
+    return lines
+
+
+def markdown(summary: dict[str, Any], command: str | None = None) -> str:
+    """The report as Markdown."""
+    lines = ["# CRI shield study", ""]
+    if command:
+        lines += [f"Produced by `{command}`.", ""]
+    lines += [
+        f"Scenarios: {summary['n_all']} (ALL); failure-prone (FP, the baseline collided): "
+        f"{summary['n_fp']}. Conditions restricted to some families are compared with the "
+        "baseline on those families only (column `n`).",
+        "",
+    ]
+    lines += _paper_table(summary) + [""] + _paired_table(summary) + [""] + _cpr_tables(summary)
     if summary.get("comparisons"):
         lines += compare.markdown(summary["comparisons"])
     lines += seeds.markdown(summary.get("seeds", []))

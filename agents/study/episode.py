@@ -119,6 +119,40 @@ def _drive(env: Any, obs: Any, policy: Any, cfg: ShieldConfig, stats: Any) -> _D
     return d
 
 
+def _metrics(
+    env: Any, recorder: Any, fam: Family, start_x: float, d: _Drive, veh: int, static: int
+) -> dict[str, float]:
+    """The episode's metrics (:func:`agents.study.metrics.episode_metrics`) from the ego's record."""
+    from agents.study.metrics import episode_metrics, path_length
+
+    dist = path_length(recorder.positions)
+    return episode_metrics(
+        speeds=recorder.speeds,
+        positions=recorder.positions,
+        dt=recorder.dt,
+        vehicle_collisions=veh,
+        static_collisions=static,
+        completion=_completion(env, fam, start_x, dist, d.terminated, bool(veh or static)),
+        truncated=d.truncated,
+    )
+
+
+def _trace(
+    scn: Scenario, cond: Condition, env: Any, recorder: Any, d: _Drive, collision: bool
+) -> EpisodeTrace:
+    """The episode's trace (speeds per simulation step, CRI and modes per policy step)."""
+    return EpisodeTrace(
+        scenario_id=scn.id,
+        condition=cond.name,
+        dt=recorder.dt,
+        policy_dt=1.0 / float(env.unwrapped.config.get("policy_frequency", 1)),
+        speeds=[round(v, 3) for v in recorder.speeds],
+        cri=[round(c, 5) for c in d.cris],
+        modes=d.modes,
+        collision=collision,
+    )
+
+
 def run_episode(
     scn: Scenario, cond: Condition, policy: Any, shield_cfg: ShieldConfig, trace: bool = False
 ) -> tuple[EpisodeRow, EpisodeTrace | None]:
@@ -134,14 +168,12 @@ def run_episode(
     Returns:
         The episode's row and, if asked, its trace (else None).
     """
-    from agents.study.metrics import episode_metrics, path_length
     from envs.factory import SimRecorder
     from envs.suite import FAMILIES
     from shield.wrappers.chain import find_wrapper
     from shield.wrappers.config import ShieldConfig
     from shield.wrappers.episode import EpisodeStats
 
-    fam = FAMILIES[scn.family]
     cfg = ShieldConfig(
         cri=shield_cfg.cri.replace(ttc_mode=cond.ttc_mode), shield=shield_cfg.shield, reward=shield_cfg.reward
     )
@@ -153,16 +185,7 @@ def run_episode(
     stats = EpisodeStats()
     d = _drive(env, obs, policy, cfg, stats)
     veh, static = _collision_kind(env)
-    dist = path_length(recorder.positions)
-    m = episode_metrics(
-        speeds=recorder.speeds,
-        positions=recorder.positions,
-        dt=recorder.dt,
-        vehicle_collisions=veh,
-        static_collisions=static,
-        completion=_completion(env, fam, start_x, dist, d.terminated, bool(veh or static)),
-        truncated=d.truncated,
-    )
+    m = _metrics(env, recorder, FAMILIES[scn.family], start_x, d, veh, static)
     summary = stats.summary()
     row = EpisodeRow(
         scenario_id=scn.id,
@@ -177,17 +200,6 @@ def run_episode(
         **{k: summary.get(k, 0.0) for k in _SUMMARY_KEYS},
         wall_s=round(time.time() - t0, 3),
     )
-    tr = None
-    if trace:
-        tr = EpisodeTrace(
-            scenario_id=scn.id,
-            condition=cond.name,
-            dt=recorder.dt,
-            policy_dt=1.0 / float(env.unwrapped.config.get("policy_frequency", 1)),
-            speeds=[round(v, 3) for v in recorder.speeds],
-            cri=[round(c, 5) for c in d.cris],
-            modes=d.modes,
-            collision=bool(veh or static),
-        )
+    tr = _trace(scn, cond, env, recorder, d, bool(veh or static)) if trace else None
     env.close()
     return row, tr

@@ -460,15 +460,10 @@ def tune(
     """
     from agents.study.conditions import DEFAULT_MODELS
     from agents.study.plan import used_models
-    from agents.tune.output import RULES, write_outputs
+    from agents.tune.output import write_outputs
     from shield.wrappers.config import load_shield_config
 
-    if choose not in RULES:
-        raise ValueError(f"--choose must be one of {', '.join(RULES)}, got {choose!r}")
-    integer_at_least("--trials", trials, 1)
-    integer_at_least("--parallel", parallel, 1)
-    if suite.get("split") != "calibration":
-        raise ValueError(f"tuning runs on the calibration split only, got split {suite.get('split')!r}")
+    _check_args(trials, parallel, suite, choose)
     base_path = Path(base_config) if base_config else DEFAULT_BASE
     base = load_shield_config(base_path)
     start = default_params(base)
@@ -480,39 +475,54 @@ def tune(
         print(f"# --new: moved the old tuning folder to {move_aside(run)}")
     run.mkdir(parents=True, exist_ok=True)
     lock = _lock_folder(run)  # held until this function returns
-    study = open_study(run, storage, seed, parallel)
-    _claim_study(study, settings)
-    atomic_write_text(
-        run / "tune.json",
-        json.dumps(
-            {
-                "settings": settings.as_dict(),
-                "base_config_path": str(base_path),
-                "updated": time.strftime("%Y-%m-%d %H:%M:%S"),
-            },
-            indent=2,
+    try:
+        study = open_study(run, storage, seed, parallel)
+        _claim_study(study, settings)
+        _write_tune_json(run, settings, base_path)
+        _prepare(study, start)
+        print(f"# study {STUDY_NAME} in {run}: {_finished(study)} complete trial(s); running to {trials}")
+        run_trials(
+            study,
+            run,
+            base,
+            scenarios,
+            suite,
+            trials=trials,
+            backend=backend,
+            parallel=parallel,
+            progress=progress,
         )
-        + "\n",
-    )
+        return write_outputs(study, run, base, base_path, settings, rule=choose)
+    finally:
+        lock.close()
+
+
+def _check_args(trials: int, parallel: int, suite: dict, choose: str) -> None:
+    """One-line ValueErrors for bad sizes, a rule that does not exist, another split than calibration."""
+    from agents.tune.output import RULES
+
+    if choose not in RULES:
+        raise ValueError(f"--choose must be one of {', '.join(RULES)}, got {choose!r}")
+    integer_at_least("--trials", trials, 1)
+    integer_at_least("--parallel", parallel, 1)
+    if suite.get("split") != "calibration":
+        raise ValueError(f"tuning runs on the calibration split only, got split {suite.get('split')!r}")
+
+
+def _write_tune_json(run: Path, settings: TuneSettings, base_path: Path) -> None:
+    """``DIR/tune.json``: the folder's settings and base config, and when it was last opened."""
+    info = {
+        "settings": settings.as_dict(),
+        "base_config_path": str(base_path),
+        "updated": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }
+    atomic_write_text(run / "tune.json", json.dumps(info, indent=2) + "\n")
+
+
+def _prepare(study: Any, start: dict[str, float]) -> None:
+    """Enqueue the hand-set defaults once; rerun the parameters of trials left by dead processes."""
     if not any(t.user_attrs.get("defaults") for t in study.trials):
         study.enqueue_trial(start, user_attrs={"defaults": True})
     stale = recover_stale(study)
     if stale:
         print(f"# {stale} trial(s) left running by a dead process: marked failed, their parameters rerun")
-    done = _finished(study)
-    print(f"# study {STUDY_NAME} in {run}: {done} complete trial(s); running to {trials}")
-    run_trials(
-        study,
-        run,
-        base,
-        scenarios,
-        suite,
-        trials=trials,
-        backend=backend,
-        parallel=parallel,
-        progress=progress,
-    )
-    try:
-        return write_outputs(study, run, base, base_path, settings, rule=choose)
-    finally:
-        lock.close()
