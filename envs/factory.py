@@ -105,7 +105,7 @@ class StackSpec:
 
     @classmethod
     def from_condition(cls, cond: Any) -> StackSpec:
-        """The evaluation stack of a study condition (``agents.study.evaluate.Condition``).
+        """The evaluation stack of a study condition (``agents.study.conditions.Condition``).
 
         Reads the condition's ``shield`` (None or a :class:`ShieldKind` value),
         ``observation`` and ``extended_speeds``; the ego is recorded, no Monitor.
