@@ -17,7 +17,7 @@ cri:                       # shield.cri.params.CRIParams
   ttc_mode: paper          # paper | extent | conflict
   conflict_horizon: 6.0    # [s] look-ahead of the conflict variant
 
-shield:                    # shield.filter.params.ShieldParams (the control-rate shield, README "The envelope")
+shield:                    # shield.filter.params.ShieldParams (the control-rate shield, docs/filter.md)
   # --- mode selection from the CRI (the paper's M(r*, theta*)) ---
   neutral_front: 0.05      # remembered front risk -> neutral (a co-directional car alone ~0.02)
   conservative_front: 0.10 # remembered front risk -> conservative

@@ -3,7 +3,7 @@
 * :class:`ShieldParams`: the control-rate CRI shield (``shield`` section of
   ``configs/shield.yaml``). The paper gives the modes and says that they adapt the controls;
   thresholds, rates and the kinematic rules are the project's, chosen on the calibration split
-  (README).
+  (``docs/filter.md``).
 * :class:`RuleParams`: the rule-based comparison shield (:mod:`shield.filter.rule_shield`).
 * :class:`TrackParams`: object permanence (:mod:`shield.filter.tracks`).
 
@@ -73,7 +73,7 @@ _POSITIVE = ("lead_brake", "jerk_brake", "jerk_release", "track_window", "contro
 
 @dataclass(frozen=True)
 class ShieldParams:
-    """Thresholds and rules of the control-rate CRI shield (README: "The envelope").
+    """Thresholds and rules of the control-rate CRI shield (``docs/filter.md``: the rules in order).
 
     Mode selection (the CRI):
         neutral_front: Remembered front-sector risk that makes the mode neutral [-].
