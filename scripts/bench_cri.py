@@ -151,7 +151,7 @@ def batch_throughput(batch: SceneBatch, params: CRIParams, reps: int) -> float:
     return statistics.median(times)
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=2000, help="calls per latency figure")
     ap.add_argument("--runs", type=int, default=3, help="runs; each figure is min/median/max over them")
@@ -162,32 +162,31 @@ def main() -> None:
     ap.add_argument(
         "--scene", action="store_true", help="also time highway_scene on highway-v0 (20-200 vehicles)"
     )
-    args = ap.parse_args()
-    params = CRIParams(ttc_mode=args.ttc_mode)
-    rng = np.random.default_rng(0)
-    ego, road = Ego(0.0, 0.0, 0.0, 25.0), Road(30.0, 4, 4.0)
-    scenes = {(n, k): Scene(ego, road, make_objects(rng, n, k)) for n in SIZES for k in KINDS}
+    return ap.parse_args()
 
-    start = startup_cost()
-    python_rows = python_scalar_rows(scenes, params, args.repeats) if args.python else []
+
+def timed_paths(params: CRIParams) -> dict[str, Callable[[Scene], object]]:
+    """The paths to time: the compiled kernel ("fast", where numba is active) and "numpy"."""
     fast.set_backend("auto")
-    backend = fast.active_backend()
-    paths = {"numpy": lambda s: assess(s, params)}
-    if backend is fast.Backend.NUMBA:
+    paths: dict[str, Callable[[Scene], object]] = {"numpy": lambda s: assess(s, params)}
+    if fast.active_backend() is fast.Backend.NUMBA:
         paths = {"fast": lambda s: fast.kernel_single(s, params), **paths}
-    print(f"CRI core benchmark (ttc_mode={args.ttc_mode}); fast path: {fast.backend_reason()}")
-    imp, first = start["imp"], start["first"]
-    print(f"start-up (fresh process): import shield {imp:.3f} s, first assessment {first:.3f} s")
-    print(
-        f"one assessment [us], min / median / max over {args.runs} runs (each the median over blocks of 50)"
-    )
+    return paths
 
-    lat = {key: {p: [] for p in paths} for key in scenes}
-    for _ in range(args.runs):
+
+def latency_runs(scenes: dict, paths: dict, runs: int, repeats: int) -> dict:
+    """Per scene and path, one median latency per run [s]; the runs interleave the paths."""
+    lat: dict = {key: {p: [] for p in paths} for key in scenes}
+    for _ in range(runs):
         for key, s in scenes.items():
             for name, call in paths.items():
                 with fast.use_backend("numpy" if name == "numpy" else "auto"):
-                    lat[key][name].append(median_latency(lambda s=s, call=call: call(s), args.repeats))
+                    lat[key][name].append(median_latency(lambda s=s, call=call: call(s), repeats))
+    return lat
+
+
+def print_latency_table(scenes: dict, paths: dict, lat: dict, params: CRIParams) -> None:
+    """One row per size: each path and kind, the numpy/fast ratio, then the largest |fast - numpy|."""
     cols = [(p, k) for p in paths for k in KINDS]
     print(
         f"{'objects':>7}"
@@ -210,6 +209,11 @@ def main() -> None:
     if "fast" in paths:
         print(f"largest |fast - numpy| over the fields of these scenes: {worst:.1e}")
 
+
+def print_batch_throughput(
+    rng: np.random.Generator, road: Road, paths: dict, params: CRIParams, args: argparse.Namespace
+) -> None:
+    """``assess_batch`` on ``--batch`` scenes of ``--objects-per-scene`` objects, on each path."""
     b, m = args.batch, args.objects_per_scene
     batch_scenes = [
         Scene(Ego(0.0, 0.0, rng.uniform(-3, 3), rng.uniform(0, 30)), road, make_objects(rng, m, KINDS[i % 2]))
@@ -217,7 +221,7 @@ def main() -> None:
     ]
     batch = SceneBatch.from_scenes(batch_scenes)
     reps = max(5, args.repeats // 100)
-    thr = {name: [] for name in paths}
+    thr: dict[str, list[float]] = {name: [] for name in paths}
     for _ in range(args.runs):
         for name in paths:
             with fast.use_backend("numpy" if name == "numpy" else "auto"):
@@ -229,6 +233,27 @@ def main() -> None:
             f"  {name:>5}: {spread(times, 1e3, '{:.2f}')} ms per batch, "
             f"{spread(rates, 1e-6, '{:.2f}')} M objects/s"
         )
+
+
+def main() -> None:
+    args = parse_args()
+    params = CRIParams(ttc_mode=args.ttc_mode)
+    rng = np.random.default_rng(0)
+    ego, road = Ego(0.0, 0.0, 0.0, 25.0), Road(30.0, 4, 4.0)
+    scenes = {(n, k): Scene(ego, road, make_objects(rng, n, k)) for n in SIZES for k in KINDS}
+
+    start = startup_cost()
+    python_rows = python_scalar_rows(scenes, params, args.repeats) if args.python else []
+    paths = timed_paths(params)
+    print(f"CRI core benchmark (ttc_mode={args.ttc_mode}); fast path: {fast.backend_reason()}")
+    imp, first = start["imp"], start["first"]
+    print(f"start-up (fresh process): import shield {imp:.3f} s, first assessment {first:.3f} s")
+    print(
+        f"one assessment [us], min / median / max over {args.runs} runs (each the median over blocks of 50)"
+    )
+    lat = latency_runs(scenes, paths, args.runs, args.repeats)
+    print_latency_table(scenes, paths, lat, params)
+    print_batch_throughput(rng, road, paths, params, args)
     if python_rows:
         print("\nthe kernel as plain Python (no numba), highway scenes, median:")
         print("\n".join(python_rows))

@@ -422,7 +422,17 @@ class _TimedDecider:
         return out
 
 
-IN_SITU = ("scene", "track", "assess", "decide", "tick")
+#: Labels of the in-situ timings, in the order printed.
+IN_SITU_LABELS = {
+    "scene": "scene extraction",
+    "track": "track memory update",
+    "assess": "assessment",
+    "decide": "decision",
+    "tick": "frame tick (the four + glue)",
+}
+
+
+IN_SITU = tuple(IN_SITU_LABELS)
 
 
 def in_situ(env_id: str, seeds: list[int], steps: int, backend: str, rng_seed: int) -> dict[str, list[float]]:
@@ -480,13 +490,8 @@ def _spread(xs: list[float], fmt: str = "{:.2f}") -> str:
     return " / ".join(fmt.format(x) for x in (v[0], statistics.median(v), v[-1]))
 
 
-def report_components(
-    cap: Capture,
-    calls: int,
-    runs: dict[str, list[StackRun]] | None,
-    situ: dict[str, dict[str, list[float]]] | None = None,
-) -> None:
-    """The per-tick rows: each component on the captured ticks, then in situ."""
+def _print_capture_summary(cap: Capture) -> None:
+    """How many ticks and episodes were captured, objects per scene, ticks asking for a lane change."""
     n_obj = [len(t.scene.objects) for ep in cap.episodes for t in ep.ticks]
     n_ticks = len(n_obj)
     lane = sum(1 for ep in cap.episodes for t in ep.ticks if t.lane_change)
@@ -495,7 +500,10 @@ def report_components(
         f"ones included): median {statistics.median(n_obj):.0f}, min {min(n_obj)}, max {max(n_obj)}; "
         f"{lane} ticks with a lane change asked for"
     )
-    scene, tracks, adapt = time_scene(cap), time_tracks(cap, calls), time_adapt(cap, calls)
+
+
+def _time_backend_components(cap: Capture, calls: int) -> dict[str, dict[str, list[float]]]:
+    """Per backend, the assessment (all objects and the 10 nearest) and the decision [us]."""
     rows: dict[str, dict[str, list[float]]] = {}
     for b in BACKENDS:
         rows[b] = {
@@ -503,23 +511,18 @@ def report_components(
             "assess10": time_assess(cap, calls, b, nearest=10),
             "decide": time_decide(cap, calls, b),
         }
-    hdr = f"  {'per tick [us]':44s} {'numba':>7} {'(p90)':>7}   {'numpy':>7} {'(p90)':>7}   target"
-    print(hdr)
+    return rows
 
-    def row(label: str, a: list[float], b: list[float], target: str = "") -> None:
-        print(f"  {label:44s} {_cell(a)}   {_cell(b)}   {target}")
 
-    row("scene extraction (highway_scene)", scene, scene)
-    row("track memory update (+ accel array)", tracks, tracks)
-    row("assessment (shield.cri.assess)", rows["numba"]["assess"], rows["numpy"]["assess"])
-    row(
-        "assessment, 10 nearest objects",
-        rows["numba"]["assess10"],
-        rows["numpy"]["assess10"],
-        f"<= {TARGET_ASSESS_10_US:.0f} us",
-    )
-    row("decision (decider.decide)", rows["numba"]["decide"], rows["numpy"]["decide"])
-    row("adaptation (frame hook's clip work)", adapt, adapt)
+def _row(label: str, a: list[float], b: list[float], target: str = "") -> None:
+    """One table row: the numba column, the numpy column, the target."""
+    print(f"  {label:44s} {_cell(a)}   {_cell(b)}   {target}")
+
+
+def _print_tick_total(
+    scene: list[float], tracks: list[float], adapt: list[float], rows: dict[str, dict[str, list[float]]]
+) -> None:
+    """The per-tick sum of the components' medians, per backend, against the target."""
     tot = {
         b: statistics.median(scene)
         + statistics.median(tracks)
@@ -532,28 +535,49 @@ def report_components(
         f"  {'per tick: sum of the medians above':44s} {tot['numba']:7.1f} {'':7}   "
         f"{tot['numpy']:7.1f} {'':7}   <= {TARGET_TICK_US:.0f} us"
     )
+
+
+def _print_in_situ(situ: dict[str, dict[str, list[float]]]) -> None:
+    """Each component timed inside the full stack's env steps, per backend."""
+    print("  in situ: each call timed inside the full stack's env steps (caches cold after the simulation):")
+    for key, label in IN_SITU_LABELS.items():
+        _row(f"in situ: {label}", situ["numba"][key], situ["numpy"][key])
+
+
+def report_components(
+    cap: Capture,
+    calls: int,
+    runs: dict[str, list[StackRun]] | None,
+    situ: dict[str, dict[str, list[float]]] | None = None,
+) -> None:
+    """The per-tick rows: each component on the captured ticks, then in situ."""
+    _print_capture_summary(cap)
+    scene, tracks, adapt = time_scene(cap), time_tracks(cap, calls), time_adapt(cap, calls)
+    rows = _time_backend_components(cap, calls)
+    print(f"  {'per tick [us]':44s} {'numba':>7} {'(p90)':>7}   {'numpy':>7} {'(p90)':>7}   target")
+    _row("scene extraction (highway_scene)", scene, scene)
+    _row("track memory update (+ accel array)", tracks, tracks)
+    _row("assessment (shield.cri.assess)", rows["numba"]["assess"], rows["numpy"]["assess"])
+    _row(
+        "assessment, 10 nearest objects",
+        rows["numba"]["assess10"],
+        rows["numpy"]["assess10"],
+        f"<= {TARGET_ASSESS_10_US:.0f} us",
+    )
+    _row("decision (decider.decide)", rows["numba"]["decide"], rows["numpy"]["decide"])
+    _row("adaptation (frame hook's clip work)", adapt, adapt)
+    _print_tick_total(scene, tracks, adapt, rows)
     if runs:
         ticks = {b: [x for r in runs[b] for x in r.tick_us] for b in BACKENDS}
-        row(
+        _row(
             "per tick in situ (frame tick, full-stack runs)",
             ticks["numba"],
             ticks["numpy"],
             "(no adaptation)",
         )
-    row("per step, once: action spec + side + apply", cap.step_us, cap.step_us)
+    _row("per step, once: action spec + side + apply", cap.step_us, cap.step_us)
     if situ:
-        print(
-            "  in situ: each call timed inside the full stack's env steps (caches cold after the simulation):"
-        )
-        labels = {
-            "scene": "scene extraction",
-            "track": "track memory update",
-            "assess": "assessment",
-            "decide": "decision",
-            "tick": "frame tick (the four + glue)",
-        }
-        for key, label in labels.items():
-            row(f"in situ: {label}", situ["numba"][key], situ["numpy"][key])
+        _print_in_situ(situ)
 
 
 def report_stack(env_id: str, runs: dict[str, list[StackRun]], steps: int, seeds: list[int]) -> None:

@@ -33,17 +33,16 @@ def _table(rows: dict) -> dict:
     return aggregate(list(rows.values()))
 
 
-def calibrate(args: argparse.Namespace) -> list[tuple]:
-    """Run the baseline once and every candidate; returns the table rows."""
-    from agents.fsutil import atomic_write_text
-    from agents.report.build import load
-    from agents.study.evaluate import evaluate
-    from envs.suite import LEVELS, build_suite
+def _candidates(grid_json: str, cri_grid_json: str) -> list[tuple[str, dict]]:
+    """Every combination of the grids' values as (name, config): ``configs/shield.yaml`` overridden.
+
+    Each candidate's config is validated here, so a bad value stops the calibration up front.
+    """
     from shield.wrappers.config import shield_config_from_dict
 
     base_cfg = yaml.safe_load((ROOT / "configs" / "shield.yaml").read_text())
     try:
-        grid, cri_grid = json.loads(args.grid), json.loads(args.cri_grid)
+        grid, cri_grid = json.loads(grid_json), json.loads(cri_grid_json)
     except json.JSONDecodeError as exc:
         raise ValueError(f"--grid / --cri-grid: invalid JSON ({exc.msg})") from None
     keys = [("shield", k) for k in grid] + [("cri", k) for k in cri_grid]
@@ -58,33 +57,44 @@ def calibrate(args: argparse.Namespace) -> list[tuple]:
             cfg.setdefault(section, {})[k] = v
         shield_config_from_dict(cfg, where=f"candidate {name}")  # every candidate valid, up front
         candidates.append((name, cfg))
-    fams = tuple(args.families.split(","))
-    scenarios = build_suite(0, args.seeds_per_cell, fams, LEVELS, split="calibration")
+    return candidates
+
+
+def _calibration_suite(families: str, seeds_per_cell: int) -> tuple[list, dict]:
+    """The calibration split's scenarios of the comma-separated families, and the suite's description."""
+    from envs.suite import LEVELS, build_suite
+
+    fams = tuple(families.split(","))
+    scenarios = build_suite(0, seeds_per_cell, fams, LEVELS, split="calibration")
     suite = {
         "split": "calibration",
         "base_seed": 0,
-        "seeds_per_cell": args.seeds_per_cell,
+        "seeds_per_cell": seeds_per_cell,
         "families": list(fams),
         "levels": list(LEVELS),
     }
+    return scenarios, suite
+
+
+def _table_row(setting: str, condition: str, a: dict) -> tuple:
+    """One row of the printed table from a condition's aggregate."""
+    return (setting, condition, a["n"], a["cpr"], a["cs"], a["maj"], a["distance_m"], a["rt"])
+
+
+def calibrate(args: argparse.Namespace) -> list[tuple]:
+    """Run the baseline once and every candidate; returns the table rows."""
+    from agents.fsutil import atomic_write_text
+    from agents.report.build import load
+    from agents.study.evaluate import evaluate
+
+    candidates = _candidates(args.grid, args.cri_grid)
+    scenarios, suite = _calibration_suite(args.families, args.seeds_per_cell)
     conds = args.conditions.split(",")
     out = Path(args.out)
     # the unshielded baseline does not depend on the shield settings: run it once, in its own
     # folder (its own settings), and compare every candidate with its rows
     evaluate(out / "baseline", scenarios, ["baseline"], jobs=args.jobs, progress=False, suite=suite)
-    base = _table(load(out / "baseline")["baseline"])
-    rows = [
-        (
-            "(unshielded)",
-            "baseline",
-            base["n"],
-            base["cpr"],
-            base["cs"],
-            base["maj"],
-            base["distance_m"],
-            base["rt"],
-        )
-    ]
+    rows = [_table_row("(unshielded)", "baseline", _table(load(out / "baseline")["baseline"]))]
     for name, cfg in candidates:
         run = out / name
         shield_yaml = run.parent / f"{name}.yaml"  # beside the run folder: not one of its rows
@@ -93,9 +103,7 @@ def calibrate(args: argparse.Namespace) -> list[tuple]:
             run, scenarios, conds, shield_config=shield_yaml, jobs=args.jobs, progress=False, suite=suite
         )
         data = load(run)
-        for c in conds:
-            a = _table(data[c])
-            rows.append((name, c, a["n"], a["cpr"], a["cs"], a["maj"], a["distance_m"], a["rt"]))
+        rows += [_table_row(name, c, _table(data[c])) for c in conds]
         print(f"done {name}", flush=True)
     return rows
 

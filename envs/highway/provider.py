@@ -116,21 +116,45 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
         shield.SceneError: If a value read is invalid (for example a NaN position).
         ValueError: If ``reach_m`` is not a positive number or None.
     """
+    _check_reach(reach_m)
+    u = getattr(env, "unwrapped", env)
+    ego, road = _ego_and_road(u)
+    speed_limit, lanes, lane_width = _ego_lane(u, ego, road)
+    near = _objects_near(_road_users(road, ego, objects), ego.position, reach_m)
+    time = _scene_time(u)
+    return Scene(
+        ego=_ego(ego),
+        road=Road(speed_limit=speed_limit, lanes=lanes, lane_width=lane_width),
+        objects=near,
+        time=time,
+    )
+
+
+def _check_reach(reach_m: float | None) -> None:
+    """Raise ValueError unless ``reach_m`` is a number > 0 or None."""
     if reach_m is not None and (
         isinstance(reach_m, bool) or not isinstance(reach_m, int | float) or not reach_m > 0
     ):
         raise ValueError(f"highway_scene: reach_m must be a number > 0 [m] or None, got {reach_m!r}")
-    u = getattr(env, "unwrapped", env)
-    name = type(u).__name__
+
+
+def _ego_and_road(u: Any) -> tuple[Any, Any]:
+    """The ego vehicle and the road of the unwrapped env; SceneProviderError naming what is missing."""
     ego = getattr(u, "vehicle", None)
     road = getattr(u, "road", None)
     if ego is None or road is None:
         missing = "vehicle (the ego)" if ego is None else "road"
         raise SceneProviderError(
-            f"the highway-env scene provider cannot read {name}: env.unwrapped has no "
+            f"the highway-env scene provider cannot read {type(u).__name__}: env.unwrapped has no "
             f"{missing}. Is it a highway-env env, and was it reset? For other envs pass "
             "scene_provider=<callable env -> Scene>."
         )
+    return ego, road
+
+
+def _ego_lane(u: Any, ego: Any, road: Any) -> tuple[float, int, float]:
+    """The ego lane's speed limit [m/s], its road's lane count and the lane width at the ego [m]."""
+    name = type(u).__name__
     try:
         network = road.network
         lane_index = ego.lane_index
@@ -145,29 +169,35 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
         ) from None
     if speed_limit is None:
         raise SceneProviderError(f"{name}: the ego's lane {lane_index} has no speed_limit")
+    return float(speed_limit), lanes, lane_width
 
+
+def _road_users(road: Any, ego: Any, objects: list | None) -> list:
+    """The other vehicles and the solid, collidable road objects (or the solid ones of ``objects``)."""
     if objects is None:
         others = [v for v in road.vehicles if v is not ego]
         others += [o for o in road.objects if getattr(o, "solid", True) and getattr(o, "collidable", True)]
-    else:
-        others = [o for o in objects if o is not ego and getattr(o, "solid", True)]
-    near = _objects_near(others, ego.position, reach_m)
+        return others
+    return [o for o in objects if o is not ego and getattr(o, "solid", True)]
+
+
+def _scene_time(u: Any) -> float | None:
+    """Simulated time [s]: frames stepped over the simulation frequency; None where either is unknown."""
     cfg = getattr(u, "config", None) or {}
     frames = getattr(u, "steps", None)
     sim_hz = cfg.get("simulation_frequency") if isinstance(cfg, dict) else None
-    time = float(frames) / float(sim_hz) if frames is not None and sim_hz else None
-    return Scene(
-        ego=Ego(
-            x=float(ego.position[0]),
-            y=float(ego.position[1]),
-            heading=float(ego.heading),
-            speed=float(ego.speed),
-            length=float(getattr(ego, "LENGTH", 5.0)),
-            width=float(getattr(ego, "WIDTH", 2.0)),
-        ),
-        road=Road(speed_limit=float(speed_limit), lanes=lanes, lane_width=lane_width),
-        objects=near,
-        time=time,
+    return float(frames) / float(sim_hz) if frames is not None and sim_hz else None
+
+
+def _ego(ego: Any) -> Ego:
+    """The ego's state and body (highway-env's 5 m x 2 m where the vehicle declares none)."""
+    return Ego(
+        x=float(ego.position[0]),
+        y=float(ego.position[1]),
+        heading=float(ego.heading),
+        speed=float(ego.speed),
+        length=float(getattr(ego, "LENGTH", 5.0)),
+        width=float(getattr(ego, "WIDTH", 2.0)),
     )
 
 

@@ -140,7 +140,11 @@ def _sector_tables(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
 
 
 def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
-    """Shared array code for one scene and for a batch.
+    """Shared array code for one scene and for a batch: ego frame, envelope, factors, sectors.
+
+    Its steps (:func:`_scene_terms`, :func:`_factors`, :func:`_aggregate`) keep the order of
+    the float operations that the compiled kernel of :mod:`shield.cri.fast` mirrors, so both
+    paths give the same values (the kernel's identity tests compare them).
 
     Args:
         ego: (x, y, heading, speed, length, width): floats, or (B, 1) columns for a batch.
@@ -153,19 +157,7 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
     ex, ey, eh, ev, el, ew = ego
     limit, lanes, lane_w = road
     x, y, h, vx, vy, length, width = state
-    # scene-level values: plain floats for one scene (cheaper than numpy scalars), else columns
-    if batch:
-        c, s = np.cos(eh), np.sin(eh)
-        ev_pos = np.maximum(ev, 0.0)
-        lat_reach = lane_w * np.minimum(p.lateral_lanes, lanes - 0.5)
-        fs = risk.f_speed(ev, limit, lanes)
-        mod = risk.speed_modulation(fs, p.speed_ref)
-    else:
-        c, s = math.cos(eh), math.sin(eh)
-        ev_pos = max(ev, 0.0)
-        lat_reach = lane_w * min(p.lateral_lanes, lanes - 0.5)
-        fs = risk.f_speed_scalar(ev, limit, lanes)
-        mod = math.exp(fs - p.speed_ref) / math.exp(p.speed_ref)
+    c, s, ev_pos, lat_reach, fs, mod = _scene_terms(eh, ev, limit, lanes, lane_w, p, batch)
 
     # ego frame: lon along the heading, lat = heading + 90 deg; object minus ego
     dx, dy = x - ex, y - ey
@@ -199,53 +191,16 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
     if mask is not None:
         in_env = in_env & mask
 
-    # --- risk factors ----------------------------------------------------------------------
-    f_or = risk.f_orientation_rad(theta)
-    if p.ttc_mode == "paper":
-        f_lon = risk.f_dir(lon, v_lon, p.epsilon)
-        f_lat = risk.f_dir(lat, v_lat, p.epsilon)
-    else:
-        if p.ttc_mode == "extent":
-            f_lon, f_lat = _extent_factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, p.epsilon)
-        else:
-            f_lon, f_lat, hit = _conflict_factors(
-                lon, lat, v_lon, v_lat, half_lon, half_lat, p.conflict_horizon
-            )
-            f_or = f_or * hit
-
+    f_or, f_lon, f_lat = _factors(theta, lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, p)
     spatial = risk.f_spatial(f_or, f_lon, f_lat)
     peak = np.maximum(np.maximum(f_or, f_lon), f_lat)
     cri_obj = risk.object_cri(spatial, peak, mod, p.alpha)
 
-    # --- direction-aware aggregation -------------------------------------------------------
-    n = p.n_sectors
-    _, cos_c, sin_c, _, angles = _sector_tables(n)
-    bearing = np.arctan2(lat, lon)
-    sec = risk.sector_index(bearing, n)
-    contrib = cri_obj * in_env
-    sectors: np.ndarray
+    bearing, sec, sectors, r_vector, r_max, final, dom, angle = _aggregate(
+        cri_obj, in_env, lon, lat, p, batch
+    )
     if batch:
-        b = lon.shape[0]
-        flat = np.zeros(b * n)
-        np.maximum.at(flat, (sec + n * np.arange(b)[:, None]).ravel(), contrib.ravel())
-        sectors = flat.reshape(b, n)
-    else:
-        sectors = np.zeros(n)
-        np.maximum.at(sectors, sec, contrib)
-    r_vector: Any = np.hypot(sectors @ cos_c, sectors @ sin_c)  # (B,) for a batch, else a float
-    r_max: Any = sectors.max(axis=-1)
-    final = p.beta * r_vector + (1.0 - p.beta) * r_max
-    dom: Any
-    angle: Any
-    if batch:
-        dom = np.where(r_max > 0.0, np.argmax(sectors, axis=-1), -1)
-        angle = np.where(dom >= 0, angles[np.maximum(dom, 0)], 0.0)
         fs, mod = fs[:, 0], mod[:, 0]
-    else:
-        r_max = float(r_max)
-        dom = int(sectors.argmax()) if r_max > 0.0 else -1
-        angle = float(angles[dom]) if dom >= 0 else 0.0
-        r_vector, final = float(r_vector), float(final)
     return Assessment(
         f_orientation=f_or,
         f_lon=f_lon,
@@ -272,6 +227,75 @@ def _core(ego, road, state, mask, p: CRIParams, batch: bool) -> Assessment:
         modulation=mod,
         mask=mask,
     )
+
+
+def _scene_terms(eh, ev, limit, lanes, lane_w, p: CRIParams, batch: bool) -> tuple:
+    """Scene-level values of :func:`_core`: (cos h, sin h, max(speed, 0), lateral reach, f_speed, modulation).
+
+    Plain floats for one scene (cheaper than numpy scalars), else (B, 1) columns.
+    """
+    if batch:
+        c, s = np.cos(eh), np.sin(eh)
+        ev_pos = np.maximum(ev, 0.0)
+        lat_reach = lane_w * np.minimum(p.lateral_lanes, lanes - 0.5)
+        fs = risk.f_speed(ev, limit, lanes)
+        mod = risk.speed_modulation(fs, p.speed_ref)
+    else:
+        c, s = math.cos(eh), math.sin(eh)
+        ev_pos = max(ev, 0.0)
+        lat_reach = lane_w * min(p.lateral_lanes, lanes - 0.5)
+        fs = risk.f_speed_scalar(ev, limit, lanes)
+        mod = math.exp(fs - p.speed_ref) / math.exp(p.speed_ref)
+    return c, s, ev_pos, lat_reach, fs, mod
+
+
+def _factors(theta, lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, p: CRIParams) -> tuple:
+    """The risk factors (f_orientation, f_lon, f_lat) per object, by ``p.ttc_mode``."""
+    f_or = risk.f_orientation_rad(theta)
+    if p.ttc_mode == "paper":
+        f_lon = risk.f_dir(lon, v_lon, p.epsilon)
+        f_lat = risk.f_dir(lat, v_lat, p.epsilon)
+    elif p.ttc_mode == "extent":
+        f_lon, f_lat = _extent_factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, p.epsilon)
+    else:
+        f_lon, f_lat, hit = _conflict_factors(lon, lat, v_lon, v_lat, half_lon, half_lat, p.conflict_horizon)
+        f_or = f_or * hit
+    return f_or, f_lon, f_lat
+
+
+def _aggregate(cri_obj, in_env, lon, lat, p: CRIParams, batch: bool) -> tuple:
+    """Direction-aware aggregation: (bearing, sector, R_d, r_vector, r_max, CRI_final, dominant, its angle).
+
+    Scene values are floats and ints for one scene, (B,) arrays for a batch.
+    """
+    n = p.n_sectors
+    _, cos_c, sin_c, _, angles = _sector_tables(n)
+    bearing = np.arctan2(lat, lon)
+    sec = risk.sector_index(bearing, n)
+    contrib = cri_obj * in_env
+    sectors: np.ndarray
+    if batch:
+        b = lon.shape[0]
+        flat = np.zeros(b * n)
+        np.maximum.at(flat, (sec + n * np.arange(b)[:, None]).ravel(), contrib.ravel())
+        sectors = flat.reshape(b, n)
+    else:
+        sectors = np.zeros(n)
+        np.maximum.at(sectors, sec, contrib)
+    r_vector: Any = np.hypot(sectors @ cos_c, sectors @ sin_c)  # (B,) for a batch, else a float
+    r_max: Any = sectors.max(axis=-1)
+    final = p.beta * r_vector + (1.0 - p.beta) * r_max
+    dom: Any
+    angle: Any
+    if batch:
+        dom = np.where(r_max > 0.0, np.argmax(sectors, axis=-1), -1)
+        angle = np.where(dom >= 0, angles[np.maximum(dom, 0)], 0.0)
+    else:
+        r_max = float(r_max)
+        dom = int(sectors.argmax()) if r_max > 0.0 else -1
+        angle = float(angles[dom]) if dom >= 0 else 0.0
+        r_vector, final = float(r_vector), float(final)
+    return bearing, sec, sectors, r_vector, r_max, final, dom, angle
 
 
 def _extent_factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, eps):
