@@ -27,16 +27,22 @@ import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
-from typing import Any, Protocol
+from typing import Generic, Protocol, TypeVar, cast
 
 from agents.checks import integer_at_least
 from shield.filter.contracts import StrEnum
 
-UnitFn = Callable[[Any, Any], Any]
+U = TypeVar("U")  # a work unit
+S = TypeVar("S")  # the data every unit of a run shares
+R = TypeVar("R")  # what the unit function returns
+
+#: ``fn(unit, shared) -> result``: a module-level (picklable) function; ``shared`` is None when
+#: :meth:`Backend.run` was given none.
+UnitFn = Callable[[U, "S | None"], R]
 
 
 class BackendKind(StrEnum):
@@ -47,7 +53,7 @@ class BackendKind(StrEnum):
 
 
 @dataclass(frozen=True)
-class UnitOutcome:
+class UnitOutcome(Generic[R]):
     """What became of one work unit.
 
     Attributes:
@@ -59,8 +65,14 @@ class UnitOutcome:
     """
 
     index: int
-    result: Any = None
+    result: R | None = None
     error: str | None = None
+
+    def value(self) -> R:
+        """The unit's result; a ValueError (its error line) for a unit that failed."""
+        if self.error is not None:
+            raise ValueError(self.error)
+        return cast(R, self.result)
 
 
 class Backend(Protocol):
@@ -69,7 +81,9 @@ class Backend(Protocol):
     kind: BackendKind
     workers: int
 
-    def run(self, fn: UnitFn, units: Sequence[Any], shared: Any = None) -> Iterator[UnitOutcome]:
+    def run(
+        self, fn: UnitFn[U, S, R], units: Sequence[U], shared: S | None = None
+    ) -> Iterator[UnitOutcome[R]]:
         """Run ``fn(unit, shared)`` for every unit; yield the outcomes as they finish."""
         ...
 
@@ -94,20 +108,26 @@ def _error_line(exc: BaseException) -> str:
 
 # ---- local pool --------------------------------------------------------------------------------
 
-_SHARED: Any = None  # in a local worker process: what the pool's initializer was given
+_SHARED: object = None  # in a local worker process: what the pool's initializer was given
 
 
-def _init_worker(shared: Any) -> None:
+def _init_worker(shared: object) -> None:
     global _SHARED
     _SHARED = shared
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
-def _call_local(fn: UnitFn, unit: Any) -> Any:
-    return fn(unit, _SHARED)
+def _call_local(fn: UnitFn[U, S, R], unit: U) -> R:
+    return fn(unit, cast("S | None", _SHARED))  # the run's shared data (see LocalBackend._pool_for)
 
 
-def _submit(pool: ProcessPoolExecutor, fn: UnitFn, units: Sequence[Any], i: int, inflight: dict) -> bool:
+def _submit(
+    pool: ProcessPoolExecutor,
+    fn: UnitFn[U, S, R],
+    units: Sequence[U],
+    i: int,
+    inflight: dict[Future[R], int],
+) -> bool:
     """Submit unit ``i``; False when the pool is broken (the unit did not start)."""
     try:
         inflight[pool.submit(_call_local, fn, units[i])] = i
@@ -125,9 +145,9 @@ class LocalBackend(_Closing):
         self.workers = integer_at_least("workers (--jobs)", workers, 1)
         self.retries = integer_at_least("retries", retries, 0)
         self._pool: ProcessPoolExecutor | None = None
-        self._shared: Any = None
+        self._shared: object = None
 
-    def _pool_for(self, shared: Any) -> ProcessPoolExecutor:
+    def _pool_for(self, shared: object) -> ProcessPoolExecutor:
         if self._pool is not None and self._shared is not shared:
             self.close()  # other shared data: new workers get it from their initializer
         if self._pool is None:
@@ -140,7 +160,9 @@ class LocalBackend(_Closing):
             self._shared = shared
         return self._pool
 
-    def run(self, fn: UnitFn, units: Sequence[Any], shared: Any = None) -> Iterator[UnitOutcome]:
+    def run(
+        self, fn: UnitFn[U, S, R], units: Sequence[U], shared: S | None = None
+    ) -> Iterator[UnitOutcome[R]]:
         """See :class:`Backend`. At most ``workers`` units are in flight at a time.
 
         A worker that dies breaks the pool: it is replaced, and the units that were in flight
@@ -153,7 +175,7 @@ class LocalBackend(_Closing):
         while todo or suspects:
             alone = bool(suspects)
             pool = self._pool_for(shared)
-            inflight = {}
+            inflight: dict[Future[R], int] = {}
             n = 1 if alone else min(self.workers, len(todo))
             first = [suspects.popleft()] if alone else [todo.popleft() for _ in range(n)]
             broken = False
@@ -170,9 +192,9 @@ class LocalBackend(_Closing):
                         yield UnitOutcome(i, result=fut.result())
                     except BrokenProcessPool as exc:  # a worker died
                         broken = True
-                        out = self._charge(i, exc, alone, suspects, tries)
-                        if out is not None:
-                            yield out
+                        error = self._charge(i, exc, alone, suspects, tries)
+                        if error is not None:
+                            yield UnitOutcome(i, error=error)
                         continue
                     except Exception as exc:  # noqa: BLE001 - the unit's failure, reported
                         yield UnitOutcome(i, error=_error_line(exc))
@@ -185,9 +207,13 @@ class LocalBackend(_Closing):
                 self.close()
 
     def _charge(
-        self, i: int, exc: BaseException, alone: bool, suspects: deque, tries: dict
-    ) -> UnitOutcome | None:
-        """A unit whose worker died: a suspect to run alone, again, or (alone, out of tries) failed."""
+        self, i: int, exc: BaseException, alone: bool, suspects: deque[int], tries: dict[int, int]
+    ) -> str | None:
+        """A unit whose worker died: a suspect to run alone, again, or (alone, out of tries) failed.
+
+        Returns:
+            None, or the failed unit's error line.
+        """
         if not alone:
             suspects.append(i)
             return None
@@ -195,7 +221,7 @@ class LocalBackend(_Closing):
         if tries[i] <= self.retries:
             suspects.appendleft(i)
             return None
-        return UnitOutcome(i, error=f"worker process died ({_error_line(exc)})")
+        return f"worker process died ({_error_line(exc)})"
 
     def close(self) -> None:
         """Shut the worker processes down (the next :meth:`run` starts new ones)."""
@@ -215,7 +241,7 @@ def _import_ray():
     return ray
 
 
-def _call_ray(fn: UnitFn, unit: Any, shared: Any) -> Any:
+def _call_ray(fn: UnitFn[U, S, R], unit: U, shared: S | None) -> R:
     return fn(unit, shared)
 
 
@@ -231,7 +257,7 @@ class RayBackend(_Closing):
         ray = _import_ray()
         self._ray, self.retries, self._owned = ray, retries, False
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": "ERROR"}
+            kwargs: dict[str, object] = {"include_dashboard": False, "logging_level": "ERROR"}
             try:
                 if address:
                     ray.init(address=address, **kwargs)
@@ -248,7 +274,9 @@ class RayBackend(_Closing):
         self.workers = min(workers, cpus) if (workers and not address) else cpus
         self.address = address
 
-    def run(self, fn: UnitFn, units: Sequence[Any], shared: Any = None) -> Iterator[UnitOutcome]:
+    def run(
+        self, fn: UnitFn[U, S, R], units: Sequence[U], shared: S | None = None
+    ) -> Iterator[UnitOutcome[R]]:
         """See :class:`Backend`; ``shared`` goes to Ray's object store once."""
         ray = self._ray
         task = ray.remote(num_cpus=1, max_retries=self.retries)(_call_ray)
@@ -290,7 +318,7 @@ def make_backend(
     return RayBackend(workers, address=address)
 
 
-def noop_unit(unit: Any, shared: Any) -> Any:
+def noop_unit(unit: U, shared: object) -> U:
     """A unit that does nothing (what a backend's own overhead per unit is measured with)."""
     return unit
 

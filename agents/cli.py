@@ -26,8 +26,13 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from agents.checks import integer_at_least
+
+if TYPE_CHECKING:
+    from agents.study.runs import SuiteSpec
+    from envs.suite import Scenario
 
 
 def _cmd_risk(args: argparse.Namespace) -> int:
@@ -87,8 +92,9 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     for t in range(args.steps):
         a = assess(highway_scene(env))
         d = a.dominant_sector
+        speed = env.unwrapped.vehicle.speed  # type: ignore[attr-defined]  # highway-env's ego vehicle
         where = "none" if d < 0 else (names[d] if names and len(names) == len(a.sectors) else str(d))
-        print(f"{t:>4} {env.unwrapped.vehicle.speed:>6.2f} {a.cri:>7.4f} {a.r_max:>7.4f}  {where}")
+        print(f"{t:>4} {speed:>6.2f} {a.cri:>7.4f} {a.r_max:>7.4f}  {where}")
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
             print(f"# episode ended after {t + 1} steps")
@@ -140,19 +146,22 @@ def _split_list(text: str | None, what: str) -> list[str] | None:
     return items
 
 
-def _suite(args: argparse.Namespace, seeds: int, levels: str | None, split: str) -> tuple[list, dict]:
+def _suite(
+    args: argparse.Namespace, seeds: int, levels: str | None, split: str
+) -> tuple[list[Scenario], SuiteSpec]:
     """The scenarios of ``--families`` x ``levels`` (default all) and how they were asked for."""
+    from agents.study.runs import SuiteSpec
     from envs.suite import FAMILIES, LEVELS, build_suite
 
     fams = tuple(_split_list(args.families, "families") or FAMILIES)
     lv = tuple(_split_list(levels, "levels") or LEVELS)
-    suite = {
-        "split": split,
-        "base_seed": args.base_seed,
-        "seeds_per_cell": seeds,
-        "families": list(fams),
-        "levels": list(lv),
-    }
+    suite = SuiteSpec(
+        split=split,
+        base_seed=args.base_seed,
+        seeds_per_cell=seeds,
+        families=list(fams),
+        levels=list(lv),
+    )
     return build_suite(args.base_seed, seeds, fams, lv, split=split), suite
 
 

@@ -44,13 +44,16 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from agents.backends import Backend
 from agents.study.plan import DEFAULT_UNIT_SIZE, RunPlan, WorkUnit, plan_run
 from agents.study.rows import EpisodeRow, EpisodeTrace, append_rows, append_traces, merge_rows
-from agents.study.runs import move_aside, write_run_info, write_settings
+from agents.study.runs import SuiteSpec, move_aside, write_run_info, write_settings
 from agents.study.workers import run_unit, shared_weights
+
+if TYPE_CHECKING:
+    from envs.suite import Scenario
 
 
 def _start(plan: RunPlan, argv: list[str] | None) -> None:
@@ -106,7 +109,8 @@ def run_plans(
             rows = tuple(EpisodeRow.failed(j.scenario, j.condition, out.error) for j in unit.jobs)
             traces: tuple[EpisodeTrace, ...] = ()
         else:
-            rows, traces = out.result.rows, out.result.traces
+            result = out.value()
+            rows, traces = result.rows, result.traces
         _write_unit(unit, rows, traces)
         if bar is not None:
             bar.update(len(unit.jobs))
@@ -135,7 +139,7 @@ def run_plan(
 
 def evaluate(
     run_dir: str | Path,
-    scenarios: list,
+    scenarios: list[Scenario],
     conditions: list[str],
     *,
     models: str | Path | None = None,
@@ -144,7 +148,7 @@ def evaluate(
     jobs: int = 2,
     backend: Backend | None = None,
     progress: bool = True,
-    suite: dict[str, Any] | None = None,
+    suite: SuiteSpec | None = None,
     new: bool = False,
     argv: list[str] | None = None,
 ) -> Path:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -47,7 +48,7 @@ class Objective(StrEnum):
     MAJ = "maj"
 
     @property
-    def direction(self) -> str:
+    def direction(self) -> Literal["minimize", "maximize"]:
         """``"minimize"`` or ``"maximize"`` (Optuna's words)."""
         return "maximize" if self is Objective.CS else "minimize"
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from agents.study.conditions import (
     CONDITIONS,
@@ -22,8 +22,8 @@ from agents.study.conditions import (
     condition_configs,
     condition_hash,
 )
-from agents.study.rows import latest_rows, read_rows
-from agents.study.runs import RunSettings, check_folder, config_hash, model_hash, scenarios_hash
+from agents.study.rows import EpisodeRow, latest_rows, read_rows
+from agents.study.runs import RunSettings, SuiteSpec, check_folder, config_hash, model_hash, scenarios_hash
 
 if TYPE_CHECKING:
     from envs.suite import Scenario
@@ -132,7 +132,7 @@ def used_models(models: Path, scenarios: list[Scenario], conditions: list[str]) 
 
 
 def _pending(
-    scenarios: list[Scenario], conditions: list[str], latest: Mapping[tuple[str, str], Any]
+    scenarios: list[Scenario], conditions: list[str], latest: Mapping[tuple[str, str], EpisodeRow]
 ) -> tuple[dict[tuple[str, str], list[Job]], int, int]:
     """The episodes to run by cell, and how many are done and how many are retried."""
     cells: dict[tuple[str, str], list[Job]] = {}
@@ -158,7 +158,7 @@ def plan_run(
     models: str | Path | None = None,
     shield_config: str | Path | None = None,
     tuned_config: str | Path | None = None,
-    suite: dict[str, Any] | None = None,
+    suite: SuiteSpec | None = None,
     new: bool = False,
 ) -> RunPlan:
     """Validate every input and the run folder, and list what is to run; writes nothing.

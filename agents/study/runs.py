@@ -31,15 +31,28 @@ import hashlib
 import json
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 from agents.fsutil import atomic_write_text
+
+if TYPE_CHECKING:
+    from envs.suite import Scenario
 
 SETTINGS_FILE = "settings.json"
 SETTINGS_FORMAT = 1
 COMPARED = ("suite", "scenarios", "conditions", "shield_config", "models")
+
+
+class SuiteSpec(TypedDict):
+    """How the scenarios of a run were asked for (``suite`` of ``settings.json``, as written)."""
+
+    split: str
+    base_seed: int
+    seeds_per_cell: int
+    families: list[str]
+    levels: list[str]
 
 
 class SettingsMismatch(ValueError):
@@ -54,13 +67,13 @@ def sha256_bytes(*chunks: bytes) -> str:
     return h.hexdigest()
 
 
-def config_hash(config: Any) -> str:
+def config_hash(config: object) -> str:
     """SHA-256 of a (dataclass) config's canonical JSON: sorted keys, every field."""
-    data = asdict(config) if hasattr(config, "__dataclass_fields__") else config
+    data = asdict(config) if is_dataclass(config) and not isinstance(config, type) else config
     return sha256_bytes(json.dumps(data, sort_keys=True, default=str).encode())
 
 
-def scenarios_hash(scenarios: Iterable[Any]) -> str:
+def scenarios_hash(scenarios: Iterable[Scenario]) -> str:
     """SHA-256 of the scenario list: ``id seed`` a line, in order."""
     return sha256_bytes("".join(f"{s.id} {s.seed}\n" for s in scenarios).encode())
 
@@ -94,11 +107,11 @@ class RunSettings:
     conditions: tuple[str, ...]
     shield_config: str
     models: Mapping[str, str]
-    suite: Mapping[str, Any] | None = None
+    suite: SuiteSpec | None = None
     condition_defs: Mapping[str, str] = field(default_factory=dict)
-    info: Mapping[str, Any] = field(default_factory=dict)
+    info: Mapping[str, str] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         """The JSON form of ``settings.json``."""
         d = asdict(self)
         d["conditions"] = list(self.conditions)
@@ -107,7 +120,7 @@ class RunSettings:
         return {"format": SETTINGS_FORMAT, **d}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> RunSettings:
+    def from_dict(cls, d: Mapping[str, Any]) -> RunSettings:  # Any: a JSON document
         """Read ``settings.json`` content."""
         return cls(
             scenarios=d["scenarios"],
@@ -123,9 +136,10 @@ class RunSettings:
     def difference(self, new: RunSettings) -> str | None:
         """The first compared setting in which ``new`` differs from these, in words (None: same)."""
         if self.suite is not None and new.suite is not None and self.suite != new.suite:
-            for k in sorted(set(self.suite) | set(new.suite)):
-                if self.suite.get(k) != new.suite.get(k):
-                    return _differ(k, self.suite.get(k), new.suite.get(k))
+            old_suite, new_suite = dict(self.suite), dict(new.suite)  # a folder's may have other keys
+            for k in sorted(set(old_suite) | set(new_suite)):
+                if old_suite.get(k) != new_suite.get(k):
+                    return _differ(k, old_suite.get(k), new_suite.get(k))
         if self.scenarios != new.scenarios:
             return _differ("scenarios", f"{self.n_scenarios} others", new.n_scenarios)
         if set(self.conditions) != set(new.conditions):
@@ -147,11 +161,11 @@ class RunSettings:
         return None
 
 
-def _differ(what: str, old: Any, new: Any) -> str:
+def _differ(what: str, old: object, new: object) -> str:
     return f"{what}: the folder's rows have {_show(old)}, this command {_show(new)}"
 
 
-def _show(v: Any) -> str:
+def _show(v: object) -> str:
     if isinstance(v, list | tuple):
         return ",".join(str(x) for x in v) or "(none)"
     return str(v)
@@ -206,7 +220,7 @@ def write_settings(run: Path, settings: RunSettings) -> Path:
     return atomic_write_text(run / SETTINGS_FILE, json.dumps(settings.to_dict(), indent=2) + "\n")
 
 
-def write_run_info(run_dir: str | Path, argv: list[str], **extra: Any) -> None:
+def write_run_info(run_dir: str | Path, argv: list[str], **extra: object) -> None:
     """Record how the run was made (``run.json``); a resumed run's commands are added to it.
 
     The first command stays ``command`` (it made the rows, and a resumed run has the same

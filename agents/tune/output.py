@@ -21,20 +21,27 @@ import csv
 import io
 import math
 import time
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import yaml
 
 from agents.fsutil import atomic_path, atomic_write_text
 from agents.study.metrics import LABELS, OBJECTIVE_KEYS, Objective
 
+if TYPE_CHECKING:
+    import optuna
+    from optuna.trial import FrozenTrial
+
+    from agents.tune.study import TuneSettings
+    from shield.wrappers.config import ShieldConfig
+
 RULES = ("safety_first", "balanced")
 _KEYS = OBJECTIVE_KEYS  # the order of the objectives (a trial's values)
 
 
-def _value_text(v: Any) -> str:
+def _value_text(v: object) -> str:
     if isinstance(v, dict):
         return "{" + ", ".join(f"{k}: {_value_text(x)}" for k, x in v.items()) + "}"
     if isinstance(v, bool) or v is None:
@@ -44,7 +51,7 @@ def _value_text(v: Any) -> str:
     return str(v)
 
 
-def config_yaml(cfg: Any, base: Any, header: list[str]) -> str:
+def config_yaml(cfg: ShieldConfig, base: ShieldConfig, header: list[str]) -> str:
     """A complete, commented shield config YAML of ``cfg`` (values off ``base`` marked)."""
     lines = [f"# {h}" for h in header]
     for section in ("cri", "shield", "reward"):
@@ -59,14 +66,14 @@ def config_yaml(cfg: Any, base: Any, header: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def complete_trials(study: Any) -> list[Any]:
+def complete_trials(study: optuna.Study) -> list[FrozenTrial]:
     """The study's complete trials, by number."""
     from optuna.trial import TrialState
 
     return sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
 
 
-def choose(front: list[Any], rule: str = "safety_first") -> Any:
+def choose(front: list[FrozenTrial], rule: str = "safety_first") -> FrozenTrial:
     """The chosen trial of the Pareto front (see the module docstring)."""
     if not front:
         raise ValueError("no complete trial: nothing to choose from")
@@ -78,38 +85,73 @@ def choose(front: list[Any], rule: str = "safety_first") -> Any:
     lo, hi = [min(c) for c in cols], [max(c) for c in cols]
     ideal = (0, 1, 0)  # CpR and MAJ at their lowest, CS at its highest (scaled)
 
-    def dist(t: Any) -> float:
+    def dist(t: FrozenTrial) -> float:
         scaled = [(v - a) / (b - a) if b > a else 0.0 for v, a, b in zip(t.values, lo, hi)]
         return math.dist(scaled, ideal)
 
     return min(front, key=lambda t: (dist(t), t.number))
 
 
-def _defaults_trial(trials: list[Any]) -> Any | None:
+def _defaults_trial(trials: list[FrozenTrial]) -> FrozenTrial | None:
     return next((t for t in trials if t.user_attrs.get("defaults")), None)
 
 
-def front_table(study: Any, rule: str) -> tuple[list[dict], Any, Any]:
+@dataclass(frozen=True)
+class FrontRow:
+    """One complete trial of the front table (a row of ``pareto.csv``).
+
+    Attributes:
+        trial: The trial's number.
+        pareto: Whether it is on the Pareto front.
+        chosen: Whether it is the chosen point.
+        defaults: Whether it is the hand-set defaults' trial.
+        values: Its objective values (:data:`~agents.study.metrics.OBJECTIVE_KEYS`), 4 decimals.
+        params: Its parameters, by Optuna's names.
+        folder: Its run folder, relative to the study's.
+    """
+
+    trial: int
+    pareto: bool
+    chosen: bool
+    defaults: bool
+    values: dict[str, float]
+    params: dict[str, float]
+    folder: str
+
+    def cells(self) -> dict[str, object]:
+        """The CSV row: trial, pareto, chosen, defaults, the objectives, the params, folder."""
+        return {
+            "trial": self.trial,
+            "pareto": self.pareto,
+            "chosen": self.chosen,
+            "defaults": self.defaults,
+            **self.values,
+            **self.params,
+            "folder": self.folder,
+        }
+
+
+def front_table(study: optuna.Study, rule: str) -> tuple[list[FrontRow], FrozenTrial, FrozenTrial | None]:
     """One row per complete trial (front and chosen marked), the chosen trial, the defaults'."""
     trials = complete_trials(study)
     front = {t.number for t in study.best_trials}
     chosen = choose([t for t in trials if t.number in front], rule)
     rows = [
-        {
-            "trial": t.number,
-            "pareto": t.number in front,
-            "chosen": t.number == chosen.number,
-            "defaults": bool(t.user_attrs.get("defaults")),
-            **{k: round(v, 4) for k, v in zip(_KEYS, t.values)},
-            **t.params,
-            "folder": t.user_attrs.get("folder", ""),
-        }
+        FrontRow(
+            trial=t.number,
+            pareto=t.number in front,
+            chosen=t.number == chosen.number,
+            defaults=bool(t.user_attrs.get("defaults")),
+            values={k: round(v, 4) for k, v in zip(_KEYS, t.values)},
+            params=dict(t.params),
+            folder=t.user_attrs.get("folder", ""),
+        )
         for t in trials
     ]
     return rows, chosen, _defaults_trial(trials)
 
 
-def _markdown(rows: list[dict], chosen: Any, defaults: Any, rule: str) -> str:
+def _markdown(rows: list[FrontRow], chosen: FrozenTrial, defaults: FrozenTrial | None, rule: str) -> str:
     head = " | ".join(o.label for o in Objective)
     out = [
         f"# Tuning: the Pareto front ({len(rows)} complete trials; chosen by `{rule}`)",
@@ -117,10 +159,10 @@ def _markdown(rows: list[dict], chosen: Any, defaults: Any, rule: str) -> str:
         f"| trial | front | {head} | note |",
         "|---:|:---:|" + "---:|" * len(Objective) + "---|",
     ]
-    for r in sorted(rows, key=lambda r: (not r["pareto"], r["cpr"], -r["cs"])):
-        note = ", ".join(n for n, on in (("chosen", r["chosen"]), ("hand-set defaults", r["defaults"])) if on)
-        values = " | ".join(f"{r[o.value]:.{o.decimals}f}" for o in Objective)
-        out.append(f"| {r['trial']} | {'x' if r['pareto'] else ''} | {values} | {note} |")
+    for r in sorted(rows, key=lambda r: (not r.pareto, r.values["cpr"], -r.values["cs"])):
+        note = ", ".join(n for n, on in (("chosen", r.chosen), ("hand-set defaults", r.defaults)) if on)
+        values = " | ".join(f"{r.values[o.value]:.{o.decimals}f}" for o in Objective)
+        out.append(f"| {r.trial} | {'x' if r.pareto else ''} | {values} | {note} |")
     if defaults is not None:
         against = ", ".join(
             f"{LABELS[k]} {a:.3f} against {b:.3f}" for k, a, b in zip(_KEYS, chosen.values, defaults.values)
@@ -132,7 +174,7 @@ def _markdown(rows: list[dict], chosen: Any, defaults: Any, rule: str) -> str:
     return "\n".join(out) + "\n"
 
 
-def _figure(rows: list[dict], path: Path) -> Path:
+def _figure(rows: list[FrontRow], path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -142,18 +184,18 @@ def _figure(rows: list[dict], path: Path) -> Path:
     panels = (("cs", "composed score CS (up)"), ("maj", "mean abs. jerk MAJ [m/s^3] (down)"))
     for ax, (y, label) in zip(axes, panels):
         for group, style in (("all", {"c": "0.7", "s": 18}), ("pareto", {"c": "tab:red", "s": 30})):
-            sel = [r for r in rows if group == "all" or r["pareto"]]
+            sel = [r for r in rows if group == "all" or r.pareto]
             ax.scatter(
-                [r["cpr"] for r in sel],
-                [r[y] for r in sel],
+                [r.values["cpr"] for r in sel],
+                [r.values[y] for r in sel],
                 label={"all": "trial", "pareto": "Pareto front"}[group],
                 **style,
             )
         for key, marker, name in (("defaults", "s", "hand-set defaults"), ("chosen", "*", "chosen")):
-            sel = [r for r in rows if r[key]]
+            sel = [r for r in rows if getattr(r, key)]
             ax.scatter(
-                [r["cpr"] for r in sel],
-                [r[y] for r in sel],
+                [r.values["cpr"] for r in sel],
+                [r.values[y] for r in sel],
                 marker=marker,
                 s=160,
                 facecolors="none",
@@ -172,17 +214,25 @@ def _figure(rows: list[dict], path: Path) -> Path:
     return path
 
 
-def _csv(rows: list[dict]) -> str:
+def _csv(rows: list[FrontRow]) -> str:
     buf = io.StringIO(newline="")
-    keys = list(dict.fromkeys(k for r in rows for k in r))
+    cells = [r.cells() for r in rows]
+    keys = list(dict.fromkeys(k for c in cells for k in c))
     w = csv.DictWriter(buf, fieldnames=keys)
     w.writeheader()
-    w.writerows(rows)
+    w.writerows(cells)
     return buf.getvalue()
 
 
 def _provenance(
-    study: Any, run: Path, settings: Any, chosen: Any, defaults: Any, rule: str, base_path: Path, n: int
+    study: optuna.Study,
+    run: Path,
+    settings: TuneSettings,
+    chosen: FrozenTrial,
+    defaults: FrozenTrial | None,
+    rule: str,
+    base_path: Path,
+    n: int,
 ) -> list[str]:
     from optuna.trial import TrialState
 
@@ -214,7 +264,12 @@ def _provenance(
 
 
 def write_outputs(
-    study: Any, run: Path, base: Any, base_path: Path, settings: Any, rule: str = "safety_first"
+    study: optuna.Study,
+    run: Path,
+    base: ShieldConfig,
+    base_path: Path,
+    settings: TuneSettings,
+    rule: str = "safety_first",
 ) -> Path:
     """Write pareto.csv, pareto.md, pareto.png and chosen.yaml into ``run``; returns chosen.yaml."""
     rows, chosen, defaults = front_table(study, rule)
@@ -227,7 +282,7 @@ def write_outputs(
     )
 
 
-def evaluated_config(trial: Any, run: Path, base: Any) -> Any:
+def evaluated_config(trial: FrozenTrial, run: Path, base: ShieldConfig) -> ShieldConfig:
     """The config a trial was evaluated with: its folder's ``shield.yaml`` (else rebuilt from its params)."""
     from agents.tune.study import trial_config
     from shield.wrappers.config import load_shield_config

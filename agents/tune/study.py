@@ -46,13 +46,25 @@ import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, TYPE_CHECKING, TypedDict
 
 from agents.checks import integer_at_least
 from agents.fsutil import atomic_write_text
 from agents.study.metrics import Objective, objectives_text
 from agents.study.runs import config_hash, move_aside
 from shield.cri.checks import is_finite_number
+
+if TYPE_CHECKING:
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.trial import FrozenTrial
+
+    from agents.backends import Backend
+    from agents.study.plan import RunPlan
+    from agents.study.runs import SuiteSpec
+    from envs.suite import Scenario
+    from shield.wrappers.config import ShieldConfig
+
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_BASE = ROOT / "configs" / "shield.yaml"
@@ -113,6 +125,18 @@ SPACE = (
     Param("shield", "jerk_scale", 0.7, 1.5, 0.05),
 )
 _BY_KEY = {p.key: p for p in SPACE}
+
+
+class Overrides(TypedDict):
+    """A trial's values as overrides of the base config's ``cri`` and ``shield`` sections.
+
+    A shield value is a float, or a value per mode (``headway``, ``jerk_limit``).
+    """
+
+    cri: dict[str, float]
+    shield: dict[str, float | dict[str, float]]
+
+
 _DERIVED = ("conservative_front_ratio", "conservative_cri_ratio", "headway_scale", "jerk_scale")
 
 
@@ -120,7 +144,7 @@ def _round(v: float, step: float) -> float:
     return float(round(round(v / step) * step, 6))
 
 
-def default_params(base: Any, space: tuple[Param, ...] = SPACE) -> dict[str, float]:
+def default_params(base: ShieldConfig, space: tuple[Param, ...] = SPACE) -> dict[str, float]:
     """The point of the search space that is the base config itself (Optuna's names).
 
     Raises:
@@ -142,40 +166,43 @@ def default_params(base: Any, space: tuple[Param, ...] = SPACE) -> dict[str, flo
     return out
 
 
-def to_overrides(params: dict[str, float], base: Any) -> dict[str, dict[str, Any]]:
+def to_overrides(params: dict[str, float], base: ShieldConfig) -> Overrides:
     """A trial's values as ``{"cri": {...}, "shield": {...}}`` overrides of the base config.
 
     Values are put on their parameter's grid first (Optuna's steps carry float noise such as
     0.8500000000000001), so a trial's config is exactly what its YAML says.
     """
-    out: dict[str, dict[str, Any]] = {"cri": {}, "shield": {}}
+    flat: dict[str, dict[str, float]] = {"cri": {}, "shield": {}}
     params = {k: _round(v, _BY_KEY[k].step) if k in _BY_KEY else float(v) for k, v in params.items()}
     for key, v in params.items():
         section, name = key.split(".", 1)
         if name not in _DERIVED:
-            out[section][name] = v
-    sh, o = base.shield, out["shield"]
+            flat[section][name] = v
+    sh, o = base.shield, flat["shield"]
     nf, nc = o.get("neutral_front", sh.neutral_front), o.get("neutral_cri", sh.neutral_cri)
     if "shield.conservative_front_ratio" in params:
         o["conservative_front"] = _round(nf * params["shield.conservative_front_ratio"], 0.001)
     if "shield.conservative_cri_ratio" in params:
         o["conservative_cri"] = min(_round(nc * params["shield.conservative_cri_ratio"], 0.001), 0.95)
+    per_mode: dict[str, dict[str, float]] = {}
     for knob, field_ in (("headway_scale", "headway"), ("jerk_scale", "jerk_limit")):
         if f"shield.{knob}" in params:
             scale = params[f"shield.{knob}"]
-            o[field_] = {str(m): _round(v * scale, 0.01) for m, v in getattr(sh, field_).items()}
-    return out
+            per_mode[field_] = {str(m): _round(v * scale, 0.01) for m, v in getattr(sh, field_).items()}
+    return Overrides(cri=flat["cri"], shield={**o, **per_mode})
 
 
-def trial_config(params: dict[str, float], base: Any) -> Any:
+def trial_config(params: dict[str, float], base: ShieldConfig) -> ShieldConfig:
     """The :class:`~shield.wrappers.config.ShieldConfig` of a trial (validated)."""
     from dataclasses import replace
 
     ov = to_overrides(params, base)
-    return replace(base, cri=base.cri.replace(**ov["cri"]), shield=replace(base.shield, **ov["shield"]))
+    # the shield's fields are of several types (floats, per-mode maps): checked by ShieldParams itself
+    shield = replace(base.shield, **ov["shield"])  # type: ignore[arg-type]
+    return replace(base, cri=base.cri.replace(**ov["cri"]), shield=shield)
 
 
-def suggest(trial: Any, space: tuple[Param, ...] = SPACE) -> dict[str, float]:
+def suggest(trial: optuna.Trial, space: tuple[Param, ...] = SPACE) -> dict[str, float]:
     """Ask an Optuna trial for every parameter of the space; returns Optuna's names and values."""
     return {p.key: trial.suggest_float(p.key, p.low, p.high, step=p.step) for p in space}
 
@@ -196,7 +223,7 @@ class TuneSettings:
     objectives: tuple[str, ...] = tuple(f"{o.value} ({o.direction})" for o in OBJECTIVES)
     mapping: int = MAPPING_VERSION  # how a point becomes a config (to_overrides): bump on a change
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, object]:
         """JSON-ready."""
         from dataclasses import asdict
 
@@ -222,7 +249,7 @@ def check_tune_folder(run: Path, settings: TuneSettings, new: bool) -> str:
     return "resume"
 
 
-def _alive_here(trial: Any) -> bool:
+def _alive_here(trial: FrozenTrial) -> bool:
     """Whether a running trial's process is alive (trials of other machines: assumed so)."""
     host, pid = trial.user_attrs.get("host"), trial.user_attrs.get("pid")
     if host != socket.gethostname() or not isinstance(pid, int):
@@ -236,7 +263,7 @@ def _alive_here(trial: Any) -> bool:
     return pid != os.getpid()  # our own pid at the start: reused from a dead process
 
 
-def recover_stale(study: Any) -> int:
+def recover_stale(study: optuna.Study) -> int:
     """Mark trials left running by dead processes of this machine failed; run their params again."""
     from optuna.trial import TrialState
 
@@ -250,7 +277,7 @@ def recover_stale(study: Any) -> int:
     return n
 
 
-def _lock_folder(run: Path) -> Any:
+def _lock_folder(run: Path) -> IO[str]:
     """An exclusive lock on ``run`` (one ``cri-shield tune`` a folder); returns the open lock file."""
     f = open(run / ".tune.lock", "w")  # noqa: SIM115 - kept open: the lock lives as long as it
     try:
@@ -268,7 +295,7 @@ def _lock_folder(run: Path) -> Any:
     return f
 
 
-def _claim_study(study: Any, settings: TuneSettings) -> None:
+def _claim_study(study: optuna.Study, settings: TuneSettings) -> None:
     """Tie the study to the folder's settings; a study made with others is one-line ValueError."""
     digest = config_hash(settings.as_dict())
     found = study.user_attrs.get("settings_hash")
@@ -289,7 +316,7 @@ def _claim_study(study: Any, settings: TuneSettings) -> None:
         )
 
 
-def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> Any:
+def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> optuna.Study:
     """Create or load the study (journal file in ``run`` unless ``storage`` is an Optuna URL).
 
     The TPE sampler (multivariate, 10 random start-up trials, the constant liar when trials run
@@ -302,7 +329,7 @@ def open_study(run: Path, storage: str | None, seed: int, parallel: int) -> Any:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     if storage:
-        store: Any = storage
+        store: str | JournalStorage = storage
     else:
         store = JournalStorage(JournalFileBackend(str(run / "study.journal")))
     directions = [o.direction for o in OBJECTIVES]
@@ -340,7 +367,9 @@ def objective_values(run_dir: Path) -> tuple[float, ...] | None:
     return values if all(is_finite_number(v) for v in values) else None
 
 
-def _plan_trial(run: Path, params: dict[str, float], base: Any, scenarios: list, suite: dict) -> Any:
+def _plan_trial(
+    run: Path, params: dict[str, float], base: ShieldConfig, scenarios: list[Scenario], suite: SuiteSpec
+) -> RunPlan:
     """The trial's run folder (by its config's hash) with its YAML, and its evaluation plan."""
     from agents.study.plan import plan_run
     from agents.tune.output import config_yaml
@@ -362,7 +391,7 @@ def _commit() -> str:
     return git_commit()
 
 
-def _ask(study: Any, k: int) -> list[tuple[Any, dict[str, float]]]:
+def _ask(study: optuna.Study, k: int) -> list[tuple[optuna.Trial, dict[str, float]]]:
     out = []
     for _ in range(k):
         trial = study.ask()
@@ -373,21 +402,21 @@ def _ask(study: Any, k: int) -> list[tuple[Any, dict[str, float]]]:
     return out
 
 
-def _finished(study: Any) -> int:
+def _finished(study: optuna.Study) -> int:
     from optuna.trial import TrialState
 
     return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
 
 
 def run_trials(
-    study: Any,
+    study: optuna.Study,
     run: Path,
-    base: Any,
-    scenarios: list,
-    suite: dict,
+    base: ShieldConfig,
+    scenarios: list[Scenario],
+    suite: SuiteSpec,
     *,
     trials: int,
-    backend: Any,
+    backend: Backend,
     parallel: int = 1,
     progress: bool = False,
 ) -> int:
@@ -423,7 +452,9 @@ def run_trials(
     return ran
 
 
-def tune_settings(base: Any, scenarios: list, suite: dict, models: dict[str, str]) -> TuneSettings:
+def tune_settings(
+    base: ShieldConfig, scenarios: list[Scenario], suite: SuiteSpec, models: dict[str, str]
+) -> TuneSettings:
     """The settings fingerprint of a tuning folder."""
     return TuneSettings(
         split=suite["split"],
@@ -441,9 +472,9 @@ def tune(
     run_dir: str | Path,
     *,
     trials: int,
-    backend: Any,
-    scenarios: list,
-    suite: dict,
+    backend: Backend,
+    scenarios: list[Scenario],
+    suite: SuiteSpec,
     base_config: str | Path | None = None,
     storage: str | None = None,
     seed: int = 0,
@@ -497,7 +528,7 @@ def tune(
         lock.close()
 
 
-def _check_args(trials: int, parallel: int, suite: dict, choose: str) -> None:
+def _check_args(trials: int, parallel: int, suite: SuiteSpec, choose: str) -> None:
     """One-line ValueErrors for bad sizes, a rule that does not exist, another split than calibration."""
     from agents.tune.output import RULES
 
@@ -519,7 +550,7 @@ def _write_tune_json(run: Path, settings: TuneSettings, base_path: Path) -> None
     atomic_write_text(run / "tune.json", json.dumps(info, indent=2) + "\n")
 
 
-def _prepare(study: Any, start: dict[str, float]) -> None:
+def _prepare(study: optuna.Study, start: dict[str, float]) -> None:
     """Enqueue the hand-set defaults once; rerun the parameters of trials left by dead processes."""
     if not any(t.user_attrs.get("defaults") for t in study.trials):
         study.enqueue_trial(start, user_attrs={"defaults": True})
