@@ -14,6 +14,7 @@ from agents.backends import LocalBackend, UnitOutcome
 from agents.train.sweep import (
     RunStatus,
     SweepRun,
+    TrainResult,
     finished_manifest,
     parse_seeds,
     plan_sweep,
@@ -171,7 +172,7 @@ class ScriptedBackend:
                 continue
             manifest = {"steps": cfg.total_timesteps, "train_wall_s": 2.5, "seed": cfg.seed}
             files = {"policy.pth": f"w{cfg.seed}".encode(), "manifest.json": json.dumps(manifest).encode()}
-            yield UnitOutcome(i, result={"manifest": manifest, "files": files})
+            yield UnitOutcome(i, result=TrainResult(manifest=manifest, files=files))
 
     def close(self) -> None:
         pass

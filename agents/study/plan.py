@@ -190,8 +190,31 @@ def plan_run(
     if not models.is_dir():
         raise ValueError(f"models folder {models}: no such directory")
     own = condition_configs(conditions, tuned_config)
+    settings = _settings(scenarios, conditions, cfg, shield_config, models, own, suite)
+    run = Path(run_dir)
+    action = check_folder(run, settings, new=new)
+    latest = latest_rows(read_rows(run)) if action == "resume" else {}
+    cells, done, retry = _pending(scenarios, conditions, latest)
+    own_cfgs = {c: c_cfg for c, (_, c_cfg) in own.items()}
+    tasks = tuple(
+        WorkUnit(f, v, tuple(jobs), run, models, cfg, own_cfgs) for (f, v), jobs in sorted(cells.items())
+    )
+    pending = sum(len(t.jobs) for t in tasks)
+    return RunPlan(run, settings, action, tasks, done, retry, pending)
+
+
+def _settings(
+    scenarios: list[Scenario],
+    conditions: list[str],
+    cfg: ShieldConfig,
+    shield_config: Path,
+    models: Path,
+    own: dict[str, tuple[Path, ShieldConfig]],
+    suite: SuiteSpec | None,
+) -> RunSettings:
+    """The run's settings fingerprint (hashes the policies it uses: a missing one is a ValueError)."""
     names = sorted(set(conditions))
-    settings = RunSettings(
+    return RunSettings(
         scenarios=scenarios_hash(scenarios),
         n_scenarios=len(scenarios),
         conditions=tuple(names),
@@ -205,13 +228,3 @@ def plan_run(
             **{f"{c}_shield_config_path": str(p) for c, (p, _) in own.items()},
         },
     )
-    run = Path(run_dir)
-    action = check_folder(run, settings, new=new)
-    latest = latest_rows(read_rows(run)) if action == "resume" else {}
-    cells, done, retry = _pending(scenarios, conditions, latest)
-    own_cfgs = {c: c_cfg for c, (_, c_cfg) in own.items()}
-    tasks = tuple(
-        WorkUnit(f, v, tuple(jobs), run, models, cfg, own_cfgs) for (f, v), jobs in sorted(cells.items())
-    )
-    pending = sum(len(t.jobs) for t in tasks)
-    return RunPlan(run, settings, action, tasks, done, retry, pending)

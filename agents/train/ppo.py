@@ -17,13 +17,18 @@ import json
 import subprocess
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO, TypedDict
 
 from agents.checks import integer_at_least
 from agents.fsutil import atomic_path, atomic_write_text
 from envs.factory import VARIANTS, StackSpec
 from shield.cri.checks import finite_number
 from shield.wrappers.config import ConfigError, ShieldConfig, load_yaml, shield_config_from_dict
+
+if TYPE_CHECKING:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.vec_env import VecEnv
 
 
 @dataclass(frozen=True)
@@ -115,9 +120,15 @@ def _atomic_json(path: Path, data: dict[str, Any]) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
 
 
-def _save_state(path: Path, state: dict[str, Any], wall_s: float) -> None:
+class TrainState(TypedDict):
+    """``train_state.json``: the wall time spent training so far, over every resume [s]."""
+
+    wall_s: float
+
+
+def _save_state(path: Path, state: TrainState, wall_s: float) -> None:
     state["wall_s"] += wall_s
-    _atomic_json(path, state)
+    _atomic_json(path, dict(state))
 
 
 def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Path:
@@ -127,51 +138,18 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
     ``out_dir/tb/`` (TensorBoard), ``out_dir/policy.pth`` and ``out_dir/manifest.json`` at the end.
     """
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
 
     from agents.train.callbacks import SafetyCallback, TrainCheckpoints
-    from envs.factory import make_vec_env
 
     torch.set_num_threads(1)
     out = Path(out_dir)
     ckpt_dir = out / "checkpoints"
     ckpt_dir.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env(
-        cfg.env_id,
-        cfg.n_envs,
-        seed=cfg.seed,
-        subproc=cfg.subproc,
-        config=cfg.cri,
-        env_config=cfg.env_config or None,
-        stack=StackSpec.from_variant(cfg.variant),
-    )
-
-    ckpts = sorted(ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    env = _training_env(cfg)
     state_path = out / "train_state.json"
-    state = json.loads(state_path.read_text()) if state_path.exists() else {"wall_s": 0.0}
-    if ckpts:
-        model = PPO.load(ckpts[-1], env=env, device="cpu")
-        print(f"resuming from {ckpts[-1]} ({model.num_timesteps} steps)")
-    else:
-        model = PPO(
-            "MlpPolicy",
-            env,
-            seed=cfg.seed,
-            device="cpu",
-            verbose=0,
-            tensorboard_log=str(out / "tb"),
-            learning_rate=cfg.ppo.learning_rate,
-            n_steps=cfg.ppo.n_steps,
-            batch_size=cfg.ppo.batch_size,
-            n_epochs=cfg.ppo.n_epochs,
-            gamma=cfg.ppo.gamma,
-            gae_lambda=cfg.ppo.gae_lambda,
-            clip_range=cfg.ppo.clip_range,
-            ent_coef=cfg.ppo.ent_coef,
-            policy_kwargs={"net_arch": {"pi": list(cfg.ppo.net_arch), "vf": list(cfg.ppo.net_arch)}},
-        )
-
+    state: TrainState = json.loads(state_path.read_text()) if state_path.exists() else {"wall_s": 0.0}
+    model = _model(cfg, env, ckpt_dir, out)
     checkpoints = TrainCheckpoints(
         ckpt_dir,
         cfg.checkpoint_every,
@@ -187,9 +165,60 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
             total_timesteps=remaining, callback=callback, reset_num_timesteps=False, tb_log_name="ppo"
         )
     env.close()
+    _write_run(cfg, model, out, state)
+    return out
+
+
+def _training_env(cfg: TrainConfig) -> VecEnv:
+    """The run's vectorised (and, by its variant, shielded or stacked) training env."""
+    from envs.factory import make_vec_env
+
+    return make_vec_env(
+        cfg.env_id,
+        cfg.n_envs,
+        seed=cfg.seed,
+        subproc=cfg.subproc,
+        config=cfg.cri,
+        env_config=cfg.env_config or None,
+        stack=StackSpec.from_variant(cfg.variant),
+    )
+
+
+def _model(cfg: TrainConfig, env: VecEnv, ckpt_dir: Path, out: Path) -> PPO:
+    """The newest checkpoint of the run (a resume), else a new PPO model of the config."""
+    from stable_baselines3 import PPO
+
+    ckpts = sorted(ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    if ckpts:
+        model = PPO.load(ckpts[-1], env=env, device="cpu")
+        print(f"resuming from {ckpts[-1]} ({model.num_timesteps} steps)")
+        return model
+    return PPO(
+        "MlpPolicy",
+        env,
+        seed=cfg.seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(out / "tb"),
+        learning_rate=cfg.ppo.learning_rate,
+        n_steps=cfg.ppo.n_steps,
+        batch_size=cfg.ppo.batch_size,
+        n_epochs=cfg.ppo.n_epochs,
+        gamma=cfg.ppo.gamma,
+        gae_lambda=cfg.ppo.gae_lambda,
+        clip_range=cfg.ppo.clip_range,
+        ent_coef=cfg.ppo.ent_coef,
+        policy_kwargs={"net_arch": {"pi": list(cfg.ppo.net_arch), "vf": list(cfg.ppo.net_arch)}},
+    )
+
+
+def _write_run(cfg: TrainConfig, model: PPO, out: Path, state: TrainState) -> None:
+    """The run's ``policy.pth`` and its ``manifest.json`` (config, steps, wall time, versions)."""
+    import torch
+
     policy_path = out / "policy.pth"
     with atomic_path(policy_path) as tmp:
-        model.policy.save(tmp)
+        model.policy.save(str(tmp))
     manifest = {
         "name": cfg.name,
         "config": asdict(cfg),
@@ -203,18 +232,17 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
         "policy_file": policy_path.name,
     }
     _atomic_json(out / "manifest.json", manifest)
-    return out
 
 
-def load_policy(model_dir: str | Path | BinaryIO):
+def load_policy(model_dir: str | Path | BinaryIO) -> ActorCriticPolicy:
     """Load policy weights (a model folder, its ``policy.pth``, or that file's bytes as a stream).
 
     Returns an SB3 ActorCriticPolicy on the CPU.
     """
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    if hasattr(model_dir, "read"):  # the bytes of a policy.pth (sent to a worker)
-        return ActorCriticPolicy.load(model_dir, device="cpu")
+    if hasattr(model_dir, "read"):  # the bytes of a policy.pth (sent to a worker); torch.load reads a stream
+        return ActorCriticPolicy.load(model_dir, device="cpu")  # type: ignore[arg-type]
     path = Path(model_dir)
     path = path / "policy.pth" if path.is_dir() else path
     if not path.exists():

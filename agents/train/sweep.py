@@ -37,7 +37,7 @@ import json
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict, cast
 
 from agents.backends import Backend
 from agents.fsutil import atomic_write_bytes, atomic_write_text
@@ -56,6 +56,31 @@ class RunStatus(StrEnum):
     PENDING = "pending"
     OK = "ok"
     ERROR = "error"
+
+
+#: A run's ``manifest.json`` as read (a JSON document: config, steps, wall time, ...).
+Manifest = dict[str, Any]
+
+
+class SweepEntry(TypedDict):
+    """One run's entry in its config's ``sweep.json`` (as written)."""
+
+    seed: int
+    out_dir: str
+    status: str
+    error: str | None
+    steps: int | None
+    train_wall_s: float | None
+    skipped: bool
+    model_name: str
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train_unit` sends back: the run's manifest and its files' bytes by name."""
+
+    manifest: Manifest
+    files: dict[str, bytes]
 
 
 @dataclass(frozen=True)
@@ -143,7 +168,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return seeds
 
 
-def _check_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
+def _check_seeds(seeds: Sequence[int] | str) -> tuple[int, ...]:
     if isinstance(seeds, str):
         return parse_seeds(seeds)
     seeds = tuple(seeds)
@@ -228,11 +253,11 @@ def _check_distinct(runs: list[SweepRun]) -> None:
         seen[key] = run
 
 
-def _normalised(cfg: TrainConfig) -> dict[str, Any]:
+def _normalised(cfg: TrainConfig) -> Manifest:
     return json.loads(json.dumps(asdict(cfg), default=str))  # as the manifest holds it
 
 
-def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
+def _first_difference(old: object, new: object, where: str = "") -> str | None:
     """The first setting (``a.b``) that differs; keys only one side knows are not compared."""
     if isinstance(old, dict) and isinstance(new, dict):
         for k in sorted(set(old) & set(new)):
@@ -245,7 +270,7 @@ def _first_difference(old: Any, new: Any, where: str = "") -> str | None:
     return None if old == new else f"{where} {old!r} there, {new!r} here"
 
 
-def _read_manifest(run: SweepRun) -> dict[str, Any] | None:
+def _read_manifest(run: SweepRun) -> Manifest | None:
     path = run.out_dir / "manifest.json"
     if not path.exists():
         return None
@@ -266,7 +291,7 @@ def _check_resumable(run: SweepRun) -> None:
         )
 
 
-def finished_manifest(run: SweepRun) -> dict[str, Any] | None:
+def finished_manifest(run: SweepRun) -> Manifest | None:
     """The manifest of a run that is done (policy, manifest, same total steps), else None."""
     manifest = _read_manifest(run)
     if manifest is None or not (run.out_dir / "policy.pth").exists():
@@ -281,7 +306,7 @@ def finished_manifest(run: SweepRun) -> dict[str, Any] | None:
 # ---- running -----------------------------------------------------------------------------------
 
 
-def train_unit(unit: tuple[TrainConfig, str], shared: Any) -> dict[str, Any]:
+def train_unit(unit: tuple[TrainConfig, str], shared: bool | None) -> TrainResult:
     """A backend's work unit: train (or resume) one run; returns its manifest and files.
 
     Args:
@@ -289,7 +314,7 @@ def train_unit(unit: tuple[TrainConfig, str], shared: Any) -> dict[str, Any]:
         shared: Whether to show a progress bar.
 
     Returns:
-        ``{"manifest": dict, "files": {name: bytes}}`` with ``policy.pth`` and ``manifest.json``.
+        Its manifest and files (``policy.pth`` and ``manifest.json``).
     """
     import torch
 
@@ -300,10 +325,10 @@ def train_unit(unit: tuple[TrainConfig, str], shared: Any) -> dict[str, Any]:
     cfg, out = unit
     path = train(cfg, out, progress=bool(shared))
     files = {name: (path / name).read_bytes() for name in RUN_FILES}
-    return {"manifest": json.loads(files["manifest.json"]), "files": files}
+    return TrainResult(manifest=json.loads(files["manifest.json"]), files=files)
 
 
-def _outcome(run: SweepRun, manifest: dict[str, Any], skipped: bool = False) -> RunOutcome:
+def _outcome(run: SweepRun, manifest: Manifest, skipped: bool = False) -> RunOutcome:
     return RunOutcome(
         run,
         RunStatus.OK,
@@ -355,9 +380,10 @@ def run_sweep(
         if res.error is not None:
             book.record(i, RunOutcome(runs[i], RunStatus.ERROR, error=res.error), on_done)
         else:
+            result = res.value()
             if models is not None:
-                _copy_to_models(runs[i], res.result["files"], models)
-            book.record(i, _outcome(runs[i], res.result["manifest"]), on_done)
+                _copy_to_models(runs[i], result.files, models)
+            book.record(i, _outcome(runs[i], result.manifest), on_done)
         book.write(runs[i].sweep_file)
     return SweepResult(tuple(book.outcomes[i] for i in range(len(runs))), tuple(book.files()))
 
@@ -396,23 +422,24 @@ class _SweepBook:
         }
         atomic_write_text(sweep_file, json.dumps(doc, indent=2) + "\n")
 
-    def _entry(self, i: int, run: SweepRun) -> dict[str, Any]:
+    def _entry(self, i: int, run: SweepRun) -> SweepEntry:
         o = self.outcomes.get(i)
-        return {
-            "seed": run.cfg.seed,
-            "out_dir": str(run.out_dir),
-            "status": str(o.status if o else RunStatus.PENDING),
-            "error": o.error if o else None,
-            "steps": o.steps if o else None,
-            "train_wall_s": o.train_wall_s if o else None,
-            "skipped": bool(o and o.skipped),
-            "model_name": run.model_name,
-        }
+        return SweepEntry(
+            seed=run.cfg.seed,
+            out_dir=str(run.out_dir),
+            status=str(o.status if o else RunStatus.PENDING),
+            error=o.error if o else None,
+            steps=o.steps if o else None,
+            train_wall_s=o.train_wall_s if o else None,
+            skipped=bool(o and o.skipped),
+            model_name=run.model_name,
+        )
 
 
-def _old_entries(sweep_file: Path) -> list[dict[str, Any]]:
+def _old_entries(sweep_file: Path) -> list[SweepEntry]:
+    """The entries of an existing ``sweep.json`` (each with an integer seed; an entry is kept as is)."""
     try:
         runs = json.loads(sweep_file.read_text(encoding="utf-8")).get("runs", [])
     except (OSError, json.JSONDecodeError, AttributeError):
         return []
-    return [e for e in runs if isinstance(e, dict) and isinstance(e.get("seed"), int)]
+    return [cast(SweepEntry, e) for e in runs if isinstance(e, dict) and isinstance(e.get("seed"), int)]
