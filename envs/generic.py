@@ -31,7 +31,7 @@ from gymnasium import spaces
 
 from shield.cri.checks import finite_number, is_finite_number
 from shield.filter.apply import apply_continuous, apply_discrete
-from shield.filter.contracts import ActionKind, ActionSpec, Envelope, FrameTick
+from shield.filter.contracts import Action, ActionKind, ActionSpec, Envelope, FrameTick
 
 #: What a meta-action asks for when the adapter is given no ``accelerations`` [m/s^2].
 DEFAULT_ACCELERATIONS = {"IDLE": 0.0, "FASTER": 2.0, "SLOWER": -4.0, "LANE_LEFT": 0.0, "LANE_RIGHT": 0.0}
@@ -163,14 +163,14 @@ class GenericActions:
             f"spaces, got {space}"
         )
 
-    def lane_change_of(self, action: Any, spec: ActionSpec) -> int:
+    def lane_change_of(self, action: Action, spec: ActionSpec) -> int:
         """+1 / -1 for a lane change toward that lateral side, else 0."""
         if spec.kind != ActionKind.DISCRETE:
             return 0
         name = (spec.names or {}).get(int(np.asarray(action).reshape(-1)[0]))
         return int(spec.lane_change_side.get(name, 0)) if name is not None else 0
 
-    def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:
+    def apply(self, env: Any, action: Action, envelope: Envelope, spec: ActionSpec) -> tuple[Action, bool]:
         """The action to send this step and whether the shield changed it."""
         if spec.kind == ActionKind.DISCRETE:
             return apply_discrete(int(np.asarray(action).reshape(-1)[0]), envelope, spec)

@@ -13,7 +13,7 @@ import numpy as np
 from envs.generic import ActionAdapterError, GenericActions
 from envs.highway.patches import install_ego_act, remove_ego_act
 from shield.filter.apply import apply_continuous
-from shield.filter.contracts import ActionKind, ActionSpec, Envelope, FrameTick
+from shield.filter.contracts import Action, ActionKind, ActionSpec, Envelope, FrameTick
 
 
 class _EgoFrameHook:
@@ -145,7 +145,7 @@ class HighwayActions(GenericActions):
             )
         raise ActionAdapterError(f"unsupported highway-env action type {type(at).__name__}")
 
-    def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:
+    def apply(self, env: Any, action: Action, envelope: Envelope, spec: ActionSpec) -> tuple[Action, bool]:
         """Discrete: refuse lane changes the envelope refuses; continuous: clip."""
         if spec.kind == ActionKind.CONTINUOUS:
             return apply_continuous(action, envelope, spec)

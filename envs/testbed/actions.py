@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from shield.filter.contracts import StrEnum
+from shield.cri.enums import StrEnum
 
 
 class ActionSet(StrEnum):

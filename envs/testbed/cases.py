@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from envs.testbed.policies import PolicyKind
 from envs.testbed.profiles import SpeedProfile
 from shield.cri.checks import finite_number
-from shield.filter.contracts import StrEnum
+from shield.cri.enums import StrEnum
 
 KMH = 1.0 / 3.6  # [m/s] per [km/h]
 

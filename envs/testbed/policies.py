@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from shield.filter.contracts import StrEnum
+from shield.cri.enums import StrEnum
 
 Policy = Callable[[np.ndarray], Any]
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from shield.cri import fast as _fast
 from shield.cri import risk
-from shield.cri.params import CRIParams
+from shield.cri.params import CRIParams, TTCMode
 from shield.cri.scene import Scene, SceneBatch
 
 _DEFAULT = CRIParams()
@@ -252,10 +252,10 @@ def _scene_terms(eh, ev, limit, lanes, lane_w, p: CRIParams, batch: bool) -> tup
 def _factors(theta, lon, lat, v_lon, v_lat, gap_lon, gap_lat, half_lon, half_lat, p: CRIParams) -> tuple:
     """The risk factors (f_orientation, f_lon, f_lat) per object, by ``p.ttc_mode``."""
     f_or = risk.f_orientation_rad(theta)
-    if p.ttc_mode == "paper":
+    if p.ttc_mode == TTCMode.PAPER:
         f_lon = risk.f_dir(lon, v_lon, p.epsilon)
         f_lat = risk.f_dir(lat, v_lat, p.epsilon)
-    elif p.ttc_mode == "extent":
+    elif p.ttc_mode == TTCMode.EXTENT:
         f_lon, f_lat = _extent_factors(lon, lat, v_lon, v_lat, gap_lon, gap_lat, p.epsilon)
     else:
         f_lon, f_lat, hit = _conflict_factors(lon, lat, v_lon, v_lat, half_lon, half_lat, p.conflict_horizon)

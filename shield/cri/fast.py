@@ -32,16 +32,16 @@ import os
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
-from enum import Enum
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from shield.cri import risk
+from shield.cri.enums import StrEnum
+from shield.cri.params import CRIParams, TTCMode
 
 if TYPE_CHECKING:  # pragma: no cover
     from shield.cri.assess import Assessment
-    from shield.cri.params import CRIParams
     from shield.cri.scene import Scene, SceneBatch
 
 #: Environment variable: "1" (or any non-empty value but "0") forces the numpy path.
@@ -53,7 +53,7 @@ ENV_NO_NUMBA = "CRI_SHIELD_NO_NUMBA"
 MAX_OBJECTS = 32
 
 
-class Backend(str, Enum):
+class Backend(StrEnum):
     """Which code assesses: ``AUTO`` (numba when importable), ``NUMBA`` or ``NUMPY``."""
 
     AUTO = "auto"
@@ -66,7 +66,7 @@ _ALPHA, _ALPHA_C, _BETA, _BETA_C, _EPS, _T, _K_HALF, _T_A, _TWO_AMIN = range(9)
 _MIN_REACH, _CROSSING, _CROSS_RAD, _MODE, _HORIZON, _N_SEC, _SEC_SCALE, _SPEED_REF = range(9, 17)
 _LAT_LANES = 17
 _TABLES = 18
-_MODES = {"paper": 0.0, "extent": 1.0, "conflict": 2.0}
+_MODES: dict[str, float] = {TTCMode.PAPER: 0.0, TTCMode.EXTENT: 1.0, TTCMode.CONFLICT: 2.0}
 _BIG = 1e12  # +infinity in interval arithmetic, as in shield.cri.assess
 _ORIENT_SCALE_RAD = 180.0 / 101.25
 _ORIENT_SHIFT = np.pi / 10.0

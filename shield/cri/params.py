@@ -12,8 +12,19 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from shield.cri.checks import finite_number
+from shield.cri.enums import StrEnum
 
-TTC_MODES = ("paper", "extent", "conflict")
+
+class TTCMode(StrEnum):
+    """How the TTC factors are computed (:attr:`CRIParams.ttc_mode`; see its description)."""
+
+    PAPER = "paper"
+    EXTENT = "extent"
+    CONFLICT = "conflict"
+
+
+#: The values of :class:`TTCMode`, in order.
+TTC_MODES = tuple(m.value for m in TTCMode)
 
 
 def _check_finite(name: str, value: Any) -> float:

@@ -18,21 +18,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import DTypeLike
 
 from shield.cri.assess import Assessment
 from shield.cri.checks import is_finite_number
+from shield.cri.enums import StrEnum
+from shield.cri.params import CRIParams
 from shield.cri.scene import Scene
-
-
-class StrEnum(str, Enum):  # noqa: UP042 - enum.StrEnum is 3.11+, the project supports 3.10
-    """A str-valued Enum whose ``str()`` is its value (``enum.StrEnum`` from Python 3.11)."""
-
-    def __str__(self) -> str:
-        return str(self.value)
 
 
 class Mode(StrEnum):
@@ -47,6 +42,9 @@ class Mode(StrEnum):
     CONSERVATIVE = "conservative"
     FIXED = "fixed"
 
+
+#: An env's action: a discrete index, or a continuous action vector.
+Action = int | np.integer | np.ndarray
 
 #: The paper's modes, in order of caution.
 CRI_MODES = (Mode.AGGRESSIVE, Mode.NEUTRAL, Mode.CONSERVATIVE)
@@ -191,13 +189,13 @@ class ActionSpec:
     kind: ActionKind
     names: Mapping[int, str] | None = None
     accelerations: Mapping[str, float] | None = None
-    available: frozenset | None = None
+    available: frozenset[int] | None = None
     lane_change_side: Mapping[str, int] = field(default_factory=lambda: {"LANE_LEFT": -1, "LANE_RIGHT": +1})
     accel_index: int | None = None
     steer_index: int | None = None
     low: np.ndarray | None = None
     high: np.ndarray | None = None
-    dtype: Any = np.float32
+    dtype: DTypeLike = np.float32
     accel_limits: tuple[float, float] = (-9.0, 3.0)
 
     def __post_init__(self) -> None:
@@ -250,7 +248,7 @@ class Decision:
             action, or the controls in some simulation frame).
     """
 
-    action: Any
+    action: Action
     envelope: Envelope
     intervened: bool
 
@@ -294,7 +292,7 @@ class Tick:
     spec: ActionSpec
     dt: float
     lane_change: int = 0
-    cri_params: Any = None
+    cri_params: CRIParams | None = None
     object_accel: np.ndarray | None = None
     lane_sides: tuple[int, ...] = (1, -1)
 
@@ -338,11 +336,11 @@ class ActionAdapter(Protocol):
         """Describe the env's action space now."""
         ...
 
-    def lane_change_of(self, action: Any, spec: ActionSpec) -> int:
+    def lane_change_of(self, action: Action, spec: ActionSpec) -> int:
         """+1 / -1 when ``action`` asks for a lane change toward that lateral side, else 0."""
         ...
 
-    def apply(self, env: Any, action: Any, envelope: Envelope, spec: ActionSpec) -> tuple[Any, bool]:
+    def apply(self, env: Any, action: Action, envelope: Envelope, spec: ActionSpec) -> tuple[Action, bool]:
         """The action to send to the env this step, and whether it differs from ``action``."""
         ...
 

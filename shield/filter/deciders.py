@@ -63,7 +63,8 @@ class _RuleDecider:
         self._v_entry = None
         self._mode = Mode.AGGRESSIVE
 
-    def _select(self, tick: Tick) -> tuple[Mode, str]:
+    def _select(self, tick: Tick) -> tuple[Mode, Mode]:
+        """The tick's mode, and the mode whose comfort values apply."""
         raise NotImplementedError
 
     def _curvature(self, tick: Tick) -> float:
@@ -129,9 +130,9 @@ class CRIDecider(_RuleDecider):
         super().reset()
         self.selector.reset()
 
-    def _select(self, tick: Tick) -> tuple[Mode, str]:
+    def _select(self, tick: Tick) -> tuple[Mode, Mode]:
         mode = self.selector.update(tick.assessment, tick.dt)
-        return mode, str(mode)
+        return mode, mode
 
 
 class FloorDecider(_RuleDecider):
@@ -140,18 +141,20 @@ class FloorDecider(_RuleDecider):
     Args:
         params: Shield parameters (the comfort values of ``comfort_mode`` apply throughout).
         n_sectors: Unused (kept for a common signature).
-        comfort_mode: Whose comfort values it uses, default ``"neutral"``.
+        comfort_mode: Whose comfort values it uses (a CRI mode or its name), default ``Mode.NEUTRAL``.
     """
 
     rules = (KinematicFloor(), CrossingRule(), HeadwayRule(), ComfortRule(), LaneGapRule())
 
-    def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8, comfort_mode: str = "neutral"):
+    def __init__(
+        self, params: ShieldParams | None = None, n_sectors: int = 8, comfort_mode: Mode | str = Mode.NEUTRAL
+    ):
         super().__init__(params, n_sectors)
         if comfort_mode not in CRI_MODES:
             raise ValueError(f"comfort_mode must be a CRI mode name, got {comfort_mode!r}")
-        self.comfort_mode = comfort_mode
+        self.comfort_mode = Mode(comfort_mode)
 
-    def _select(self, tick: Tick) -> tuple[Mode, str]:
+    def _select(self, tick: Tick) -> tuple[Mode, Mode]:
         return Mode.FIXED, self.comfort_mode
 
 

@@ -43,7 +43,7 @@ class RuleShield:
         self.params = params or RuleParams()
         sp = shield_params or ShieldParams()
         self.rate = RateLimit(sp)
-        self.jerk_limit = sp.jerk_limit["neutral"]  # the same actuator comfort as the other deciders
+        self.jerk_limit = sp.jerk_limit[Mode.NEUTRAL]  # the same actuator comfort as the other deciders
 
     def reset(self) -> None:
         """No memory but the jerk bound's."""

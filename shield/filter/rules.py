@@ -124,7 +124,7 @@ class RuleContext:
     params: ShieldParams
     dirs: Directions
     mode: Mode
-    comfort: str
+    comfort: Mode
     accel: np.ndarray
     v_entry: float | None = None
     lane_width: float = field(init=False)

@@ -8,7 +8,7 @@
 from shield.wrappers.config import RewardForm, RewardParams, ShieldConfig, load_shield_config
 from shield.wrappers.episode import EpisodeStats
 from shield.wrappers.info import CRIInfo
-from shield.wrappers.observation import CRIObservation
+from shield.wrappers.observation import CRIObservation, Direction
 from shield.wrappers.reward import CRIReward
 from shield.wrappers.shield import CRIShield
 
@@ -17,6 +17,7 @@ __all__ = [
     "CRIObservation",
     "CRIReward",
     "CRIShield",
+    "Direction",
     "EpisodeStats",
     "RewardForm",
     "RewardParams",

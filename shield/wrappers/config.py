@@ -18,8 +18,8 @@ from typing import Any
 import yaml
 
 from shield.cri.checks import finite_number, is_finite_number
+from shield.cri.enums import StrEnum
 from shield.cri.params import CRIParams
-from shield.filter.contracts import StrEnum
 from shield.filter.params import ShieldParams
 
 SECTIONS = ("cri", "shield", "reward")

@@ -14,7 +14,7 @@ from enum import Enum
 from typing import Any
 
 from shield.cri.checks import finite_number, is_finite_number
-from shield.filter.contracts import CRI_MODES
+from shield.filter.contracts import CRI_MODES, Mode
 
 
 def _mode_name(mode: object) -> str:
@@ -39,7 +39,7 @@ class EpisodeStats:
         self.modes: dict[str, int] | None = None
         self._default_modes = tuple(_mode_name(m) for m in modes)
 
-    def add(self, cri: float, intervened: bool | None = None, mode: object = None) -> None:
+    def add(self, cri: float, intervened: bool | None = None, mode: Mode | str | None = None) -> None:
         """Record one step.
 
         Args:

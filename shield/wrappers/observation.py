@@ -7,6 +7,7 @@ import numpy as np
 from gymnasium import spaces
 
 from shield.cri.assess import Assessment
+from shield.cri.enums import StrEnum
 from shield.filter.contracts import SceneProvider
 from shield.wrappers.base import (
     ConfigLike,
@@ -15,19 +16,27 @@ from shield.wrappers.base import (
 )
 
 
+class Direction(StrEnum):
+    """How :class:`CRIObservation` encodes the dominant direction."""
+
+    COSSIN = "cossin"  #: (cos, sin) of the dominant sector's angle
+    ONEHOT = "onehot"  #: a one-hot over the sectors
+
+
 class CRIObservation(_CRIWrapper):
     """Append the sector risks, CRI_final and the dominant direction to a Box observation.
 
     The observation is flattened to 1-D float32 and extended by ``n_sectors`` sector risks in
     [0, 1], CRI_final in [0, bound], and the dominant direction as (cos, sin) of its angle
-    (``direction="cossin"``, (0, 0) when no sector has risk) or as a one-hot over the sectors
-    (``direction="onehot"``, all zeros when none). Dict observations are not supported.
+    (``Direction.COSSIN``, ``"cossin"``, (0, 0) when no sector has risk) or as a one-hot over
+    the sectors (``Direction.ONEHOT``, ``"onehot"``, all zeros when none). Dict observations are
+    not supported.
 
     Args:
         env: The env (Box observation space).
         scene_provider: Callable env -> Scene (default: highway-env's).
         cri_params: CRI parameters (``CRIParams`` or a mapping of its fields).
-        direction: ``"cossin"`` or ``"onehot"``.
+        direction: A :class:`Direction` or its value, ``"cossin"`` or ``"onehot"``.
         config: A ``ShieldConfig``, a YAML path or a mapping (its ``cri`` section is used).
     """
 
@@ -36,7 +45,7 @@ class CRIObservation(_CRIWrapper):
         env: gym.Env,
         scene_provider: SceneProvider | None = None,
         cri_params: CRIParamsLike = None,
-        direction: str = "cossin",
+        direction: Direction | str = Direction.COSSIN,
         config: ConfigLike = None,
     ) -> None:
         space = env.observation_space
@@ -45,15 +54,15 @@ class CRIObservation(_CRIWrapper):
                 f"CRIObservation needs a Box observation space, got {type(space).__name__}; "
                 "flatten it first (gymnasium.wrappers.FlattenObservation)"
             )
-        if direction not in ("cossin", "onehot"):
+        if direction not in tuple(Direction):
             raise ValueError(f"direction must be 'cossin' or 'onehot', got {direction!r}")
         gym.utils.RecordConstructorArgs.__init__(
             self, scene_provider=scene_provider, cri_params=cri_params, direction=direction, config=config
         )
         super().__init__(env, scene_provider, cri_params, config=config)
-        self.direction = direction
+        self.direction = Direction(direction)
         n = self.cri_state.params.n_sectors
-        k = 2 if direction == "cossin" else n
+        k = 2 if self.direction is Direction.COSSIN else n
         bound = self.cri_state.params.cri_final_bound
         low = np.concatenate(
             [np.ravel(space.low), np.zeros(n), [0.0], -np.ones(k) if k == 2 else np.zeros(k)]
@@ -67,7 +76,7 @@ class CRIObservation(_CRIWrapper):
     def features(self, a: Assessment) -> np.ndarray:
         """The appended features of one assessment."""
         n = self.cri_state.params.n_sectors
-        if self.direction == "cossin":
+        if self.direction is Direction.COSSIN:
             d = (
                 np.array([np.cos(a.dominant_angle), np.sin(a.dominant_angle)])
                 if a.dominant_sector >= 0

@@ -46,6 +46,7 @@ from shield.filter.contracts import (
     Decider,
     Envelope,
     FrameControl,
+    RuleCode,
     SceneProvider,
     Tick,
 )
@@ -122,10 +123,10 @@ class CRIShield(_CRIWrapper):
         self.cri_state.attach_shield(self.tracker, self.actions.frame_key)  # step 1 (module docstring)
         self._control: FrameControl | None = None
         self._spec: ActionSpec | None = None
-        self._last: tuple[Any, Envelope] | None = None
+        self._last: tuple[float | None, Envelope] | None = None  # (tick time, its envelope)
         self._last_time: float | None = None
         self._control_dt: float | None = None
-        self._step_codes: set = set()
+        self._step_codes: set[RuleCode] = set()
         self._step_a_high = float("inf")
         self._stats = EpisodeStats()
 
@@ -133,7 +134,7 @@ class CRIShield(_CRIWrapper):
         """The current tick's envelope (decided once per tick)."""
         scene, a = self.cri_state.get(self.env)
         if scene.time is None:
-            _ = self._dt  # warns once if nothing declares the period
+            self._control_period()  # warns once if nothing declares the period
         t = self.cri_state.time  # the scene's time, or the track memory's clock
         if self._last is not None and t is not None and t == self._last[0]:
             return self._last[1]
@@ -173,11 +174,10 @@ class CRIShield(_CRIWrapper):
         self.tracker.params = replace(self.tracker.params, fallback_dt=fallback)
         scene, _ = self.cri_state.get(self.env)  # the first tick (shared with the other wrappers)
         if scene.time is None:
-            _ = self._dt  # warns once if nothing declares the period
+            self._control_period()  # warns once if nothing declares the period
         return out
 
-    @property
-    def _dt(self) -> float:
+    def _control_period(self) -> float:
         """The control period [s] when scenes carry no time; warns once when nothing declares it."""
         if self._control_dt is None:
             dt = self.actions.control_dt(self.env)
