@@ -25,7 +25,7 @@ from typing import Any
 import gymnasium as gym
 
 from envs.highway.patches import ExtendedSpeeds, install_road_recorder
-from shield.filter.contracts import ShieldKind
+from shield.filter.contracts import ActionAdapter, Decider, SceneProvider, ShieldKind
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 from shield.wrappers.config import ShieldConfig, resolve_config
 
@@ -118,7 +118,7 @@ class StackSpec:
         )
 
 
-def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Any:
+def _decider_for(kind: ShieldKind, cfg: ShieldConfig) -> Decider | None:
     """The decider object of a shield kind (None: CRIShield's own default, the CRI decider).
 
     Args:
@@ -146,9 +146,9 @@ def make_env(
     seed: int | None = None,
     env_config: dict[str, Any] | None = None,
     max_episode_steps: int | None = None,
-    scene_provider: Callable | None = None,
-    action_adapter: Any = None,
-    decider: Any = None,
+    scene_provider: SceneProvider | None = None,
+    action_adapter: ActionAdapter | None = None,
+    decider: Decider | None = None,
     render_mode: str | None = None,
     wrappers: Sequence[Callable[[gym.Env], gym.Env]] = (),
 ) -> gym.Env:
@@ -189,7 +189,15 @@ def make_env(
     return _wrap(env, stack, cfg, scene_provider, action_adapter, decider, seed)
 
 
-def _wrap(env, stack: StackSpec, cfg: ShieldConfig, provider, adapter, decider, seed) -> gym.Env:
+def _wrap(
+    env: gym.Env,
+    stack: StackSpec,
+    cfg: ShieldConfig,
+    provider: SceneProvider | None,
+    adapter: ActionAdapter | None,
+    decider: Decider | None,
+    seed: int | None,
+) -> gym.Env:
     if stack.extended_speeds:
         env = ExtendedSpeedsWrapper(env)
     # stacked CRI wrappers share the innermost one's state; passing the same provider and
