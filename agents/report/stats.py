@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
+from numpy.typing import ArrayLike
+from scipy import stats  # type: ignore[import-untyped]
 
 
-def wilcoxon_p(x: Sequence[float], y: Sequence[float]) -> float:
+def wilcoxon_p(x: ArrayLike, y: ArrayLike) -> float:
     """Two-sided Wilcoxon signed-rank p-value of paired samples (1.0 when all pairs tie)."""
     d = np.asarray(x, dtype=float) - np.asarray(y, dtype=float)
     d = d[np.isfinite(d)]
@@ -18,16 +18,16 @@ def wilcoxon_p(x: Sequence[float], y: Sequence[float]) -> float:
     return float(stats.wilcoxon(d, zero_method="wilcox", alternative="two-sided").pvalue)
 
 
-def mcnemar_exact_p(a: Sequence[bool], b: Sequence[bool]) -> tuple[float, int, int]:
+def mcnemar_exact_p(a: ArrayLike, b: ArrayLike) -> tuple[float, int, int]:
     """Exact McNemar test of paired binary outcomes.
 
     Returns:
         (two-sided p, n01 = pairs with a false and b true, n10 = a true and b false).
     """
-    a = np.asarray(a, dtype=bool)
-    b = np.asarray(b, dtype=bool)
-    n10 = int(np.sum(a & ~b))
-    n01 = int(np.sum(~a & b))
+    x = np.asarray(a, dtype=bool)
+    y = np.asarray(b, dtype=bool)
+    n10 = int(np.sum(x & ~y))
+    n01 = int(np.sum(~x & y))
     n = n01 + n10
     if n == 0:
         return 1.0, n01, n10
@@ -35,7 +35,7 @@ def mcnemar_exact_p(a: Sequence[bool], b: Sequence[bool]) -> tuple[float, int, i
 
 
 def bootstrap_ci(
-    diff: Sequence[float], confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
+    diff: ArrayLike, confidence: float = 0.95, n_resamples: int = 2000, seed: int = 0
 ) -> tuple[float, float]:
     """Percentile bootstrap confidence interval of the mean of a sample.
 

@@ -196,8 +196,9 @@ def run_episode(
         steps=d.steps,
         vehicle_collisions=veh,
         static_collisions=static,
-        **m,
-        **{k: summary.get(k, 0.0) for k in _SUMMARY_KEYS},
+        # the float fields by name (mypy cannot tell a dict's keys from the row's str fields)
+        **m,  # type: ignore[arg-type]
+        **{k: summary.get(k, 0.0) for k in _SUMMARY_KEYS},  # type: ignore[arg-type]
         wall_s=round(time.time() - t0, 3),
     )
     tr = _trace(scn, cond, env, recorder, d, bool(veh or static)) if trace else None

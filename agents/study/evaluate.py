@@ -99,7 +99,7 @@ def run_plans(
         _start(p, argv)
     bar = None
     if progress and units:
-        from tqdm import tqdm
+        from tqdm import tqdm  # type: ignore[import-untyped]
 
         bar = tqdm(total=sum(len(u.jobs) for u in units), desc="episodes", unit="ep")
     for out in backend.run(run_unit, units, shared_weights(plans)):

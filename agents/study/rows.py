@@ -182,7 +182,7 @@ def read_rows(run_dir: str | Path) -> list[EpisodeRow]:
     files = sorted((run / "parts").glob("*.csv")) if (run / "parts").exists() else []
     if not files and (run / "episodes.csv").exists():
         files = [run / "episodes.csv"]
-    rows = []
+    rows: list[EpisodeRow] = []
     for f in files:
         with open(f, newline="", encoding="utf-8") as fh:
             rows.extend(EpisodeRow.from_csv(r) for r in csv.DictReader(fh))

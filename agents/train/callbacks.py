@@ -125,7 +125,7 @@ class TrainCheckpoints(BaseCallback):
     def _on_training_start(self) -> None:
         self.t0 = time.time()
         if self.progress:
-            from tqdm import tqdm
+            from tqdm import tqdm  # type: ignore[import-untyped]
 
             self.bar = tqdm(total=self.total, initial=self.model.num_timesteps, desc=self.desc, unit="step")
 
