@@ -238,37 +238,6 @@ class ActionSpec:
 
 
 @dataclass(frozen=True)
-class Decision:
-    """What one step's shield did.
-
-    Attributes:
-        action: The action applied (inside the action space, with its dtype).
-        envelope: The envelope of the decision tick.
-        intervened: Whether the shield changed what the env carries out this step (the
-            action, or the controls in some simulation frame).
-    """
-
-    action: Action
-    envelope: Envelope
-    intervened: bool
-
-    @property
-    def mode(self) -> Mode:
-        """The mode of the decision tick."""
-        return self.envelope.mode
-
-    @property
-    def code(self) -> RuleCode:
-        """The binding rule's code."""
-        return self.envelope.code
-
-    @property
-    def reason(self) -> str:
-        """The binding rule's reason."""
-        return self.envelope.reason
-
-
-@dataclass(frozen=True)
 class Tick:
     """One control tick's input to a decider.
 
