@@ -34,7 +34,7 @@ from multiprocessing import get_context
 from typing import Generic, Protocol, TypeVar, cast
 
 from agents.checks import integer_at_least
-from shield.filter.contracts import StrEnum
+from shield.cri.enums import StrEnum
 
 U = TypeVar("U")  # a work unit
 S = TypeVar("S")  # the data every unit of a run shares

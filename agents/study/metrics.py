@@ -20,7 +20,7 @@ from typing import Literal
 
 import numpy as np
 
-from shield.filter.contracts import StrEnum
+from shield.cri.enums import StrEnum
 
 PENALTY_VEHICLE = 0.6
 PENALTY_STATIC = 0.65

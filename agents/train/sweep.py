@@ -42,7 +42,7 @@ from typing import Any, TypedDict, cast
 from agents.backends import Backend
 from agents.fsutil import atomic_write_bytes, atomic_write_text
 from agents.train.ppo import TrainConfig, load_train_config, train
-from shield.filter.contracts import StrEnum
+from shield.cri.enums import StrEnum
 
 MAX_SEED = 2**32 - 1  # numpy's and SB3's seed range
 RUN_FILES = ("policy.pth", "manifest.json")
