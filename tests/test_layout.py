@@ -74,10 +74,20 @@ def test_only_the_wrappers_import_gymnasium_in_shield():
 
 def test_defaults_come_from_the_entry_point():
     from envs.highway.actions import HighwayActions
-    from envs.highway.provider import highway_scene
+    from envs.highway.provider import highway_collision, highway_scene
     from shield.wrappers import defaults
 
     d = defaults.get()
     assert d.provider is highway_scene and isinstance(d.actions(), HighwayActions)
+    assert d.collision is highway_collision is defaults.collision_check()
     with pytest.raises(TypeError, match="Defaults"):
         defaults.register(object())
+
+
+def test_the_wrappers_know_no_simulator():
+    # highway-env's objects are read in envs/highway only (the plugin's provider, adapter and
+    # collision check); the wrappers see scenes, envelopes and info
+    for p in _files("shield"):
+        attrs = {n.attr for n in ast.walk(ast.parse(p.read_text())) if isinstance(n, ast.Attribute)}
+        names = {n.value for n in ast.walk(ast.parse(p.read_text())) if isinstance(n, ast.Constant)}
+        assert "vehicle" not in attrs | names, _id(p)

@@ -8,6 +8,8 @@ from shield.wrappers.defaults import Defaults
 def highway_defaults() -> Defaults:
     """highway-env's scene provider and action adapter."""
     from envs.highway.actions import HighwayActions
-    from envs.highway.provider import highway_scene
+    from envs.highway.provider import highway_collision, highway_scene
 
-    return Defaults(provider=highway_scene, actions=HighwayActions, name="envs (highway-env)")
+    return Defaults(
+        provider=highway_scene, actions=HighwayActions, collision=highway_collision, name="envs (highway-env)"
+    )

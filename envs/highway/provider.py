@@ -15,6 +15,7 @@ rear-left, 0 ahead and 4 behind.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -225,3 +226,15 @@ def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
     vx, vy = speed * np.cos(heading), speed * np.sin(heading)
     ids = tuple([track_id(getattr(o, "_real", o)) for o in others])
     return Objects(pos[:, 0], pos[:, 1], heading, vx, vy, rest[:, 2], rest[:, 3], ids)
+
+
+def highway_collision(env: Any, info: Mapping[str, Any]) -> bool:
+    """Whether the env step just taken ended in a collision: highway-env's ``vehicle.crashed``.
+
+    For an env without highway-env's ego (``env.unwrapped.vehicle``), ``info["crashed"]`` (False
+    when absent), the convention of any env.
+    """
+    crashed = getattr(getattr(env.unwrapped, "vehicle", None), "crashed", None)
+    if isinstance(crashed, bool | np.bool_):
+        return bool(crashed)
+    return bool(info.get("crashed", False))

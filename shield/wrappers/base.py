@@ -19,9 +19,10 @@ of a stack once per step, never over a key the env already wrote:
   ``CRIReward`` shapes with) [-], in [0, ``CRIParams.cri_final_bound``] (2.13 with the
   defaults; a single risky object gives at most 1).
 * ``info["cost_collision"]``: 1.0 on a step that ends in a collision, else 0.0 (the
-  indicator convention). Collision: highway-env's ``env.unwrapped.vehicle.crashed``; for other
-  envs ``info["crashed"]`` (the hook: an env reports its collisions there, or writes
-  ``cost_collision`` itself).
+  indicator convention). Collision: the registered plugin's check
+  (:func:`shield.wrappers.defaults.collision_check`; highway-env's reads
+  ``env.unwrapped.vehicle.crashed``), else ``info["crashed"]`` (the hook: an env reports its
+  collisions there, or writes ``cost_collision`` itself).
 * At the end of an episode ``episode_cost`` and ``episode_cost_collision``: the two summed over
   the episode.
 
@@ -43,7 +44,6 @@ from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 from shield.cri.params import CRIParams
 from shield.filter.contracts import SceneProvider
@@ -104,6 +104,7 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.cri_state = CRIState(scene_provider or _default_provider(), cfg.cri)
             self._owner = True
         self.config = replace(cfg, cri=self.cri_state.params)
+        self._collision = defaults.collision_check()
         self._costs = EpisodeStats()  # the safe-RL cost sums (the owner's)
 
     def _inner_step(self, action):
@@ -122,13 +123,10 @@ class _CRIWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _collided(self, info: Mapping[str, Any]) -> bool:
         """Whether the step just taken ended in a collision.
 
-        highway-env: ``env.unwrapped.vehicle.crashed``; any other env: ``info["crashed"]``
-        (False when absent). Override in a subclass for another convention.
+        The registered plugin's check (:func:`shield.wrappers.defaults.collision_check`; the
+        highway-env plugin reads the ego's ``crashed``), else ``info["crashed"]``.
         """
-        crashed = getattr(getattr(self.env.unwrapped, "vehicle", None), "crashed", None)
-        if isinstance(crashed, bool | np.bool_):
-            return bool(crashed)
-        return bool(info.get("crashed", False))
+        return self._collision(self.env, info)
 
     def _write_safety_info(self, info: dict, done: bool) -> None:
         """Write the safe-RL costs of the step just taken into ``info`` (in place).

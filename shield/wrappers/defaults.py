@@ -9,13 +9,23 @@ is loaded the first time a default is needed.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from importlib.metadata import entry_points
+from typing import Any
 
 from shield.filter.contracts import ActionAdapter, SceneProvider
 
 GROUP = "cri_shield.defaults"
+
+
+#: Whether the env step just taken ended in a collision: (env, the step's info) -> bool.
+CollisionCheck = Callable[[Any, Mapping[str, Any]], bool]
+
+
+def info_collision(env: Any, info: Mapping[str, Any]) -> bool:
+    """Any env's convention: the step reports its collisions as ``info["crashed"]`` (False when absent)."""
+    return bool(info.get("crashed", False))
 
 
 @dataclass(frozen=True)
@@ -25,11 +35,14 @@ class Defaults:
     Attributes:
         provider: The default scene provider (callable env -> Scene).
         actions: A factory of the default action adapter.
+        collision: How the wrappers tell a collision (``info["cost_collision"]``); the
+            plugin's simulator may know better than ``info["crashed"]``.
         name: Which plugin supplied them (for messages).
     """
 
     provider: SceneProvider
     actions: Callable[[], ActionAdapter]
+    collision: CollisionCheck = info_collision
     name: str = ""
 
 
@@ -64,3 +77,11 @@ def get() -> Defaults:
             f"{GROUP!r}); pass scene_provider= and action_adapter= explicitly"
         )
     return _registered
+
+
+def collision_check() -> CollisionCheck:
+    """The registered plugin's collision check, or :func:`info_collision` when none is registered."""
+    try:
+        return get().collision
+    except LookupError:
+        return info_collision
