@@ -25,10 +25,27 @@ def test_pair_counts_and_exact_mcnemar():
         "rule": _rows("rule", [1, 1, 1, 1, 1, 1, 0, 0, 0, 0]),
     }
     r = compare.pair(data, "cri_paper", "rule")
-    assert (r["n"], r["collided_a"], r["collided_b"], r["only_a"], r["only_b"]) == (10, 1, 6, 0, 5)
+    assert r is not None
+    assert (r.n, r.collided_a, r.collided_b, r.only_a, r.only_b) == (10, 1, 6, 0, 5)
     # exact two-sided binomial test of 0 successes in 5 discordant pairs: 2 * 0.5^5
-    assert r["mcnemar_p"] == pytest.approx(2 * 0.5**5)
+    assert r.mcnemar_p == pytest.approx(2 * 0.5**5)
+    assert list(r.means) == ["cs", "maj", "distance_m"] and r.means["cs"].a == r.means["cs"].b == 80.0
+    # summary.json's form of the pair: the counts, then each metric's means and p
+    j = r.to_json()
+    assert list(j) == [
+        "n",
+        "collided_a",
+        "collided_b",
+        "only_a",
+        "only_b",
+        "mcnemar_p",
+        "cs",
+        "maj",
+        "distance_m",
+    ]
+    assert list(j["cs"]) == ["a", "b", "wilcoxon_p"]
     assert compare.pair(data, "cri_paper", "floor") is None
+    assert list(compare.build(data).pairs) == ["cri_paper_vs_rule"]
 
 
 def test_families_fixed_and_new_against_the_baseline():
@@ -37,10 +54,14 @@ def test_families_fixed_and_new_against_the_baseline():
         "cri_paper": {**_rows("c", [0, 1, 1]), **_rows("c", [0, 0], family="exit")},
     }
     fam = compare.families(data)
-    assert fam["highway"]["baseline"] == {"n": 3, "collided": 2}
-    h = fam["highway"]["cri_paper"]
-    assert (h["collided"], h["fixed"], h["new"], h["baseline_collided"]) == (2, 1, 1, 2)
-    assert h["p"] == pytest.approx(1.0)
-    assert fam["exit"]["cri_paper"]["collided"] == 0
+    assert fam["highway"]["baseline"] == compare.FamilyCount(n=3, collided=2)
+    assert fam["highway"]["baseline"].to_json() == {"n": 3, "collided": 2}
+    h = fam["highway"]["cri_paper"].against
+    assert h is not None
+    assert (fam["highway"]["cri_paper"].collided, h.fixed, h.new, h.baseline_collided) == (2, 1, 1, 2)
+    assert h.p == pytest.approx(1.0)
+    j = fam["highway"]["cri_paper"].to_json()
+    assert list(j) == ["n", "collided", "baseline_collided", "p", "new", "fixed"]
+    assert fam["exit"]["cri_paper"].collided == 0
     text = "\n".join(compare.markdown(compare.build(data)))
     assert "| highway | 2 / 3 | 2 / 3 (fixed 1, new 1, p 1.000) |" in text

@@ -2,12 +2,13 @@
 n and bootstrap CIs on every bar, a 0-valued bar told apart from n/a."""
 
 import csv
+import json
 import shutil
 
 import pytest
 from helpers import ROOT
 
-from agents.report.build import load, write_report
+from agents.report.build import ConditionSummary, PairedTest, Summary, build, load, write_report
 from agents.report.figures import Bar, _draw_metric, panels
 from agents.study.conditions import CONDITIONS
 from envs.suite import FAMILIES, SEEDS_PER_CELL
@@ -116,3 +117,32 @@ def test_report_on_a_copy_of_the_committed_rows(tmp_path):
     assert "By visibility, highway only" in report and f"{rate:.3f} ({n})" in report
     for name in ("per_family", "per_visibility", "case_study"):
         assert (run / "figures" / f"{name}.png").stat().st_size > 10_000
+    # the typed summary writes the committed summary.json's values (the order of conditions in
+    # the breakdowns follows the rows' files: this copy has episodes.csv without parts/)
+    written, committed = (json.loads((f / "summary.json").read_text()) for f in (run, RESULTS))
+    assert json.dumps(written, sort_keys=True) == json.dumps(committed, sort_keys=True)
+
+
+def test_summary_types_and_their_json(full, tmp_path):
+    summary = build(RESULTS)
+    assert isinstance(summary, Summary) and summary.n_all == len(full["baseline"])
+    base = summary.conditions["baseline"]
+    assert isinstance(base, ConditionSummary) and base.paired_all is None and base.table("ALL") == base.all
+    cri = summary.conditions["cri_paper"].paired("FP")
+    assert isinstance(cri, PairedTest) and cri.n == summary.n_fp and cri.collision is not None
+    assert list(cri.metrics) == ["cpr", "cpk", "cs", "sp", "maj", "saj", "mj", "distance_m"]
+    j = summary.to_json()
+    assert list(j) == [
+        "n_all",
+        "n_fp",
+        "conditions",
+        "per_family",
+        "per_visibility",
+        "per_visibility_scopes",
+        "comparisons",
+        "seeds",
+    ]
+    assert PairedTest(0).to_json() == {"n": 0}  # no common scenario: the count only
+    assert [g.group for g in summary.seeds] == ["trained_reward"]
+    assert [m.seed for m in summary.seeds[0].members] == [0, 1, 2]
+    assert "cri_paper_vs_rule" in summary.comparisons.pairs

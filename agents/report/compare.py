@@ -9,10 +9,11 @@ how does each family fare. Everything here is derived from the episode rows.
 from __future__ import annotations
 
 import math
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
+from agents.report.data import JSONObject, Row, Runs
 from agents.report.stats import format_p, mcnemar_exact_p, wilcoxon_p
 
 #: Pairs (a, b) compared when both were run: is a better than b?
@@ -24,13 +25,103 @@ PAIRS = (
     ("cri_tuned", "cri_paper"),  # the tuned config against the hand-set one (the same index)
     ("cri_tuned", "floor"),
 )
+#: The continuous metrics a pair compares by their means.
+MEAN_KEYS = ("cs", "maj", "distance_m")
 
 
-def _collided(rows: dict[str, dict], ids: list[str]) -> list[bool]:
+@dataclass(frozen=True)
+class MeanTest:
+    """Means of one metric of ``a`` and ``b`` on the same scenarios, Wilcoxon signed-rank p."""
+
+    a: float
+    b: float
+    wilcoxon_p: float
+
+    def to_json(self) -> JSONObject:
+        """``{"a", "b", "wilcoxon_p"}``."""
+        return {"a": self.a, "b": self.b, "wilcoxon_p": self.wilcoxon_p}
+
+
+@dataclass(frozen=True)
+class PairResult:
+    """Condition ``a`` against ``b`` over their common scenarios."""
+
+    n: int
+    collided_a: int
+    collided_b: int
+    #: Scenarios where only ``a`` (only ``b``) collided.
+    only_a: int
+    only_b: int
+    #: Exact McNemar p on collided or not.
+    mcnemar_p: float
+    #: Per metric of :data:`MEAN_KEYS`.
+    means: dict[str, MeanTest]
+
+    def to_json(self) -> JSONObject:
+        """The pair's entry in ``summary.json``: the counts, ``mcnemar_p``, then each metric."""
+        out: JSONObject = {
+            "n": self.n,
+            "collided_a": self.collided_a,
+            "collided_b": self.collided_b,
+            "only_a": self.only_a,
+            "only_b": self.only_b,
+            "mcnemar_p": self.mcnemar_p,
+        }
+        out.update((k, m.to_json()) for k, m in self.means.items())
+        return out
+
+
+@dataclass(frozen=True)
+class AgainstBaseline:
+    """A condition against the baseline on the same scenarios of one family."""
+
+    baseline_collided: int
+    #: Exact McNemar p.
+    p: float
+    #: Scenarios where only the condition collided (``new``), only the baseline (``fixed``).
+    new: int
+    fixed: int
+
+
+@dataclass(frozen=True)
+class FamilyCount:
+    """One condition in one family: scenarios, collided ones, and against the baseline."""
+
+    n: int
+    collided: int
+    #: None for the baseline itself, or without common scenarios.
+    against: AgainstBaseline | None = None
+
+    def to_json(self) -> JSONObject:
+        """``{"n", "collided"}``, then ``baseline_collided``, ``p``, ``new``, ``fixed`` if any."""
+        out: JSONObject = {"n": self.n, "collided": self.collided}
+        if self.against is not None:
+            a = self.against
+            out.update(baseline_collided=a.baseline_collided, p=a.p, new=a.new, fixed=a.fixed)
+        return out
+
+
+@dataclass(frozen=True)
+class Comparisons:
+    """The comparisons: ``pairs`` (``"a_vs_b"``: a against b) and ``families``."""
+
+    pairs: dict[str, PairResult]
+    #: ``{family: {condition: count}}``.
+    families: dict[str, dict[str, FamilyCount]]
+
+    def to_json(self) -> JSONObject:
+        """``{"pairs": ..., "families": ...}`` as in ``summary.json``."""
+        return {
+            "pairs": {k: v.to_json() for k, v in self.pairs.items()},
+            "families": {f: {c: e.to_json() for c, e in by.items()} for f, by in self.families.items()},
+        }
+
+
+def _collided(rows: dict[str, Row], ids: list[str]) -> list[bool]:
     return [rows[i]["collision"] > 0 for i in ids]
 
 
-def pair(data: dict[str, dict[str, dict]], a: str, b: str) -> dict[str, Any] | None:
+def pair(data: Runs, a: str, b: str) -> PairResult | None:
     """Paired comparison of condition ``a`` with ``b`` over their common scenarios."""
     if a not in data or b not in data:
         return None
@@ -39,48 +130,41 @@ def pair(data: dict[str, dict[str, dict]], a: str, b: str) -> dict[str, Any] | N
         return None
     ca, cb = _collided(data[a], ids), _collided(data[b], ids)
     p, only_b, only_a = mcnemar_exact_p(ca, cb)  # (p, only second collided, only first collided)
-    out: dict[str, Any] = {
-        "n": len(ids),
-        "collided_a": int(sum(ca)),
-        "collided_b": int(sum(cb)),
-        "only_a": only_a,
-        "only_b": only_b,
-        "mcnemar_p": p,
-    }
-    for k in ("cs", "maj", "distance_m"):
+    means = {}
+    for k in MEAN_KEYS:
         x = np.array([data[a][i][k] for i in ids], dtype=float)
         y = np.array([data[b][i][k] for i in ids], dtype=float)
-        out[k] = {"a": float(np.nanmean(x)), "b": float(np.nanmean(y)), "wilcoxon_p": wilcoxon_p(x, y)}
-    return out
+        means[k] = MeanTest(float(np.nanmean(x)), float(np.nanmean(y)), wilcoxon_p(x, y))
+    return PairResult(len(ids), int(sum(ca)), int(sum(cb)), only_a, only_b, p, means)
 
 
-def families(data: dict[str, dict[str, dict]]) -> dict[str, dict[str, Any]]:
+def families(data: Runs) -> dict[str, dict[str, FamilyCount]]:
     """Per family and condition: collided scenarios, and exact McNemar against the baseline."""
     base = data.get("baseline", {})
     fams = sorted({r["family"] for rows in data.values() for r in rows.values()})
-    out: dict[str, dict[str, Any]] = {}
+    out: dict[str, dict[str, FamilyCount]] = {}
     for f in fams:
         out[f] = {}
         for c, rows in data.items():
             ids = sorted(i for i, r in rows.items() if r["family"] == f)
             if not ids:
                 continue
-            entry: dict[str, Any] = {"n": len(ids), "collided": int(sum(_collided(rows, ids)))}
+            against = None
             common = [i for i in ids if i in base]
             if c != "baseline" and common:
                 p, n01, n10 = mcnemar_exact_p(_collided(base, common), _collided(rows, common))
-                entry.update(baseline_collided=int(sum(_collided(base, common))), p=p, new=n01, fixed=n10)
-            out[f][c] = entry
+                against = AgainstBaseline(int(sum(_collided(base, common))), p, new=n01, fixed=n10)
+            out[f][c] = FamilyCount(len(ids), int(sum(_collided(rows, ids))), against)
     return out
 
 
-def build(data: dict[str, dict[str, dict]]) -> dict[str, Any]:
-    """The comparisons: ``pairs`` (a against b) and ``families``."""
+def build(data: Runs) -> Comparisons:
+    """The comparisons: ``pairs`` (a against b, those run both) and ``families``."""
     pairs = {f"{a}_vs_{b}": pair(data, a, b) for a, b in PAIRS}
-    return {"pairs": {k: v for k, v in pairs.items() if v}, "families": families(data)}
+    return Comparisons({k: v for k, v in pairs.items() if v is not None}, families(data))
 
 
-def markdown(comp: dict[str, Any]) -> list[str]:
+def markdown(comp: Comparisons) -> list[str]:
     """Report lines for the comparisons."""
     lines = [
         "## Shield against shield (paired over scenarios)",
@@ -92,13 +176,10 @@ def markdown(comp: dict[str, Any]) -> list[str]:
         "distance [m] a / b (p) |",
         "|---|---:|---|---|---|---|---|---|",
     ]
-    for name, r in comp["pairs"].items():
-        cells = [
-            f"{r[k]['a']:.2f} / {r[k]['b']:.2f} ({format_p(r[k]['wilcoxon_p'])})"
-            for k in ("cs", "maj", "distance_m")
-        ]
-        head = f"| {name.replace('_vs_', ' vs ')} | {r['n']} | {r['collided_a']} / {r['collided_b']} | "
-        head += f"{r['only_a']} / {r['only_b']} | {format_p(r['mcnemar_p'])} | "
+    for name, r in comp.pairs.items():
+        cells = [f"{m.a:.2f} / {m.b:.2f} ({format_p(m.wilcoxon_p)})" for m in r.means.values()]
+        head = f"| {name.replace('_vs_', ' vs ')} | {r.n} | {r.collided_a} / {r.collided_b} | "
+        head += f"{r.only_a} / {r.only_b} | {format_p(r.mcnemar_p)} | "
         lines.append(head + " | ".join(cells) + " |")
     lines += [
         "",
@@ -108,21 +189,19 @@ def markdown(comp: dict[str, Any]) -> list[str]:
         "(only the baseline collided), new (only the condition), exact McNemar p.",
         "",
     ]
-    conds = sorted({c for f in comp["families"].values() for c in f}, key=lambda c: (c != "baseline", c))
+    conds = sorted({c for f in comp.families.values() for c in f}, key=lambda c: (c != "baseline", c))
     lines += ["| family | " + " | ".join(conds) + " |", "|---|" + "---|" * len(conds)]
-    for fam, by in comp["families"].items():
+    for fam, by in comp.families.items():
         cells = []
         for c in conds:
             e = by.get(c)
             if e is None:
                 cells.append("n/a")
             elif c == "baseline":
-                cells.append(f"{e['collided']} / {e['n']}")
+                cells.append(f"{e.collided} / {e.n}")
             else:
-                cells.append(
-                    f"{e['collided']} / {e['n']} (fixed {e.get('fixed', 0)}, new {e.get('new', 0)}, "
-                    f"p {format_p(e.get('p', math.nan))})"
-                )
+                a = e.against or AgainstBaseline(0, math.nan, new=0, fixed=0)
+                cells.append(f"{e.collided} / {e.n} (fixed {a.fixed}, new {a.new}, p {format_p(a.p)})")
         lines.append(f"| {fam} | " + " | ".join(cells) + " |")
     lines.append("")
     return lines

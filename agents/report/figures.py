@@ -19,11 +19,15 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from agents.report.data import Runs
 from agents.report.stats import bootstrap_ci
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 METRIC_LABELS = {"cpr": "collisions per route", "cs": "composed score"}
 
@@ -73,9 +77,7 @@ class Panel:
     bars: dict[str, dict[str, dict[str, Bar]]]
 
 
-def scopes(
-    data: dict[str, dict[str, dict]], order: Iterable[str]
-) -> list[tuple[str, tuple[str, ...], list[str]]]:
+def scopes(data: Runs, order: Iterable[str]) -> list[tuple[str, tuple[str, ...], list[str]]]:
     """Conditions grouped by the families their rows cover: (title, families, conditions).
 
     The first scope is the baseline's (all families of the run); every other scope also gets
@@ -95,7 +97,7 @@ def scopes(
 
 
 def panels(
-    data: dict[str, dict[str, dict]], key: str, order: Iterable[str], metrics: tuple[str, ...] = ("cpr", "cs")
+    data: Runs, key: str, order: Iterable[str], metrics: tuple[str, ...] = ("cpr", "cs")
 ) -> list[Panel]:
     """The panels of the per-``key`` figure (``key``: ``"family"`` or ``"visibility"``)."""
     order = list(order)
@@ -117,14 +119,14 @@ def panels(
     return out
 
 
-def _colour(j: int, n: int) -> Any:
+def _colour(j: int, n: int) -> tuple[float, float, float, float]:
     """A colour of its own for each of ``n`` conditions (tab10 up to 10, tab20 beyond)."""
     import matplotlib
 
     return matplotlib.colormaps["tab10" if n <= 10 else "tab20"](j % 20)
 
 
-def _draw_metric(ax: Any, p: Panel, metric: str) -> None:
+def _draw_metric(ax: Axes, p: Panel, metric: str) -> None:
     w = 0.8 / max(len(p.conditions), 1)
     x = np.arange(len(p.groups))
     top = max([b.hi for bs in p.bars[metric].values() for b in bs.values() if b.n] + [1e-9])

@@ -10,58 +10,99 @@ and MAJ on the group's scenarios, the mean over seeds and the sample standard de
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
+from agents.report.data import JSONObject, Runs
+from agents.study.conditions import Condition
 from agents.study.metrics import LABELS, OBJECTIVE_KEYS
 
 KEYS = OBJECTIVE_KEYS  # CpR, CS, MAJ
 
 
-def groups(conditions: dict[str, Any], present: set[str]) -> dict[str, list[str]]:
+@dataclass(frozen=True)
+class SeedMember:
+    """One seed of a group: its condition, training seed and values (by :data:`KEYS`)."""
+
+    condition: str
+    seed: int
+    values: dict[str, float]
+
+    def to_json(self) -> JSONObject:
+        """``{"condition", "seed", "cpr", "cs", "maj"}``."""
+        return {"condition": self.condition, "seed": self.seed, **self.values}
+
+
+@dataclass(frozen=True)
+class SeedGroup:
+    """A trained variant over its seeds on the group's common scenarios.
+
+    ``mean``, ``sd`` (sample, ``ddof=1``; NaN for one seed) and ``baseline`` (the unshielded
+    baseline on the same scenarios) by :data:`KEYS`.
+    """
+
+    group: str
+    n: int
+    members: tuple[SeedMember, ...]
+    mean: dict[str, float]
+    sd: dict[str, float]
+    baseline: dict[str, float]
+
+    def to_json(self) -> JSONObject:
+        """The group's entry in ``summary.json``."""
+        return {
+            "group": self.group,
+            "n": self.n,
+            "members": [m.to_json() for m in self.members],
+            "mean": dict(self.mean),
+            "sd": dict(self.sd),
+            "baseline": dict(self.baseline),
+        }
+
+
+def groups(conditions: Mapping[str, Condition], present: set[str]) -> dict[str, list[str]]:
     """``{original: [original, replicate, ...]}`` for the originals with a replicate in the run."""
     out: dict[str, list[str]] = {}
     for name, cond in conditions.items():
-        root = getattr(cond, "replicate_of", None)
+        root = cond.replicate_of
         if root and name in present and root in present:
             out.setdefault(root, [root]).append(name)
     return out
 
 
-def build(data: dict[str, dict[str, dict]], conditions: dict[str, Any]) -> list[dict[str, Any]]:
-    """One entry per group: members (seed, n, values), mean, sd, and the baseline's values."""
+def build(data: Runs, conditions: Mapping[str, Condition]) -> list[SeedGroup]:
+    """One entry per group: members (seed, values), mean, sd, and the baseline's values."""
     from agents.report.build import aggregate
 
     out = []
-    for root, members in groups(conditions, set(data)).items():
-        ids = sorted(set.intersection(*(set(data[m]) for m in members)))
-        rows = []
-        for m in members:
+    for root, names in groups(conditions, set(data)).items():
+        ids = sorted(set.intersection(*(set(data[m]) for m in names)))
+        members = []
+        for m in names:
             agg = aggregate([data[m][i] for i in ids])
-            rows.append(
-                {"condition": m, "seed": getattr(conditions[m], "train_seed", 0), **{k: agg[k] for k in KEYS}}
-            )
-        vals = {k: np.array([r[k] for r in rows], dtype=float) for k in KEYS}
+            members.append(SeedMember(m, conditions[m].train_seed, {k: agg[k] for k in KEYS}))
+        vals = {k: np.array([r.values[k] for r in members], dtype=float) for k in KEYS}
         base = aggregate([data["baseline"][i] for i in ids if i in data.get("baseline", {})])
         out.append(
-            {
-                "group": root,
-                "n": len(ids),
-                "members": rows,
-                "mean": {k: float(v.mean()) for k, v in vals.items()},
-                "sd": {k: float(v.std(ddof=1)) if len(v) > 1 else math.nan for k, v in vals.items()},
-                "baseline": {k: base[k] for k in KEYS},
-            }
+            SeedGroup(
+                group=root,
+                n=len(ids),
+                members=tuple(members),
+                mean={k: float(v.mean()) for k, v in vals.items()},
+                sd={k: float(v.std(ddof=1)) if len(v) > 1 else math.nan for k, v in vals.items()},
+                baseline={k: base[k] for k in KEYS},
+            )
         )
     return out
 
 
-def _cells(values) -> str:
+def _cells(values: Iterable[str]) -> str:
     return " | ".join(values) + " |"
 
 
-def markdown(entries: list[dict[str, Any]]) -> list[str]:
+def markdown(entries: list[SeedGroup]) -> list[str]:
     """The report's section (empty without replicates)."""
     if not entries:
         return []
@@ -74,14 +115,14 @@ def markdown(entries: list[dict[str, Any]]) -> list[str]:
     ]
     for e in entries:
         lines += [
-            f"{e['group']} ({len(e['members'])} seeds, {e['n']} scenarios each):",
+            f"{e.group} ({len(e.members)} seeds, {e.n} scenarios each):",
             "",
             "| condition | seed | " + " | ".join(LABELS[k] for k in KEYS) + " |",
             "|---|---:|" + "---:|" * len(KEYS),
         ]
-        for r in e["members"]:
-            lines.append(f"| {r['condition']} | {r['seed']} | " + _cells(f"{r[k]:.3f}" for k in KEYS))
-        lines.append("| mean ± sd | | " + _cells(f"{e['mean'][k]:.3f} ± {e['sd'][k]:.3f}" for k in KEYS))
-        lines.append("| baseline | | " + _cells(f"{e['baseline'][k]:.3f}" for k in KEYS))
+        for r in e.members:
+            lines.append(f"| {r.condition} | {r.seed} | " + _cells(f"{r.values[k]:.3f}" for k in KEYS))
+        lines.append("| mean ± sd | | " + _cells(f"{e.mean[k]:.3f} ± {e.sd[k]:.3f}" for k in KEYS))
+        lines.append("| baseline | | " + _cells(f"{e.baseline[k]:.3f}" for k in KEYS))
         lines.append("")
     return lines
