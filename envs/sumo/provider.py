@@ -1,0 +1,93 @@
+"""The SUMO scene provider and action adapter: the only glue between SUMO and the shield.
+
+SUMO reports a vehicle's *front bumper* position and its angle in degrees clockwise from north;
+the shield's scene has body centres and headings in radians in the ``atan2`` sense (x east,
+y north, so a positive lateral offset is on the ego's left). Both are converted here only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+
+from envs.generic import GenericActions
+from envs.sumo.env import SumoMotorwayEnv, heading_of
+from shield import Ego, Objects, Road, Scene
+
+#: LANE_LEFT moves toward positive lateral (left of the heading, atan2 sense).
+LANE_CHANGE_SIDE = {"LANE_LEFT": +1, "LANE_RIGHT": -1}
+
+
+def vehicle_state(
+    front_x: float, front_y: float, angle_deg: float, speed: float, length: float
+) -> tuple[float, float, float, float, float]:
+    """SUMO's front-bumper position and angle -> (centre x, centre y, heading, vx, vy), SI units."""
+    h = heading_of(angle_deg)
+    c, s = math.cos(h), math.sin(h)
+    half = 0.5 * float(length)
+    return float(front_x) - half * c, float(front_y) - half * s, h, float(speed) * c, float(speed) * s
+
+
+def _sumo(env: gym.Env, who: str) -> SumoMotorwayEnv:
+    u = env.unwrapped
+    if not isinstance(u, SumoMotorwayEnv):
+        raise TypeError(f"{who} needs a SumoMotorwayEnv, got {type(u).__name__}")
+    if u.sim is None:
+        raise RuntimeError(f"{who}: the SUMO simulation is not running (call reset() first)")
+    return u
+
+
+def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
+    """Scene provider for :class:`~envs.sumo.env.SumoMotorwayEnv` (works through wrappers).
+
+    The ego and every vehicle whose centre is within ``radius`` metres of the ego's, with
+    their SUMO ids as stable object ids, and SUMO's simulation time as ``Scene.time``.
+
+    Raises:
+        TypeError: If ``env.unwrapped`` is not a ``SumoMotorwayEnv``.
+        RuntimeError: If its simulation is not running.
+    """
+    u = _sumo(env, "sumo_scene")
+    veh = u.sim.vehicle
+
+    def state(vid: str) -> tuple[float, float, float, float, float]:
+        x, y = veh.getPosition(vid)
+        return vehicle_state(x, y, veh.getAngle(vid), veh.getSpeed(vid), veh.getLength(vid))
+
+    ego_id = u.ego_id
+    ex, ey, eh, evx, evy = state(ego_id)
+    ego = Ego(ex, ey, eh, math.hypot(evx, evy), length=veh.getLength(ego_id), width=veh.getWidth(ego_id))
+    cols: dict[str, list[float]] = {k: [] for k in ("x", "y", "heading", "vx", "vy", "length", "width")}
+    ids: list[str] = []
+    for vid in veh.getIDList():
+        if vid == ego_id:
+            continue
+        x, y, h, vx, vy = state(vid)
+        if math.hypot(x - ex, y - ey) > radius:
+            continue
+        for k, v in zip(cols, (x, y, h, vx, vy, veh.getLength(vid), veh.getWidth(vid))):
+            cols[k].append(float(v))
+        ids.append(vid)
+    objects = Objects(**cols, ids=tuple(ids)) if ids else Objects.empty()  # type: ignore[arg-type]
+    lane = veh.getLaneID(ego_id)
+    lanes = u.sim.edge.getLaneNumber(veh.getRoadID(ego_id)) if lane else u.lanes
+    limit = u.sim.lane.getMaxSpeed(lane) if lane else u.speed_limit
+    width = u.sim.lane.getWidth(lane) if lane else u.lane_width
+    road = Road(speed_limit=limit, lanes=lanes, lane_width=width)
+    return Scene(ego, road, objects, time=float(u.sim.simulation.getTime()))
+
+
+def sumo_actions(env: gym.Env) -> GenericActions:
+    """The ``envs.generic.GenericActions`` adapter declaring the env's actions.
+
+    Continuous: the acceleration at index 0, [-1, 1] meaning [-6, 3] m/s^2, no steering;
+    discrete: the meta-actions with their accelerations and lane-change sides.
+    """
+    u = env.unwrapped
+    if not isinstance(u, SumoMotorwayEnv):
+        raise TypeError(f"sumo_actions needs a SumoMotorwayEnv, got {type(u).__name__}")
+    if u.names is None:
+        return GenericActions(accel_index=0, steer_index=None, accel_limits=u.accel_limits, dt=u.dt)
+    accs = {n: u.meta_accelerations[n] for n in u.names.values()}
+    return GenericActions(names=dict(u.names), accelerations=accs, lane_change_side=LANE_CHANGE_SIDE, dt=u.dt)

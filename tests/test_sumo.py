@@ -1,0 +1,163 @@
+"""The SUMO env (envs/sumo), its scene provider and adapter under the shield (issue 16 groundwork)."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("libsumo", reason="install the [sumo] extra: pip install -e '.[sumo]'")
+
+import gymnasium as gym  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from envs.sumo import SumoMotorwayEnv, sumo_actions, sumo_scene, vehicle_state  # noqa: E402
+from envs.sumo.env import heading_of  # noqa: E402
+from shield.wrappers import CRIShield  # noqa: E402
+
+
+@pytest.fixture
+def make():
+    made = []
+
+    def _make(**kw):
+        env = SumoMotorwayEnv(**kw)
+        made.append(env)
+        return env
+
+    yield _make
+    for env in made:
+        env.close()
+
+
+@pytest.mark.parametrize("discrete", [False, True], ids=["box", "discrete"])
+def test_check_env(make, discrete):
+    env = make(discrete=discrete, duration=3.0)
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+def _rollout(env, seed, steps=40):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(0)
+    rows = [obs]
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, (1,)).astype(np.float32))
+        rows.append(obs)
+        if terminated or truncated:
+            break
+    return np.array(rows), sumo_scene(env).to_dict() if env.sim is not None else None
+
+
+def test_same_seed_same_episode(make):
+    env = make(duration=10.0)
+    a, scene_a = _rollout(env, 7)
+    b, scene_b = _rollout(env, 7)
+    assert a.shape == b.shape and np.array_equal(a, b)
+    assert scene_a == scene_b
+    c, _ = _rollout(env, 8, steps=0)
+    assert not np.array_equal(a[:1], c)
+
+
+def test_one_simulation_per_process(make):
+    first = make()
+    first.reset(seed=0)
+    with pytest.raises(RuntimeError, match="one SUMO simulation per process"):
+        make().reset(seed=1)
+    first.close()
+    second = make()
+    second.reset(seed=1)  # free again once the first is closed
+
+
+def test_sumo_angles_and_front_bumpers():
+    assert heading_of(90.0) == 0.0  # east
+    assert heading_of(0.0) == pytest.approx(math.pi / 2)  # north
+    assert heading_of(180.0) == pytest.approx(-math.pi / 2)  # south
+    assert abs(heading_of(270.0)) == pytest.approx(math.pi)  # west
+    # a 4 m car heading north-east (45 degrees clockwise from north), front bumper at (10, 10)
+    x, y, h, vx, vy = vehicle_state(10.0, 10.0, 45.0, 2.0, 4.0)
+    r = 2.0 / math.sqrt(2.0)
+    assert (x, y) == pytest.approx((10.0 - r, 10.0 - r))
+    assert h == pytest.approx(math.pi / 4)
+    assert (vx, vy) == pytest.approx((math.sqrt(2.0), math.sqrt(2.0)))
+    # heading south-west (225 degrees): the centre lies north-east of the front bumper
+    x, y, h, _, _ = vehicle_state(0.0, 0.0, 225.0, 0.0, 4.0)
+    assert (x, y) == pytest.approx((r, r)) and h == pytest.approx(-3 * math.pi / 4)
+
+
+def test_the_provider_reads_the_live_simulation(make):
+    env = make(duration=5.0)
+    env.reset(seed=3)
+    veh = env.sim.vehicle
+    scene = sumo_scene(env)
+    fx, fy = veh.getPosition("ego")
+    # eastbound motorway, the ego on lane 1 of 3 (3.5 m lanes, centre line y = -5.25)
+    assert (scene.ego.x, scene.ego.y) == pytest.approx((fx - 2.5, -5.25))
+    assert scene.ego.heading == pytest.approx(0.0) and scene.ego.speed == pytest.approx(25.0)
+    assert (scene.ego.length, scene.ego.width) == (5.0, 2.0)
+    assert scene.time == pytest.approx(env.sim.simulation.getTime())
+    assert scene.road.lanes == 3 and scene.road.lane_width == 3.5
+    assert scene.road.speed_limit == pytest.approx(33.33)
+    assert len(scene.objects) > 0 and "ego" not in scene.objects.ids
+    vid = scene.objects.ids[0]
+    i = 0
+    ox, oy = veh.getPosition(vid)
+    h = math.radians(90.0 - veh.getAngle(vid))
+    half = veh.getLength(vid) / 2
+    assert scene.objects.x[i] == pytest.approx(ox - half * math.cos(h))
+    assert scene.objects.y[i] == pytest.approx(oy - half * math.sin(h))
+    env.step(np.zeros(1, np.float32))
+    later = sumo_scene(env)
+    assert later.time == pytest.approx(scene.time + 0.1)
+    assert set(later.objects.ids) & set(scene.objects.ids)  # stable ids
+
+
+def test_gym_make():
+    env = gym.make("SumoMotorway-v0", duration=1.0)
+    try:
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("discrete", [False, True], ids=["box", "discrete"])
+def test_shielded_episode(make, discrete):
+    base = make(discrete=discrete, duration=8.0)
+    env = CRIShield(base, scene_provider=sumo_scene, action_adapter=sumo_actions(base))
+    obs, info = env.reset(seed=11)
+    env.action_space.seed(11)
+    done, steps, changed = False, 0, 0
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        done = terminated or truncated
+        steps += 1
+        applied = info["action_applied"]
+        assert env.action_space.contains(
+            int(applied) if discrete else np.asarray(applied, np.float32).reshape(1)
+        ), applied
+        assert np.isfinite(obs).all() and math.isfinite(reward) and math.isfinite(info["cri"])
+        assert math.isfinite(info["shield_a_low"]) and math.isfinite(info["shield_a_high"])
+        changed += bool(info["shield_intervened"])
+    assert steps > 1 and 0.0 <= info["intervention_rate"] <= 1.0
+
+
+@pytest.mark.parametrize("discrete", [False, True], ids=["box", "discrete"])
+def test_the_shield_stops_a_full_throttle_rear_end(make, discrete):
+    # seed 1: full throttle (FASTER) hits the vehicle ahead within a few seconds unshielded
+    throttle = 3 if discrete else np.ones(1, np.float32)
+    crashed = {}
+    for shielded in (False, True):
+        base = make(discrete=discrete, duration=12.0)
+        env = (
+            CRIShield(base, scene_provider=sumo_scene, action_adapter=sumo_actions(base))
+            if shielded
+            else base
+        )
+        env.reset(seed=1)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(throttle)
+            done = terminated or truncated
+        crashed[shielded] = info["crashed"]
+        base.close()
+    assert crashed == {False: True, True: False}
