@@ -43,7 +43,7 @@ Left of issue 16: continuous steering / lateral motion; ``render_mode="rgb_array
 families (on-ramp, unsignalised junction, roundabout, urban grid) and junction-model
 impatience; the map (lanes and successors) for the prediction issue; the study on SUMO (PPO
 policies, the four conditions on >= 100 seeded scenarios, ``results/sumo``, a README section,
-``evaluate --suite sumo``); CI installing the extra; the benchmark of the shield's cost per SUMO
+``evaluate --suite sumo``); the benchmark of the shield's cost per SUMO
 step; the test that SUMO's collision counts and ours agree on every episode; the docs page.
 """
 
