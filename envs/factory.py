@@ -24,7 +24,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from envs.highway.patches import ExtendedSpeeds, install_road_recorder
+from envs.highway.patches import ExtendedSpeeds, install_road_recorder, remove_road_recorder
 from shield.filter.contracts import ActionAdapter, Decider, SceneProvider, ShieldKind
 from shield.wrappers import CRIInfo, CRIObservation, CRIReward, CRIShield
 from shield.wrappers.config import ShieldConfig, resolve_config
@@ -299,6 +299,13 @@ class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
         install_road_recorder(u.road, u.vehicle, self.speeds, self.positions)
         return out
 
+    def close(self):
+        """Give the road its own ``step`` back, then close the env."""
+        road = getattr(self.env.unwrapped, "road", None)
+        if road is not None:
+            remove_road_recorder(road)
+        return super().close()
+
 
 class ExtendedSpeedsWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Extend the ego's target speeds down to ``floor`` [m/s] at every reset.
@@ -316,6 +323,11 @@ class ExtendedSpeedsWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         out = self.env.reset(**kwargs)
         self._ext.install(self.env)
         return out
+
+    def close(self):
+        """Give the ego its own target speeds back, then close the env."""
+        self._ext.remove()
+        return super().close()
 
 
 class _EnvThunk:

@@ -96,6 +96,20 @@ def test_recording_env_pickles_and_keeps_recording():
     assert len(find_wrapper(env, SimRecorder).speeds) == n  # not into the original's
 
 
+def test_closing_a_stack_takes_its_patches_off_highway_env():
+    from envs.factory import ExtendedSpeedsWrapper
+
+    env = make_env(ENV, StackSpec(record=True, extended_speeds=True), seed=0)
+    env.step(1)
+    u = env.unwrapped
+    road, ego, grid = u.road, u.vehicle, list(u.vehicle.target_speeds)
+    assert "step" in road.__dict__ and len(grid) > 3  # recorder on the road, the grid extended
+    assert find_wrapper(env, ExtendedSpeedsWrapper) is not None
+    env.close()
+    assert "step" not in road.__dict__  # the road's own step again
+    assert list(ego.target_speeds) == grid[-3:] and ego.target_speed == ego.target_speeds[ego.speed_index]
+
+
 # ---- the stack spec -----------------------------------------------------------------------------
 
 
