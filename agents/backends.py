@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Generic, Protocol, TypeVar, cast
 
-from agents.checks import integer_at_least
+from shield.cri.checks import integer_at_least
 from shield.cri.enums import StrEnum
 
 U = TypeVar("U")  # a work unit

@@ -28,7 +28,7 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from agents.checks import integer_at_least
+from shield.cri.checks import integer_at_least
 
 if TYPE_CHECKING:
     from agents.study.runs import SuiteSpec

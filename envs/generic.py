@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from shield.cri.checks import finite_number, is_finite_number
+from shield.cri.checks import finite_number, integer_at_least, is_finite_number
 from shield.filter.apply import apply_continuous, apply_discrete
 from shield.filter.contracts import Action, ActionKind, ActionSpec, Envelope, FrameTick
 
@@ -100,8 +100,8 @@ class GenericActions:
                 raise ValueError(f"accelerations name actions that are not in names: {unknown}")
         self.accelerations = acc
         for name, idx in (("accel_index", accel_index), ("steer_index", steer_index)):
-            if idx is not None and (isinstance(idx, bool) or not isinstance(idx, int) or idx < 0):
-                raise ValueError(f"{name} must be a non-negative int or None, got {idx!r}")
+            if idx is not None:
+                integer_at_least(name, idx, 0)
         self.accel_index = accel_index
         self.steer_index = steer_index
         self.accel_limits = _check_limits(accel_limits)

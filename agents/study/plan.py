@@ -24,6 +24,7 @@ from agents.study.conditions import (
 )
 from agents.study.rows import EpisodeRow, latest_rows, read_rows
 from agents.study.runs import RunSettings, SuiteSpec, check_folder, config_hash, model_hash, scenarios_hash
+from shield.cri.checks import integer_at_least
 
 if TYPE_CHECKING:
     from envs.suite import Scenario
@@ -92,8 +93,6 @@ class RunPlan:
 
     def units(self, size: int = DEFAULT_UNIT_SIZE) -> list[WorkUnit]:
         """The pending episodes as work units of at most ``size`` episodes, cell by cell."""
-        from agents.checks import integer_at_least
-
         integer_at_least("--unit-size", size, 1)
         return [
             replace(t, jobs=t.jobs[i : i + size]) for t in self.tasks for i in range(0, len(t.jobs), size)

@@ -28,9 +28,8 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.checks import integer_at_least
 from agents.fsutil import atomic_path
-from shield.cri.checks import is_finite_number
+from shield.cri.checks import integer_at_least, is_finite_number
 from shield.wrappers.episode import mean_of
 
 #: Episode keys of the CRI wrappers that are logged when present.

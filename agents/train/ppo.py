@@ -19,10 +19,9 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, BinaryIO, TypedDict
 
-from agents.checks import integer_at_least
 from agents.fsutil import atomic_path, atomic_write_text
 from envs.factory import VARIANTS, StackSpec
-from shield.cri.checks import finite_number
+from shield.cri.checks import finite_number, integer_at_least
 from shield.wrappers.config import ConfigError, ShieldConfig, load_yaml, shield_config_from_dict
 
 if TYPE_CHECKING:

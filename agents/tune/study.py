@@ -48,11 +48,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, TypedDict
 
-from agents.checks import integer_at_least
 from agents.fsutil import atomic_write_text
 from agents.study.metrics import Objective, objectives_text
 from agents.study.runs import config_hash, move_aside
-from shield.cri.checks import is_finite_number
+from shield.cri.checks import integer_at_least, is_finite_number
 
 if TYPE_CHECKING:
     import optuna

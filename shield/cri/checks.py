@@ -1,4 +1,4 @@
-"""The one number check of the project: a real, finite number (bools and NaN refused).
+"""The number checks of the project: a real, finite number; an integer (bools refused).
 
 Every room validates user input with these, so a bad field gets the same kind of one-line
 error everywhere: the field's name and the value it was given.
@@ -46,3 +46,14 @@ def finite_number(
     if high is not None and v > high:
         raise error(f"{name} must be <= {high}, got {value!r}")
     return v
+
+
+def integer_at_least(name: str, value: Any, low: int) -> int:
+    """``value`` when it is an integer >= ``low`` (a bool is not), else a one-line ValueError.
+
+    Raises:
+        ValueError: ``"{name} must be an integer >= {low}, got {value!r}"``.
+    """
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return value
