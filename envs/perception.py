@@ -179,12 +179,12 @@ def find_perception(env: Any) -> DegradedPerception | None:
 def perceived_scene(env: Any) -> Scene:
     """Scene provider: the highway-env scene as perceived through :class:`DegradedPerception`.
 
-    Falls back to ground truth (:func:`envs.highway.provider.highway_scene`) when the env has no
-    perception wrapper.
+    The scene declares the level's range as its ``sight``. Falls back to ground truth
+    (:func:`envs.highway.provider.highway_scene`) when the env has no perception wrapper.
     """
     from envs.highway.provider import highway_scene
 
     p = find_perception(env)
     if p is None:
         return highway_scene(env)
-    return highway_scene(env, objects=p.tick_ghosts())
+    return highway_scene(env, objects=p.tick_ghosts(), sight=p.visibility.range_m)

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from envs.highway.lanes import ego_route, network_map
 from envs.highway.patches import track_id
 from shield.cri.params import CRIParams
 from shield.cri.risk import d_rss
@@ -87,13 +88,21 @@ def envelope_reach(
 DEFAULT_REACH_M = math.ceil(envelope_reach())
 
 
-def highway_scene(env: Any, objects: list | None = None, reach_m: float | None = DEFAULT_REACH_M) -> Scene:
+def highway_scene(
+    env: Any,
+    objects: list | None = None,
+    reach_m: float | None = DEFAULT_REACH_M,
+    sight: float | None = None,
+    with_map: bool = True,
+) -> Scene:
     """Read the ego, the other road users and the road from a highway-env environment.
 
     Reads ``env.unwrapped.vehicle`` (the ego), ``road.vehicles`` without the ego,
     ``road.objects`` that are solid and collidable (obstacles; landmarks such as parking goals
     are left out), the speed limit of the ego's current lane, the number of lanes of its road
-    (``road.network.all_side_lanes``) and the lane width at the ego.
+    (``road.network.all_side_lanes``) and the lane width at the ego; with ``with_map`` the road
+    network as a :class:`~shield.cri.lanes.LaneMap` (built once per network,
+    :mod:`envs.highway.lanes`) with the ego's own planned route.
 
     Only road users whose centre is within ``reach_m`` of the ego's enter the scene (a spatial
     cut: one array of positions, then the other attributes of the users kept). The default,
@@ -108,6 +117,8 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
         objects: Road objects to use instead of the road's (for example perceived copies);
             None reads the road.
         reach_m: Radius of the cut around the ego's centre [m], > 0; None for no cut.
+        sight: The perception range [m] to declare in the scene (``Scene.sight``), or None.
+        with_map: Whether the scene carries the lane map and the ego's route.
 
     Returns:
         The scene, in highway-env's world frame (y to the right).
@@ -123,11 +134,17 @@ def highway_scene(env: Any, objects: list | None = None, reach_m: float | None =
     speed_limit, lanes, lane_width = _ego_lane(u, ego, road)
     near = _objects_near(_road_users(road, ego, objects), ego.position, reach_m)
     time = _scene_time(u)
+    lane_map = None
+    if with_map:
+        lane_map = network_map(road.network)
+        lane_map = lane_map.with_route(ego_route(ego, lane_map))
     return Scene(
         ego=_ego(ego),
         road=Road(speed_limit=speed_limit, lanes=lanes, lane_width=lane_width),
         objects=near,
         time=time,
+        lane_map=lane_map,
+        sight=sight,
     )
 
 

@@ -1,4 +1,4 @@
-"""The number checks of the project: a real, finite number; an integer (bools refused).
+"""The input checks of the project: a real, finite number; an integer (bools refused); the scene error.
 
 Every room validates user input with these, so a bad field gets the same kind of one-line
 error everywhere: the field's name and the value it was given.
@@ -57,3 +57,11 @@ def integer_at_least(name: str, value: Any, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
     return value
+
+
+class SceneError(ValueError):
+    """A scene field is missing or holds a bad value; ``field`` names it."""
+
+    def __init__(self, field_name: str, message: str) -> None:
+        super().__init__(f"{field_name}: {message}")
+        self.field = field_name

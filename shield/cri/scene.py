@@ -23,17 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from shield.cri.checks import is_finite_number
+from shield.cri.checks import SceneError, is_finite_number
+from shield.cri.lanes import Lane, LaneMap
 
 OBJECT_FIELDS = ("x", "y", "heading", "vx", "vy", "length", "width")
-
-
-class SceneError(ValueError):
-    """A scene field is missing or holds a bad value; ``field`` names it."""
-
-    def __init__(self, field_name: str, message: str) -> None:
-        super().__init__(f"{field_name}: {message}")
-        self.field = field_name
 
 
 def _finite(name: str, value: Any) -> float:
@@ -196,7 +189,7 @@ class Objects:
 
 @dataclass(frozen=True)
 class Scene:
-    """One scene: the ego, its objects and its road.
+    """One scene: the ego, its objects and its road; optionally the map and the sight distance.
 
     Attributes:
         ego: The ego vehicle.
@@ -204,16 +197,30 @@ class Scene:
         objects: The other road users.
         time: When the scene was observed [s] (any fixed origin), or None when the provider
             does not know; the shield's object permanence and rate limits use it.
+        lane_map: The lanes around the ego and the ego's own route (:mod:`shield.cri.lanes`),
+            or None; the shield's prediction follows lanes where it is given. The CRI does not
+            read it.
+        sight: The perception range [m] (how far the provider can see objects), > 0, or None
+            for unlimited; the shield keeps its stopping distance within it.
     """
 
     ego: Ego
     road: Road
     objects: Objects = field(default_factory=Objects.empty)
     time: float | None = None
+    lane_map: LaneMap | None = None
+    sight: float | None = None
 
     def __post_init__(self) -> None:
         if self.time is not None:
             object.__setattr__(self, "time", _finite("time", self.time))
+        if self.sight is not None:
+            sight = _finite("sight", self.sight)
+            if sight <= 0:
+                raise SceneError("sight", f"must be > 0 [m] or None, got {sight!r}")
+            object.__setattr__(self, "sight", sight)
+        if self.lane_map is not None and not isinstance(self.lane_map, LaneMap):
+            raise SceneError("lane_map", f"must be a LaneMap or None, got {type(self.lane_map).__name__}")
         if not isinstance(self.ego, Ego):
             raise SceneError("ego", f"must be an Ego, got {type(self.ego).__name__}")
         if not isinstance(self.road, Road):
@@ -251,7 +258,15 @@ class Scene:
         objs = data.get("objects", [])
         if not isinstance(objs, list):
             raise SceneError("objects", f"must be a list, got {type(objs).__name__}")
-        return cls(ego=ego, road=road, objects=Objects.from_records(objs))
+        sight = data.get("sight")
+        return cls(
+            ego=ego,
+            road=road,
+            objects=Objects.from_records(objs),
+            time=data.get("time"),
+            lane_map=_map_from_dict(data["lane_map"]) if data.get("lane_map") is not None else None,
+            sight=sight,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The scene in the JSON contract."""
@@ -273,7 +288,54 @@ class Scene:
             "objects": [
                 {"id": o.ids[i], **{k: float(getattr(o, k)[i]) for k in OBJECT_FIELDS}} for i in range(len(o))
             ],
+            **({"time": self.time} if self.time is not None else {}),
+            **({"sight": self.sight} if self.sight is not None else {}),
+            **({"lane_map": _map_to_dict(self.lane_map)} if self.lane_map is not None else {}),
         }
+
+    def replace_objects(self, objects: Objects) -> Scene:
+        """The same scene (ego, road, time, map, sight) with other objects."""
+        return Scene(self.ego, self.road, objects, self.time, self.lane_map, self.sight)
+
+
+def _map_from_dict(data: Any) -> LaneMap:
+    """A :class:`LaneMap` from the JSON contract.
+
+    The contract: ``{"lanes": [{id, centre, width, successors, speed_limit}], "ego_route": [ids]}``.
+    """
+    if not isinstance(data, dict) or not isinstance(data.get("lanes"), list):
+        raise SceneError("lane_map", "must be an object with a list 'lanes'")
+    lanes = []
+    for i, rec in enumerate(data["lanes"]):
+        if not isinstance(rec, dict) or "id" not in rec or "centre" not in rec:
+            raise SceneError(f"lane_map.lanes[{i}]", "must be an object with 'id' and 'centre'")
+        lanes.append(
+            Lane(
+                id=str(rec["id"]),
+                centre=np.asarray(rec["centre"], dtype=float),
+                width=rec.get("width", 4.0),
+                successors=tuple(rec.get("successors", ())),
+                speed_limit=rec.get("speed_limit"),
+            )
+        )
+    return LaneMap.of(lanes, tuple(data.get("ego_route", ())))
+
+
+def _map_to_dict(m: LaneMap) -> dict[str, Any]:
+    """The JSON contract of a :class:`LaneMap`."""
+    return {
+        "lanes": [
+            {
+                "id": ln.id,
+                "centre": ln.centre.tolist(),
+                "width": ln.width,
+                "successors": list(ln.successors),
+                "speed_limit": ln.speed_limit,
+            }
+            for ln in m.lanes.values()
+        ],
+        "ego_route": list(m.ego_route),
+    }
 
 
 @dataclass(frozen=True)

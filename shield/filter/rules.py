@@ -245,7 +245,7 @@ def _shifted(scene: Scene, lateral_speed: float) -> Scene:
     o, h = scene.objects, scene.ego.heading
     dvx, dvy = -lateral_speed * math.sin(h), lateral_speed * math.cos(h)
     moved = Objects(o.x, o.y, o.heading, o.vx - dvx, o.vy - dvy, o.length, o.width, o.ids)
-    return Scene(scene.ego, scene.road, moved, time=scene.time)
+    return scene.replace_objects(moved)
 
 
 def prospective(scene: Scene, lateral_speed: float, params: CRIParams | None = None):

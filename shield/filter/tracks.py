@@ -105,4 +105,4 @@ class TrackMemory:
         full = np.concatenate([state, extra], axis=1)
         x, y, heading, vx, vy, length, width = full
         objects = Objects(x, y, heading, vx, vy, length, width, ids=tuple(o.ids) + tuple(kept_ids))
-        return Scene(scene.ego, scene.road, objects, time=scene.time)
+        return scene.replace_objects(objects)
