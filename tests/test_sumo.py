@@ -161,3 +161,79 @@ def test_the_shield_stops_a_full_throttle_rear_end(make, discrete):
         crashed[shielded] = info["crashed"]
         base.close()
     assert crashed == {False: True, True: False}
+
+
+FAMILIES = ["motorway", "merge", "junction"]
+
+
+@pytest.mark.parametrize("family", FAMILIES[1:])
+def test_check_env_per_family(make, family):
+    check_env(make(family=family, discrete=True, duration=3.0), skip_render_check=True)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_same_seed_same_episode_per_family(make, family):
+    env = make(family=family, duration=6.0)
+    a, scene_a = _rollout(env, 5, steps=60)
+    b, scene_b = _rollout(env, 5, steps=60)
+    assert np.array_equal(a, b) and scene_a == scene_b
+
+
+def test_bad_settings_are_named(make):
+    with pytest.raises(ValueError, match="family must be one of"):
+        make(family="roundabout")
+    with pytest.raises(ValueError, match="config: unknown key"):
+        make(config={"lane": 2})
+    with pytest.raises(ValueError, match="duration must be a number > 0"):
+        make(duration=-1.0)
+    assert make(config={"family": "junction"}).family == "junction"
+
+
+def test_the_gym_ids_make_each_family():
+    for env_id, family in (("SumoMerge-v0", "merge"), ("SumoJunction-v0", "junction")):
+        env = gym.make(env_id, duration=1.0)
+        try:
+            env.reset(seed=0)
+            assert env.unwrapped.family == family
+        finally:
+            env.close()
+
+
+def _sumo_ego_collisions(path):
+    """SUMO's own collision list (--collision-output): the distinct times the ego collided."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    return len(
+        {c.get("time") for c in root.iter("collision") if "ego" in (c.get("collider"), c.get("victim"))}
+    )
+
+
+def test_sumo_and_our_collision_counts_agree_on_every_episode(make, tmp_path):
+    # full throttle unshielded (collides) and shielded, every family, a few seeds each
+    ours, sumo = [], []
+    for family in FAMILIES:
+        for seed in range(3):
+            for shielded in (False, True):
+                out = tmp_path / f"{family}-{seed}-{shielded}.xml"
+                base = make(family=family, discrete=True, collision_output=str(out))
+                env = (
+                    CRIShield(base, scene_provider=sumo_scene, action_adapter=sumo_actions(base))
+                    if shielded
+                    else base
+                )
+                env.reset(seed=seed)
+                done, crashed_steps, cost = False, 0, 0.0
+                while not done:
+                    _, _, terminated, truncated, info = env.step(3)  # FASTER
+                    done = terminated or truncated
+                    crashed_steps += bool(info["crashed"])
+                    cost += info.get("cost_collision", 0.0)
+                base.close()  # SUMO completes its collision file on close
+                ours.append(crashed_steps)
+                sumo.append(_sumo_ego_collisions(out))
+                if shielded:
+                    assert cost == crashed_steps and info["episode_cost_collision"] == crashed_steps
+                assert info["crashed"] == (terminated and crashed_steps == 1)
+    assert ours == sumo
+    assert sum(sumo) >= 3  # the set has collisions to agree on

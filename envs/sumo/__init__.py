@@ -49,10 +49,27 @@ step; the test that SUMO's collision counts and ours agree on every episode; the
 
 import gymnasium as gym
 
-from envs.sumo.env import SumoMotorwayEnv
+from envs.sumo.env import SumoConfig, SumoEnv, SumoMotorwayEnv
 from envs.sumo.provider import sumo_actions, sumo_scene, vehicle_state
+from envs.sumo.routes import SumoFamily, Traffic
 
-__all__ = ["SumoMotorwayEnv", "sumo_actions", "sumo_scene", "vehicle_state"]
+__all__ = [
+    "SumoConfig",
+    "SumoEnv",
+    "SumoFamily",
+    "SumoMotorwayEnv",
+    "Traffic",
+    "sumo_actions",
+    "sumo_scene",
+    "vehicle_state",
+]
 
-if "SumoMotorway-v0" not in gym.registry:
-    gym.register("SumoMotorway-v0", entry_point="envs.sumo.env:SumoMotorwayEnv")
+#: The gymnasium ids of the families.
+ENV_IDS = {
+    SumoFamily.MOTORWAY: "SumoMotorway-v0",
+    SumoFamily.MERGE: "SumoMerge-v0",
+    SumoFamily.JUNCTION: "SumoJunction-v0",
+}
+for _family, _id in ENV_IDS.items():
+    if _id not in gym.registry:
+        gym.register(_id, entry_point="envs.sumo.env:SumoEnv", kwargs={"family": _family.value})

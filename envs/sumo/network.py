@@ -50,31 +50,22 @@ def sumo_binary(name: str) -> str:
     return found
 
 
-def motorway_net(
-    lanes: int = 3, length: float = 2000.0, speed: float = 33.33, lane_width: float = 3.5
-) -> Path:
-    """A straight one-way motorway along +x (one edge ``"motorway"``), built with netconvert.
+def _netconvert(key: str, nodes: str, edges: str, connections: str = "") -> Path:
+    """Build ``key.net.xml`` from plain-XML nodes, edges (and connections) once into :data:`CACHE`.
 
-    The network is written once per geometry into :data:`CACHE` (atomically, so parallel
-    processes may race for it) and reused afterwards.
+    Written atomically (parallel processes may race for it) and reused afterwards.
 
-    Returns:
-        The path of the ``.net.xml`` file.
+    Raises:
+        RuntimeError: If netconvert fails (its last error lines in the message).
     """
-    key = f"motorway-l{lanes}-{length:g}m-{speed:g}ms-w{lane_width:g}"
     net = CACHE / f"{key}.net.xml"
     if net.is_file():
         return net
     CACHE.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=CACHE) as tmp:
         t = Path(tmp)
-        (t / "m.nod.xml").write_text(
-            f'<nodes>\n  <node id="start" x="0" y="0"/>\n  <node id="end" x="{length:g}" y="0"/>\n</nodes>\n'
-        )
-        (t / "m.edg.xml").write_text(
-            f'<edges>\n  <edge id="motorway" from="start" to="end" numLanes="{lanes}" speed="{speed:g}" '
-            f'width="{lane_width:g}"/>\n</edges>\n'
-        )
+        (t / "m.nod.xml").write_text(f"<nodes>\n{nodes}</nodes>\n")
+        (t / "m.edg.xml").write_text(f"<edges>\n{edges}</edges>\n")
         out = t / "m.net.xml"
         cmd = [
             sumo_binary("netconvert"),
@@ -84,8 +75,117 @@ def motorway_net(
             "--no-turnarounds", "true",
             "--offset.disable-normalization", "true",
         ]  # fmt: skip
+        if connections:
+            (t / "m.con.xml").write_text(f"<connections>\n{connections}</connections>\n")
+            cmd += ["-x", str(t / "m.con.xml")]
         res = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if res.returncode != 0 or not out.is_file():
             raise RuntimeError(f"netconvert failed ({res.returncode}): {res.stderr.strip()[-2000:]}")
         os.replace(out, net)
     return net
+
+
+def _node(nid: str, x: float, y: float, kind: str = "") -> str:
+    extra = f' type="{kind}"' if kind else ""
+    return f'  <node id="{nid}" x="{x:g}" y="{y:g}"{extra}/>\n'
+
+
+def _edge(eid: str, a: str, b: str, lanes: int, speed: float, width: float, priority: int = 1) -> str:
+    return (
+        f'  <edge id="{eid}" from="{a}" to="{b}" numLanes="{lanes}" speed="{speed:g}" '
+        f'width="{width:g}" priority="{priority}"/>\n'
+    )
+
+
+def motorway_net(
+    lanes: int = 3, length: float = 2000.0, speed: float = 33.33, lane_width: float = 3.5
+) -> Path:
+    """A straight one-way motorway along +x (one edge ``"motorway"``), built with netconvert.
+
+    Args:
+        lanes: Lanes of the motorway.
+        length: Its length [m].
+        speed: Its speed limit [m/s].
+        lane_width: Lane width [m].
+
+    Returns:
+        The path of the ``.net.xml`` file (in :data:`CACHE`).
+    """
+    key = f"motorway-l{lanes}-{length:g}m-{speed:g}ms-w{lane_width:g}"
+    nodes = _node("start", 0, 0) + _node("end", length, 0)
+    return _netconvert(key, nodes, _edge("motorway", "start", "end", lanes, speed, lane_width))
+
+
+#: The on-ramp network's geometry [m]: the ramp joins at x = MERGE_JOIN, its acceleration lane
+#: ends at x = MERGE_DROP, the road ends at x = MERGE_END.
+MERGE_JOIN, MERGE_DROP, MERGE_END = 500.0, 700.0, 1500.0
+
+
+def merge_net(
+    lanes: int = 2, speed: float = 33.33, ramp_speed: float = 25.0, lane_width: float = 3.5
+) -> Path:
+    """A motorway along +x with an on-ramp from the right and an acceleration lane that ends.
+
+    Edges: ``m1`` (``lanes`` lanes, x 0 to :data:`MERGE_JOIN`), ``ramp`` (1 lane, joining from
+    the south-west), ``m2`` (``lanes`` + 1: the ramp's acceleration lane is lane 0, to
+    :data:`MERGE_DROP`), ``m3`` (``lanes`` lanes, to :data:`MERGE_END`). The acceleration lane
+    has no successor: a ramp driver must change left onto ``m2`` lane 1 before it ends.
+
+    Returns:
+        The path of the ``.net.xml`` file (in :data:`CACHE`).
+    """
+    key = f"merge-l{lanes}-{speed:g}ms-r{ramp_speed:g}-w{lane_width:g}"
+    nodes = (
+        _node("start", 0, 0)
+        + _node("join", MERGE_JOIN, 0)
+        + _node("drop", MERGE_DROP, 0)
+        + _node("end", MERGE_END, 0)
+        + _node("ramp_start", MERGE_JOIN - 320.0, -60.0)
+    )
+    edges = (
+        _edge("m1", "start", "join", lanes, speed, lane_width, 3)
+        + _edge("ramp", "ramp_start", "join", 1, ramp_speed, lane_width, 1)
+        + _edge("m2", "join", "drop", lanes + 1, speed, lane_width, 3)
+        + _edge("m3", "drop", "end", lanes, speed, lane_width, 3)
+    )
+    cons = '  <connection from="ramp" to="m2" fromLane="0" toLane="0"/>\n'
+    for i in range(lanes):
+        cons += f'  <connection from="m1" to="m2" fromLane="{i}" toLane="{i + 1}"/>\n'
+        cons += f'  <connection from="m2" to="m3" fromLane="{i + 1}" toLane="{i}"/>\n'
+    return _netconvert(key, nodes, edges, cons)
+
+
+#: The junction network's arm length [m] (from the centre to each arm's end).
+JUNCTION_ARM = 300.0
+
+
+def junction_net(major_speed: float = 13.89, minor_speed: float = 11.11, lane_width: float = 3.5) -> Path:
+    """An unsignalised four-arm priority junction at the origin, one lane each way.
+
+    The major road runs west-east (edges ``WC``, ``CE``, ``EC``, ``CW``), the minor road
+    north-south (``NC``, ``CS``, ``SC``, ``CN``); minor drivers must yield (SUMO's right of
+    way), the turns are netconvert's.
+
+    Returns:
+        The path of the ``.net.xml`` file (in :data:`CACHE`).
+    """
+    a = JUNCTION_ARM
+    key = f"junction-a{a:g}-{major_speed:g}-{minor_speed:g}-w{lane_width:g}"
+    nodes = (
+        _node("C", 0, 0, "priority")
+        + _node("W", -a, 0)
+        + _node("E", a, 0)
+        + _node("N", 0, a)
+        + _node("S", 0, -a)
+    )
+    edges = ""
+    for arm, (major, speed) in {
+        "W": (True, major_speed),
+        "E": (True, major_speed),
+        "N": (False, minor_speed),
+        "S": (False, minor_speed),
+    }.items():
+        prio = 3 if major else 1
+        edges += _edge(f"{arm}C", arm, "C", 1, speed, lane_width, prio)
+        edges += _edge(f"C{arm}", "C", arm, 1, speed, lane_width, prio)
+    return _netconvert(key, nodes, edges)

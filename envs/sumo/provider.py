@@ -12,7 +12,7 @@ import math
 import gymnasium as gym
 
 from envs.generic import GenericActions
-from envs.sumo.env import SumoMotorwayEnv, heading_of
+from envs.sumo.env import SumoEnv, heading_of
 from shield import Ego, Objects, Road, Scene
 
 #: LANE_LEFT moves toward positive lateral (left of the heading, atan2 sense).
@@ -29,23 +29,23 @@ def vehicle_state(
     return float(front_x) - half * c, float(front_y) - half * s, h, float(speed) * c, float(speed) * s
 
 
-def _sumo(env: gym.Env, who: str) -> SumoMotorwayEnv:
+def _sumo(env: gym.Env, who: str) -> SumoEnv:
     u = env.unwrapped
-    if not isinstance(u, SumoMotorwayEnv):
-        raise TypeError(f"{who} needs a SumoMotorwayEnv, got {type(u).__name__}")
+    if not isinstance(u, SumoEnv):
+        raise TypeError(f"{who} needs a SumoEnv, got {type(u).__name__}")
     if u.sim is None:
         raise RuntimeError(f"{who}: the SUMO simulation is not running (call reset() first)")
     return u
 
 
 def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
-    """Scene provider for :class:`~envs.sumo.env.SumoMotorwayEnv` (works through wrappers).
+    """Scene provider for :class:`~envs.sumo.env.SumoEnv` (works through wrappers).
 
     The ego and every vehicle whose centre is within ``radius`` metres of the ego's, with
     their SUMO ids as stable object ids, and SUMO's simulation time as ``Scene.time``.
 
     Raises:
-        TypeError: If ``env.unwrapped`` is not a ``SumoMotorwayEnv``.
+        TypeError: If ``env.unwrapped`` is not a ``SumoEnv``.
         RuntimeError: If its simulation is not running.
     """
     u = _sumo(env, "sumo_scene")
@@ -85,8 +85,8 @@ def sumo_actions(env: gym.Env) -> GenericActions:
     discrete: the meta-actions with their accelerations and lane-change sides.
     """
     u = env.unwrapped
-    if not isinstance(u, SumoMotorwayEnv):
-        raise TypeError(f"sumo_actions needs a SumoMotorwayEnv, got {type(u).__name__}")
+    if not isinstance(u, SumoEnv):
+        raise TypeError(f"sumo_actions needs a SumoEnv, got {type(u).__name__}")
     if u.names is None:
         return GenericActions(accel_index=0, steer_index=None, accel_limits=u.accel_limits, dt=u.dt)
     accs = {n: u.meta_accelerations[n] for n in u.names.values()}
