@@ -183,7 +183,13 @@ def make_env(
         kwargs["render_mode"] = render_mode
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = int(max_episode_steps)
-    env = gym.make(env_id, **kwargs)
+    if env_id.startswith("Sumo"):  # SUMO's envs and their own glue (envs/sumo), not highway-env's defaults
+        from envs.sumo.provider import sumo_glue
+
+        env = gym.make(env_id, **kwargs)
+        scene_provider, action_adapter = sumo_glue(env, scene_provider, action_adapter)
+    else:
+        env = gym.make(env_id, **kwargs)
     for w in wrappers:
         env = w(env)
     return _wrap(env, stack, cfg, scene_provider, action_adapter, decider, seed)

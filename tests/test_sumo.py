@@ -237,3 +237,15 @@ def test_sumo_and_our_collision_counts_agree_on_every_episode(make, tmp_path):
                 assert info["crashed"] == (terminated and crashed_steps == 1)
     assert ours == sumo
     assert sum(sumo) >= 3  # the set has collisions to agree on
+
+
+def test_make_env_gives_sumo_its_own_glue():
+    from envs.factory import StackSpec, make_env
+
+    env = make_env("SumoJunction-v0", StackSpec(info=True), env_config={"discrete": True, "duration": 1.0})
+    try:
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(1)
+        assert math.isfinite(info["cri"]) and info["cost_collision"] == 0.0
+    finally:
+        env.close()

@@ -14,6 +14,7 @@ import gymnasium as gym
 from envs.generic import GenericActions
 from envs.sumo.env import SumoEnv, heading_of
 from shield import Ego, Objects, Road, Scene
+from shield.filter.contracts import ActionAdapter, SceneProvider
 
 #: LANE_LEFT moves toward positive lateral (left of the heading, atan2 sense).
 LANE_CHANGE_SIDE = {"LANE_LEFT": +1, "LANE_RIGHT": -1}
@@ -91,3 +92,14 @@ def sumo_actions(env: gym.Env) -> GenericActions:
         return GenericActions(accel_index=0, steer_index=None, accel_limits=u.accel_limits, dt=u.dt)
     accs = {n: u.meta_accelerations[n] for n in u.names.values()}
     return GenericActions(names=dict(u.names), accelerations=accs, lane_change_side=LANE_CHANGE_SIDE, dt=u.dt)
+
+
+def sumo_glue(
+    env: gym.Env, provider: SceneProvider | None, adapter: ActionAdapter | None
+) -> tuple[SceneProvider, ActionAdapter]:
+    """The scene provider and action adapter of a SUMO env: the given ones, else SUMO's own.
+
+    :func:`envs.factory.make_env` calls it for the ``Sumo*`` ids, so the CRI wrappers never
+    fall back to highway-env's defaults on a SUMO env.
+    """
+    return provider or sumo_scene, adapter or sumo_actions(env)
