@@ -16,6 +16,8 @@ processes, the default) or ``--backend ray`` (a local Ray, or a cluster at ``--a
     tune           Optuna over the CRI's and the shield's parameters on the calibration split
                    (multi-objective); writes the Pareto front and the chosen config.
     report RUN_DIR The Markdown report, statistics and figures of a run.
+    falsify        Search a battery target's scenario space for the shield's failures (Optuna);
+                   ``rollout --scenario FILE [--record]`` replays a counterexample it found.
 
 Bad input anywhere is one line on stderr and exit status 2.
 """
@@ -77,6 +79,10 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     from envs.highway.provider import HIGHWAY_SECTOR_NAMES, highway_scene
     from shield.cri.assess import assess
 
+    if args.scenario is not None:  # a falsifier's counterexample (agents.falsify)
+        from agents.falsify.commands import cmd_replay
+
+        return cmd_replay(args)
     warnings.filterwarnings("ignore", category=DeprecationWarning)
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
@@ -287,7 +293,38 @@ def _add_rollout(sub: argparse._SubParsersAction) -> None:
     ro.add_argument("--env", default="highway-fast-v0", help="a gymnasium env id (default highway-fast-v0)")
     ro.add_argument("--steps", type=int, default=15, help="steps to run, >= 1 (default 15)")
     ro.add_argument("--seed", type=int, default=0, help="seed of the reset and the random actions")
+    ro.add_argument(
+        "--scenario",
+        default=None,
+        help="replay a counterexample YAML of cri-shield falsify instead (exit 1 if it does not "
+        "reproduce its robustness)",
+    )
+    ro.add_argument("--record", action="store_true", help="with --scenario: draw it to FILE.png")
     ro.set_defaults(func=_cmd_rollout)
+
+
+def _add_falsify(sub: argparse._SubParsersAction) -> None:
+    """The ``falsify`` subcommand (agents.falsify)."""
+    from agents.falsify.commands import cmd_falsify
+    from agents.falsify.search import Sampler
+    from agents.falsify.space import Target
+
+    f = sub.add_parser(
+        "falsify",
+        help="search a battery target's scenario space for the shield's failures (resumable)",
+        description="Optuna minimises the episode's robustness (negative exactly on a collision) over "
+        "the target's declared space; collisions an oracle avoids are failures. Resumes RUN_DIR "
+        "(same settings only); docs/falsify.md.",
+    )
+    f.add_argument("--target", required=True, help=f"battery target: {', '.join(t.value for t in Target)}")
+    f.add_argument("--shield", default="cri", help="shield under test: cri (default), floor, rule")
+    f.add_argument("--budget", type=int, default=100, help="finished evaluations the search should have")
+    f.add_argument("--run-dir", required=True, help="search folder (resumed with the same settings)")
+    samplers = ", ".join(s.value for s in Sampler)
+    f.add_argument("--sampler", default="tpe", help=f"Optuna sampler: {samplers} (default tpe)")
+    f.add_argument("--seed", type=int, default=0, help="search seed (default 0)")
+    f.add_argument("--new", action="store_true", help="move a folder of other settings aside")
+    f.set_defaults(func=cmd_falsify)
 
 
 def _add_train(sub: argparse._SubParsersAction) -> None:
@@ -424,6 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_evaluate(sub)
     _add_tune(sub)
     _add_report(sub)
+    _add_falsify(sub)
     return p
 
 

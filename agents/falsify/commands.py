@@ -1,0 +1,86 @@
+"""What ``cri-shield falsify`` and ``rollout --scenario FILE`` do (the parser: :mod:`agents.cli`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from agents.falsify.episode import Evaluation
+from agents.falsify.search import run_search
+
+
+def cmd_falsify(args: argparse.Namespace) -> int:
+    """Run or resume one search; print each collision and a closing summary line."""
+    t0 = time.time()
+    found: list[int] = []
+
+    def on_eval(number: int, params: dict[str, float], seed: int, ev: Evaluation) -> None:
+        from agents.falsify.counterexample import save_collision
+        from agents.falsify.search import settings_for
+
+        if not ev.crashed:
+            return
+        settings = settings_for(args.target_enum, args.shield_enum, args.sampler_enum, args.seed)
+        path = save_collision(Path(args.run_dir), settings, number, params, seed, ev)
+        kind = "failure (feasible)" if ev.feasible else "collision (infeasible)"
+        found.append(number)
+        print(f"# evaluation {number}: {kind}, robustness {ev.robustness:.3f} m -> {path}", flush=True)
+
+    _parse_enums(args)
+    try:
+        study = run_search(
+            args.run_dir,
+            args.target,
+            args.shield,
+            args.sampler,
+            args.budget,
+            seed=args.seed,
+            new=args.new,
+            on_eval=on_eval,
+            argv=sys.argv[1:],
+        )
+    except RuntimeError as exc:  # evaluations keep failing: not bad input, exit status 1
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    feasible = sum(bool(t.user_attrs.get("crashed") and t.user_attrs.get("feasible")) for t in study.trials)
+    print(
+        f"# {len(study.trials)} trials, {feasible} feasible failures, best robustness "
+        f"{study.best_value:.3f} m, {time.time() - t0:.0f} s; rows: {args.run_dir}/evaluations.csv"
+    )
+    return 0
+
+
+def _parse_enums(args: argparse.Namespace) -> None:
+    from agents.falsify.search import _settings
+
+    s = _settings(args.target, args.shield, args.sampler, args.seed)  # one-line errors before anything
+    from agents.falsify.search import Sampler
+    from agents.falsify.space import Target
+    from shield.filter.contracts import ShieldKind
+
+    args.target_enum, args.shield_enum, args.sampler_enum = (
+        Target(s.target),
+        ShieldKind(s.shield),
+        Sampler(s.sampler),
+    )
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Replay a counterexample file; exit 0 when it reproduces its robustness, else 1."""
+    from agents.falsify.counterexample import figure, load, replay, reproduces
+
+    cx = load(args.scenario)
+    ev = replay(cx)
+    ok = reproduces(cx, ev)
+    verdict = "reproduced" if ok else f"NOT reproduced (recorded {cx.robustness:.6f} m)"
+    what = "collision" if ev.crashed else "no collision"
+    print(
+        f"# {args.scenario}: {cx.target} / {cx.shield}, seed {cx.seed}: {what}, "
+        f"robustness {ev.robustness:.6f} m, {verdict}"
+    )
+    if args.record:
+        out = figure(cx, Path(args.scenario).with_suffix(".png"))
+        print(f"# figure: {out}")
+    return 0 if ok else 1

@@ -1,0 +1,168 @@
+"""Counterexamples as reproducible YAML, their replay and their figure.
+
+A counterexample file (``format: 1``) holds what replays it exactly: ``target``, ``shield``,
+``params`` (every parameter of the target's space), ``seed`` (the episode's: the noise's seed),
+and, for the record, ``commit`` (the git commit that found it), ``robustness`` [m] (what the
+episode measured then), ``feasible`` and ``oracle_plan`` (the oracle's verdict), ``found_by``
+(sampler, search seed, trial number). ``cri-shield rollout --scenario FILE [--record]`` replays
+one (:func:`replay`) and, with ``--record``, draws it (:func:`figure`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import yaml
+
+from agents.falsify.episode import Evaluation, Trace, evaluate, robustness, rollout
+from agents.falsify.space import Target, build, check_params
+from agents.fsutil import atomic_path, atomic_write_text
+from shield.cri.checks import integer_at_least
+from shield.filter.contracts import ShieldKind
+
+if TYPE_CHECKING:
+    from agents.falsify.search import FalsifySettings
+
+FORMAT = 1
+REPRODUCED_TOL = 1e-6  # [m] a replay reproduces a counterexample when |rho - rho_recorded| <= this
+
+
+@dataclass(frozen=True)
+class Counterexample:
+    """One counterexample (module docstring for the fields)."""
+
+    target: Target
+    shield: ShieldKind
+    params: Mapping[str, float]
+    seed: int
+    robustness: float
+    feasible: bool | None = None
+    oracle_plan: str | None = None
+    commit: str = "unknown"
+    found_by: Mapping[str, object] = field(default_factory=dict)
+    note: str = ""
+
+    def to_yaml(self) -> str:
+        """The YAML text of the file."""
+        doc = {
+            "format": FORMAT,
+            "target": self.target.value,
+            "shield": self.shield.value,
+            "params": {k: float(v) for k, v in self.params.items()},
+            "seed": self.seed,
+            "robustness": float(self.robustness),
+            "feasible": self.feasible,
+            "oracle_plan": self.oracle_plan,
+            "commit": self.commit,
+            "found_by": dict(self.found_by),
+            "note": self.note,
+        }
+        return yaml.safe_dump(doc, sort_keys=False)
+
+
+def _enum(where: str, enum: Any, value: object) -> Any:
+    try:
+        return enum(value)
+    except ValueError:
+        raise ValueError(f"{where} must be one of {[e.value for e in enum]}, got {value!r}") from None
+
+
+def load(path: str | Path) -> Counterexample:
+    """Read a counterexample file, or a one-line ValueError naming the bad field."""
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"--scenario {p}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--scenario {p}: not YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise ValueError(f"--scenario {p}: not a counterexample file (format: {FORMAT} missing)")
+    target = _enum(f"{p}: target", Target, doc.get("target"))
+    shield = _enum(f"{p}: shield", ShieldKind, doc.get("shield"))  # none: what the driver alone does
+    params = doc.get("params")
+    if not isinstance(params, dict):
+        raise ValueError(f"{p}: params must be a mapping, got {params!r}")
+    rho = doc.get("robustness")
+    if not isinstance(rho, int | float) or isinstance(rho, bool) or not math.isfinite(rho):
+        raise ValueError(f"{p}: robustness must be a finite number, got {rho!r}")
+    return Counterexample(
+        target=target,
+        shield=shield,
+        params=check_params(target, params),
+        seed=integer_at_least(f"{p}: seed", doc.get("seed"), 0),
+        robustness=float(rho),
+        feasible=doc.get("feasible"),
+        oracle_plan=doc.get("oracle_plan"),
+        commit=str(doc.get("commit", "unknown")),
+        found_by=dict(doc.get("found_by") or {}),
+        note=str(doc.get("note") or ""),
+    )
+
+
+def replay(cx: Counterexample) -> Evaluation:
+    """Run the counterexample again (same target, shield, parameters and seed)."""
+    return evaluate(cx.target, cx.shield, dict(cx.params), cx.seed)
+
+
+def reproduces(cx: Counterexample, ev: Evaluation) -> bool:
+    """Whether a replay's robustness is the recorded one (within :data:`REPRODUCED_TOL`)."""
+    return abs(ev.robustness - cx.robustness) <= REPRODUCED_TOL
+
+
+def save_collision(
+    run: Path, settings: FalsifySettings, number: int, params: dict[str, float], seed: int, ev: Evaluation
+) -> Path:
+    """Write ``run/counterexamples/NNNN.yaml`` for a collision of trial ``number``."""
+    from agents.train.ppo import git_commit
+
+    cx = Counterexample(
+        target=Target(settings.target),
+        shield=ShieldKind(settings.shield),
+        params=params,
+        seed=seed,
+        robustness=ev.robustness,
+        feasible=ev.feasible,
+        oracle_plan=ev.oracle_plan,
+        commit=git_commit() or "unknown",
+        found_by={"sampler": settings.sampler, "search_seed": settings.seed, "trial": number},
+    )
+    return atomic_write_text(run / "counterexamples" / f"{number:04d}.yaml", cx.to_yaml())
+
+
+def trace(cx: Counterexample) -> Trace:
+    """The counterexample's episode trace (for the figure)."""
+    case, faults = build(cx.target, dict(cx.params))
+    return rollout(case, cx.shield, faults, cx.seed)
+
+
+def figure(cx: Counterexample, out: str | Path) -> Path:
+    """Draw the replayed episode: paths in the road plane, and ego speed and gap over time (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = trace(cx)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax.plot([e[0] for e in tr.ego], [e[1] for e in tr.ego], "b-", label="ego")
+    for i in range(len(tr.actors[0])):
+        ax.plot([a[i][0] for a in tr.actors], [a[i][1] for a in tr.actors], "r--", label=f"road user {i}")
+    if tr.crashed:
+        ax.plot([tr.ego[-1][0]], [tr.ego[-1][1]], "kx", ms=10, label=f"collision at {tr.crash_time:.1f} s")
+    ax.invert_yaxis()  # y is positive to the ego's right
+    ax.set(xlabel="x [m]", ylabel="y [m] (right +)", title=f"{cx.target} / {cx.shield}")
+    ax.legend(fontsize=7)
+    bx.plot(tr.times, [e[2] for e in tr.ego], "b-", label="ego speed [m/s]")
+    bx.set(xlabel="t [s]", title=f"robustness {robustness(tr):.3f} m")
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
+    plt.close(fig)
+    return out
