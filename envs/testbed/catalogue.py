@@ -13,6 +13,8 @@ from envs.testbed.cases import KMH, Actor, BatteryCase, Group
 from envs.testbed.geometry import EGO_LENGTH
 from envs.testbed.policies import PolicyKind
 from envs.testbed.profiles import brake_to_stop, constant, parked, stop_and_go
+from envs.testbed.roads import straight_road, with_crossing
+from envs.testbed.turns import oncoming, roundabout_enter, roundabout_exit, turn_across, turn_into
 
 
 def ccrs(v_kmh: float, ttc: float = 4.0) -> BatteryCase:
@@ -120,8 +122,12 @@ def crossing(
         where = "ahead" if offset < 0 else "behind"
         name, group = f"crossing-{where}-{right}{v_kmh:g}", Group.CROSSING_CLEAR
     max_time = t_ego + max(offset, 0.0) + 8.0
+    limit = 60 * KMH
+    road = with_crossing(
+        straight_road(2, 3.5, max(v, limit) * max_time + 200.0, limit), x_c, car.heading, 3.5, limit
+    )
     return BatteryCase(
-        name, group, v, (car,), max_time, policy=PolicyKind.CRUISE, speed_limit=60 * KMH, zone=zone
+        name, group, v, (car,), max_time, policy=PolicyKind.CRUISE, speed_limit=limit, zone=zone, road=road
     )
 
 
@@ -135,6 +141,16 @@ def battery_cases() -> tuple[BatteryCase, ...]:
     out += [follow_faster(v) for v in (50, 80)]
     out += [crossing(v) for v in (30, 50)] + [crossing(50, from_right=True)]
     out += [crossing(v, off) for v in (30, 50) for off in (-3.0, 3.0)]
+    return tuple(out) + map_cases()
+
+
+def map_cases() -> tuple[BatteryCase, ...]:
+    """The cases on roads with junctions and roundabouts (issue 15, :mod:`envs.testbed.turns`)."""
+    out = [turn_across(v, vt) for v in (30, 45, 60) for vt in (10, 15, 20)]  # the CCFtap grid
+    out += [turn_across(v, 15, offset) for v in (30, 60) for offset in (-3.0, 3.0)]
+    out += [turn_into(v) for v in (30, 50)]
+    out += [roundabout_enter(v) for v in (30, 50)] + [roundabout_exit(v) for v in (30, 50)]
+    out += [oncoming(v) for v in (30, 50, 70)]
     return tuple(out)
 
 

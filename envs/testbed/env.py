@@ -42,8 +42,10 @@ from envs.testbed.actions import DISCRETE_NAMES, LANE_CHANGE_SIDE, ActionSet
 from envs.testbed.cases import BatteryCase
 from envs.testbed.catalogue import CASES
 from envs.testbed.geometry import EGO_LENGTH, EGO_WIDTH, box_distance, boxes_overlap, half_extents
+from envs.testbed.roads import TestbedRoad
 from shield import Ego, Objects, Road, Scene
 from shield.cri.checks import finite_number, is_finite_number
+from shield.cri.lanes import LaneMap
 
 
 def _accel_limits(limits: Any) -> tuple[float, float]:
@@ -143,6 +145,9 @@ class TestbedEnv(gym.Env):
             raise ValueError(f"TestbedEnv.missed_ticks must be integers >= 0, got {missed_ticks!r}")
         self.missed_ticks = frozenset(int(k) for k in missed_ticks)
         self._make_spaces()
+        self._road_of: BatteryCase | None = None  # the case self.road was built for
+        self.road: TestbedRoad
+        self._maps: dict[tuple[str, ...], LaneMap] = {}
         self._reset_state(np.zeros(len(self.scenario.actors)))
 
     def _make_spaces(self) -> None:
@@ -173,6 +178,8 @@ class TestbedEnv(gym.Env):
         self.lane = sc.ego_lane
         self.shifts = shifts
         self.crashed = False
+        if self._road_of is not sc:
+            self.road, self._maps, self._road_of = sc.the_road(), {}, sc
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start the case (``options={"scenario": ...}`` switches to another with the same spaces)."""
@@ -190,10 +197,14 @@ class TestbedEnv(gym.Env):
         self._reset_state(shifts)
         return self._obs(), self._info()
 
+    def actor_states(self, t: float | None = None) -> list[tuple[float, float, float, float, float]]:
+        """(x, y, heading, vx, vy) of every road user at time ``t`` (default: now)."""
+        t = self.t if t is None else t
+        return [a.state(t, float(s)) for a, s in zip(self.scenario.actors, self.shifts)]
+
     def actor_poses(self, t: float | None = None) -> list[tuple[float, float, float, float]]:
         """(x, y, vx, vy) of every road user at time ``t`` (default: now)."""
-        t = self.t if t is None else t
-        return [a.pose(t, float(s)) for a, s in zip(self.scenario.actors, self.shifts)]
+        return [(x, y, vx, vy) for x, y, _, vx, vy in self.actor_states(t)]
 
     @property
     def ego_heading(self) -> float:
@@ -206,8 +217,8 @@ class TestbedEnv(gym.Env):
 
     def _boxes(self, t: float | None = None):
         return [
-            ((x, y, a.heading, a.length, a.width), (vx, vy))
-            for a, (x, y, vx, vy) in zip(self.scenario.actors, self.actor_poses(t))
+            ((x, y, h, a.length, a.width), (vx, vy))
+            for a, (x, y, h, vx, vy) in zip(self.scenario.actors, self.actor_states(t))
         ]
 
     # -- measurements -----------------------------------------------------------------------------
@@ -246,15 +257,27 @@ class TestbedEnv(gym.Env):
         ego = self.ego_box()
         return min((box_distance(ego, b) for b, _ in self._boxes()), default=math.inf)
 
-    def scene(self) -> Scene:
-        """The scene the shield sees now: ego, road, objects within ``sensor_range``, time.
+    def lane_map(self) -> LaneMap:
+        """The road's map with the ego's route from where it is now (:mod:`envs.testbed.roads`).
 
-        At a tick in ``missed_ticks`` the scene holds no objects.
+        The route follows the env lane the ego is in, or is moving to during a lane change.
+        """
+        route = self.road.route_from(self.lane, self.x)
+        m = self._maps.get(route)
+        if m is None:
+            m = self._maps[route] = self.road.lane_map.with_route(route)
+        return m
+
+    def scene(self) -> Scene:
+        """The scene the shield sees now: ego, road, objects within ``sensor_range``, time, map.
+
+        At a tick in ``missed_ticks`` the scene holds no objects. The scene carries the road's
+        lane map with the ego's route (:meth:`lane_map`) and ``sensor_range`` as its sight.
         """
         sc = self.scenario
         rows = [
-            (a.name, x, y, a.heading, vx, vy, a.length, a.width)
-            for a, (x, y, vx, vy) in zip(sc.actors, self.actor_poses())
+            (a.name, x, y, h, vx, vy, a.length, a.width)
+            for a, (x, y, h, vx, vy) in zip(sc.actors, self.actor_states())
             if math.hypot(x - self.x, y - self.y) <= self.sensor_range and self.tick not in self.missed_ticks
         ]
         cols = list(zip(*rows)) if rows else [()] * 8
@@ -263,7 +286,8 @@ class TestbedEnv(gym.Env):
             Objects(x, y, heading, vx, vy, length, width, ids=tuple(cols[0])) if rows else Objects.empty()
         )
         ego = Ego(self.x, self.y, self.ego_heading, math.hypot(self.v, self.vy), EGO_LENGTH, EGO_WIDTH)
-        return Scene(ego, Road(sc.speed_limit, sc.lanes, sc.lane_width), objects, time=self.t)
+        road = Road(sc.speed_limit, sc.lanes, sc.lane_width)
+        return Scene(ego, road, objects, time=self.t, lane_map=self.lane_map(), sight=self.sensor_range)
 
     # -- dynamics ---------------------------------------------------------------------------------
     def acceleration(self, action: Any) -> tuple[float, str | None]:
