@@ -1,0 +1,216 @@
+"""The falsifier (issue 17): spaces, robustness, oracle, resumable searches, counterexamples, corpus."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from helpers import one_error_line, run_cli
+
+from agents.falsify.counterexample import Counterexample, load, replay, reproduces
+from agents.falsify.episode import EPS, Trace, evaluate, oracle, robustness
+from agents.falsify.report import SearchRows, summarise
+from agents.falsify.search import Sampler, open_study, rows, run_search, settings_for
+from agents.falsify.space import SPACES, CutInActor, Faults, Target, build, check_params
+from envs.testbed.cases import Actor, BatteryCase, Group
+from envs.testbed.catalogue import ccrb
+from envs.testbed.profiles import constant
+from shield.filter.contracts import ShieldKind
+
+ROOT = Path(__file__).resolve().parents[1]
+CORPUS = ROOT / "tests" / "falsified"
+
+
+def _mid(target: Target) -> dict[str, float]:
+    """The middle of ``target``'s space (no perception fault)."""
+    p = {q.name: (q.low + q.high) / 2 for q in SPACES[target]}
+    p.update(dropout_len=0.0, noise_pos=0.0, noise_vel=0.0)
+    if "from_right" in p:
+        p["from_right"] = 0.0
+    return p
+
+
+def test_robustness_is_negative_exactly_on_a_collision():
+    assert robustness(Trace(min_gap=1.5)) == 1.5
+    assert robustness(Trace(min_gap=1e-9)) > 0
+    hit = Trace(min_gap=0.0, crashed=True, impact_relative_speed=9.0)
+    assert robustness(hit) == pytest.approx(-(81 / 18 + EPS))  # v^2 / (2 * 9 m/s^2) + EPS
+    assert robustness(Trace(min_gap=0.0, crashed=True, impact_relative_speed=0.0)) == -EPS
+
+
+def test_params_are_checked_by_name():
+    p = _mid(Target.REAR)
+    assert check_params(Target.REAR, p) == p
+    with pytest.raises(ValueError, match=r"params\.gap must be .*got 500"):
+        check_params(Target.REAR, {**p, "gap": 500})
+    with pytest.raises(ValueError, match=r"params\.nope: not a parameter of target rear"):
+        check_params(Target.REAR, {**p, "nope": 1})
+    with pytest.raises(ValueError, match=r"params\.decel: missing"):
+        check_params(Target.REAR, {k: v for k, v in p.items() if k != "decel"})
+    with pytest.raises(ValueError, match=r"params\.from_right must be an integer"):
+        check_params(Target.CROSSING, {**_mid(Target.CROSSING), "from_right": 0.5})
+
+
+def test_faults_and_cut_in_geometry():
+    assert Faults(dropout_start=1.0, dropout_len=0.3).missed_ticks(0.1) == (10, 11, 12)
+    assert Faults().missed_ticks(0.1) == ()
+    car = CutInActor("c", 20.0, 0.0, constant(10.0), y_to=3.5, t_cut=1.0, v_lat=1.0)
+    assert car.pose(0.5) == (25.0, 0.0, 10.0, 0.0)  # before the cut: in its lane
+    x, y, _, vy = car.pose(2.0)
+    assert (x, y, vy) == (40.0, 1.0, 1.0)  # one second into the cut at 1 m/s
+    assert car.pose(10.0)[1:] == (3.5, 10.0, 0.0)  # in the ego's lane, moving along it
+    case, faults = build(Target.CUT_IN, {**_mid(Target.CUT_IN), "dropout_len": 0.5})
+    assert case.ego_lane == 1 and case.actors[0].y_to == case.ego_y and faults.dropout_len == 0.5
+
+
+def test_oracle_feasible_and_infeasible():
+    # the never-braking driver runs into a lead braking at 6 m/s^2; full braking avoids it
+    assert oracle(ccrb(40.0, 6.0)) is not None
+    # a car 1 m beside the ego driving into its side at 10 m/s: nothing the ego does avoids it
+    side = Actor("side", 0.0, -3.0, constant(10.0), heading=math.pi / 2)
+    case = BatteryCase("side-hit", Group.CROSSING, 10.0, (side,), 3.0)
+    assert oracle(case) is None
+
+
+def test_evaluate_unshielded_crash_is_feasible_and_shielded_is_not_a_crash():
+    p = {**_mid(Target.REAR), "v_kmh": 50.0, "gap": 40.0, "decel": 4.0, "t_brake": 2.0}
+    bare = evaluate(Target.REAR, ShieldKind.NONE, p, seed=0)
+    assert bare.crashed and bare.feasible and bare.failure and bare.robustness < 0
+    cri = evaluate(Target.REAR, ShieldKind.CRI, p, seed=0)
+    assert not cri.crashed and cri.robustness > 0 and cri.feasible is None
+
+
+def test_search_resumes_and_refuses_other_settings(tmp_path):
+    run = tmp_path / "s"
+    study = run_search(run, "crossing", "rule", "random", 6, seed=1)
+    first = rows(study)
+    assert len(first) == 6 and (run / "evaluations.csv").read_text().count("\n") == 7
+    study = run_search(run, "crossing", "rule", "random", 9, seed=1)
+    again = rows(study)
+    assert len(again) == 9 and again[:6] == first  # the same six, three more
+    with pytest.raises(
+        ValueError, match=r"other settings \(shield: the folder has 'rule', this command 'cri'\)"
+    ):
+        run_search(run, "crossing", "cri", "random", 9, seed=1)
+    with pytest.raises(ValueError, match="--sampler must be one of"):
+        run_search(run, "crossing", "rule", "bogus", 9, seed=1)
+    moved = run_search(run, "crossing", "cri", "random", 2, seed=1, new=True)
+    assert len(rows(moved)) == 2 and len(list(tmp_path.glob("s.old-*"))) == 1
+
+
+def test_a_trial_left_running_by_a_dead_process_is_run_again(tmp_path):
+    run = tmp_path / "s"
+    run_search(run, "rear", "floor", "tpe", 3)
+    study = open_study(run, settings_for(Target.REAR, ShieldKind.FLOOR, Sampler.TPE, 0))
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    t = study.ask()
+    t.suggest_float("v_kmh", 20.0, 80.0)
+    t.set_user_attr("host", os.uname().nodename)
+    t.set_user_attr("pid", int(dead.stdout))
+    study = run_search(run, "rear", "floor", "tpe", 5)
+    states = [s.state.name for s in study.trials]
+    assert states.count("FAIL") == 1 and states.count("COMPLETE") == 5
+
+
+def test_counterexample_round_trip_and_replay(tmp_path):
+    p = {**_mid(Target.REAR), "v_kmh": 50.0, "gap": 40.0, "decel": 4.0, "t_brake": 2.0}
+    ev = evaluate(Target.REAR, ShieldKind.NONE, p, seed=3)
+    cx = Counterexample(Target.REAR, ShieldKind.NONE, p, 3, ev.robustness, ev.feasible, ev.oracle_plan)
+    path = tmp_path / "cx.yaml"
+    path.write_text(cx.to_yaml())
+    back = load(path)
+    assert back == cx
+    assert reproduces(back, replay(back))
+    path.write_text(cx.to_yaml().replace("target: rear", "target: sideways"))
+    with pytest.raises(ValueError, match="target must be one of"):
+        load(path)
+
+
+def test_report_first_failure_and_speedup():
+    fail, miss = (True, True), (False, False)
+    s = [
+        SearchRows("rear", "cri", "tpe", 0, (miss, fail, fail)),
+        SearchRows("rear", "cri", "random", 0, (miss, miss, (True, False))),
+    ]
+    assert s[0].first_failure(3) == 2 and s[1].first_failure(3) == 4  # none: budget + 1
+    assert s[1].counts(3) == (0, 1)
+    by = {r.sampler: r for r in summarise(s, 3)}
+    assert by["tpe"].speedup == 2.0 and by["random"].speedup is None
+    assert by["tpe"].failures_per_100 == pytest.approx(200 / 3, abs=0.01)
+    assert by["random"].first_failures == ">3" and by["random"].infeasible_per_100 == pytest.approx(33.33)
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    one_error_line(
+        run_cli("falsify", "--target", "nope", "--run-dir", str(tmp_path / "x")), "--target", "nope"
+    )
+    one_error_line(
+        run_cli("falsify", "--target", "rear", "--shield", "none", "--run-dir", str(tmp_path / "x")),
+        "--shield none",
+    )
+    one_error_line(
+        run_cli("falsify", "--target", "rear", "--budget", "0", "--run-dir", str(tmp_path / "x")), "--budget"
+    )
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("format: 1\ntarget: rear\nshield: cri\nparams: {}\nseed: 0\nrobustness: 1.0\n")
+    one_error_line(run_cli("rollout", "--scenario", str(bad)), "params.v_kmh: missing")
+    one_error_line(run_cli("rollout", "--scenario", str(tmp_path / "none.yaml")), "cannot read")
+
+
+def _corpus() -> list[Path]:
+    return sorted(CORPUS.glob("*/*.yaml"))
+
+
+@pytest.mark.parametrize("path", _corpus(), ids=lambda p: f"{p.parent.name}/{p.stem}")
+def test_corpus_replays(path):
+    """``known/``: documented feasible failures, still failing as recorded; ``fixed/``: no collision now."""
+    cx = load(path)
+    ev = replay(cx)
+    if path.parent.name == "known":
+        assert ev.crashed and ev.feasible and reproduces(cx, ev), (ev.robustness, cx.robustness)
+    else:
+        assert path.parent.name == "fixed", path
+        assert not ev.crashed and ev.robustness > 0
+
+
+@pytest.mark.slow
+def test_cli_search_killed_then_resumed_and_replay_with_figure(tmp_path):
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "agents.cli", "falsify", "--target", "rear", "--shield", "rule"]
+    cmd += ["--sampler", "cmaes", "--budget", "400", "--run-dir", str(run)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    journal = run / "study.journal"
+    deadline = time.time() + 60
+    while time.time() < deadline and (not journal.exists() or journal.read_text().count('"state":1') < 8):
+        time.sleep(0.5)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    r = run_cli(
+        "falsify",
+        "--target",
+        "rear",
+        "--shield",
+        "rule",
+        "--sampler",
+        "cmaes",
+        "--budget",
+        "20",
+        "--run-dir",
+        str(run),
+    )
+    assert r.returncode == 0, r.stderr
+    table = (run / "evaluations.csv").read_text().strip().splitlines()
+    assert len(table) - 1 == 20  # the killed run's finished evaluations, and the rest
+    found = sorted((run / "counterexamples").glob("*.yaml"))
+    assert found, "the rule shield collides on the rear target within 20 evaluations"
+    r = run_cli("rollout", "--scenario", str(found[0]), "--record")
+    assert r.returncode == 0 and "reproduced" in r.stdout, r.stdout + r.stderr
+    assert found[0].with_suffix(".png").stat().st_size > 1000
