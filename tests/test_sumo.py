@@ -249,3 +249,23 @@ def test_make_env_gives_sumo_its_own_glue():
         assert math.isfinite(info["cri"]) and info["cost_collision"] == 0.0
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("family", ["merge", "junction"])
+def test_the_map_has_the_nets_lanes_and_connections(make, family):
+    sumolib = pytest.importorskip("sumolib")
+    env = make(family=family, duration=2.0)
+    env.reset(seed=0)
+    lane_map = sumo_scene(env).lane_map
+    net = sumolib.net.readNet(str(env.network()), withInternal=True)
+    for edge in net.getEdges():
+        for lane in edge.getLanes():
+            got = lane_map.lanes[lane.getID()]
+            want = {c.getViaLaneID() or c.getToLane().getID() for c in lane.getOutgoing()}
+            assert set(got.successors) == want, lane.getID()
+            assert got.width == pytest.approx(lane.getWidth())
+            assert np.allclose(got.centre[[0, -1]], np.array(lane.getShape())[[0, -1]])
+    route = lane_map.ego_route
+    assert route[0] == env.sim.vehicle.getLaneID("ego")
+    assert all(b in lane_map.lanes[a].successors for a, b in zip(route, route[1:]))
+    assert route[-1] == {"merge": "m3_0", "junction": "CE_0"}[family]

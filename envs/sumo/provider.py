@@ -13,6 +13,7 @@ import gymnasium as gym
 
 from envs.generic import GenericActions
 from envs.sumo.env import SumoEnv, heading_of
+from envs.sumo.lanes import ego_route, network_map
 from shield import Ego, Objects, Road, Scene
 from shield.filter.contracts import ActionAdapter, SceneProvider
 
@@ -43,7 +44,9 @@ def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
     """Scene provider for :class:`~envs.sumo.env.SumoEnv` (works through wrappers).
 
     The ego and every vehicle whose centre is within ``radius`` metres of the ego's, with
-    their SUMO ids as stable object ids, and SUMO's simulation time as ``Scene.time``.
+    their SUMO ids as stable object ids, SUMO's simulation time as ``Scene.time``, ``radius``
+    as ``Scene.sight``, and the network's lanes with the ego's own route as ``Scene.lane_map``
+    (:mod:`envs.sumo.lanes`, built once per network).
 
     Raises:
         TypeError: If ``env.unwrapped`` is not a ``SumoEnv``.
@@ -76,7 +79,9 @@ def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
     limit = u.sim.lane.getMaxSpeed(lane) if lane else u.speed_limit
     width = u.sim.lane.getWidth(lane) if lane else u.lane_width
     road = Road(speed_limit=limit, lanes=lanes, lane_width=width)
-    return Scene(ego, road, objects, time=float(u.sim.simulation.getTime()))
+    lane_map = network_map(u.sim, str(u.network()))
+    lane_map = lane_map.with_route(ego_route(u.sim, ego_id, lane_map))
+    return Scene(ego, road, objects, time=float(u.sim.simulation.getTime()), lane_map=lane_map, sight=radius)
 
 
 def sumo_actions(env: gym.Env) -> GenericActions:
