@@ -11,10 +11,12 @@
 
 **Feasibility** (:func:`oracle`): a collision counts as a failure of the shield only if an oracle
 that knows the true future avoids it. The oracle tries open-loop plans on the unwrapped testbed
-(true positions, no perception fault): hold the speed (u = 0) until ``t0`` in {0, the first
-tick after the threat's motion changes}, then a constant command u in {-1 (full braking), -0.5,
-0, +1}; the collision is *feasible* (avoidable) if any plan avoids it, else *infeasible*
-(reported apart: no driver of the testbed's ego could have avoided it).
+(true positions, no perception fault): hold the speed (u = 0) until ``t0``, the first control
+tick after the threat appears (:func:`envs.testbed.runner.reaction_time`: after the lead's
+braking onset or the cut-in's start, ``event_time``; 0 when the threat's motion is visible
+from the start, as a crossing car's), then a constant command u in {-1 (full braking), -0.5, 0,
++1 (accelerating through)}; the collision is *feasible* (avoidable) if any plan avoids it, else
+*infeasible* (reported apart: no such driver reacting when the threat appears avoids it).
 """
 
 from __future__ import annotations
@@ -150,12 +152,11 @@ def _plan_crashes(case: BatteryCase, t0: float, u: float) -> bool:
 
 
 def oracle(case: BatteryCase) -> str | None:
-    """The first oracle plan that avoids a collision (``"u=-1@0.0s"``), or None: infeasible."""
-    starts = sorted({0.0, reaction_time(case, DT)})
-    for t0 in starts:
-        for u in ORACLE_COMMANDS:
-            if not _plan_crashes(case, t0, u):
-                return f"u={u:g}@{t0:.1f}s"
+    """The first oracle plan that avoids a collision (``"u=-1@2.1s"``), or None: infeasible."""
+    t0 = reaction_time(case, DT)
+    for u in ORACLE_COMMANDS:
+        if not _plan_crashes(case, t0, u):
+            return f"u={u:g}@{t0:.1f}s"
     return None
 
 

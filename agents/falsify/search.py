@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 
 SETTINGS_FILE = "falsify.json"
 STUDY_NAME = "falsify"
-ROBUSTNESS_VERSION = 1  # bump when the robustness or the oracle changes
+ROBUSTNESS_VERSION = 2  # bump when the robustness or the oracle changes (2: the oracle reacts at the threat)
 MAX_FAILED_IN_A_ROW = 3
 ROW_FIELDS = ("number", "robustness", "crashed", "feasible", "oracle_plan", "crash_time", "min_gap", "seed")
 
