@@ -1,8 +1,9 @@
 """The control-rate shield's behaviour battery on envs/testbed, one Markdown table per scenario group.
 
 Runs every battery scenario (Euro NCAP-like car-to-car rear CCRs / CCRm / CCRb, stop-and-go,
-no-threat passes, crossings) for each shield kind x action set x control rate and prints, per
-group: collisions / runs, collisions where the declared braking could have avoided one
+no-threat passes, crossings; on mapped roads: turns across and into the ego's lane at a junction,
+a roundabout's entry and exit, oncoming traffic) for each shield kind x action set x control
+rate and prints, per group: collisions / runs, collisions where the declared braking could have avoided one
 ("demanded", by ``envs.testbed.reference_avoidable``), the smallest gap [m], the highest impact
 speed (relative) [km/h], the largest speed loss [%] (no-threat and clear-crossing groups), the
 longest time stopped while the road ahead was clear [s], and whether every applied action lay in
@@ -14,6 +15,8 @@ Shield kinds: ``none``; ``cri`` (CRIShield, default decider); ``rule`` (decider
 Usage:
     python scripts/battery.py [--shields none,cri,rule,floor] [--actions continuous,discrete]
         [--rates 10,2] [--scenarios NAME,GROUP,...] [--quick] [--json OUT [--traces]]
+
+``--scenarios`` takes case names and group names (``turn-across``, ``oncoming``, ...) together.
 """
 
 from __future__ import annotations
@@ -33,10 +36,11 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from envs.testbed import ActionSet, Group, battery_cases, reference_avoidable, run_case  # noqa: E402
+from envs.testbed.cases import MAP_NO_CONFLICT_GROUPS  # noqa: E402
 from shield.cri.checks import is_finite_number  # noqa: E402
 from shield.filter.contracts import ShieldKind  # noqa: E402
 
-SPEED_LOSS_GROUPS = (Group.NO_THREAT, Group.CROSSING_CLEAR)
+SPEED_LOSS_GROUPS = (Group.NO_THREAT, Group.CROSSING_CLEAR, *MAP_NO_CONFLICT_GROUPS)
 #: --quick: one scenario per group
 QUICK = (
     "CCRs-50",
