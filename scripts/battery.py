@@ -5,7 +5,7 @@ no-threat passes, crossings; on mapped roads: turns across and into the ego's la
 a roundabout's entry and exit, oncoming traffic) for each shield kind x action set x control
 rate and prints, per group: collisions / runs, collisions where the declared braking could have avoided one
 ("demanded", by ``envs.testbed.reference_avoidable``), the smallest gap [m], the highest impact
-speed (relative) [km/h], the largest speed loss [%] (no-threat and clear-crossing groups), the
+speed (relative) [km/h], the largest speed loss [%] (the groups where nothing conflicts), the
 longest time stopped while the road ahead was clear [s], and whether every applied action lay in
 the action space with its dtype.
 
