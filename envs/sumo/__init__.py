@@ -1,34 +1,38 @@
-"""SUMO traffic for the shield (groundwork of issue 16): a libsumo gymnasium env, its provider.
+"""SUMO traffic for the shield (issue 16): a libsumo gymnasium env family, its provider and map.
 
-What exists:
+What exists (``docs/sumo.md``):
 
-* :class:`~envs.sumo.env.SumoMotorwayEnv` (also ``gymnasium.make("SumoMotorway-v0")``): the ego
-  on a straight one-way motorway (3 lanes, 2 km, 33.33 m/s) generated once with ``netconvert``
-  into ``~/.cache/cri-shield/sumo/`` (``CRI_SHIELD_SUMO_CACHE`` overrides). Each ``reset(seed)``
-  writes a route file drawn from the seed with numpy's Generator
-  (:func:`~envs.sumo.routes.write_routes`: vehicles around the ego, an inflow at the start, a
-  share of impatient drivers with large ``sigma``, short ``tau`` and assertive LC2013
-  parameters) and starts SUMO with ``--seed`` from it: same seed, same episode. The ego has
-  SUMO's safety checks off (speed mode 0, lane-change mode 0); each step sets its speed from the
-  action's acceleration (Box [-1, 1] -> [-6, 3] m/s^2, linear on each side of 0; or the
-  discrete meta-actions LANE_LEFT, IDLE, LANE_RIGHT, FASTER +2, SLOWER -4 m/s^2, in
-  highway-env's order) and advances SUMO one step of 0.1 s. Observation: highway-env's
-  Kinematics shape (``vehicles_count`` x presence, x, y, vx, vy; the ego's row first, the
-  nearest vehicles relative to it, normalised to [-1, 1]). Reward: progress (distance over
-  speed limit x dt, in [0, 1]), ``collision_reward`` on a collision. Terminated on SUMO's
-  collision detection (``simulation.getCollidingVehiclesIDList``, ``--collision.action warn``,
-  junctions checked) or 20 m before the road's end; truncated after ``duration`` seconds.
-* :func:`~envs.sumo.provider.sumo_scene` (``env -> shield.Scene``: centres from SUMO's
-  front-bumper positions minus half the length along the heading, headings from SUMO's degrees
-  clockwise from north, x east / y north so a positive lateral offset is left, SUMO ids as
-  object ids, SUMO's time) and :func:`~envs.sumo.provider.sumo_actions` (the
-  ``GenericActions`` adapter for the env's actions)::
+* :class:`~envs.sumo.env.SumoEnv` (``SumoMotorwayEnv`` is its old name), settings in
+  :class:`~envs.sumo.env.SumoConfig`, three families (:class:`~envs.sumo.routes.SumoFamily`;
+  gym ids :data:`ENV_IDS`): ``motorway`` (3 lanes, 2 km), ``merge`` (a 2-lane mainline with an
+  on-ramp whose acceleration lane ends) and ``junction`` (an unsignalised four-arm priority
+  junction), networks built once with ``netconvert`` into ``~/.cache/cri-shield/sumo/``
+  (``CRI_SHIELD_SUMO_CACHE`` overrides). Each ``reset(seed)`` writes a route file drawn from the
+  seed (:func:`~envs.sumo.routes.write_routes`: vehicles on each entry edge and inflows, a share
+  of impatient drivers: large ``sigma``, short ``tau``, assertive LC2013 parameters,
+  ``impatience`` and ``jmIgnoreFoeProb`` at junctions) and starts SUMO with ``--seed`` from it:
+  same seed, same episode. The ego has SUMO's safety checks off (speed mode 0, lane-change mode
+  0); each step sets its speed from the action's acceleration (Box [-1, 1] -> [-6, 3] m/s^2, or
+  the discrete meta-actions in highway-env's order; lane changes only onto lanes that continue
+  its route) and advances SUMO one step of 0.1 s (the control tick). Observation: highway-env's
+  Kinematics shape in the ego's frame. Reward: progress. Terminated on SUMO's collision detection
+  (junction collisions included) or at the route's end; truncated by time.
+  ``collision_output=`` has SUMO write its own collision list (the agreement test).
+* :func:`~envs.sumo.provider.sumo_scene` (centres from SUMO's front bumpers, headings from its
+  degrees clockwise from north, SUMO ids, SUMO's time, ``Scene.lane_map`` from the network with
+  the ego's own route lanes: :mod:`envs.sumo.lanes`) and
+  :func:`~envs.sumo.provider.sumo_actions` (the ``GenericActions`` adapter); ``make_env`` gives
+  the ``Sumo*`` ids these two (:func:`~envs.sumo.provider.sumo_glue`)::
 
-      from envs.sumo import SumoMotorwayEnv, sumo_actions, sumo_scene
+      from envs.sumo import SumoEnv, sumo_actions, sumo_scene
       from shield.wrappers import CRIShield
 
-      base = SumoMotorwayEnv(discrete=True)
+      base = SumoEnv("merge", discrete=True)
       env = CRIShield(base, scene_provider=sumo_scene, action_adapter=sumo_actions(base))
+
+* ``configs/train_sumo_<family>.yaml`` (plain PPO, ``cri-shield train``), ``scripts/study_sumo.py``
+  (the study's conditions, rows and report on SUMO scenarios: ``results/sumo``),
+  ``scripts/bench_sumo.py`` (the shield's cost per SUMO step as a ratio).
 
 Install: ``pip install -e '.[sumo]'`` (``eclipse-sumo`` for the binaries, ``libsumo`` to run
 SUMO in-process; PyPI wheels, offline afterwards). Tests: ``pytest tests/test_sumo.py`` (they
@@ -39,12 +43,11 @@ a ``RuntimeError`` saying so; vectorise with subprocesses (``AsyncVectorEnv``,
 ``SubprocVecEnv``). Importing libsumo sets ``SUMO_HOME`` to the ``sumo-data`` package, which
 has no binaries: :func:`~envs.sumo.network.sumo_binary` looks in the ``eclipse-sumo`` package too.
 
-Left of issue 16: continuous steering / lateral motion; ``render_mode="rgb_array"``; the other
-families (on-ramp, unsignalised junction, roundabout, urban grid) and junction-model
-impatience; the map (lanes and successors) for the prediction issue; the study on SUMO (PPO
-policies, the four conditions on >= 100 seeded scenarios, ``results/sumo``, a README section,
-``evaluate --suite sumo``); the benchmark of the shield's cost per SUMO
-step; the test that SUMO's collision counts and ours agree on every episode; the docs page.
+Left of issue 16: ``cri-shield evaluate --suite sumo`` (the study's planner, workers and
+backends know only highway-env families; ``scripts/study_sumo.py`` runs the same conditions and
+rows in one process); perception degradation (visibility levels) on SUMO; the roundabout and
+urban-grid families; continuous steering / lateral motion; ``render_mode="rgb_array"``; the
+shield's cost per SUMO step is about 2x a step (target 10 %, missed: ``results/sumo/bench.md``).
 """
 
 import gymnasium as gym
