@@ -34,8 +34,11 @@ FLOOR_ONLY = ShieldParams(
     comfort_onset=100.0, headway={"aggressive": 0.0, "neutral": 0.0, "conservative": 0.0}
 )
 #: every tick is conservative (thresholds 0) / neutral, whatever the risk
-ALWAYS_CONSERVATIVE = ShieldParams(neutral_front=0.0, conservative_front=0.0)
-ALWAYS_NEUTRAL = ShieldParams(neutral_front=0.0, conservative_front=2.0, conservative_cri=5.0)
+#: (with the modes' caps applying on risk alone, as in the paper: ``caps_need_conflict`` off)
+ALWAYS_CONSERVATIVE = ShieldParams(neutral_front=0.0, conservative_front=0.0, caps_need_conflict=False)
+ALWAYS_NEUTRAL = ShieldParams(
+    neutral_front=0.0, conservative_front=2.0, conservative_cri=5.0, caps_need_conflict=False
+)
 
 
 def car(x, y, vx=0.0, vy=0.0, heading=0.0, width=2.0, length=5.0):
@@ -234,8 +237,30 @@ def test_parked_car_in_the_next_lane_never_brakes_beyond_the_speed_cap():
             codes |= set(e.codes)
         assert min(highs) >= -ShieldParams().speed_cap_decel, (kind, min(highs))
         assert not codes & {RuleCode.FOLLOW, RuleCode.EMERGENCY, RuleCode.HEADWAY}, kind
-        if kind == "cri":  # the CRI sees it: conservative, the speed cap binds at -1 m/s^2
-            assert RuleCode.SPEED_CAP in codes and min(highs) == -1.0
+        if kind == ShieldKind.CRI:  # no hypothesis of it meets the ego's path: no cap at all
+            assert not codes & {RuleCode.SPEED_CAP, RuleCode.COMFORT} and min(highs) == 3.0
+    # with the paper's caps on risk alone the CRI sees it: conservative, the speed cap binds
+    d = CRIDecider(ShieldParams(caps_need_conflict=False))
+    highs, codes = [], set()
+    for i in range(60):
+        e = d.decide(tick(scene([car(80.0 - 2.2 * i, 4.0)], 22.0, t=0.1 * i)))
+        highs.append(e.a_high)
+        codes |= set(e.codes)
+    assert RuleCode.SPEED_CAP in codes and min(highs) == -1.0
+
+
+def test_caps_only_while_something_conflicts():
+    # conservative whatever the risk, but nothing meets the ego's path: no cap (issue 15)
+    d = CRIDecider(replace(ALWAYS_CONSERVATIVE, caps_need_conflict=True))
+    e = d.decide(tick(scene([], 20.0, t=0.0), dt=1.0))
+    assert e.mode == Mode.CONSERVATIVE and (e.code, e.a_high) == (RuleCode.NONE, 3.0)
+    # a slower car ahead in the ego's lane (gap 60 m, 18 m/s; nothing else binds): the
+    # conservative speed cap of 0.95 * 20 = 19 m/s applies
+    e = d.decide(tick(scene([car(65.0, 0.0, vx=18.0)], 20.0, t=1.0), dt=1.0))
+    assert (e.code, e.a_high) == (RuleCode.SPEED_CAP, -1.0)
+    # it is gone: the cap goes with it
+    e = d.decide(tick(scene([], 20.0, t=2.0), dt=1.0))
+    assert (e.code, e.a_high) == (RuleCode.NONE, 3.0)
 
 
 def test_conservative_speed_cap():
@@ -371,9 +396,9 @@ def crosser(lon, lat, u_lat):
 
 @pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
 def test_yield_to_crossing_car(decider):
-    # tests/test_threats.py: let pass at 2 (33.5 - 24.5) / 3.35^2 = 1.604 m/s^2 (ego 10 m/s)
+    # tests/test_threats.py: let pass at 2 (33.8 - 24.5) / 3.38^2 = 1.628 m/s^2 (ego 10 m/s)
     e = decide([crosser(30.0, -20.0, 10.0)], v=10.0, decider=decider)
-    assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-18.0 / 3.35**2)
+    assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-2 * (33.8 - 24.5) / 3.38**2)
     # stop before the zone: 100 / 29 = 3.448 m/s^2
     e = decide([crosser(20.0, -10.0, 4.0)], v=10.0, decider=decider)
     assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-100.0 / 29.0)

@@ -15,9 +15,10 @@ import math
 import numpy as np
 import pytest
 
-from shield import Ego, Objects, Road, Scene, assess
+from shield import Ego, Objects, Road, Scene
 from shield.filter.kinematics import crossing_conflicts, kinematics, required_decel
 from shield.filter.params import ShieldParams
+from shield.filter.prediction import predict
 
 P = ShieldParams()  # standstill_gap 2 m, lead_brake 6 m/s^2, path_margin 0.3 m, conflict_margin 1 s
 MAX_BRAKE = 9.0  # [m/s^2]
@@ -30,7 +31,9 @@ def car(x, y, vx=0.0, vy=0.0, heading=0.0):
 
 def kin(objs, v, curvature=0.0, params=P):
     s = Scene(Ego(0.0, 0.0, 0.0, v), Road(30.0, 3, 4.0), Objects.from_records(objs))
-    return kinematics(s, assess(s), params, curvature)
+    hyp = predict(s, None, params)  # no map, no yaw rate: one constant-velocity hypothesis each
+    assert len(hyp) == len(objs)
+    return kinematics(s, hyp, params, curvature, MAX_BRAKE)
 
 
 def a_req(objs, v, observed=None, max_brake=MAX_BRAKE, curvature=0.0):
@@ -123,15 +126,17 @@ def test_crossing_object_that_leaves_before_the_ego_arrives_is_not_a_leader():
 
 
 def test_curvature_puts_a_car_on_the_arc_in_the_path():
-    # kappa 0.01 1/m: at s = 40 m the arc is 0.01 * 40^2 / 2 = 8 m to the side
-    objs = [car(40.0, 8.0)]
-    k = kin(objs, 20.0, curvature=0.01)
-    assert k.lat_p[0] == pytest.approx(0.0, abs=1e-12) and k.in_path[0]
-    # gap 40 - 5 = 35 m: a_req = 400 / (2 * 33) = 6.061 m/s^2
-    assert a_req(objs, 20.0, curvature=0.01)[0] == pytest.approx(400.0 / 66.0, rel=1e-12)
+    # kappa 0.01 1/m: the path is the circle of radius 100 m; 40 m along it the car sits at
+    # (sin(0.4), 1 - cos(0.4)) * 100 m = (38.94, 7.89) m, heading along the arc (0.4 rad)
+    on_arc = [car(100.0 * math.sin(0.4), 100.0 * (1.0 - math.cos(0.4)), heading=0.4)]
+    k = kin(on_arc, 20.0, curvature=0.01)
+    assert k.lat_p[0] == pytest.approx(0.0, abs=1e-9) and k.in_path[0]
+    # gap along the arc 40 - 5 = 35 m: a_req = 400 / (2 * 33) = 6.061 m/s^2 (the path is a
+    # polyline of about 4 m chords, a little shorter than the arc: within 0.1 %)
+    assert a_req(on_arc, 20.0, curvature=0.01)[0] == pytest.approx(400.0 / 66.0, rel=1e-3)
     # driving straight, the same car is two lanes over: nothing
-    assert not kin(objs, 20.0).in_path[0]
-    assert a_req(objs, 20.0)[0] == 0.0
+    assert not kin(on_arc, 20.0).in_path[0]
+    assert a_req(on_arc, 20.0)[0] == 0.0
 
 
 def test_required_decel_empty_scene():
@@ -141,26 +146,27 @@ def test_required_decel_empty_scene():
 # --- crossing conflicts -------------------------------------------------------------------
 
 
-def crossing(lon, lat, u_lat, v=10.0, accel=1.0):
+def crossing(lon, lat, u_lat, v=10.0, accel=1.0, within_horizon=True):
     """A crossing car at (lon, lat) moving sideways at u_lat [m/s]."""
     k = kin([car(lon, lat, vy=u_lat, heading=math.copysign(math.pi / 2, u_lat))], v)
-    assert k.crossing[0]
+    assert k.crossing[0] == within_horizon  # it reaches the path within predict_horizon
     return crossing_conflicts(k, P, accel)
 
 
 def test_conflict_let_pass_branch():
     # car 20 m to the left, 30 m ahead, crossing at 10 m/s; ego at 10 m/s.
-    # the car occupies the path t_in = (20 - 3.5) / 10 = 1.65 s to t_out = 23.5 / 10 = 2.35 s;
-    # the conflict point x_c = 30 m; the ego occupies it (26.5 .. 33.5 m) 2.65 .. 3.35 s:
-    # overlap within 1 s -> conflict. Clearing at 1 m/s^2: 33.5 m take
-    # (-10 + sqrt(100 + 67)) = 2.923 s, + 1 s > 1.65 s: not clear -> yield.
-    # Let pass: arrive at front - yield_gap = 26.5 - 2 = 24.5 m exactly at t_out + 1 = 3.35 s:
-    # a = 2 (v t - d) / t^2 = 2 (33.5 - 24.5) / 3.35^2 = 1.604 m/s^2 (still moving then:
-    # 10 - 1.604 * 3.35 = 4.63 m/s > 0), less than stopping (100 / 49 = 2.04 m/s^2).
+    # the car occupies the path (its body within path_margin 0.3 m of the ego's corridor)
+    # t_in = (20 - 3.5 - 0.3) / 10 = 1.62 s to t_out = 23.8 / 10 = 2.38 s; the conflict point
+    # x_c = 30 m; the ego occupies it (26.5 .. 33.5 m) 2.65 .. 3.35 s: overlap within 1 s ->
+    # conflict. Clearing at 1 m/s^2: 33.5 m take (-10 + sqrt(100 + 67)) = 2.923 s, + 1 s >
+    # 1.62 s: not clear -> yield. Let pass: arrive at front - yield_gap = 26.5 - 2 = 24.5 m
+    # exactly at t_out + 1 = 3.38 s: a = 2 (v t - d) / t^2 = 2 (33.8 - 24.5) / 3.38^2 = 1.628
+    # m/s^2 (still moving then: 10 - 1.628 * 3.38 = 4.50 m/s > 0), less than stopping
+    # (100 / 49 = 2.04 m/s^2).
     c = crossing(30.0, -20.0, 10.0)
     assert c.conflict[0] and not c.inside[0] and not c.clear[0]
-    assert c.t_object[0] == pytest.approx(1.65)
-    assert c.a_yield[0] == pytest.approx(2 * (33.5 - 24.5) / 3.35**2, rel=1e-9)
+    assert c.t_object[0] == pytest.approx(1.62)
+    assert c.a_yield[0] == pytest.approx(2 * (33.8 - 24.5) / 3.38**2, rel=1e-9)
 
 
 def test_conflict_stop_before_zone_branch():
@@ -181,13 +187,14 @@ def test_car_passing_well_ahead_is_no_conflict():
 
 
 def test_car_passing_well_behind_is_no_conflict():
-    # the ego leaves the point (13.5 m) at 1.35 s; the car arrives at (60 - 3.5) / 10 = 5.65 s
-    c = crossing(10.0, -60.0, 10.0)
+    # the ego leaves the point (13.5 m) at 1.35 s; the car arrives at (60 - 3.5) / 10 = 5.65 s,
+    # beyond the prediction horizon (4 s)
+    c = crossing(10.0, -60.0, 10.0, within_horizon=False)
     assert not c.conflict[0] and c.a_yield[0] == 0.0
 
 
 def test_car_moving_away_from_the_path_is_no_conflict():
-    c = crossing(20.0, -10.0, -4.0)  # left of the path, moving further left
+    c = crossing(20.0, -10.0, -4.0, within_horizon=False)  # left of the path, moving further left
     assert not c.conflict[0]
 
 
@@ -215,8 +222,8 @@ def test_clearing_with_acceleration():
 
 
 def test_conflicts_beyond_the_horizon_are_ignored():
-    # arrives after (80 - 3.5) / 10 = 7.65 s > conflict_horizon 6 s
-    c = crossing(80.0, -80.0, 10.0)
+    # arrives after (80 - 3.5) / 10 = 7.65 s > conflict_horizon 6 s (and predict_horizon)
+    c = crossing(80.0, -80.0, 10.0, within_horizon=False)
     assert not c.conflict[0]
 
 

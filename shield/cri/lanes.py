@@ -108,7 +108,7 @@ class LaneMap:
         for lid in route:
             if lid not in lanes:
                 raise SceneError("lane_map.ego_route", f"names unknown lane {lid!r}")
-        object.__setattr__(self, "lanes", dict(lanes))
+        object.__setattr__(self, "lanes", lanes if isinstance(lanes, dict) else dict(lanes))
         object.__setattr__(self, "ego_route", route)
 
     @classmethod
@@ -117,8 +117,18 @@ class LaneMap:
         return cls(_by_id(lanes), tuple(ego_route))
 
     def with_route(self, ego_route: Sequence[str]) -> LaneMap:
-        """The same lanes with another ego route (providers keep one map per network)."""
-        return LaneMap(self.lanes, tuple(ego_route))
+        """The same lanes (the same mapping, not checked again) with another ego route.
+
+        Providers keep one map per network and give each scene the ego's route of the moment.
+        """
+        route = tuple(str(x) for x in ego_route)
+        for lid in route:
+            if lid not in self.lanes:
+                raise SceneError("lane_map.ego_route", f"names unknown lane {lid!r}")
+        m = object.__new__(LaneMap)
+        object.__setattr__(m, "lanes", self.lanes)
+        object.__setattr__(m, "ego_route", route)
+        return m
 
     def __len__(self) -> int:
         return len(self.lanes)

@@ -56,6 +56,8 @@ class ShieldKind(StrEnum):
     ``CRI``: ``CRIShield`` with its default decider (:class:`~shield.filter.deciders.CRIDecider`).
     ``RULE``: the rule-based comparison shield (:class:`~shield.filter.rule_shield.RuleShield`).
     ``FLOOR``: the kinematic floor alone (:class:`~shield.filter.deciders.FloorDecider`).
+    ``MODES``: the paper's modes alone, no kinematic floor, crossing rule or lane gate
+    (:class:`~shield.filter.deciders.PaperModesDecider`).
     ``NONE``: unshielded.
     """
 
@@ -63,6 +65,7 @@ class ShieldKind(StrEnum):
     CRI = "cri"
     RULE = "rule"
     FLOOR = "floor"
+    MODES = "modes"
 
 
 class ActionKind(StrEnum):
@@ -85,6 +88,10 @@ class RuleCode(StrEnum):
     target lane's gap or time to contact; ``LANE_RISK``: refused for the side's CRI.
     ``STEER_BOUND``: steering toward the risk side limited. ``RSS_GAP`` / ``TTC_BRAKE``: the rule
     shield's RSS gap and TTC rules. ``RATE``: the jerk bound held the envelope back.
+    ``SIGHT``: the stopping distance kept within the sight distance (assured clear distance).
+
+    :data:`SAFETY_CODES` are the safety interventions (floor, yield or clear, lane refusal,
+    sight, the rule shield's rules); the others shape comfort.
     """
 
     NONE = "none"
@@ -101,6 +108,31 @@ class RuleCode(StrEnum):
     RSS_GAP = "rss_gap"
     TTC_BRAKE = "ttc_brake"
     RATE = "rate"
+    SIGHT = "sight"
+
+
+#: The rule codes of safety interventions; every other code shapes comfort.
+SAFETY_CODES = frozenset(
+    {
+        RuleCode.FOLLOW,
+        RuleCode.EMERGENCY,
+        RuleCode.YIELD,
+        RuleCode.CLEAR,
+        RuleCode.LANE_BLOCKED,
+        RuleCode.LANE_RISK,
+        RuleCode.RSS_GAP,
+        RuleCode.TTC_BRAKE,
+        RuleCode.SIGHT,
+    }
+)
+
+
+class InterventionKind(StrEnum):
+    """What an intervention of the shield was: for safety, or comfort shaping, or none."""
+
+    NONE = "none"
+    SAFETY = "safety"
+    COMFORT = "comfort"
 
 
 @dataclass(frozen=True)
@@ -124,6 +156,9 @@ class Envelope:
         jerk_limit: How fast the applied acceleration may change [m/s^3] (the mode's comfort),
             for adapters whose controller would otherwise jump (highway-env's P-law); None: no
             limit (an emergency).
+        high_code: The rule that set ``a_high`` (NONE: the physical limit).
+        low_code: The rule that set ``a_low``.
+        lane_code: The rule that refused a lane change (NONE: none refused).
     """
 
     a_low: float
@@ -137,6 +172,9 @@ class Envelope:
     reason: str = ""
     codes: tuple[RuleCode, ...] = ()
     jerk_limit: float | None = None
+    high_code: RuleCode = RuleCode.NONE
+    low_code: RuleCode = RuleCode.NONE
+    lane_code: RuleCode = RuleCode.NONE
 
     def __post_init__(self) -> None:
         if self.jerk_limit is not None and not (
@@ -157,6 +195,25 @@ class Envelope:
     def lane_change_allowed(self, side: int) -> bool:
         """Whether a lane change toward ``side`` (+1 positive lateral, -1 negative) is allowed."""
         return self.lane_change_positive if side > 0 else self.lane_change_negative
+
+    def cause(self, lowered: bool, raised: bool, lane_refused: bool) -> InterventionKind:
+        """What kind of intervention changing the policy's control this way is.
+
+        Args:
+            lowered: The applied acceleration is below the policy's (``a_high`` bound it).
+            raised: It is above (``a_low`` bound it).
+            lane_refused: A lane change the policy asked for was refused.
+        """
+        codes = []
+        if lowered:
+            codes.append(self.high_code)
+        if raised:
+            codes.append(self.low_code)
+        if lane_refused:
+            codes.append(self.lane_code if self.lane_code is not RuleCode.NONE else RuleCode.LANE_BLOCKED)
+        if not codes:
+            return InterventionKind.NONE
+        return InterventionKind.SAFETY if any(c in SAFETY_CODES for c in codes) else InterventionKind.COMFORT
 
     @property
     def braking(self) -> bool:
@@ -254,6 +311,8 @@ class Tick:
         lane_sides: The lateral sides whose lane changes are checked this tick (both at a
             decision; in a simulation frame only the side of a lane change under way, since
             nothing else reads them there); unchecked sides report allowed.
+        object_yaw_rate: Observed yaw rate of each object [rad/s] (the track's estimate), or
+            None; the prediction's constant-turn hypotheses use it.
     """
 
     scene: Scene
@@ -264,6 +323,7 @@ class Tick:
     cri_params: CRIParams | None = None
     object_accel: np.ndarray | None = None
     lane_sides: tuple[int, ...] = (1, -1)
+    object_yaw_rate: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -336,6 +396,8 @@ class FrameControl(Protocol):
 
     #: Simulation frames in which the control was changed by more than a small tolerance.
     frames_bounded: int
+    #: Of those, the frames whose binding bound was set by a safety rule (:data:`SAFETY_CODES`).
+    frames_bounded_safety: int
 
     def detach(self) -> None:
         """Remove the hook."""

@@ -5,15 +5,23 @@
   the ego out of what is in its path, in every mode.
 * :class:`FloorDecider` -- the kinematic floor alone (the study's ablation): the same safety
   rules and a fixed comfort envelope, no CRI.
+* :class:`PaperModesDecider` -- the paper's mechanism alone: the three modes adapting throttle,
+  brake (the mode's comfortable following) and steering, and the CRI's lane gate by side
+  risk, with no kinematic floor, no crossing rule, no sight rule and no kinematic lane gate;
+  its caps apply on risk alone, as in the paper (``caps_need_conflict`` off).
 
-Both apply rules of :mod:`shield.filter.rules` in order and then the jerk bound. They keep
-per-episode memory (the mode memory, the speed at mode entry, the ego's heading for its path
-curvature, the previous bound); call :meth:`reset` at every episode start.
+Every tick a decider predicts the objects (:func:`shield.filter.prediction.predict`), keeps
+the plausible hypotheses and tests them against the ego's path
+(:func:`shield.filter.kinematics.kinematics`). All apply rules of :mod:`shield.filter.rules`
+in order and then the jerk bound. They keep per-episode memory (the mode memory, the speed
+at mode entry, the ego's heading for its path curvature, the previous bound); call
+:meth:`reset` at every episode start.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -21,6 +29,7 @@ from shield.filter.contracts import CRI_MODES, Decider, Envelope, Mode, ShieldKi
 from shield.filter.kinematics import kinematics
 from shield.filter.modes import Directions, ModeSelector
 from shield.filter.params import ShieldParams
+from shield.filter.prediction import predict
 from shield.filter.rules import (
     ComfortRule,
     CRILaneRule,
@@ -30,12 +39,14 @@ from shield.filter.rules import (
     KinematicFloor,
     LaneGapRule,
     RateLimit,
+    Rule,
     RuleContext,
+    SightRule,
     SpeedCapRule,
     SteerRule,
 )
 
-__all__ = ["CRIDecider", "FloorDecider", "make_decider"]
+__all__ = ["CRIDecider", "FloorDecider", "PaperModesDecider", "make_decider"]
 
 _CAUTION = {Mode.AGGRESSIVE: 0, Mode.NEUTRAL: 1, Mode.CONSERVATIVE: 2, Mode.FIXED: 0}
 
@@ -43,7 +54,7 @@ _CAUTION = {Mode.AGGRESSIVE: 0, Mode.NEUTRAL: 1, Mode.CONSERVATIVE: 2, Mode.FIXE
 class _RuleDecider:
     """Shared pipeline: mode -> kinematics -> rules in order -> jerk bound."""
 
-    rules: tuple = ()
+    rules: tuple[Rule, ...] = ()
 
     def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8) -> None:
         if params is not None and not isinstance(params, ShieldParams):
@@ -88,8 +99,10 @@ class _RuleDecider:
         """The envelope of one tick."""
         mode, comfort = self._select(tick)
         v = max(float(tick.scene.ego.speed), 0.0)
-        kin = kinematics(tick.scene, tick.assessment, self.params, self._curvature(tick))
-        n = kin.lon.shape[0]
+        n = len(tick.scene.objects)
+        hyp = predict(tick.scene, tick.object_yaw_rate, self.params)
+        hyp = hyp.select(hyp.plausibility >= self.params.plausibility_min)
+        kin = kinematics(tick.scene, hyp, self.params, self._curvature(tick), tick.spec.max_brake)
         accel = (
             tick.object_accel
             if tick.object_accel is not None and len(tick.object_accel) == n
@@ -110,9 +123,10 @@ class CRIDecider(_RuleDecider):
         n_sectors: Number of sectors of the assessments it will see.
     """
 
-    rules = (
+    rules: tuple[Rule, ...] = (
         KinematicFloor(),
         CrossingRule(),
+        SightRule(),
         HeadwayRule(),
         SpeedCapRule(),
         ComfortRule(),
@@ -144,7 +158,14 @@ class FloorDecider(_RuleDecider):
         comfort_mode: Whose comfort values it uses (a CRI mode or its name), default ``Mode.NEUTRAL``.
     """
 
-    rules = (KinematicFloor(), CrossingRule(), HeadwayRule(), ComfortRule(), LaneGapRule())
+    rules: tuple[Rule, ...] = (
+        KinematicFloor(),
+        CrossingRule(),
+        SightRule(),
+        HeadwayRule(),
+        ComfortRule(),
+        LaneGapRule(),
+    )
 
     def __init__(
         self, params: ShieldParams | None = None, n_sectors: int = 8, comfort_mode: Mode | str = Mode.NEUTRAL
@@ -158,8 +179,22 @@ class FloorDecider(_RuleDecider):
         return Mode.FIXED, self.comfort_mode
 
 
+class PaperModesDecider(CRIDecider):
+    """The paper's modes alone (see the module docstring): the CRI's mode adapts the controls.
+
+    Args:
+        params: Shield parameters (``caps_need_conflict`` is turned off: the paper caps on risk).
+        n_sectors: Number of sectors of the assessments it will see.
+    """
+
+    rules: tuple[Rule, ...] = (HeadwayRule(), SpeedCapRule(), ComfortRule(), CRILaneRule(), SteerRule())
+
+    def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8) -> None:
+        super().__init__(replace(params or ShieldParams(), caps_need_conflict=False), n_sectors)
+
+
 def make_decider(kind: ShieldKind, params: ShieldParams | None = None, n_sectors: int = 8) -> Decider:
-    """The decider of a shield kind: CRI, FLOOR or RULE (the rule shield).
+    """The decider of a shield kind: CRI, FLOOR, MODES (the paper's modes alone) or RULE.
 
     Raises:
         TypeError: If ``kind`` is not a :class:`~shield.filter.contracts.ShieldKind`.
@@ -171,6 +206,8 @@ def make_decider(kind: ShieldKind, params: ShieldParams | None = None, n_sectors
         return CRIDecider(params, n_sectors)
     if kind is ShieldKind.FLOOR:
         return FloorDecider(params, n_sectors)
+    if kind is ShieldKind.MODES:
+        return PaperModesDecider(params, n_sectors)
     if kind is ShieldKind.RULE:
         from shield.filter.rule_shield import RuleShield
 

@@ -1,19 +1,29 @@
-"""Kinematic threats of one tick: who is in the ego's path, entering it, or crossing it.
+"""Conflicts of one tick in space and time: every plausible hypothesis against the ego's path.
 
-Everything here is plain kinematics on the assessment's ego-frame arrays (the CRI factors are
-not used), vectorised over the N objects:
+The ego's path (:func:`ego_path`) is a polyline from the ego on: along the lanes of its own
+route where the scene's map gives one (and the ego is on it), else the arc of its current
+curvature ``kappa`` [1/m] (its turn capped at 90 degrees, then straight), extended far enough
+to stop from the current speed. Every hypothesis of :mod:`shield.filter.prediction` is projected
+onto it: its centre at each sample time gets an arc length ``s(t)`` along the path (from the
+ego's centre) and an offset ``d(t)`` across it, and its body a half extent along the path
+``a = |L/2 cos phi| + |W/2 sin phi|`` and across it ``b = |L/2 sin phi| + |W/2 cos phi|``
+(``phi`` its heading against the path's tangent). The ego keeps its current offset ``d_e``.
 
-* Absolute object velocity in the ego frame: ``u_lon = v + v_lon`` (along the ego heading),
-  ``u_lat = v_lat``.
-* The ego's path is the arc of its current curvature ``kappa`` [1/m] (yaw rate over speed,
-  estimated by the decider): at longitudinal distance ``s`` it is ``kappa * s^2 / 2`` to the
-  side, so an object's offset from the path is ``lat_p = lat - kappa * max(lon, 0)^2 / 2``.
-* In the path: ahead (``lon > 0``) and the lateral gap to the path ``|lat_p| - half_lat`` at
-  most ``path_margin``, unless it moves across the path and leaves it ``conflict_margin``
-  before the ego reaches it (at its current speed). Entering: closing on the path laterally faster than
-  ``entering_speed`` and reaching it within ``entering_horizon``, while still ahead of the ego.
-* Crossing: heading differs from the ego's by more than ``crossing_angle`` and less than
-  ``180 - crossing_angle`` degrees.
+* The hypothesis *occupies* the path at ``t`` when ``|d(t) - d_e| <= b(t) + W_e/2 +
+  path_margin`` and its body is not behind the ego's rear.
+* *In the path* (now): occupying at ``t = 0`` and ahead (``s(0) > 0``), unless it leaves the path
+  ``conflict_margin`` before the ego reaches it.
+* *Entering*: not occupying now, occupying within ``entering_horizon``, moving along the path
+  (``|phi|`` below ``crossing_angle`` or above 180 minus it) and still ahead of the ego then; an
+  object that turns into the ego's path and stays in it counts as entering within
+  ``conflict_horizon``.
+* *Crossing*: occupying the path for a while within ``conflict_horizon`` at a crossing angle:
+  the first run of occupancy ``[t_in, t_out]`` and the zone of the path its body covers then,
+  ``[s_min - h, s_max + h]`` (``h`` the summed half lengths).
+A hypothesis none of whose samples occupies the path costs nothing.
+
+Bumper gap along the path ``gap = |s(0)| - a(0) - L_e/2``; the object's speed along the path
+``u = ds/dt`` (now; at its entry for entering ones).
 
 Required deceleration (the kinematic floor). To stop ``standstill_gap`` behind an object ahead
 at bumper gap ``g`` that may itself brake with ``b`` from its speed ``v_o`` (the assumed
@@ -21,18 +31,14 @@ at bumper gap ``g`` that may itself brake with ``b`` from its speed ``v_o`` (the
 
     a_req = v^2 / (2 * (g - d_0 + v_o^2 / (2 b)))        [m/s^2]
 
-An oncoming object in the path (``u_lon < 0``) counts as stopped, its approach shortening the
-gap by ``|u_lon| * v / b_ego`` (its travel while the ego stops).
+An oncoming object in the path (``u < 0``) counts as stopped, its approach shortening the
+gap by ``|u| * v / b_ego`` (its travel while the ego stops).
 
-Crossing conflicts. The object occupies the ego's path during ``[t_in, t_out]`` (when its body
-overlaps the path laterally, at constant velocity); the conflict point lies at
-``x_c = lon + u_lon * t_c`` along the ego's path, ``t_c = -lat_p / u_lat``. The ego occupies it
-during ``[(x_c - h) / v, (x_c + h) / v]`` (``h`` the summed half lengths). If the two overlap
-within ``conflict_margin`` (at its current speed the ego would not be out ``conflict_margin``
-before the object arrives): *clear* if the ego, accelerating with ``clear_accel``, leaves the
-zone ``conflict_margin`` before the object arrives; else *yield*:
-the least deceleration that either lets the object pass first or stops the ego ``yield_gap``
-before the zone; *inside* when the ego is already in the zone.
+Crossing conflicts. The ego occupies the zone ``[front, back]`` during ``[front / v, back / v]``.
+If that overlaps the object's ``[t_in, t_out]`` within ``conflict_margin``: *clear* if the ego,
+accelerating with ``clear_accel``, leaves the zone ``conflict_margin`` before the object
+arrives; else *yield*: the least deceleration that either lets the object pass first or stops
+the ego ``yield_gap`` before the zone; *inside* when the ego is already in the zone.
 """
 
 from __future__ import annotations
@@ -42,38 +48,116 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shield.cri.assess import Assessment
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
 from shield.filter.params import ShieldParams
+from shield.filter.prediction import Hypotheses, joined_polyline, map_geometry, project
 
 _EPS = 1e-6
 
 
 @dataclass(frozen=True)
+class EgoPath:
+    """The ego's path as a polyline.
+
+    Attributes:
+        points: Path points (P, 2) [m], the first one 10 m behind the ego's centre.
+        s: Arc length of each point from the ego's centre [m] (negative behind it).
+        offset: The ego's lateral offset from the path [m] (kept over the horizon).
+        on_route: Whether the path follows the ego's route on the map.
+    """
+
+    points: np.ndarray
+    s: np.ndarray
+    offset: float
+    on_route: bool
+
+
+def _arc(scene: Scene, curvature: float, length: float) -> EgoPath:
+    e = scene.ego
+    s = np.concatenate([[-10.0], np.linspace(0.0, length, max(8, int(length / 4.0) + 1))])
+    k = float(curvature)
+    s_turn = math.pi / 2 / abs(k) if abs(k) > 1e-6 else np.inf
+    sc = np.minimum(s, s_turn)
+    if abs(k) > 1e-6:
+        lx, ly = np.sin(k * sc) / k, (1.0 - np.cos(k * sc)) / k
+    else:
+        lx, ly = sc, np.zeros_like(sc)
+    rest = np.maximum(s - s_turn, 0.0) if np.isfinite(s_turn) else np.zeros_like(s)
+    hh = k * sc
+    lx, ly = lx + rest * np.cos(hh), ly + rest * np.sin(hh)
+    c, sn = math.cos(e.heading), math.sin(e.heading)
+    pts = np.stack([e.x + c * lx - sn * ly, e.y + sn * lx + c * ly], axis=1)
+    return EgoPath(pts, s, 0.0, False)
+
+
+def _route(scene: Scene, length: float, p: ShieldParams) -> EgoPath | None:
+    m = scene.lane_map
+    if m is None or not m.ego_route or not p.use_map:
+        return None
+    g = map_geometry(m)
+    first = g.index(m.ego_route[0])
+    if first is None:
+        return None
+    lanes = m.lanes
+    pts, s = joined_polyline([lanes[i].centre for i in m.ego_route])
+    e = scene.ego
+    seg = np.diff(pts, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    u = seg / seg_len[:, None]
+    along, side, dist2 = project(np.array([e.x]), np.array([e.y]), pts[:-1], u, seg_len)
+    k = int(np.argmin(dist2[0]))
+    heading_err = abs(wrap_angle(e.heading - math.atan2(u[k, 1], u[k, 0])))
+    if dist2[0, k] > (0.5 * lanes[m.ego_route[0]].width + 1.0) ** 2 or heading_err > math.radians(30.0):
+        return None
+    s_e = float(s[k] + along[0, k])
+    idx = np.flatnonzero((s >= s_e - 10.0) & (s <= s_e + length))
+    lo = max(int(idx[0]) - 1, 0) if idx.size else max(k - 1, 0)
+    hi = min(int(idx[-1]) + 2, len(s)) if idx.size else min(k + 2, len(s))
+    pts, s = pts[lo:hi], s[lo:hi] - s_e
+    return EgoPath(pts, s, float(side[0, k]), True)
+
+
+def ego_path(scene: Scene, curvature: float, p: ShieldParams, max_brake: float) -> EgoPath:
+    """The ego's path (see the module docstring), long enough to stop from its speed."""
+    v = max(float(scene.ego.speed), 0.0)
+    b = max(p.floor_caution * p.floor_trigger * max_brake, 0.5)
+    length = max(80.0, v * p.predict_horizon + 40.0, v * v / (2.0 * b) + 20.0)
+    return _route(scene, length, p) or _arc(scene, curvature, length)
+
+
+@dataclass(frozen=True)
 class Kinematics:
-    """Per-object kinematic view of one tick (arrays of shape (N,)).
+    """Per-hypothesis kinematic view of one tick (arrays of shape (K,)).
 
     Attributes:
         v: Ego speed [m/s], >= 0.
-        u_lon: Object speed along the ego heading [m/s].
-        u_lat: Object speed across it [m/s].
-        gap_lon: Bumper gap along the ego heading [m].
-        lat_p: Lateral offset from the ego's (curved) path [m].
-        gap_path: Lateral gap of the body to the path [m].
-        ahead: Object ahead (lon > 0).
-        in_path: Object in the path now.
-        entering: Object entering the path.
-        crossing: Crossing traffic.
-        half_lon: Summed half lengths along the ego heading [m].
-        half_lat: Summed half widths across it [m].
-        lon: Longitudinal offset [m].
-        lat: Lateral offset [m].
+        obj: Object index of each hypothesis.
+        plausibility: Its plausibility.
+        u_lon: Object speed along the ego's path [m/s] (at entry for entering ones).
+        gap_lon: Bumper gap along the path, now, ahead or behind [m] (negative: overlapping).
+        lat_p: Lateral offset from the ego's path, now, less the ego's own offset [m].
+        gap_path: Lateral gap of the body to the ego's corridor, now [m].
+        ahead: Object ahead (s > 0), now.
+        in_path: In the path now.
+        entering: Entering the path.
+        crossing: Crossing the path within the conflict horizon.
+        t_in: Start of its first occupancy of the path [s] (inf: none).
+        t_out: End of that occupancy [s].
+        zone: Front and back of the zone of the path it covers [m from the ego's centre], (K, 2).
+        half_lon: Summed half lengths along the path, now [m].
+        half_lat: Summed half widths across it, now [m].
+        lon: Arc length along the path, now [m].
+        d: Offset across the path per sample time, less the ego's offset [m], (K, J + 1).
+        s: Arc length along the path per sample time [m], (K, J + 1).
+        t: The sample times [s].
+        path: The ego's path.
     """
 
     v: float
+    obj: np.ndarray
+    plausibility: np.ndarray
     u_lon: np.ndarray
-    u_lat: np.ndarray
     gap_lon: np.ndarray
     lat_p: np.ndarray
     gap_path: np.ndarray
@@ -81,69 +165,145 @@ class Kinematics:
     in_path: np.ndarray
     entering: np.ndarray
     crossing: np.ndarray
+    t_in: np.ndarray
+    t_out: np.ndarray
+    zone: np.ndarray
     half_lon: np.ndarray
     half_lat: np.ndarray
     lon: np.ndarray
-    lat: np.ndarray
+    d: np.ndarray
+    s: np.ndarray
+    t: np.ndarray
+    path: EgoPath
 
 
-def kinematics(scene: Scene, a: Assessment, p: ShieldParams, curvature: float = 0.0) -> Kinematics:
-    """The kinematic view of one scene (see the module docstring)."""
+def _frenet(path: EgoPath, hyp: Hypotheses) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, d, phi) of every hypothesis sample on the path, shape (K, J + 1)."""
+    pts = path.points
+    seg = np.diff(pts, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    u = seg / np.maximum(seg_len, _EPS)[:, None]
+    along, side, dist2 = project(hyp.x, hyp.y, pts[:-1], u, seg_len, open_ends=True)
+    k = np.argmin(dist2, axis=-1)
+    pick = np.take_along_axis
+    s = path.s[:-1][k] + pick(along, k[..., None], -1)[..., 0]
+    d = pick(side, k[..., None], -1)[..., 0]
+    tan = np.arctan2(u[:, 1], u[:, 0])[k]
+    return s, d, wrap_angle(hyp.heading - tan)
+
+
+def _first_run(g: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Entry and exit time of each row's first run of ``g <= 0``, and its last sample's index.
+
+    ``g`` is the lateral gap to the ego's corridor per sample; the times are interpolated
+    linearly between the samples around each boundary (exact for straight-line motion across
+    a straight path). No run: ``inf`` / ``-inf`` and index -1.
+    """
+    occ = g <= 0.0
+    j = occ.shape[1]
+    rows = np.arange(occ.shape[0])
+    any_ = occ.any(axis=1)
+    first = np.where(any_, np.argmax(occ, axis=1), 0)
+    free = ~occ & (np.arange(j)[None, :] > first[:, None])
+    last = np.where(free.any(axis=1), np.argmax(free, axis=1), j) - 1
+    dt = float(t[1] - t[0])
+    before = np.maximum(first - 1, 0)
+    g0, g1 = g[rows, before], g[rows, first]
+    frac_in = np.where((first > 0) & (g0 > g1), g0 / np.maximum(g0 - g1, _EPS), 1.0)
+    t_in = np.where(first > 0, t[before] + np.clip(frac_in, 0.0, 1.0) * dt, 0.0)
+    after = np.minimum(last + 1, j - 1)
+    h0, h1 = g[rows, np.maximum(last, 0)], g[rows, after]
+    frac_out = np.where((last < j - 1) & (h1 > h0), -h0 / np.maximum(h1 - h0, _EPS), 0.0)
+    t_out = t[np.maximum(last, 0)] + np.clip(frac_out, 0.0, 1.0) * dt
+    return np.where(any_, t_in, np.inf), np.where(any_, t_out, -np.inf), np.where(any_, last, -1)
+
+
+def kinematics(
+    scene: Scene, hyp: Hypotheses, p: ShieldParams, curvature: float = 0.0, max_brake: float = 8.0
+) -> Kinematics:
+    """The kinematic view of one tick (see the module docstring)."""
     v = max(float(scene.ego.speed), 0.0)
-    lon, lat = a.lon, a.lat
-    u_lon, u_lat = v + a.v_lon, a.v_lat
-    half_lon = np.abs(lon) - a.gap_lon
-    half_lat = np.abs(lat) - a.gap_lat
-    lat_p = lat - 0.5 * curvature * np.maximum(lon, 0.0) ** 2
-    gap_path = np.abs(lat_p) - half_lat
-    ahead = lon > 0.0
-    # an object moving across the path that leaves it before the ego gets there is not in it
-    away = np.abs(u_lat) > p.entering_speed
-    t_leave = (half_lat + p.path_margin - np.sign(u_lat) * lat_p) / np.maximum(np.abs(u_lat), _EPS)
-    t_arrive = np.maximum(a.gap_lon, 0.0) / max(v, 0.1)
-    gone = away & (t_leave + p.conflict_margin < t_arrive)
-    in_path = ahead & (gap_path <= p.path_margin) & ~gone
-    closing = -np.sign(lat_p) * u_lat
-    t_enter = np.where(
-        closing > p.entering_speed, (gap_path - p.path_margin) / np.maximum(closing, _EPS), np.inf
-    )
-    gap_at_entry = a.gap_lon + a.v_lon * np.minimum(t_enter, p.entering_horizon)
-    rel = np.abs(wrap_angle(scene.objects.heading - scene.ego.heading))
+    e, o = scene.ego, scene.objects
+    path = ego_path(scene, curvature, p, max_brake)
+    s, d, phi = _frenet(path, hyp)
+    d = d - path.offset
+    length, width = o.length[hyp.obj][:, None], o.width[hyp.obj][:, None]
+    ca, sa = np.abs(np.cos(phi)), np.abs(np.sin(phi))
+    half_lon = 0.5 * (length * ca + width * sa) + 0.5 * e.length
+    half_lat = 0.5 * (length * sa + width * ca) + 0.5 * e.width
+    g = np.where(s + half_lon > 0.0, np.abs(d) - half_lat - p.path_margin, 1.0e6)
+    occ = g <= 0.0
+    t = hyp.t
+    dt = float(t[1] - t[0])
+    u_all = np.gradient(s, dt, axis=1)
+    gap = np.abs(s[:, 0]) - half_lon[:, 0]
+    ahead = s[:, 0] > 0.0
+    t_arrive = np.maximum(gap, 0.0) / max(v, 0.1)
+    t_in, t_out, last = _first_run(g, t)
+    rel0 = np.abs(phi[:, 0])
     lim = math.radians(p.crossing_angle)
-    crossing = (rel > lim) & (rel < math.pi - lim)
-    entering = ahead & ~in_path & ~crossing & (t_enter <= p.entering_horizon) & (gap_at_entry > 0.0)
+    aligned_now = (rel0 < lim) | (rel0 > math.pi - lim)
+    # in the path now, unless it leaves before the ego gets there
+    leaves = (last < len(t) - 1) & (t_out + p.conflict_margin < t_arrive) & ~aligned_now
+    in_path = occ[:, 0] & ahead & ~leaves
+    j_in = np.minimum(np.searchsorted(t, t_in), len(t) - 1)
+    rows = np.arange(len(hyp))
+    phi_in = np.abs(phi[rows, j_in])
+    aligned_in = (phi_in < lim) | (phi_in > math.pi - lim)
+    stays = last == len(t) - 1
+    phi_end = np.abs(phi[:, -1])
+    ends_aligned = phi_end < lim
+    ahead_at_entry = s[rows, j_in] - half_lon[rows, j_in] > v * t_in
+    entering = ~occ[:, 0] & ahead_at_entry & np.isfinite(t_in)
+    entering &= (aligned_in & (t_in <= p.entering_horizon)) | (
+        stays & ends_aligned & (t_in <= p.conflict_horizon)
+    )
+    crossing = ~in_path & ~entering & np.isfinite(t_in) & (t_in <= p.conflict_horizon) & ~aligned_in
+    run = occ & (np.arange(len(t))[None, :] <= last[:, None])
+    s_run_min = np.where(run, s, np.inf).min(axis=1)
+    s_run_max = np.where(run, s, -np.inf).max(axis=1)
+    h = half_lon.max(axis=1)
+    zone = np.stack([s_run_min - h, s_run_max + h], axis=1)
+    u_lon = np.where(entering, u_all[rows, j_in], u_all[:, 0])
     return Kinematics(
         v=v,
+        obj=hyp.obj,
+        plausibility=hyp.plausibility,
         u_lon=u_lon,
-        u_lat=u_lat,
-        gap_lon=a.gap_lon,
-        lat_p=lat_p,
-        gap_path=gap_path,
+        gap_lon=gap,
+        lat_p=d[:, 0],
+        gap_path=np.abs(d[:, 0]) - half_lat[:, 0],
         ahead=ahead,
         in_path=in_path,
         entering=entering,
         crossing=crossing,
-        half_lon=half_lon,
-        half_lat=half_lat,
-        lon=lon,
-        lat=lat,
+        t_in=t_in,
+        t_out=t_out,
+        zone=zone,
+        half_lon=half_lon[:, 0],
+        half_lat=half_lat[:, 0],
+        lon=s[:, 0],
+        d=d,
+        s=s,
+        t=t,
+        path=path,
     )
 
 
 def required_decel(
     k: Kinematics, p: ShieldParams, max_brake: float, observed_accel: np.ndarray | None = None
 ) -> np.ndarray:
-    """a_req [m/s^2] to stop behind each object in or entering the path (0 for the others).
+    """a_req [m/s^2] to stop behind each hypothesis in or entering the path (0 for the others).
 
     See the module docstring for the formula. A gap already used up gives ``max_brake`` while
-    the ego moves (and 0 at standstill).
+    the ego moves (and 0 at standstill). ``observed_accel`` is per object (indexed by ``k.obj``).
     """
     sel = (k.in_path | k.entering) & (k.gap_lon > -0.5 * k.half_lon)
     if not sel.any():
         return np.zeros_like(k.u_lon)
     b = np.full_like(k.u_lon, p.lead_brake)
-    if observed_accel is not None:
-        b = np.maximum(b, np.minimum(-observed_accel, 12.0))
+    if observed_accel is not None and len(observed_accel):
+        b = np.maximum(b, np.minimum(-np.asarray(observed_accel)[k.obj], 12.0))
     v_o = np.maximum(k.u_lon, 0.0)
     oncoming = np.maximum(-k.u_lon, 0.0) * k.v / max(max_brake, _EPS)
     room = np.maximum(k.gap_lon, 0.0) - p.standstill_gap + v_o**2 / (2.0 * b) - oncoming
@@ -153,7 +313,7 @@ def required_decel(
 
 @dataclass(frozen=True)
 class Conflicts:
-    """Crossing conflicts per object.
+    """Crossing conflicts per hypothesis.
 
     Attributes:
         conflict: Whether the object's and the ego's occupancies of a conflict zone overlap.
@@ -183,7 +343,7 @@ def _stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndar
 
 
 def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflicts:
-    """Conflicts with crossing traffic (see the module docstring).
+    """Conflicts with crossing hypotheses (see the module docstring).
 
     Args:
         k: The tick's kinematics.
@@ -192,25 +352,18 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     """
     n = k.u_lon.shape[0]
     none = np.zeros(n, dtype=bool)
-    sel = k.crossing & (np.abs(k.u_lat) > 0.1) & (k.lat_p * k.u_lat < 0.0)
+    sel = k.crossing
     if not sel.any():
-        inf = np.full(n, np.inf)
-        return Conflicts(none, none, none, np.zeros(n), inf)
-    u_lat = np.where(sel, k.u_lat, 1.0)
-    t_c = -k.lat_p / u_lat
-    t_in = np.maximum((np.abs(k.lat_p) - k.half_lat) / np.abs(u_lat), 0.0)
-    t_out = (np.abs(k.lat_p) + k.half_lat) / np.abs(u_lat)
-    x_c = k.lon + k.u_lon * t_c
-    h = k.half_lon  # summed half extents along the ego heading
-    front, back = x_c - h, x_c + h
+        return Conflicts(none, none, none, np.zeros(n), np.full(n, np.inf))
+    t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, k.t_out, 0.0)
+    front, back = k.zone[:, 0], k.zone[:, 1]
     v = max(k.v, 0.1)
     e_in = np.maximum(front, 0.0) / v
     e_out = back / v
     m = p.conflict_margin
     overlap = (e_in < t_out + m) & (t_in < e_out + m)
-    conflict = sel & (back > 0.0) & overlap & (t_in <= p.conflict_horizon)
+    conflict = sel & (back > 0.0) & overlap
     inside = conflict & (front <= 0.0)
-    # clearing with acceleration: time to cover `back` from speed v at `accel`
     if accel > 0:
         e_out_acc = (-k.v + np.sqrt(k.v**2 + 2.0 * accel * np.maximum(back, 0.0))) / accel
     else:

@@ -67,8 +67,23 @@ _NON_NEGATIVE = (
     "lane_gap_time",
     "lane_ttc",
     "track_horizon",
+    "min_yaw_rate",
+    "lane_margin",
+    "pass_time",
 )
-_POSITIVE = ("lead_brake", "jerk_brake", "jerk_release", "track_window", "control_dt")
+_POSITIVE = (
+    "lead_brake",
+    "jerk_brake",
+    "jerk_release",
+    "track_window",
+    "control_dt",
+    "predict_horizon",
+    "predict_step",
+    "max_turn",
+    "yaw_rate_sigma",
+    "lane_offset_sigma",
+    "lane_merge_time",
+)
 
 
 @dataclass(frozen=True)
@@ -136,6 +151,29 @@ class ShieldParams:
         lane_gap_time: Gap to keep in the target lane, in seconds of the ego's speed [s].
         lane_ttc: Time to contact in the target lane below which a lane change is refused [s].
 
+    Prediction (:mod:`shield.filter.prediction`; the conflict tests of
+    :mod:`shield.filter.kinematics` read every plausible hypothesis):
+        predict_horizon: How far ahead objects are predicted [s] (issue 15: at least 4 s).
+        predict_step: Time between prediction samples [s].
+        plausibility_min: Plausibility from which a hypothesis counts, in (0, 1].
+        min_yaw_rate: Observed yaw rate from which a constant-turn hypothesis is added [rad/s].
+        max_turn: Heading change after which a constant turn goes straight on [rad].
+        yaw_rate_sigma: Width of the yaw-rate agreement in the plausibility [rad/s].
+        lane_margin: How far outside its lane's half width an object still counts as on it [m].
+        lane_heading: Largest heading difference to a lane for an object on it [deg].
+        lane_offset_sigma: Width of the lane membership in the plausibility [m].
+        lane_merge_time: Time over which a lane hypothesis brings the object to the centreline [s].
+        use_map: Whether lane hypotheses and the ego's route are used where the scene has a map.
+
+    Caution without conflict, sight, passes:
+        caps_need_conflict: Whether the modes' throttle and speed caps apply only while some
+            plausible hypothesis conflicts with the ego's path (issue 15; False: the paper's
+            modes cap on risk alone).
+        sight_decel: Fraction of the ego's braking capability within which it must be able to stop
+            inside the scene's sight distance (assured clear distance ahead), in (0, 1].
+        pass_time: Time a lane change into a lane of oncoming traffic must stay clear of every
+            oncoming hypothesis [s] (the pass).
+
     Object permanence and time:
         track_horizon: How long a vanished object is kept, predicted at constant velocity [s].
         track_window: Time base of the object acceleration estimate [s].
@@ -175,6 +213,20 @@ class ShieldParams:
     clear_accel: float = 1.0
     lane_gap_time: float = 0.5
     lane_ttc: float = 3.0
+    predict_horizon: float = 4.0
+    predict_step: float = 0.25
+    plausibility_min: float = 0.2
+    min_yaw_rate: float = 0.05
+    max_turn: float = 1.5708
+    yaw_rate_sigma: float = 0.15
+    lane_margin: float = 0.5
+    lane_heading: float = 45.0
+    lane_offset_sigma: float = 1.5
+    lane_merge_time: float = 2.0
+    use_map: bool = True
+    caps_need_conflict: bool = True
+    sight_decel: float = 0.7
+    pass_time: float = 8.0
     track_horizon: float = 1.0
     track_window: float = 0.4
     control_dt: float = 0.1
@@ -198,6 +250,12 @@ class ShieldParams:
         self._check_range("emergency_fraction", self.floor_trigger, 1.0)
         self._check_range("floor_caution", 0.0, 1.0)
         self._check_range("crossing_angle", 0.0, 90.0, lo_open=True, hi_open=True)
+        self._check_range("plausibility_min", 0.0, 1.0, lo_open=True)
+        self._check_range("lane_heading", 0.0, 90.0, lo_open=True)
+        self._check_range("sight_decel", 0.0, 1.0, lo_open=True)
+        for name in ("use_map", "caps_need_conflict"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"ShieldParams.{name} must be true or false, got {getattr(self, name)!r}")
         object.__setattr__(self, "accel_cap", _per_mode("accel_cap", self.accel_cap, 0, 20))
         object.__setattr__(self, "headway", _per_mode("headway", self.headway, 0, 10))
         object.__setattr__(self, "comfort_decel", _per_mode("comfort_decel", self.comfort_decel, 0, 20))

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -42,9 +43,18 @@ from shield.cri.assess import assess
 from shield.cri.params import CRIParams
 from shield.cri.scene import Objects, Scene
 from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
-from shield.filter.kinematics import Kinematics, crossing_conflicts, required_decel
+from shield.filter.kinematics import Conflicts, Kinematics, crossing_conflicts, required_decel
 from shield.filter.modes import Directions
 from shield.filter.params import ShieldParams
+from shield.filter.prediction import map_geometry, project
+
+
+class Rule(Protocol):
+    """One rule of the envelope: narrows the builder of a tick."""
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b`` from what ``c`` holds."""
+        ...
 
 
 class EnvelopeBuilder:
@@ -57,6 +67,7 @@ class EnvelopeBuilder:
         self.codes: list[RuleCode] = []
         self.reasons: list[str] = []
         self.emergency = False
+        self.high_code = self.low_code = self.lane_code = RuleCode.NONE
 
     def _mark(self, code: RuleCode, reason: str) -> None:
         self.codes.append(code)
@@ -67,6 +78,7 @@ class EnvelopeBuilder:
         new = max(min(self.hi, float(a_high)), self.lo)
         if new < self.hi - 1e-9:
             self.hi = new
+            self.high_code = code
             self._mark(code, reason)
 
     def floor(self, a_low: float, code: RuleCode, reason: str) -> None:
@@ -74,12 +86,15 @@ class EnvelopeBuilder:
         new = min(max(self.lo, float(a_low)), self.hi)
         if new > self.lo + 1e-9:
             self.lo = new
+            self.low_code = code
             self._mark(code, reason)
 
     def block_lane(self, side: int, code: RuleCode, reason: str) -> None:
         """Refuse lane changes toward ``side``."""
         if self.lane[side]:
             self.lane[side] = False
+            if self.lane_code is RuleCode.NONE:
+                self.lane_code = code
             self._mark(code, reason)
 
     def build(self, jerk_limit: float | None = None) -> Envelope:
@@ -101,6 +116,9 @@ class EnvelopeBuilder:
             code=self.codes[0] if self.codes else RuleCode.NONE,
             reason="; ".join(self.reasons),
             codes=tuple(self.codes),
+            high_code=self.high_code,
+            low_code=self.low_code,
+            lane_code=self.lane_code,
         )
 
 
@@ -117,6 +135,9 @@ class RuleContext:
         comfort: The mode whose comfort values apply (FIXED deciders pick one).
         accel: Observed acceleration per object [m/s^2] (0 where unknown).
         v_entry: Ego speed when the current cautious mode began [m/s], or None.
+        conflicts: The crossing conflicts of the tick's hypotheses (computed once).
+        conflicting: Whether some plausible hypothesis conflicts with the ego's path: in it or
+            entering it within ``predict_horizon`` of travel, or a crossing conflict.
     """
 
     tick: Tick
@@ -128,9 +149,17 @@ class RuleContext:
     accel: np.ndarray
     v_entry: float | None = None
     lane_width: float = field(init=False)
+    conflicts: Conflicts = field(init=False)
+    conflicting: bool = field(init=False)
 
     def __post_init__(self) -> None:
         self.lane_width = float(self.tick.scene.road.lane_width)
+        p, k = self.params, self.kin
+        cap = min(p.clear_accel, self.tick.spec.max_accel)
+        self.conflicts = crossing_conflicts(k, p, cap)
+        reach = k.v * p.predict_horizon + p.standstill_gap + 5.0
+        lead = (k.in_path | k.entering) & (k.gap_lon < reach)
+        self.conflicting = bool(lead.any() or self.conflicts.conflict.any())
 
     @property
     def max_brake(self) -> float:
@@ -176,7 +205,7 @@ class CrossingRule:
         """Narrow ``b``."""
         p, k = c.params, c.kin
         cap = min(p.clear_accel, c.tick.spec.max_accel)
-        cf = crossing_conflicts(k, p, cap)
+        cf = c.conflicts
         if not cf.conflict.any():
             return
         if cf.inside.any():
@@ -193,6 +222,29 @@ class CrossingRule:
             return
         if cf.clear.any():
             b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
+
+
+class SightRule:
+    """Rule 2b (safety): stop within what can be seen (assured clear distance ahead).
+
+    With a sight distance ``D`` in the scene (the perception range), a stopped object just
+    beyond it must still be avoidable: ``v^2 / (2 (D - L_e/2 - standstill_gap))`` may not exceed
+    ``sight_decel`` of the braking capability (brake when it does, no acceleration from
+    ``floor_caution`` of it).
+    """
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        sight = c.tick.scene.sight
+        if sight is None:
+            return
+        p, v = c.params, c.kin.v
+        room = max(sight - 0.5 * c.tick.scene.ego.length - p.standstill_gap, 0.5)
+        need, ok = v * v / (2.0 * room), p.sight_decel * c.max_brake
+        if need > ok:
+            b.cap(-min(need - ok + 0.5, c.max_brake), RuleCode.SIGHT, f"sight {sight:.0f} m: slow down")
+        elif need > p.floor_caution * ok:
+            b.cap(0.0, RuleCode.SIGHT, f"sight {sight:.0f} m: no acceleration")
 
 
 class HeadwayRule:
@@ -223,7 +275,7 @@ class SpeedCapRule:
     def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
         """Narrow ``b``."""
         drop = c.params.speed_cap_drop.get(c.comfort, 0.0)
-        if drop <= 0.0 or c.v_entry is None:
+        if drop <= 0.0 or c.v_entry is None or (c.params.caps_need_conflict and not c.conflicting):
             return
         v_cap = (1.0 - drop) * c.v_entry
         if c.kin.v > v_cap:
@@ -236,7 +288,9 @@ class ComfortRule:
     """Rule 5: the mode's acceleration cap."""
 
     def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
-        """Narrow ``b``."""
+        """Narrow ``b`` (only while something conflicts, with ``caps_need_conflict``)."""
+        if c.params.caps_need_conflict and not c.conflicting and c.mode is not Mode.FIXED:
+            return
         b.cap(c.params.accel_cap[c.comfort], RuleCode.COMFORT, f"{c.comfort}: acceleration cap")
 
 
@@ -290,10 +344,49 @@ class LaneGapRule:
         closing = np.where(k.lon > 0, -rel, rel)
         ttc = np.where(closing > 0.1, np.maximum(gap, 0.0) / np.maximum(closing, 0.1), np.inf)
         risky = short | (ttc < p.lane_ttc)
+        # an oncoming object that meets the ego within the pass time blocks a pass into its lane
+        oncoming = (k.u_lon < -1.0) & k.ahead
+        meet = np.maximum(gap, 0.0) / np.maximum(k.v - k.u_lon, 0.1)
+        risky |= oncoming & (meet < p.pass_time)
         for side in c.tick.lane_sides:
             target = np.abs(k.lat_p - side * w) < 0.5 * w + 0.5 * (k.half_lat - 2.0)
+            target |= _enters_band(k, side * w, 0.5 * w, p.pass_time) & oncoming
             if (target & risky).any():
                 b.block_lane(side, RuleCode.LANE_BLOCKED, f"lane change {side:+d} blocked: target lane gap")
+            elif _blind_pass(c, side):
+                b.block_lane(side, RuleCode.SIGHT, f"lane change {side:+d} blocked: pass beyond sight")
+
+
+def _enters_band(k: Kinematics, centre: float, half: float, horizon: float) -> np.ndarray:
+    """Hypotheses whose body is within ``half`` of the offset ``centre`` before ``horizon`` [s]."""
+    within = k.t <= horizon
+    inside = np.abs(k.d[:, within] - centre) < half + 0.5 * (k.half_lat[:, None] - 2.0)
+    return np.asarray(inside.any(axis=1), dtype=bool)
+
+
+def _blind_pass(c: RuleContext, side: int) -> bool:
+    """A lane change toward ``side`` into a lane of oncoming traffic the sight does not cover.
+
+    The pass needs ``(v + v_limit) * pass_time`` of clear road (the ego and an unseen oncoming
+    car at the speed limit closing during the pass); the target lane is oncoming when the map's
+    lane nearest a point one lane width to that side points the other way.
+    """
+    scene, p = c.tick.scene, c.params
+    if scene.sight is None or scene.lane_map is None or not p.use_map:
+        return False
+    need = (c.kin.v + scene.road.speed_limit) * p.pass_time
+    if scene.sight >= need:
+        return False
+    e = scene.ego
+    px = e.x - side * c.lane_width * math.sin(e.heading)
+    py = e.y + side * c.lane_width * math.cos(e.heading)
+    g = map_geometry(scene.lane_map)
+    _, _, dist2 = project(np.array([px]), np.array([py]), g.a, g.u, g.length)
+    j = int(np.argmin(dist2[0]))
+    if dist2[0, j] > (0.5 * c.lane_width) ** 2:
+        return False
+    lane_h = math.atan2(g.u[j, 1], g.u[j, 0])
+    return abs(math.remainder(lane_h - e.heading, 2.0 * math.pi)) > math.radians(150.0)
 
 
 class SteerRule:
@@ -342,4 +435,5 @@ class RateLimit:
         self.prev = hi
         if hi == env.a_high:
             return env
-        return replace(env, a_high=hi, codes=env.codes + (RuleCode.RATE,))
+        code = RuleCode.RATE if hi < env.a_high else env.high_code
+        return replace(env, a_high=hi, codes=env.codes + (RuleCode.RATE,), high_code=code)

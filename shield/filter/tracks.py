@@ -8,10 +8,12 @@ last sighting:
 
     x(t) = x(t_seen) + vx * (t - t_seen),   y(t) = y(t_seen) + vy * (t - t_seen)
 
-It also estimates each tracked object's acceleration along its own velocity from its speed
-``window`` seconds earlier (a plain finite difference over the window):
+It also estimates each tracked object's acceleration along its own velocity and its yaw rate
+from its speed and heading ``window`` seconds earlier (plain finite differences over the
+window; the heading difference wrapped to (-pi, pi]):
 
-    a = (|v|(t) - |v|(t - window)) / window
+    a = (|v|(t) - |v|(t - window)) / window                [m/s^2]
+    omega = wrap(heading(t) - heading(t - window)) / window  [rad/s]
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ class _Track:
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
         self.seen = t
-        self.speeds: deque[tuple[float, float]] = deque()
+        self.speeds: deque[tuple[float, float, float]] = deque()  # (t, speed, heading)
 
 
 class TrackMemory:
@@ -47,11 +49,13 @@ class TrackMemory:
         self._ticks = 0
         self.time: float | None = None
         self.accel: dict = {}
+        self.yaw_rate: dict = {}
 
     def reset(self) -> None:
         """Forget every track (a new episode)."""
         self._tracks.clear()
         self.accel = {}
+        self.yaw_rate = {}
         self._ticks = 0
         self.time = None
 
@@ -69,7 +73,7 @@ class TrackMemory:
         o = scene.objects
         state = o.state  # (7, N)
         seen = set()
-        accel = {}
+        accel, yaw = {}, {}
         for i, oid in enumerate(o.ids):
             seen.add(oid)
             col = state[:, i].copy()
@@ -78,11 +82,13 @@ class TrackMemory:
                 tr = self._tracks[oid] = _Track(col, t)
             tr.state, tr.seen = col, t
             speed = math.hypot(col[3], col[4])
-            tr.speeds.append((t, speed))
+            tr.speeds.append((t, speed, float(col[2])))
             while len(tr.speeds) > 1 and t - tr.speeds[1][0] >= p.window:
                 tr.speeds.popleft()
-            t0, v0 = tr.speeds[0]
-            accel[oid] = (speed - v0) / (t - t0) if t - t0 >= p.window * 0.999 else 0.0
+            t0, v0, h0 = tr.speeds[0]
+            filled = t - t0 >= p.window * 0.999
+            accel[oid] = (speed - v0) / (t - t0) if filled else 0.0
+            yaw[oid] = math.remainder(float(col[2]) - h0, 2.0 * math.pi) / (t - t0) if filled else 0.0
         kept, kept_ids = [], []
         for oid in list(self._tracks):
             if oid in seen:
@@ -98,7 +104,8 @@ class TrackMemory:
             kept.append(s)
             kept_ids.append(oid)
             accel[oid] = 0.0
-        self.accel = accel
+            yaw[oid] = 0.0
+        self.accel, self.yaw_rate = accel, yaw
         if not kept:
             return scene
         extra = np.stack(kept, axis=1)

@@ -146,7 +146,8 @@ class CRIShield(_CRIWrapper):
         accel = self.cri_state.object_accel()
         if self._spec is None:
             raise RuntimeError("CRIShield: no action spec before reset")
-        tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel, lane_sides)
+        yaw = self.cri_state.object_yaw_rate()
+        tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel, lane_sides, yaw)
         env = self.decider.decide(tick)
         self._last = (t, env)
         self._step_codes.update(env.codes)

@@ -39,6 +39,7 @@ class CRIState:
         self._assessment: Assessment | None = None
         self._scene: Scene | None = None
         self._accel: np.ndarray | None = None
+        self._yaw_rate: np.ndarray | None = None
         self._frame_key: Callable[[Any], Any] | None = None
         self._key: Any = None
 
@@ -69,6 +70,7 @@ class CRIState:
         self._assessment = None
         self._scene = None
         self._accel = None
+        self._yaw_rate = None
         self._key = None
 
     def get(self, env: Any) -> tuple[Scene, Assessment]:
@@ -86,8 +88,9 @@ class CRIState:
             scene = self.provider(env)
             if self.tracker is not None:
                 scene = self.tracker.update(scene)
-                acc = self.tracker.accel
+                acc, yaw = self.tracker.accel, self.tracker.yaw_rate
                 self._accel = np.array([acc.get(i, 0.0) for i in scene.objects.ids], dtype=float)
+                self._yaw_rate = np.array([yaw.get(i, 0.0) for i in scene.objects.ids], dtype=float)
             a = assess(scene, self.params)
             self._scene, self._assessment = scene, a
         return scene, a
@@ -95,6 +98,10 @@ class CRIState:
     def object_accel(self) -> np.ndarray | None:
         """Observed accelerations of the current tick's objects [m/s^2], or None (no tracker)."""
         return self._accel
+
+    def object_yaw_rate(self) -> np.ndarray | None:
+        """Observed yaw rates of the current tick's objects [rad/s], or None (no tracker)."""
+        return self._yaw_rate
 
     @property
     def time(self) -> float | None:

@@ -1,0 +1,390 @@
+"""Prediction: where each object may go over the next seconds, as a few plausible hypotheses.
+
+For every object of a tick a small set of hypotheses, each a trajectory of its centre and
+heading sampled at ``t_j = j * predict_step`` for ``j = 0..J`` up to ``predict_horizon`` [s],
+vectorised over (hypotheses x time):
+
+* ``CV``, constant velocity: ``p(t) = p0 + v0 t`` (the body keeps its heading).
+* ``CTRV``, constant turn rate and velocity, from the track's yaw-rate estimate ``omega``
+  [rad/s] (:class:`~shield.filter.tracks.TrackMemory`); only where ``|omega| >= min_yaw_rate``.
+  The turn stops after ``max_turn`` [rad] (then straight on: no vehicle circles for ever)::
+
+      h(t) = h0 + omega * min(t, t_cap),     t_cap = max_turn / |omega|
+      p(t) = p0 + (v / omega) (sin h(t) - sin h0, cos h0 - cos h(t)) + v (t - t_cap)+ (cos h, sin h)
+
+* ``LANE``, lane following, where the scene carries a map (:mod:`shield.cri.lanes`): for each
+  lane the object is on (centre within half the lane width plus ``lane_margin``, heading within
+  ``lane_heading`` of the lane's) and each sequence of successors from it (each turn at a
+  junction, a roundabout's ring and each exit): arc length ``s(t) = s0 + |v| t`` along the
+  joined centrelines, the object's lateral offset ``d0`` fading linearly to 0 over
+  ``lane_merge_time``.
+
+Plausibility, in (0, 1] with the best hypothesis of each object at 1: how well the hypothesis
+explains the object's recent motion, then divided by the object's largest value::
+
+    q = exp(-(omega_obs - omega_hyp)^2 / (2 sigma_omega^2)) * m
+
+``omega_hyp`` is the hypothesis' own yaw rate over its first second (CV: 0; CTRV: ``omega_obs``;
+LANE: the centreline's heading change over the distance the object covers in 1 s); ``m`` is 1
+for CV and CTRV and the lane membership ``exp(-d0^2 / (2 sigma_d^2))`` for LANE. A hypothesis is
+*plausible* when its plausibility is at least ``plausibility_min``. The prediction reads only
+what a perception stack has: the objects' observed states, their history (the track's yaw rate)
+and the map; never another vehicle's route, target lane or controller.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from shield.cri.enums import StrEnum
+from shield.cri.lanes import LaneMap
+from shield.cri.scene import Scene
+from shield.filter.params import ShieldParams
+
+__all__ = [
+    "HYPOTHESIS_KINDS",
+    "Hypotheses",
+    "HypothesisKind",
+    "MapGeometry",
+    "joined_polyline",
+    "map_geometry",
+    "predict",
+    "project",
+]
+
+_BIG = 1.0e5  # offset between the joined polylines of one vectorised interpolation [m]
+_EXTEND = 400.0  # straight extension past a polyline's end [m]
+
+
+class HypothesisKind(StrEnum):
+    """How a hypothesis moves the object (see the module docstring)."""
+
+    CV = "constant_velocity"
+    CTRV = "constant_turn"
+    LANE = "lane"
+
+
+#: The kinds in the order of :attr:`Hypotheses.kind`'s integer codes.
+HYPOTHESIS_KINDS = (HypothesisKind.CV, HypothesisKind.CTRV, HypothesisKind.LANE)
+
+
+@dataclass(frozen=True)
+class Hypotheses:
+    """K hypotheses over J + 1 times (arrays (K,) and (K, J + 1)).
+
+    Attributes:
+        obj: Index of each hypothesis' object in the scene's objects.
+        kind: Kind code (index into :data:`HYPOTHESIS_KINDS`).
+        plausibility: In (0, 1]; each object's best hypothesis has 1.
+        t: Sample times [s], shape (J + 1,), ``t[0] == 0``.
+        x: Centre x [m].
+        y: Centre y [m].
+        heading: Heading [rad].
+    """
+
+    obj: np.ndarray
+    kind: np.ndarray
+    plausibility: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.obj.shape[0])
+
+    def select(self, keep: np.ndarray) -> Hypotheses:
+        """The hypotheses where ``keep`` is true."""
+        return Hypotheses(
+            self.obj[keep],
+            self.kind[keep],
+            self.plausibility[keep],
+            self.t,
+            self.x[keep],
+            self.y[keep],
+            self.heading[keep],
+        )
+
+    def kinds_of(self, i: int) -> tuple[HypothesisKind, ...]:
+        """The kinds of object ``i``'s hypotheses (for reports and tests)."""
+        return tuple(HYPOTHESIS_KINDS[int(k)] for k in self.kind[self.obj == i])
+
+
+# ---------------------------------------------------------------------------------------------
+# the map's geometry, computed once per map
+
+
+@dataclass
+class MapGeometry:
+    """A lane map as flat segment arrays, and the successor sequences of each lane (cached).
+
+    Attributes:
+        lane_map: The map.
+        ids: Lane ids, in the order of the lane indices below.
+        a: Segment starts, shape (S, 2) [m].
+        u: Unit segment directions, (S, 2).
+        length: Segment lengths [m], (S,).
+        lane: Lane index of each segment, (S,).
+        s0: Arc length of each segment's start along its lane [m], (S,).
+        starts: Index of each lane's first segment, (L,).
+        half_width: Half lane width per lane [m], (L,).
+    """
+
+    lane_map: LaneMap
+    ids: list[str]
+    a: np.ndarray
+    u: np.ndarray
+    length: np.ndarray
+    lane: np.ndarray
+    s0: np.ndarray
+    starts: np.ndarray
+    half_width: np.ndarray
+
+    def __post_init__(self) -> None:
+        self._seqs: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._index = {lid: i for i, lid in enumerate(self.ids)}
+
+    def sequences(
+        self, lane: int, max_len: float = 250.0, max_seqs: int = 8
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Joined centrelines (points (P, 2), arc length (P,)) of the lane and its successors.
+
+        Each sequence starts at the lane's first point and runs through successors until it is
+        ``max_len`` [m] beyond the lane's start or has no successor; then it is extended
+        straight on. At most ``max_seqs`` sequences (depth first).
+        """
+        if lane in self._seqs:
+            return self._seqs[lane]
+        lanes = self.lane_map.lanes
+        out: list[tuple[np.ndarray, np.ndarray]] = []
+        stack: list[list[str]] = [[self.ids[lane]]]
+        while stack and len(out) < max_seqs:
+            seq = stack.pop()
+            total = sum(lanes[i].length for i in seq)
+            nxt = [n for n in lanes[seq[-1]].successors if n not in seq]
+            if total >= max_len or not nxt or len(seq) >= 8:
+                out.append(joined_polyline([lanes[i].centre for i in seq]))
+                continue
+            stack.extend(seq + [n] for n in reversed(nxt))
+        self._seqs[lane] = out
+        return out
+
+    def index(self, lane_id: str) -> int | None:
+        """The lane index of ``lane_id`` (None if not in the map)."""
+        return self._index.get(lane_id)
+
+
+def joined_polyline(parts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Centrelines joined end to start and extended straight on: (points (P, 2), arc length (P,))."""
+    pts = [parts[0]]
+    for c in parts[1:]:
+        pts.append(c[1:] if np.hypot(*(c[0] - pts[-1][-1])) < 1e-6 else c)
+    p = np.concatenate(pts)
+    keep = np.concatenate([[True], np.hypot(*np.diff(p, axis=0).T) > 1e-9])
+    p = p[keep]
+    d = p[-1] - p[-2]
+    p = np.vstack([p, p[-1] + d / np.hypot(*d) * _EXTEND])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    return p, s
+
+
+_GEOMETRY: list[MapGeometry] = []
+
+
+def map_geometry(lane_map: LaneMap) -> MapGeometry:
+    """The :class:`MapGeometry` of a map (the last few maps are kept)."""
+    for g in _GEOMETRY:
+        if g.lane_map.lanes is lane_map.lanes:
+            return g
+    ids = list(lane_map.lanes)
+    a, u, ln, lane, s0, starts, hw = [], [], [], [], [], [], []
+    n = 0
+    for i, lid in enumerate(ids):
+        c = lane_map.lanes[lid].centre
+        d = np.diff(c, axis=0)
+        seg = np.hypot(d[:, 0], d[:, 1])
+        a.append(c[:-1])
+        u.append(d / seg[:, None])
+        ln.append(seg)
+        lane.append(np.full(seg.shape[0], i))
+        s0.append(lane_map.lanes[lid].s[:-1])
+        starts.append(n)
+        hw.append(0.5 * lane_map.lanes[lid].width)
+        n += seg.shape[0]
+    g = MapGeometry(
+        lane_map,
+        ids,
+        np.concatenate(a),
+        np.concatenate(u),
+        np.concatenate(ln),
+        np.concatenate(lane),
+        np.concatenate(s0),
+        np.asarray(starts),
+        np.asarray(hw),
+    )
+    _GEOMETRY.insert(0, g)
+    del _GEOMETRY[4:]
+    return g
+
+
+def project(
+    px: np.ndarray,
+    py: np.ndarray,
+    a: np.ndarray,
+    u: np.ndarray,
+    length: np.ndarray,
+    open_ends: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Project points onto segments: (along [m], signed offset [m], squared distance [m^2]).
+
+    Shapes: points (...,), segments (S,); results (..., S). The offset is positive to the left
+    of the segment's direction (the atan2 sense). With ``open_ends`` the segments are one
+    polyline whose first and last segments extend for ever (points before or beyond it
+    project onto those lines).
+    """
+    vx = px[..., None] - a[:, 0]
+    vy = py[..., None] - a[:, 1]
+    along = vx * u[:, 0] + vy * u[:, 1]
+    side = u[:, 0] * vy - u[:, 1] * vx
+    lo, hi = np.zeros_like(length), np.asarray(length, dtype=float)
+    if open_ends:
+        lo, hi = lo.copy(), hi.copy()
+        lo[0], hi[-1] = -np.inf, np.inf
+    t = np.clip(along, lo, hi)
+    dx, dy = vx - t * u[:, 0], vy - t * u[:, 1]
+    return t, side, dx * dx + dy * dy
+
+
+# ---------------------------------------------------------------------------------------------
+# the hypotheses
+
+
+def _times(p: ShieldParams) -> np.ndarray:
+    j = max(1, math.ceil(p.predict_horizon / p.predict_step - 1e-9))
+    return np.arange(j + 1) * p.predict_step
+
+
+def _cv(x0, y0, vx, vy, body, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Constant velocity; the body keeps its heading ``body`` [rad]."""
+    x, y = x0[:, None] + vx[:, None] * t, y0[:, None] + vy[:, None] * t
+    return x, y, np.broadcast_to(body[:, None], x.shape).copy()
+
+
+def _ctrv(x0, y0, h0, v, w, t, max_turn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t_cap = max_turn / np.abs(w)
+    tc = np.minimum(t[None, :], t_cap[:, None])
+    h = h0[:, None] + w[:, None] * tc
+    r = (v / w)[:, None]
+    x = x0[:, None] + r * (np.sin(h) - np.sin(h0)[:, None])
+    y = y0[:, None] + r * (np.cos(h0)[:, None] - np.cos(h))
+    rest = np.maximum(t[None, :] - t_cap[:, None], 0.0) * v[:, None]
+    return x + rest * np.cos(h), y + rest * np.sin(h), h
+
+
+def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, float, float]]:
+    """(object, lane, s0 along the lane [m], signed offset d0 [m]) for every lane an object is on."""
+    along, side, dist2 = project(x, y, g.a, g.u, g.length)  # (N, S)
+    seg_h = np.arctan2(g.u[:, 1], g.u[:, 0])
+    dpsi = np.abs(np.remainder(h[:, None] - seg_h + math.pi, 2.0 * math.pi) - math.pi)
+    lim = g.half_width[g.lane] + p.lane_margin
+    ok = (dist2 <= lim**2) & (dpsi <= math.radians(p.lane_heading))
+    out = []
+    for i in np.flatnonzero(ok.any(axis=1)):
+        seen: set[int] = set()
+        segs = np.flatnonzero(ok[i])
+        for k in segs[np.argsort(dist2[i, segs])]:
+            ln = int(g.lane[k])
+            if ln in seen:
+                continue
+            seen.add(ln)
+            out.append((int(i), ln, float(g.s0[k] + along[i, k]), float(side[i, k])))
+    return out
+
+
+def _lane_hypotheses(g: MapGeometry, on: list, v: np.ndarray, t: np.ndarray, p: ShieldParams):
+    """Trajectories along every successor sequence of every lane an object is on (vectorised)."""
+    objs: list[int] = []
+    d0s: list[float] = []
+    s0s: list[float] = []
+    pts: list[np.ndarray] = []
+    ss: list[np.ndarray] = []
+    for i, ln, s0, d0 in on:
+        for poly, s in g.sequences(ln):
+            k = len(objs)
+            objs.append(i)
+            d0s.append(d0)
+            s0s.append(s0 + k * _BIG)
+            pts.append(poly)
+            ss.append(s + k * _BIG)
+    if not objs:
+        return None
+    obj = np.asarray(objs)
+    allp, alls = np.concatenate(pts), np.concatenate(ss)
+    q = np.asarray(s0s)[:, None] + v[obj][:, None] * t[None, :]
+    cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
+    ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
+    bx, by = np.interp(q - 0.5, alls, allp[:, 0]), np.interp(q - 0.5, alls, allp[:, 1])
+    h = np.arctan2(ay - by, ax - bx)
+    fade = np.maximum(1.0 - t / max(p.lane_merge_time, 1e-6), 0.0)[None, :]
+    d = np.asarray(d0s)[:, None] * fade
+    x, y = cx - d * np.sin(h), cy + d * np.cos(h)
+    member = np.exp(-0.5 * (np.asarray(d0s) / p.lane_offset_sigma) ** 2)
+    return obj, x, y, h, member
+
+
+def _turn_rate(h: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Each trajectory's yaw rate over its first second [rad/s]."""
+    j = min(int(round(1.0 / max(t[1], 1e-9))), t.shape[0] - 1)
+    return np.remainder(h[:, j] - h[:, 0] + math.pi, 2.0 * math.pi) - math.pi
+
+
+def predict(scene: Scene, yaw_rate: np.ndarray | None, p: ShieldParams) -> Hypotheses:
+    """The hypotheses of every object of ``scene`` (see the module docstring).
+
+    Args:
+        scene: The tick's scene (with the remembered objects).
+        yaw_rate: Observed yaw rate per object [rad/s] (0 where unknown), or None.
+        p: Parameters (``predict_*``, ``lane_*``, ``plausibility_min`` and the sigmas).
+    """
+    o = scene.objects
+    n = len(o)
+    t = _times(p)
+    w = np.zeros(n) if yaw_rate is None or len(yaw_rate) != n else np.asarray(yaw_rate, dtype=float)
+    v = np.hypot(o.vx, o.vy)
+    h = np.where(v > 0.1, np.arctan2(o.vy, o.vx), o.heading)
+    parts = [
+        (np.arange(n), np.zeros(n, int), *_cv(o.x, o.y, o.vx, o.vy, o.heading, t), np.ones(n), np.zeros(n))
+    ]
+    turn = (np.abs(w) >= p.min_yaw_rate) & (v > 0.5)
+    if turn.any():
+        ti = np.flatnonzero(turn)
+        cx, cy, ch = _ctrv(o.x[ti], o.y[ti], h[ti], v[ti], w[ti], t, p.max_turn)
+        parts.append((ti, np.ones(ti.size, int), cx, cy, ch, np.ones(ti.size), w[ti]))
+    if scene.lane_map is not None and p.use_map and n:
+        g = map_geometry(scene.lane_map)
+        moving = np.flatnonzero(v > 0.5)
+        on = _on_lanes(g, o.x[moving], o.y[moving], h[moving], p)
+        on = [(int(moving[i]), ln, s0, d0) for i, ln, s0, d0 in on]
+        lane = _lane_hypotheses(g, on, v, t, p)
+        if lane is not None:
+            obj, lx, ly, lh, member = lane
+            parts.append((obj, np.full(obj.size, 2), lx, ly, lh, member, _turn_rate(lh, t)))
+    return _assemble(parts, w, t, n, p)
+
+
+def _assemble(parts: list, w: np.ndarray, t: np.ndarray, n: int, p: ShieldParams) -> Hypotheses:
+    obj = np.concatenate([q[0] for q in parts]).astype(int)
+    kind = np.concatenate([q[1] for q in parts]).astype(np.int8)
+    x = np.concatenate([q[2] for q in parts])
+    y = np.concatenate([q[3] for q in parts])
+    h = np.concatenate([q[4] for q in parts])
+    member = np.concatenate([q[5] for q in parts])
+    w_hyp = np.concatenate([q[6] for q in parts])
+    q = member * np.exp(-0.5 * ((w[obj] - w_hyp) / p.yaw_rate_sigma) ** 2)
+    best = np.zeros(max(n, 1))
+    np.maximum.at(best, obj, q)
+    plaus = q / np.maximum(best[obj], 1e-12)
+    return Hypotheses(obj, kind, plaus, t, x, y, h)
