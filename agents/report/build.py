@@ -30,7 +30,7 @@ from agents.study.metrics import LABELS
 from agents.study.rows import read_rows
 
 METRICS = ("cpr", "cpk", "cs", "sp", "rt", "maj", "saj", "mj")
-EXTRA = ("distance_m", "mean_speed", "intervention_rate")
+EXTRA = ("distance_m", "mean_speed", "intervention_rate", "safety_intervention_rate")
 CONTINUOUS = ("cpk", "cs", "sp", "maj", "saj", "mj", "distance_m")
 _NUMBERS = (
     *METRICS,
@@ -308,7 +308,10 @@ def _paper_table(summary: Summary) -> list[str]:
             if not a["n"]:
                 continue
             vals = [
-                _fmt(a[k], 3 if k in ("cpr", "sp", "rt", "intervention_rate") else 2)
+                _fmt(
+                    a[k],
+                    3 if k in ("cpr", "sp", "rt", "intervention_rate", "safety_intervention_rate") else 2,
+                )
                 for k in (*METRICS, *EXTRA)
             ]
             lines.append(f"| {c}_{subset} | {a['n']} | " + " | ".join(vals) + " |")

@@ -74,6 +74,8 @@ CONDITIONS: dict[str, Condition] = {
         Condition("cri_conflict", shield=ShieldKind.CRI, ttc_mode="conflict"),
         Condition("rule", shield=ShieldKind.RULE),
         Condition("floor", shield=ShieldKind.FLOOR),
+        # the paper's mechanism alone: the modes adapt the controls; no floor, crossing rule, lane gate
+        Condition("paper_modes", shield=ShieldKind.MODES),
         Condition("cri_tuned", shield=ShieldKind.CRI, ttc_mode="paper", shield_config=TUNED_CONFIG),
         Condition("authority", extended_speeds=True),
         Condition("trained_obs", policy="ppo_observation_highway", observation=True, families=_HIGHWAY),

@@ -24,6 +24,8 @@ _SUMMARY_KEYS = (
     "cri_mean",
     "cri_max",
     "intervention_rate",
+    "safety_intervention_rate",
+    "comfort_intervention_rate",
     "mode_share_aggressive",
     "mode_share_neutral",
     "mode_share_conservative",

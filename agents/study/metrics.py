@@ -37,6 +37,7 @@ LABELS = {
     "distance_m": "dist [m]",
     "mean_speed": "speed [m/s]",
     "intervention_rate": "interv.",
+    "safety_intervention_rate": "safety interv.",
 }
 
 

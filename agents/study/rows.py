@@ -65,6 +65,8 @@ class EpisodeRow:
     cri_mean: float | None = None
     cri_max: float | None = None
     intervention_rate: float | None = None
+    safety_intervention_rate: float | None = None
+    comfort_intervention_rate: float | None = None
     mode_share_aggressive: float | None = None
     mode_share_neutral: float | None = None
     mode_share_conservative: float | None = None

@@ -37,6 +37,8 @@ EPISODE_KEYS = (
     "cri_mean",
     "cri_max",
     "intervention_rate",
+    "safety_intervention_rate",
+    "comfort_intervention_rate",
     "episode_cost",
     "episode_cost_collision",
 )

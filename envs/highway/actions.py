@@ -13,7 +13,7 @@ import numpy as np
 from envs.generic import ActionAdapterError, GenericActions
 from envs.highway.patches import install_ego_act, remove_ego_act
 from shield.filter.apply import apply_continuous
-from shield.filter.contracts import Action, ActionKind, ActionSpec, Envelope, FrameTick
+from shield.filter.contracts import Action, ActionKind, ActionSpec, Envelope, FrameTick, InterventionKind
 
 
 class _EgoFrameHook:
@@ -33,6 +33,7 @@ class _EgoFrameHook:
         self.frame_tick = frame_tick
         self.frame_dt = float(frame_dt)
         self.frames_bounded = 0
+        self.frames_bounded_safety = 0
         self.lane_changes_aborted = 0
         self.last: float | None = None
         self._base: float | None = None
@@ -68,6 +69,8 @@ class _EgoFrameHook:
             v.action["acceleration"] = new
             if abs(new - acc) > 0.1:
                 self.frames_bounded += 1
+                if env.cause(new < acc, new > acc, False) is InterventionKind.SAFETY:
+                    self.frames_bounded_safety += 1
 
     def _lane_change_side(self) -> int:
         """+1 / -1 while a lane change toward that side is under way (lane ids grow toward +y)."""

@@ -102,9 +102,10 @@ def ego_route(vehicle: Any, lane_map: LaneMap) -> tuple[str, ...]:
             end = prev.centre[-1]
             nxt = min(cands, key=lambda ln: float(np.hypot(*(ln.centre[0] - end))))
         else:
-            nxt = lane_map.lanes.get(lane_id((a, b, i)))
-            if nxt is None:
+            found = lane_map.lanes.get(lane_id((a, b, i)))
+            if found is None:
                 break
+            nxt = found
         if nxt.id not in prev.successors:
             break
         ids.append(nxt.id)

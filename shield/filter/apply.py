@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from shield.filter.contracts import ActionSpec, Envelope
+from shield.filter.contracts import ActionKind, ActionSpec, Envelope, InterventionKind
 
 
 def accel_of(u: float, spec: ActionSpec) -> float:
@@ -107,6 +107,43 @@ def apply_discrete(action: int, env: Envelope, spec: ActionSpec, tolerance: floa
     return int(best), int(best) != policy
 
 
+def action_accel(action: Any, spec: ActionSpec) -> float:
+    """The longitudinal acceleration [m/s^2] an action asks for (0 where it declares none).
+
+    Continuous: the acceleration component through :func:`accel_of`; discrete: the
+    meta-action's declared acceleration.
+    """
+    if spec.kind == ActionKind.CONTINUOUS:
+        i = spec.accel_index
+        if i is None or spec.low is None or spec.high is None:
+            return 0.0
+        x = float(np.asarray(action, dtype=float).reshape(-1)[i])
+        lo, hi = float(spec.low[i]), float(spec.high[i])
+        u = x / hi if x > 0 and hi > 0 else (x / -lo if x < 0 and lo < 0 else 0.0)
+        return accel_of(u, spec)
+    names = spec.names or {}
+    name = names.get(int(np.asarray(action).reshape(-1)[0]), "")
+    return float((spec.accelerations or {}).get(name, 0.0))
+
+
+def decision_intervention(
+    policy: Any, applied: Any, env: Envelope, spec: ActionSpec, lane_refused: bool
+) -> InterventionKind:
+    """What changing the policy's action into ``applied`` under ``env`` was: safety or comfort.
+
+    A lower acceleration was set by the rule behind ``a_high``, a higher one by the rule
+    behind ``a_low``, a refused lane change by the lane rule (:meth:`Envelope.cause`); any other
+    change (a steering bound) shapes comfort.
+    """
+    a0, a1 = action_accel(policy, spec), action_accel(applied, spec)
+    kind = env.cause(a1 < a0 - 1e-6, a1 > a0 + 1e-6, lane_refused)
+    if kind is InterventionKind.NONE and not np.allclose(
+        np.asarray(policy, dtype=float), np.asarray(applied, dtype=float), rtol=0.0, atol=1e-6
+    ):
+        return InterventionKind.COMFORT
+    return kind
+
+
 def is_finite_action(action: Any) -> bool:
     """Whether every entry of ``action`` is a finite number."""
     try:
@@ -115,4 +152,12 @@ def is_finite_action(action: Any) -> bool:
         return False
 
 
-__all__ = ["accel_of", "action_of", "apply_continuous", "apply_discrete", "is_finite_action"]
+__all__ = [
+    "accel_of",
+    "action_accel",
+    "action_of",
+    "apply_continuous",
+    "apply_discrete",
+    "decision_intervention",
+    "is_finite_action",
+]

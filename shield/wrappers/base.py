@@ -30,10 +30,13 @@ Other info keys written by :class:`CRIShield`: ``cri`` (CRI_final of the scene t
 saw), ``cri_sectors``, ``cri_dominant_sector``, ``cri_mode``, ``shield_intervened`` (the action
 or, in some simulation frame, the controls were changed), ``shield_code`` (the binding rule of
 the decision tick, a ``RuleCode`` value), ``shield_reason``, ``shield_a_low`` /
-``shield_a_high`` (the decision tick's envelope [m/s^2]), ``shield_frames_bounded``,
+``shield_a_high`` (the decision tick's envelope [m/s^2]), ``shield_intervention`` (``none``,
+``safety`` when a safety rule -- floor, yield or clear, lane refusal, sight -- set the bound
+that changed the controls, else ``comfort``: caps, jerk bound, steering), ``shield_frames_bounded``,
 ``shield_codes_step`` (every rule code of the step's ticks), ``shield_a_high_min`` (the lowest
 upper bound of the step's ticks), ``action_original``, ``action_applied``, and at the end of an episode
-``cri_mean``, ``cri_max``, ``intervention_rate``, ``mode_share_<mode>``.
+``cri_mean``, ``cri_max``, ``intervention_rate`` (split into ``safety_intervention_rate`` and
+``comfort_intervention_rate``), ``mode_share_<mode>``.
 """
 
 from __future__ import annotations

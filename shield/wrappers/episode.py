@@ -36,16 +36,26 @@ class EpisodeStats:
         self.cost_sum = 0.0
         self.collisions = 0.0
         self.interventions: int | None = None
+        self.safety_interventions = 0
         self.modes: dict[str, int] | None = None
         self._default_modes = tuple(_mode_name(m) for m in modes)
 
-    def add(self, cri: float, intervened: bool | None = None, mode: Mode | str | None = None) -> None:
+    def add(
+        self,
+        cri: float,
+        intervened: bool | None = None,
+        mode: Mode | str | None = None,
+        safety: bool = False,
+    ) -> None:
         """Record one step.
 
         Args:
             cri: CRI_final of the step [-].
             intervened: Whether a shield changed the action (None: no shield).
             mode: The driving mode (a str or a StrEnum; None: no mode).
+            safety: Whether the change was a safety intervention (a rule of
+                ``shield.filter.contracts.SAFETY_CODES`` set the bound that bound); the other
+                interventions shape comfort.
         """
         cri = finite_number("EpisodeStats.add: cri", cri)
         self.n += 1
@@ -53,6 +63,7 @@ class EpisodeStats:
         self.cri_max = max(self.cri_max, cri)
         if intervened is not None:
             self.interventions = (self.interventions or 0) + int(bool(intervened))
+            self.safety_interventions += int(bool(intervened) and bool(safety))
         if mode is not None:
             if self.modes is None:
                 self.modes = dict.fromkeys(self._default_modes, 0)
@@ -72,14 +83,19 @@ class EpisodeStats:
         return {"episode_cost": self.cost_sum, "episode_cost_collision": self.collisions}
 
     def summary(self) -> dict[str, float]:
-        """``cri_mean`` and ``cri_max``; ``intervention_rate`` and ``mode_share_<mode>`` when recorded.
+        """``cri_mean``, ``cri_max``; the intervention rates and ``mode_share_<mode>`` when recorded.
 
-        Rates and shares are per step (``n`` steps; an empty episode gives zeros).
+        ``intervention_rate`` counts every step the shield changed, of which
+        ``safety_intervention_rate`` those for safety (floor, yield, lane refusal, sight) and
+        ``comfort_intervention_rate`` the rest (caps, jerk bound, steering bound). Rates and
+        shares are per step (``n`` steps; an empty episode gives zeros).
         """
         n = max(self.n, 1)
         out = {"cri_mean": self.cri_sum / n, "cri_max": self.cri_max}
         if self.interventions is not None:
             out["intervention_rate"] = self.interventions / n
+            out["safety_intervention_rate"] = self.safety_interventions / n
+            out["comfort_intervention_rate"] = (self.interventions - self.safety_interventions) / n
         if self.modes is not None:
             out.update({f"mode_share_{m}": c / n for m, c in self.modes.items()})
         return out

@@ -39,13 +39,14 @@ import numpy as np
 from gymnasium import spaces
 
 from shield.cri.assess import Assessment
-from shield.filter.apply import is_finite_action
+from shield.filter.apply import decision_intervention, is_finite_action
 from shield.filter.contracts import (
     ActionAdapter,
     ActionSpec,
     Decider,
     Envelope,
     FrameControl,
+    InterventionKind,
     RuleCode,
     SceneProvider,
     Tick,
@@ -212,16 +213,21 @@ class CRIShield(_CRIWrapper):
         env = self._envelope(lane)
         applied, changed = self.actions.apply(self.env, action, env, self._spec)
         applied = self._like(action, applied)
-        before = self._frames_bounded()
+        refused = lane != 0 and self.actions.lane_change_of(applied, self._spec) != lane
+        kind = decision_intervention(action, applied, env, self._spec, refused) if changed else None
+        before, before_safety = self._frames_bounded()
         obs, reward, terminated, truncated, info = self._inner_step(applied)  # step 4 inside
-        bounded = self._frames_bounded() - before
+        after, after_safety = self._frames_bounded()
+        bounded = after - before
         intervened = bool(changed or bounded > 0)
+        safety = kind is InterventionKind.SAFETY or after_safety > before_safety
         info = dict(info)
         self._report(info, a, env, intervened, bounded)
+        _put(info, "shield_intervention", str(self._kind(intervened, safety)))
         _put(info, "action_original", action)
         _put(info, "action_applied", applied)
         self._write_safety_info(info, terminated or truncated)
-        self._stats.add(float(a.cri), intervened, str(env.mode))
+        self._stats.add(float(a.cri), intervened, str(env.mode), safety=intervened and safety)
         if terminated or truncated:
             for k, v in self._stats.summary().items():
                 _put(info, k, v)
@@ -250,9 +256,17 @@ class CRIShield(_CRIWrapper):
         _put(info, "shield_codes_step", sorted(str(c) for c in self._step_codes))
         _put(info, "shield_a_high_min", float(self._step_a_high))
 
-    def _frames_bounded(self) -> int:
-        """Frames the per-frame control has bounded so far (0 without one)."""
-        return 0 if self._control is None else self._control.frames_bounded
+    @staticmethod
+    def _kind(intervened: bool, safety: bool) -> InterventionKind:
+        if not intervened:
+            return InterventionKind.NONE
+        return InterventionKind.SAFETY if safety else InterventionKind.COMFORT
+
+    def _frames_bounded(self) -> tuple[int, int]:
+        """Frames the per-frame control has bounded so far, and those for safety (0 without one)."""
+        if self._control is None:
+            return 0, 0
+        return self._control.frames_bounded, self._control.frames_bounded_safety
 
     def close(self):
         """Detach the per-frame control and close the env."""
