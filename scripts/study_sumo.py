@@ -203,7 +203,8 @@ def family_table(out: Path, conditions: Sequence[str]) -> str:
     for r in rows:
         by.setdefault((r.family, r.condition), {})[r.scenario_id] = r
     lines = [
-        "| family | condition | n | collided | McNemar p (vs baseline) | RT | completion | dist [m] "
+        "| family | condition | n | collided | exact McNemar p (collided only here vs only in baseline) "
+        "| RT | completion | dist [m] "
         "| speed [m/s] | CS |",
         "|---|---|---:|---:|---|---:|---:|---:|---:|---:|",
     ]
