@@ -135,7 +135,10 @@ def test_stack_spec_from_variant_and_condition():
     ("kwargs", "match"),
     [
         ({"shield": "cri", "info": True}, r"info=True with shield='cri'"),
-        ({"shield": "rules"}, r"StackSpec.shield must be None or one of cri, rule, floor, got 'rules'"),
+        (
+            {"shield": "rules"},
+            r"StackSpec.shield must be None or one of cri, rule, floor, modes, got 'rules'",
+        ),
         ({"observation": 1}, r"StackSpec.observation must be a bool, got 1"),
     ],
 )

@@ -165,3 +165,35 @@ def test_tracking_ids_are_never_reused():
         del v
     ghost = copy.copy(Vehicle(road, [1.0, 0.0]))
     assert track_id(ghost) not in seen
+
+
+def test_highway_lane_map_has_the_network_and_the_ego_route():
+    import gymnasium as gym
+
+    from envs.highway.lanes import lane_id, network_map
+    from envs.highway.provider import highway_scene
+
+    env = gym.make("intersection-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    s = highway_scene(env)
+    m = s.lane_map
+    assert (
+        m is not None
+        and m is not network_map(u.road.network)
+        and m.lanes is network_map(u.road.network).lanes
+    )
+    # every lane of the network, and its successors are the lanes leaving its end road
+    graph = u.road.network.graph
+    assert len(m) == sum(len(lanes) for tos in graph.values() for lanes in tos.values())
+    for lid, lane in m.lanes.items():
+        _, b, _ = lid.split(">")
+        assert all(n.split(">")[0] == b for n in lane.successors)
+    # a junction approach has a successor per turn (right, straight, left)
+    approach = m.lanes[lane_id(("o0", "ir0", 0))]
+    assert len(approach.successors) == 3
+    # the ego's route starts at its lane and follows successors
+    route = m.ego_route
+    assert route[0] == lane_id(tuple(u.vehicle.lane_index))
+    assert all(b in m.lanes[a].successors for a, b in zip(route, route[1:], strict=False))
+    env.close()

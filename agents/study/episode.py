@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from agents.study.conditions import Condition
 from agents.study.rows import EpisodeRow, EpisodeTrace
+from shield.filter.contracts import InterventionKind
 
 if TYPE_CHECKING:
     from envs.suite import Family, Scenario
@@ -113,7 +114,8 @@ def _drive(env: Any, obs: Any, policy: Any, cfg: ShieldConfig, stats: Any) -> _D
         )
         obs, _, d.terminated, d.truncated, info = env.step(action)
         d.steps += 1
-        stats.add(d.cris[-1], info.get("shield_intervened"), info.get("cri_mode"))
+        safety = info.get("shield_intervention") == str(InterventionKind.SAFETY)
+        stats.add(d.cris[-1], info.get("shield_intervened"), info.get("cri_mode"), safety=safety)
         if "cri_mode" in info:
             d.modes.append(info["cri_mode"])
         if d.steps > MAX_STEPS:

@@ -13,10 +13,11 @@ ego's centre) and an offset ``d(t)`` across it, and its body a half extent along
   path_margin`` and its body is not behind the ego's rear.
 * *In the path* (now): occupying at ``t = 0`` and ahead (``s(0) > 0``), unless it leaves the path
   ``conflict_margin`` before the ego reaches it.
-* *Entering*: not occupying now, occupying within ``entering_horizon``, moving along the path
-  (``|phi|`` below ``crossing_angle`` or above 180 minus it) and still ahead of the ego then; an
-  object that turns into the ego's path and stays in it counts as entering within
-  ``conflict_horizon``.
+* *Entering*: not occupying now, occupying within ``entering_horizon`` while moving along the
+  path (``|phi|`` below ``crossing_angle``), or within ``conflict_horizon`` while moving head-on
+  against it (``|phi|`` above 180 minus it: the closing speed is the sum of both), and still
+  ahead of the ego then; an object that turns into the ego's path and stays in it counts as
+  entering within ``conflict_horizon``.
 * *Crossing*: occupying the path for a while within ``conflict_horizon`` at a crossing angle:
   the first run of occupancy ``[t_in, t_out]`` and the zone of the path its body covers then,
   ``[s_min - h, s_max + h]`` (``h`` the summed half lengths).
@@ -51,7 +52,7 @@ import numpy as np
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
 from shield.filter.params import ShieldParams
-from shield.filter.prediction import Hypotheses, joined_polyline, map_geometry, project
+from shield.filter.prediction import HYPOTHESIS_KINDS, Hypotheses, joined_polyline, map_geometry, project
 
 _EPS = 1e-6
 
@@ -133,6 +134,7 @@ class Kinematics:
     Attributes:
         v: Ego speed [m/s], >= 0.
         obj: Object index of each hypothesis.
+        kind: Its kind code (index into ``shield.filter.prediction.HYPOTHESIS_KINDS``).
         plausibility: Its plausibility.
         u_lon: Object speed along the ego's path [m/s] (at entry for entering ones).
         gap_lon: Bumper gap along the path, now, ahead or behind [m] (negative: overlapping).
@@ -156,6 +158,7 @@ class Kinematics:
 
     v: float
     obj: np.ndarray
+    kind: np.ndarray
     plausibility: np.ndarray
     u_lon: np.ndarray
     gap_lon: np.ndarray
@@ -255,8 +258,11 @@ def kinematics(
     ends_aligned = phi_end < lim
     ahead_at_entry = s[rows, j_in] - half_lon[rows, j_in] > v * t_in
     entering = ~occ[:, 0] & ahead_at_entry & np.isfinite(t_in)
-    entering &= (aligned_in & (t_in <= p.entering_horizon)) | (
-        stays & ends_aligned & (t_in <= p.conflict_horizon)
+    opposite_in = phi_in > math.pi - lim  # head-on: it counts up to the conflict horizon
+    same_in = aligned_in & ~opposite_in
+    turns_in = stays & ends_aligned & (t_in <= p.conflict_horizon)  # turns into the path, stays
+    entering &= (
+        (same_in & (t_in <= p.entering_horizon)) | (opposite_in & (t_in <= p.conflict_horizon)) | turns_in
     )
     crossing = ~in_path & ~entering & np.isfinite(t_in) & (t_in <= p.conflict_horizon) & ~aligned_in
     run = occ & (np.arange(len(t))[None, :] <= last[:, None])
@@ -268,6 +274,7 @@ def kinematics(
     return Kinematics(
         v=v,
         obj=hyp.obj,
+        kind=hyp.kind,
         plausibility=hyp.plausibility,
         u_lon=u_lon,
         gap_lon=gap,
@@ -288,6 +295,11 @@ def kinematics(
         t=t,
         path=path,
     )
+
+
+def describe(k: Kinematics, scene: Scene, i: int) -> str:
+    """``object <id> (<kind>)`` of hypothesis ``i``, for reasons."""
+    return f"object {scene.objects.ids[int(k.obj[i])]} ({HYPOTHESIS_KINDS[int(k.kind[i])]})"
 
 
 def required_decel(

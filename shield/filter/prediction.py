@@ -57,6 +57,7 @@ __all__ = [
 
 _BIG = 1.0e5  # offset between the joined polylines of one vectorised interpolation [m]
 _EXTEND = 400.0  # straight extension past a polyline's end [m]
+_FAR = 1.0e7  # where a hypothesis that left the road is put [m]: far from every path
 
 
 class HypothesisKind(StrEnum):
@@ -372,7 +373,37 @@ def predict(scene: Scene, yaw_rate: np.ndarray | None, p: ShieldParams) -> Hypot
         if lane is not None:
             obj, lx, ly, lh, member = lane
             parts.append((obj, np.full(obj.size, 2), lx, ly, lh, member, _turn_rate(lh, t)))
-    return _assemble(parts, w, t, n, p)
+    hyp = _assemble(parts, w, t, n, p)
+    if scene.lane_map is not None and p.use_map and n:
+        hyp = _off_road_ends(map_geometry(scene.lane_map), hyp, p)
+    return hyp
+
+
+def _off_road_ends(g: MapGeometry, hyp: Hypotheses, p: ShieldParams, checks: int = 4) -> Hypotheses:
+    """CV and CTRV hypotheses of objects on the map end where they leave every lane.
+
+    Checked at ``checks`` evenly spaced times; from the first time found off the road (its centre
+    more than half a lane width plus ``lane_margin`` from every lane) the hypothesis has no
+    position (it can no longer meet the ego's path): a vehicle does not drive through a
+    roundabout's island or off the carriageway. Objects off the map keep theirs whole.
+    """
+    free = hyp.kind != 2
+    on_map = np.isin(hyp.obj, hyp.obj[hyp.kind == 2])
+    rows = np.flatnonzero(free & on_map)
+    if not rows.size:
+        return hyp
+    j = np.unique(np.linspace(0, hyp.t.shape[0] - 1, checks + 1).round().astype(int)[1:])
+    _, _, dist2 = project(hyp.x[np.ix_(rows, j)], hyp.y[np.ix_(rows, j)], g.a, g.u, g.length)
+    lim = (g.half_width[g.lane] + p.lane_margin) ** 2
+    off = (dist2 > lim).all(axis=-1)  # (rows, checks)
+    if not off.any():
+        return hyp
+    first = np.where(off.any(axis=1), j[np.argmax(off, axis=1)], hyp.t.shape[0])
+    x, y = hyp.x.copy(), hyp.y.copy()
+    gone = np.arange(hyp.t.shape[0])[None, :] >= first[:, None]
+    x[rows] = np.where(gone, _FAR, x[rows])
+    y[rows] = np.where(gone, _FAR, y[rows])
+    return Hypotheses(hyp.obj, hyp.kind, hyp.plausibility, hyp.t, x, y, hyp.heading)
 
 
 def _assemble(parts: list, w: np.ndarray, t: np.ndarray, n: int, p: ShieldParams) -> Hypotheses:
@@ -383,8 +414,9 @@ def _assemble(parts: list, w: np.ndarray, t: np.ndarray, n: int, p: ShieldParams
     h = np.concatenate([q[4] for q in parts])
     member = np.concatenate([q[5] for q in parts])
     w_hyp = np.concatenate([q[6] for q in parts])
-    q = member * np.exp(-0.5 * ((w[obj] - w_hyp) / p.yaw_rate_sigma) ** 2)
-    best = np.zeros(max(n, 1))
-    np.maximum.at(best, obj, q)
-    plaus = q / np.maximum(best[obj], 1e-12)
+    # in logs, so that an object whose every hypothesis explains it badly still has a best one
+    log_q = np.log(np.maximum(member, 1e-300)) - 0.5 * ((w[obj] - w_hyp) / p.yaw_rate_sigma) ** 2
+    best = np.full(max(n, 1), -np.inf)
+    np.maximum.at(best, obj, log_q)
+    plaus = np.exp(log_q - best[obj])
     return Hypotheses(obj, kind, plaus, t, x, y, h)

@@ -43,7 +43,7 @@ from shield.cri.assess import assess
 from shield.cri.params import CRIParams
 from shield.cri.scene import Objects, Scene
 from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
-from shield.filter.kinematics import Conflicts, Kinematics, crossing_conflicts, required_decel
+from shield.filter.kinematics import Conflicts, Kinematics, crossing_conflicts, describe, required_decel
 from shield.filter.modes import Directions
 from shield.filter.params import ShieldParams
 from shield.filter.prediction import map_geometry, project
@@ -176,20 +176,23 @@ class KinematicFloor:
         need = required_decel(k, p, c.max_brake, c.accel)
         if not need.size:
             return
+        # inside another car's path the crossing rule decides (keep moving): braking for that
+        # car would stop the ego where it will arrive
+        need = np.where(c.conflicts.inside, 0.0, need)
         # an object pulling away (faster than the ego) only stops acceleration: the room grows
         # every tick, and if it brakes it stops pulling away and the floor brakes for it then
         opening = k.u_lon > k.v + 0.5
         worst_open = float(need[opening].max(initial=0.0))
         need = np.where(opening, 0.0, need)
         i = int(np.argmax(need))
-        worst = float(need[i])
+        worst, who = float(need[i]), describe(k, c.tick.scene, i) if need.size else ""
         if worst_open >= p.floor_caution * p.floor_trigger * c.max_brake:
             b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst_open:.1f} m/s^2 if the car ahead braked")
         if worst >= p.emergency_fraction * c.max_brake:
-            b.cap(-c.max_brake, RuleCode.EMERGENCY, f"emergency: {worst:.1f} m/s^2 needed, object {i}")
+            b.cap(-c.max_brake, RuleCode.EMERGENCY, f"emergency: {worst:.1f} m/s^2 needed, {who}")
             b.emergency = True
         elif worst >= p.floor_trigger * c.max_brake:
-            b.cap(-min(1.1 * worst, c.max_brake), RuleCode.FOLLOW, f"follow: {worst:.1f} m/s^2 needed")
+            b.cap(-min(1.1 * worst, c.max_brake), RuleCode.FOLLOW, f"follow {who}: {worst:.1f} m/s^2 needed")
         elif worst >= p.floor_caution * p.floor_trigger * c.max_brake:
             b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst:.1f} m/s^2 would be needed")
         stopped_close = (k.in_path | k.entering) & ~opening & (k.u_lon < 0.5)
@@ -212,13 +215,14 @@ class CrossingRule:
             b.floor(cap if k.v < 2.0 else 0.0, RuleCode.CLEAR, "inside a crossing path: keep moving")
         yielding = cf.conflict & ~cf.inside & ~cf.clear
         if yielding.any():
-            a_y = float(cf.a_yield[yielding].max())
+            worst = int(np.argmax(np.where(yielding, cf.a_yield, -np.inf)))
+            a_y, who = float(cf.a_yield[worst]), describe(k, c.tick.scene, worst)
             if not math.isfinite(a_y) or a_y > c.max_brake:
                 # stopping before the zone is no longer possible: braking would stop the ego in the
                 # other car's path; commit and clear it instead
                 b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
             elif a_y >= 0.3:
-                b.cap(-a_y, RuleCode.YIELD, f"yield to crossing traffic: {a_y:.1f} m/s^2")
+                b.cap(-a_y, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2")
             return
         if cf.clear.any():
             b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
