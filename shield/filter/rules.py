@@ -338,8 +338,6 @@ class LaneGapRule:
     def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
         """Narrow ``b``."""
         p, k, w = c.params, c.kin, c.lane_width
-        if not k.lon.size:
-            return
         if not c.tick.lane_sides:
             return
         gap = k.gap_lon
