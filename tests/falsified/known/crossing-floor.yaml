@@ -1,0 +1,22 @@
+format: 1
+target: crossing
+shield: floor
+params:
+  v_kmh: 47.85843126593435
+  cross_kmh: 14.744505929667708
+  offset: 1.398335024081298
+  t_ego: 2.797184776777238
+  from_right: 0.0
+  dropout_start: 3.1797034472530106
+  dropout_len: 0.19930144028930835
+  noise_pos: 0.8111359690434793
+  noise_vel: 0.8048026889463369
+seed: 18
+robustness: -1.1422771222657044
+feasible: true
+oracle_plan: u=-1@0.0s
+commit: 0b235b79d5e0e15ad8c8347946583c60fc119be1
+found_by:
+  search: /tmp/wt17/results/falsify/runs/crossing/floor/tpe-s0
+  trial: 18
+note: feasible failure of the floor shield on crossing; avoided by the oracle's u=-1@0.0s
