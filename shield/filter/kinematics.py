@@ -52,7 +52,7 @@ import numpy as np
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
 from shield.filter.params import ShieldParams
-from shield.filter.prediction import HYPOTHESIS_KINDS, Hypotheses, joined_polyline, map_geometry, project
+from shield.filter.prediction import HYPOTHESIS_KINDS, Hypotheses, map_geometry, project
 
 _EPS = 1e-6
 
@@ -101,7 +101,7 @@ def _route(scene: Scene, length: float, p: ShieldParams) -> EgoPath | None:
     if first is None:
         return None
     lanes = m.lanes
-    pts, s = joined_polyline([lanes[i].centre for i in m.ego_route])
+    pts, s = g.route(m.ego_route)
     e = scene.ego
     seg = np.diff(pts, axis=0)
     seg_len = np.hypot(seg[:, 0], seg[:, 1])

@@ -147,6 +147,7 @@ class MapGeometry:
     def __post_init__(self) -> None:
         self._seqs: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
         self._index = {lid: i for i, lid in enumerate(self.ids)}
+        self._routes: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
 
     def sequences(
         self, lane: int, max_len: float = 250.0, max_seqs: int = 8
@@ -176,6 +177,15 @@ class MapGeometry:
     def index(self, lane_id: str) -> int | None:
         """The lane index of ``lane_id`` (None if not in the map)."""
         return self._index.get(lane_id)
+
+    def route(self, ids: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The joined centreline of a route of lane ids (:func:`joined_polyline`, cached)."""
+        got = self._routes.get(ids)
+        if got is None:
+            got = self._routes[ids] = joined_polyline([self.lane_map.lanes[i].centre for i in ids])
+            if len(self._routes) > 64:
+                self._routes.pop(next(iter(self._routes)))
+        return got
 
 
 def joined_polyline(parts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -291,18 +301,14 @@ def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, 
     seg_h = np.arctan2(g.u[:, 1], g.u[:, 0])
     dpsi = np.abs(np.remainder(h[:, None] - seg_h + math.pi, 2.0 * math.pi) - math.pi)
     lim = g.half_width[g.lane] + p.lane_margin
-    ok = (dist2 <= lim**2) & (dpsi <= math.radians(p.lane_heading))
-    out = []
-    for i in np.flatnonzero(ok.any(axis=1)):
-        seen: set[int] = set()
-        segs = np.flatnonzero(ok[i])
-        for k in segs[np.argsort(dist2[i, segs])]:
-            ln = int(g.lane[k])
-            if ln in seen:
-                continue
-            seen.add(ln)
-            out.append((int(i), ln, float(g.s0[k] + along[i, k]), float(side[i, k])))
-    return out
+    masked = np.where((dist2 <= lim**2) & (dpsi <= math.radians(p.lane_heading)), dist2, np.inf)
+    lane_min = np.minimum.reduceat(masked, g.starts, axis=1)  # (N, L): nearest segment per lane
+    best = np.isfinite(masked) & (masked == lane_min[:, g.lane])
+    i, k = np.nonzero(best)
+    _, first = np.unique(i * len(g.ids) + g.lane[k], return_index=True)  # one segment per lane
+    i, k = i[first], k[first]
+    s0 = g.s0[k] + along[i, k]
+    return list(zip(i.tolist(), g.lane[k].tolist(), s0.tolist(), side[i, k].tolist(), strict=True))
 
 
 def _lane_hypotheses(g: MapGeometry, on: list, v: np.ndarray, t: np.ndarray, p: ShieldParams):
@@ -336,6 +342,14 @@ def _lane_hypotheses(g: MapGeometry, on: list, v: np.ndarray, t: np.ndarray, p: 
     return obj, x, y, h, member
 
 
+def _differs(
+    x: np.ndarray, y: np.ndarray, x_cv: np.ndarray, y_cv: np.ndarray, tol: float = 0.5
+) -> np.ndarray:
+    """Rows of (x, y) more than ``tol`` [m] from the constant-velocity rows somewhere (middle, end)."""
+    j = [x.shape[1] // 2, -1]
+    return (np.hypot(x[:, j] - x_cv[:, j], y[:, j] - y_cv[:, j]) > tol).any(axis=1)
+
+
 def _turn_rate(h: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Each trajectory's yaw rate over its first second [rad/s]."""
     j = min(int(round(1.0 / max(t[1], 1e-9))), t.shape[0] - 1)
@@ -356,9 +370,8 @@ def predict(scene: Scene, yaw_rate: np.ndarray | None, p: ShieldParams) -> Hypot
     w = np.zeros(n) if yaw_rate is None or len(yaw_rate) != n else np.asarray(yaw_rate, dtype=float)
     v = np.hypot(o.vx, o.vy)
     h = np.where(v > 0.1, np.arctan2(o.vy, o.vx), o.heading)
-    parts = [
-        (np.arange(n), np.zeros(n, int), *_cv(o.x, o.y, o.vx, o.vy, o.heading, t), np.ones(n), np.zeros(n))
-    ]
+    cv = _cv(o.x, o.y, o.vx, o.vy, o.heading, t)
+    parts = [(np.arange(n), np.zeros(n, int), *cv, np.ones(n), np.zeros(n))]
     turn = (np.abs(w) >= p.min_yaw_rate) & (v > 0.5)
     if turn.any():
         ti = np.flatnonzero(turn)
@@ -366,13 +379,29 @@ def predict(scene: Scene, yaw_rate: np.ndarray | None, p: ShieldParams) -> Hypot
         parts.append((ti, np.ones(ti.size, int), cx, cy, ch, np.ones(ti.size), w[ti]))
     if scene.lane_map is not None and p.use_map and n:
         g = map_geometry(scene.lane_map)
-        moving = np.flatnonzero(v > 0.5)
+        e = scene.ego
+        # lanes only for moving objects that could reach the ego's surroundings within the horizon
+        reach = (v + max(e.speed, 0.0)) * p.predict_horizon + 30.0
+        near = (v > 0.5) & (np.hypot(o.x - e.x, o.y - e.y) <= reach)
+        moving = np.flatnonzero(near)
         on = _on_lanes(g, o.x[moving], o.y[moving], h[moving], p)
         on = [(int(moving[i]), ln, s0, d0) for i, ln, s0, d0 in on]
         lane = _lane_hypotheses(g, on, v, t, p)
         if lane is not None:
             obj, lx, ly, lh, member = lane
-            parts.append((obj, np.full(obj.size, 2), lx, ly, lh, member, _turn_rate(lh, t)))
+            new = _differs(lx, ly, cv[0][obj], cv[1][obj])  # a lane that is the straight line adds nothing
+            if new.any():
+                parts.append(
+                    (
+                        obj[new],
+                        np.full(int(new.sum()), 2),
+                        lx[new],
+                        ly[new],
+                        lh[new],
+                        member[new],
+                        _turn_rate(lh[new], t),
+                    )
+                )
     hyp = _assemble(parts, w, t, n, p)
     if scene.lane_map is not None and p.use_map and n:
         hyp = _off_road_ends(map_geometry(scene.lane_map), hyp, p)
