@@ -254,9 +254,13 @@ def test_caps_only_while_something_conflicts():
     d = CRIDecider(replace(ALWAYS_CONSERVATIVE, caps_need_conflict=True))
     e = d.decide(tick(scene([], 20.0, t=0.0), dt=1.0))
     assert e.mode == Mode.CONSERVATIVE and (e.code, e.a_high) == (RuleCode.NONE, 3.0)
-    # a slower car ahead in the ego's lane (gap 60 m, 18 m/s; nothing else binds): the
-    # conservative speed cap of 0.95 * 20 = 19 m/s applies
+    # a lead in the path is the floor's and the headway rule's: no cap for it (gap 60 m, 18 m/s)
     e = d.decide(tick(scene([car(65.0, 0.0, vx=18.0)], 20.0, t=1.0), dt=1.0))
+    assert (e.code, e.a_high) == (RuleCode.NONE, 3.0)
+    # a car in the next lane 60 m ahead cutting in at 1.5 m/s (in the path within 1.5 s):
+    # the conservative speed cap of 0.95 * 20 = 19 m/s applies
+    cut_in = car(65.0, 4.0, vx=18.0, vy=-1.5, heading=math.atan2(-1.5, 18.0))
+    e = d.decide(tick(scene([cut_in], 20.0, t=1.5), dt=0.5))
     assert (e.code, e.a_high) == (RuleCode.SPEED_CAP, -1.0)
     # it is gone: the cap goes with it
     e = d.decide(tick(scene([], 20.0, t=2.0), dt=1.0))

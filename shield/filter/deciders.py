@@ -21,6 +21,7 @@ at mode entry, the ego's heading for its path curvature, the previous bound); ca
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import replace
 
 import numpy as np
@@ -66,6 +67,8 @@ class _RuleDecider:
         self._heading: float | None = None
         self._v_entry: float | None = None
         self._mode = Mode.AGGRESSIVE
+        self._speeds: deque[tuple[float, float]] = deque()
+        self._clock = 0.0
 
     def reset(self) -> None:
         """Start a new episode."""
@@ -73,6 +76,8 @@ class _RuleDecider:
         self._heading = None
         self._v_entry = None
         self._mode = Mode.AGGRESSIVE
+        self._speeds.clear()
+        self._clock = 0.0
 
     def _select(self, tick: Tick) -> tuple[Mode, Mode]:
         """The tick's mode, and the mode whose comfort values apply."""
@@ -87,28 +92,41 @@ class _RuleDecider:
         dh = math.remainder(e.heading - prev, 2.0 * math.pi)
         return min(max(dh / (e.speed * tick.dt), -0.2), 0.2)
 
-    def _entry_speed(self, mode: Mode, v: float) -> float | None:
+    def _entry_speed(self, mode: Mode, v: float, t: float) -> float | None:
+        """The speed cap's reference [m/s].
+
+        The speed when the cautious mode began, or the highest of the last ``speed_cap_memory``
+        seconds if higher (a mode entered while slowed down, after a yield, does not hold the
+        ego slow).
+        """
+        self._speeds.append((t, v))
+        while self._speeds and t - self._speeds[0][0] > self.params.speed_cap_memory:
+            self._speeds.popleft()
         if _CAUTION[mode] > _CAUTION[self._mode] or (self._v_entry is None and _CAUTION[mode] > 0):
             self._v_entry = v
         elif _CAUTION[mode] == 0:
             self._v_entry = None
         self._mode = mode
-        return self._v_entry
+        if self._v_entry is None:
+            return None
+        return max(self._v_entry, max(s for _, s in self._speeds))
 
     def decide(self, tick: Tick) -> Envelope:
         """The envelope of one tick."""
         mode, comfort = self._select(tick)
         v = max(float(tick.scene.ego.speed), 0.0)
         n = len(tick.scene.objects)
-        hyp = predict(tick.scene, tick.object_yaw_rate, self.params)
-        hyp = hyp.select(hyp.plausibility >= self.params.plausibility_min)
-        kin = kinematics(tick.scene, hyp, self.params, self._curvature(tick), tick.spec.max_brake)
         accel = (
             tick.object_accel
             if tick.object_accel is not None and len(tick.object_accel) == n
             else np.zeros(n)
         )
-        ctx = RuleContext(tick, kin, self.params, self.dirs, mode, comfort, accel, self._entry_speed(mode, v))
+        hyp = predict(tick.scene, tick.object_yaw_rate, self.params, accel)
+        hyp = hyp.select(hyp.plausibility >= self.params.plausibility_min)
+        kin = kinematics(tick.scene, hyp, self.params, self._curvature(tick), tick.spec.max_brake)
+        self._clock = float(tick.scene.time) if tick.scene.time is not None else self._clock + tick.dt
+        ref = self._entry_speed(mode, v, self._clock)
+        ctx = RuleContext(tick, kin, self.params, self.dirs, mode, comfort, accel, ref)
         b = EnvelopeBuilder(-tick.spec.max_brake, tick.spec.max_accel, mode)
         for rule in self.rules:
             rule.apply(ctx, b)

@@ -60,6 +60,7 @@ _NON_NEGATIVE = (
     "entering_speed",
     "comfort_onset",
     "speed_cap_decel",
+    "speed_cap_memory",
     "conflict_margin",
     "conflict_horizon",
     "yield_gap",
@@ -81,6 +82,7 @@ _POSITIVE = (
     "predict_step",
     "max_turn",
     "yaw_rate_sigma",
+    "accel_sigma",
     "lane_offset_sigma",
     "lane_merge_time",
 )
@@ -118,6 +120,8 @@ class ShieldParams:
         comfort_onset: Deceleration need below which the comfort rule leaves the ego alone
             [m/s^2].
         speed_cap_decel: Deceleration toward the mode's speed cap [m/s^2].
+        speed_cap_memory: The cap's reference speed is the speed at mode entry or, if higher, the
+            highest speed of the last ``speed_cap_memory`` seconds [s].
 
     Kinematic floor (mode-independent):
         standstill_gap: Gap kept to a stopped object ahead [m].
@@ -159,6 +163,9 @@ class ShieldParams:
         min_yaw_rate: Observed yaw rate from which a constant-turn hypothesis is added [rad/s].
         max_turn: Heading change after which a constant turn goes straight on [rad].
         yaw_rate_sigma: Width of the yaw-rate agreement in the plausibility [rad/s].
+        accel_sigma: Width of the acceleration agreement in the plausibility [m/s^2] (lane
+            hypotheses of a braking object brake as observed, to a stop; the others keep their
+            speed).
         lane_margin: How far outside its lane's half width an object still counts as on it [m].
         lane_heading: Largest heading difference to a lane for an object on it [deg].
         lane_offset_sigma: Width of the lane membership in the plausibility [m].
@@ -196,6 +203,7 @@ class ShieldParams:
     jerk_limit: dict = field(default_factory=lambda: _by_mode(5.0, 4.0, 3.0))
     comfort_onset: float = 1.0
     speed_cap_decel: float = 1.0
+    speed_cap_memory: float = 3.0
     standstill_gap: float = 2.0
     lead_brake: float = 6.0
     floor_trigger: float = 0.5
@@ -219,6 +227,7 @@ class ShieldParams:
     min_yaw_rate: float = 0.05
     max_turn: float = 1.5708
     yaw_rate_sigma: float = 0.15
+    accel_sigma: float = 1.5
     lane_margin: float = 0.5
     lane_heading: float = 45.0
     lane_offset_sigma: float = 1.5

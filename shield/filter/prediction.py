@@ -311,7 +311,16 @@ def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, 
     return list(zip(i.tolist(), g.lane[k].tolist(), s0.tolist(), side[i, k].tolist(), strict=True))
 
 
-def _lane_hypotheses(g: MapGeometry, on: list, v: np.ndarray, t: np.ndarray, p: ShieldParams):
+def _travel(v: np.ndarray, a: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Distance covered [m] by t from speed v at acceleration a <= 0, stopping at standstill."""
+    t_stop = np.where(a < -1e-9, v / np.maximum(-a, 1e-9), np.inf)[:, None]
+    tt = np.minimum(t[None, :], t_stop)
+    return v[:, None] * tt + 0.5 * a[:, None] * tt**2
+
+
+def _lane_hypotheses(
+    g: MapGeometry, on: list, v: np.ndarray, acc: np.ndarray, t: np.ndarray, p: ShieldParams
+):
     """Trajectories along every successor sequence of every lane an object is on (vectorised)."""
     objs: list[int] = []
     d0s: list[float] = []
@@ -330,7 +339,7 @@ def _lane_hypotheses(g: MapGeometry, on: list, v: np.ndarray, t: np.ndarray, p: 
         return None
     obj = np.asarray(objs)
     allp, alls = np.concatenate(pts), np.concatenate(ss)
-    q = np.asarray(s0s)[:, None] + v[obj][:, None] * t[None, :]
+    q = np.asarray(s0s)[:, None] + _travel(v[obj], np.minimum(acc[obj], 0.0), t)
     cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
     ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
     bx, by = np.interp(q - 0.5, alls, allp[:, 0]), np.interp(q - 0.5, alls, allp[:, 1])
@@ -356,27 +365,31 @@ def _turn_rate(h: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.remainder(h[:, j] - h[:, 0] + math.pi, 2.0 * math.pi) - math.pi
 
 
-def predict(scene: Scene, yaw_rate: np.ndarray | None, p: ShieldParams) -> Hypotheses:
+def predict(
+    scene: Scene, yaw_rate: np.ndarray | None, p: ShieldParams, accel: np.ndarray | None = None
+) -> Hypotheses:
     """The hypotheses of every object of ``scene`` (see the module docstring).
 
     Args:
         scene: The tick's scene (with the remembered objects).
         yaw_rate: Observed yaw rate per object [rad/s] (0 where unknown), or None.
         p: Parameters (``predict_*``, ``lane_*``, ``plausibility_min`` and the sigmas).
+        accel: Observed acceleration per object along its velocity [m/s^2], or None.
     """
     o = scene.objects
     n = len(o)
     t = _times(p)
     w = np.zeros(n) if yaw_rate is None or len(yaw_rate) != n else np.asarray(yaw_rate, dtype=float)
+    a_obs = np.zeros(n) if accel is None or len(accel) != n else np.asarray(accel, dtype=float)
     v = np.hypot(o.vx, o.vy)
     h = np.where(v > 0.1, np.arctan2(o.vy, o.vx), o.heading)
     cv = _cv(o.x, o.y, o.vx, o.vy, o.heading, t)
-    parts = [(np.arange(n), np.zeros(n, int), *cv, np.ones(n), np.zeros(n))]
+    parts = [(np.arange(n), np.zeros(n, int), *cv, np.ones(n), np.zeros(n), np.zeros(n))]
     turn = (np.abs(w) >= p.min_yaw_rate) & (v > 0.5)
     if turn.any():
         ti = np.flatnonzero(turn)
         cx, cy, ch = _ctrv(o.x[ti], o.y[ti], h[ti], v[ti], w[ti], t, p.max_turn)
-        parts.append((ti, np.ones(ti.size, int), cx, cy, ch, np.ones(ti.size), w[ti]))
+        parts.append((ti, np.ones(ti.size, int), cx, cy, ch, np.ones(ti.size), w[ti], np.zeros(ti.size)))
     if scene.lane_map is not None and p.use_map and n:
         g = map_geometry(scene.lane_map)
         e = scene.ego
@@ -386,23 +399,19 @@ def predict(scene: Scene, yaw_rate: np.ndarray | None, p: ShieldParams) -> Hypot
         moving = np.flatnonzero(near)
         on = _on_lanes(g, o.x[moving], o.y[moving], h[moving], p)
         on = [(int(moving[i]), ln, s0, d0) for i, ln, s0, d0 in on]
-        lane = _lane_hypotheses(g, on, v, t, p)
+        lane = _lane_hypotheses(g, on, v, a_obs, t, p)
         if lane is not None:
             obj, lx, ly, lh, member = lane
-            new = _differs(lx, ly, cv[0][obj], cv[1][obj])  # a lane that is the straight line adds nothing
+            # a lane that is the straight line (and no braking) adds nothing
+            new = _differs(lx, ly, cv[0][obj], cv[1][obj]) | (a_obs[obj] < -0.5)
             if new.any():
+                o_new = obj[new]
+                a_hyp = np.minimum(a_obs[o_new], 0.0)
+                w_hyp = _turn_rate(lh[new], t)
                 parts.append(
-                    (
-                        obj[new],
-                        np.full(int(new.sum()), 2),
-                        lx[new],
-                        ly[new],
-                        lh[new],
-                        member[new],
-                        _turn_rate(lh[new], t),
-                    )
+                    (o_new, np.full(o_new.size, 2), lx[new], ly[new], lh[new], member[new], w_hyp, a_hyp)
                 )
-    hyp = _assemble(parts, w, t, n, p)
+    hyp = _assemble(parts, w, a_obs, t, n, p)
     if scene.lane_map is not None and p.use_map and n:
         hyp = _off_road_ends(map_geometry(scene.lane_map), hyp, p)
     return hyp
@@ -435,7 +444,9 @@ def _off_road_ends(g: MapGeometry, hyp: Hypotheses, p: ShieldParams, checks: int
     return Hypotheses(hyp.obj, hyp.kind, hyp.plausibility, hyp.t, x, y, hyp.heading)
 
 
-def _assemble(parts: list, w: np.ndarray, t: np.ndarray, n: int, p: ShieldParams) -> Hypotheses:
+def _assemble(
+    parts: list, w: np.ndarray, a_obs: np.ndarray, t: np.ndarray, n: int, p: ShieldParams
+) -> Hypotheses:
     obj = np.concatenate([q[0] for q in parts]).astype(int)
     kind = np.concatenate([q[1] for q in parts]).astype(np.int8)
     x = np.concatenate([q[2] for q in parts])
@@ -443,8 +454,13 @@ def _assemble(parts: list, w: np.ndarray, t: np.ndarray, n: int, p: ShieldParams
     h = np.concatenate([q[4] for q in parts])
     member = np.concatenate([q[5] for q in parts])
     w_hyp = np.concatenate([q[6] for q in parts])
+    a_hyp = np.concatenate([q[7] for q in parts])
     # in logs, so that an object whose every hypothesis explains it badly still has a best one
-    log_q = np.log(np.maximum(member, 1e-300)) - 0.5 * ((w[obj] - w_hyp) / p.yaw_rate_sigma) ** 2
+    log_q = (
+        np.log(np.maximum(member, 1e-300))
+        - 0.5 * ((w[obj] - w_hyp) / p.yaw_rate_sigma) ** 2
+        - 0.5 * ((a_obs[obj] - a_hyp) / p.accel_sigma) ** 2
+    )
     best = np.full(max(n, 1), -np.inf)
     np.maximum.at(best, obj, log_q)
     plaus = np.exp(log_q - best[obj])

@@ -136,8 +136,9 @@ class RuleContext:
         accel: Observed acceleration per object [m/s^2] (0 where unknown).
         v_entry: Ego speed when the current cautious mode began [m/s], or None.
         conflicts: The crossing conflicts of the tick's hypotheses (computed once).
-        conflicting: Whether some plausible hypothesis conflicts with the ego's path: in it or
-            entering it within ``predict_horizon`` of travel, or a crossing conflict.
+        conflicting: Whether some plausible hypothesis may come into the ego's path: entering it
+            within ``predict_horizon`` of travel, or a crossing conflict (a lead already in the
+            path is the floor's and the headway rule's business, not the caps').
     """
 
     tick: Tick
@@ -158,8 +159,9 @@ class RuleContext:
         cap = min(p.clear_accel, self.tick.spec.max_accel)
         self.conflicts = crossing_conflicts(k, p, cap)
         reach = k.v * p.predict_horizon + p.standstill_gap + 5.0
-        lead = (k.in_path | k.entering) & (k.gap_lon < reach)
-        self.conflicting = bool(lead.any() or self.conflicts.conflict.any())
+        # a lead already in the path is the floor's and the headway rule's; the caps are for what
+        # may come into the path: an object entering it, or a crossing conflict
+        self.conflicting = bool((k.entering & (k.gap_lon < reach)).any() or self.conflicts.conflict.any())
 
     @property
     def max_brake(self) -> float:
