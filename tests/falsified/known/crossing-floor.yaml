@@ -12,11 +12,11 @@ params:
   noise_pos: 0.8111359690434793
   noise_vel: 0.8048026889463369
 seed: 18
-robustness: -1.1422771222657044
+robustness: -9.124197953821213
 feasible: true
 oracle_plan: u=-1@0.0s
-commit: 0b235b79d5e0e15ad8c8347946583c60fc119be1
+commit: b3353369c422f2005a6b7908a772a56a5f2cff51
 found_by:
-  search: /tmp/wt17/results/falsify/runs/crossing/floor/tpe-s0
+  search: results/falsify/runs/crossing/floor/tpe-s0
   trial: 18
 note: feasible failure of the floor shield on crossing; avoided by the oracle's u=-1@0.0s

@@ -15,8 +15,8 @@ seed: 0
 robustness: -13.944158292035016
 feasible: true
 oracle_plan: u=-1@0.0s
-commit: 0b235b79d5e0e15ad8c8347946583c60fc119be1
+commit: b3353369c422f2005a6b7908a772a56a5f2cff51
 found_by:
-  search: /tmp/wt17/results/falsify/runs/crossing/rule/tpe-s0
+  search: results/falsify/runs/crossing/rule/tpe-s0
   trial: 0
 note: feasible failure of the rule shield on crossing; avoided by the oracle's u=-1@0.0s

@@ -14,8 +14,8 @@ seed: 1
 robustness: -9.792412727491994
 feasible: true
 oracle_plan: u=-1@2.4s
-commit: 0b235b79d5e0e15ad8c8347946583c60fc119be1
+commit: b3353369c422f2005a6b7908a772a56a5f2cff51
 found_by:
-  search: /tmp/wt17/results/falsify/runs/rear/rule/tpe-s0
+  search: results/falsify/runs/rear/rule/tpe-s0
   trial: 1
 note: feasible failure of the rule shield on rear; avoided by the oracle's u=-1@2.4s

@@ -19,4 +19,4 @@ commit: 0b235b79d5e0e15ad8c8347946583c60fc119be1
 found_by:
   search: /tmp/wt17/results/falsify/runs/crossing/cri/tpe-s0
   trial: 21
-note: feasible failure of the cri shield on crossing; avoided by the oracle's u=-1@0.0s
+note: "was a feasible failure of the cri shield on crossing (found by the campaign at 0b235b7); no collision since issue 15's prediction: the crossing car is tested against the ego's path in space and time as a hypothesis, and its occupancy interval is interpolated"
