@@ -67,7 +67,11 @@ def aggregate(rows: list[Row]) -> Aggregate:
     """Table values of a set of rows: means, and CpK pooled (collisions / km over all rows)."""
     if not rows:
         return {k: math.nan for k in (*METRICS, *EXTRA, "n")}
-    agg = {k: float(np.nanmean([r[k] for r in rows])) for k in (*METRICS, *EXTRA)}
+    agg = {k: float(np.nanmean([r[k] for r in rows])) for k in METRICS}
+    for k in EXTRA:  # rows made before a column existed have none: the key is left out
+        values = [r[k] for r in rows if not math.isnan(r[k])]
+        if values:
+            agg[k] = float(np.mean(values))
     km = sum(r["distance_m"] for r in rows) / 1000.0
     agg["cpk"] = sum(r["cpr"] for r in rows) / km if km > 0 else math.nan
     agg["n"] = len(rows)
@@ -309,7 +313,7 @@ def _paper_table(summary: Summary) -> list[str]:
                 continue
             vals = [
                 _fmt(
-                    a[k],
+                    a.get(k, math.nan),
                     3 if k in ("cpr", "sp", "rt", "intervention_rate", "safety_intervention_rate") else 2,
                 )
                 for k in (*METRICS, *EXTRA)
