@@ -1,10 +1,10 @@
 """Behaviour unchanged: the battery and a slice of the study rerun and give the committed rows.
 
-The committed rows (``results/battery/battery.json``, ``results/full/episodes.csv``) were made
-before the redesign (issue 14) with the ``[fast]`` extra's compiled kernel. With the kernel the
-rerun must give the same values to the last digit; without it (CI's first stage runs numpy) the
-assessment's transcendental functions may round differently in the last place, so floats are
-compared to 1e-9.
+The committed rows (``results/battery/battery.json``, ``results/prediction/episodes.csv``) were
+made with the map-aware prediction of issue 15 and the ``[fast]`` extra's compiled kernel. With
+the kernel the rerun must give the same values to the last digit; without it (CI's first stage
+runs numpy) the assessment's transcendental functions may round differently in the last place,
+so floats are compared to 1e-9.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def test_the_battery_gives_the_committed_rows(tmp_path):
     new = json.loads(out.read_text())
     ref = json.loads((ROOT / "results" / "battery" / "battery.json").read_text())
     assert new["settings"] == ref["settings"]
-    assert len(new["rows"]) == len(ref["rows"]) == 544
+    assert len(new["rows"]) == len(ref["rows"]) == 896
 
     def key(row: dict) -> tuple:
         return (row["scenario"], row["action_set"], row["dt"], row["shield"])
@@ -76,7 +76,7 @@ def test_the_study_gives_the_committed_rows(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     with open(run / "episodes.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    with open(ROOT / "results" / "full" / "episodes.csv", newline="") as f:
+    with open(ROOT / "results" / "prediction" / "episodes.csv", newline="") as f:
         committed = {(c["condition"], c["scenario_id"]): c for c in csv.DictReader(f)}
     families = {row["family"] for row in rows}
     assert len(rows) == 96 and len(families) == 6, (len(rows), families)

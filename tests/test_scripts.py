@@ -236,3 +236,17 @@ def test_bench_scale(tmp_path):
 def test_bench_scale_bad_input_is_one_line(tmp_path):
     r = run_python("scripts/bench_scale.py", "--families", "moon", "--out", str(tmp_path))
     assert r.returncode == 2 and "unknown family 'moon'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_family_table():
+    out = run_ok("scripts/family_table.py", "results/full", "--conditions", "baseline,cri_paper")
+    rows = [ln for ln in out.splitlines() if ln.startswith("| baseline | intersection |")]
+    # the committed study: 36 intersection scenarios, 20 of them collided unshielded (0.56)
+    assert (
+        len(rows) == 1 and rows[0].split("|")[3].strip() == "36" and rows[0].split("|")[4].strip() == "0.56"
+    )
+    assert sum(ln.startswith("| cri_paper |") for ln in out.splitlines()) == 8  # 6 families, poor, all
+    bad = run_python("scripts/family_table.py", "no/such/run")
+    assert bad.returncode == 2 and "no/such/run" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    bad = run_python("scripts/family_table.py", "results/full", "--conditions", "nope")
+    assert bad.returncode == 2 and "'nope'" in bad.stderr
