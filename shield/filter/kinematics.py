@@ -221,62 +221,79 @@ def _first_run(g: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     return np.where(any_, t_in, np.inf), np.where(any_, t_out, -np.inf), np.where(any_, last, -1)
 
 
+def _bodies(scene: Scene, hyp: Hypotheses, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Summed half extents along and across the path per sample [m] (module docstring)."""
+    e, o = scene.ego, scene.objects
+    length, width = o.length[hyp.obj][:, None], o.width[hyp.obj][:, None]
+    ca, sa = np.abs(np.cos(phi)), np.abs(np.sin(phi))
+    half_lon = 0.5 * (length * ca + width * sa) + 0.5 * e.length
+    half_lat = 0.5 * (length * sa + width * ca) + 0.5 * e.width
+    return half_lon, half_lat
+
+
+def _entering(
+    occ0: np.ndarray,
+    phi: np.ndarray,
+    j_in: np.ndarray,
+    t_in: np.ndarray,
+    stays: np.ndarray,
+    ahead_at_entry: np.ndarray,
+    p: ShieldParams,
+) -> np.ndarray:
+    """Which hypotheses enter the path (module docstring): along it, head-on, or turning in."""
+    lim = math.radians(p.crossing_angle)
+    phi_in = np.abs(phi[np.arange(phi.shape[0]), j_in])
+    aligned_in = (phi_in < lim) | (phi_in > math.pi - lim)
+    opposite_in = phi_in > math.pi - lim  # head-on: it counts up to the conflict horizon
+    same_in = aligned_in & ~opposite_in
+    turns_in = stays & (np.abs(phi[:, -1]) < lim) & (t_in <= p.conflict_horizon)  # turns in, stays
+    entering = ~occ0 & ahead_at_entry & np.isfinite(t_in)
+    return entering & (
+        (same_in & (t_in <= p.entering_horizon)) | (opposite_in & (t_in <= p.conflict_horizon)) | turns_in
+    )
+
+
 def kinematics(
     scene: Scene, hyp: Hypotheses, p: ShieldParams, curvature: float = 0.0, max_brake: float = 8.0
 ) -> Kinematics:
     """The kinematic view of one tick (see the module docstring)."""
     v = max(float(scene.ego.speed), 0.0)
-    e, o = scene.ego, scene.objects
     path = ego_path(scene, curvature, p, max_brake)
     s, d, phi = _frenet(path, hyp)
     d = d - path.offset
-    length, width = o.length[hyp.obj][:, None], o.width[hyp.obj][:, None]
-    ca, sa = np.abs(np.cos(phi)), np.abs(np.sin(phi))
-    half_lon = 0.5 * (length * ca + width * sa) + 0.5 * e.length
-    half_lat = 0.5 * (length * sa + width * ca) + 0.5 * e.width
+    half_lon, half_lat = _bodies(scene, hyp, phi)
     g = np.where(s + half_lon > 0.0, np.abs(d) - half_lat - p.path_margin, 1.0e6)
     occ = g <= 0.0
     t = hyp.t
-    dt = float(t[1] - t[0])
-    u_all = np.gradient(s, dt, axis=1)
+    u_all = np.gradient(s, float(t[1] - t[0]), axis=1)
     gap = np.abs(s[:, 0]) - half_lon[:, 0]
     ahead = s[:, 0] > 0.0
-    t_arrive = np.maximum(gap, 0.0) / max(v, 0.1)
     t_in, t_out, last = _first_run(g, t)
-    rel0 = np.abs(phi[:, 0])
     lim = math.radians(p.crossing_angle)
+    rel0 = np.abs(phi[:, 0])
     aligned_now = (rel0 < lim) | (rel0 > math.pi - lim)
     # in the path now, unless it leaves before the ego gets there
+    t_arrive = np.maximum(gap, 0.0) / max(v, 0.1)
     leaves = (last < len(t) - 1) & (t_out + p.conflict_margin < t_arrive) & ~aligned_now
     in_path = occ[:, 0] & ahead & ~leaves
     j_in = np.minimum(np.searchsorted(t, t_in), len(t) - 1)
     rows = np.arange(len(hyp))
     phi_in = np.abs(phi[rows, j_in])
     aligned_in = (phi_in < lim) | (phi_in > math.pi - lim)
-    stays = last == len(t) - 1
-    phi_end = np.abs(phi[:, -1])
-    ends_aligned = phi_end < lim
     ahead_at_entry = s[rows, j_in] - half_lon[rows, j_in] > v * t_in
-    entering = ~occ[:, 0] & ahead_at_entry & np.isfinite(t_in)
-    opposite_in = phi_in > math.pi - lim  # head-on: it counts up to the conflict horizon
-    same_in = aligned_in & ~opposite_in
-    turns_in = stays & ends_aligned & (t_in <= p.conflict_horizon)  # turns into the path, stays
-    entering &= (
-        (same_in & (t_in <= p.entering_horizon)) | (opposite_in & (t_in <= p.conflict_horizon)) | turns_in
-    )
+    entering = _entering(occ[:, 0], phi, j_in, t_in, last == len(t) - 1, ahead_at_entry, p)
     crossing = ~in_path & ~entering & np.isfinite(t_in) & (t_in <= p.conflict_horizon) & ~aligned_in
     run = occ & (np.arange(len(t))[None, :] <= last[:, None])
-    s_run_min = np.where(run, s, np.inf).min(axis=1)
-    s_run_max = np.where(run, s, -np.inf).max(axis=1)
     h = half_lon.max(axis=1)
-    zone = np.stack([s_run_min - h, s_run_max + h], axis=1)
-    u_lon = np.where(entering, u_all[rows, j_in], u_all[:, 0])
+    zone = np.stack(
+        [np.where(run, s, np.inf).min(axis=1) - h, np.where(run, s, -np.inf).max(axis=1) + h], axis=1
+    )
     return Kinematics(
         v=v,
         obj=hyp.obj,
         kind=hyp.kind,
         plausibility=hyp.plausibility,
-        u_lon=u_lon,
+        u_lon=np.where(entering, u_all[rows, j_in], u_all[:, 0]),
         gap_lon=gap,
         lat_p=d[:, 0],
         gap_path=np.abs(d[:, 0]) - half_lat[:, 0],
