@@ -280,7 +280,8 @@ def kinematics(
     rows = np.arange(len(hyp))
     phi_in = np.abs(phi[rows, j_in])
     aligned_in = (phi_in < lim) | (phi_in > math.pi - lim)
-    ahead_at_entry = s[rows, j_in] - half_lon[rows, j_in] > v * t_in
+    finite = np.isfinite(t_in)  # (no entry: never ahead at it; and no 0 * inf)
+    ahead_at_entry = finite & (s[rows, j_in] - half_lon[rows, j_in] > v * np.where(finite, t_in, 0.0))
     entering = _entering(occ[:, 0], phi, j_in, t_in, last == len(t) - 1, ahead_at_entry, p)
     crossing = ~in_path & ~entering & np.isfinite(t_in) & (t_in <= p.conflict_horizon) & ~aligned_in
     run = occ & (np.arange(len(t))[None, :] <= last[:, None])
