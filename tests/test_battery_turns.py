@@ -226,7 +226,10 @@ def test_which_threats_physics_allows_to_avoid():
 # ---- the shield (waits for the map-aware prediction) ------------------------------------------------
 
 
-@pytest.mark.xfail(strict=False, reason="issue 15 prediction")
+@pytest.mark.xfail(
+    strict=False,
+    reason="issue 15 target missed: turns across that clear early cost 6-24 % speed (results/battery)",
+)
 @pytest.mark.parametrize("action_set,dt", CONFIGS, ids=CONFIG_IDS)
 def test_cri_shield_on_the_mapped_roads(action_set, dt):
     crashes = [
