@@ -302,7 +302,7 @@ def test_one_ray_worker_running_intersection_then_merge_gives_the_committed_rows
     assert r.returncode == 0, r.stderr[-3000:]
     rows = _episodes(run)
     assert len(rows) == 8 and {r_["family"] for r_ in rows} == {"intersection", "merge"}
-    with open(ROOT / "results" / "full" / "episodes.csv", newline="") as f:
+    with open(ROOT / "results" / "prediction" / "episodes.csv", newline="") as f:
         committed = {(r_["condition"], r_["scenario_id"]): r_ for r_ in csv.DictReader(f)}
     for row in rows:
         ref = {k: v for k, v in committed[(row["condition"], row["scenario_id"])].items() if k != "wall_s"}

@@ -8,6 +8,9 @@ import pytest
 from helpers import ROOT, run, run_cli, run_ok, run_python
 
 MODELS = sorted(p.parent.name for p in (ROOT / "models").glob("*/policy.pth"))
+#: the highway-env policies (record_video draws highway-env's top-down view; SumoEnv has no
+#: render mode yet: docs/sumo.md)
+HIGHWAY_MODELS = [m for m in MODELS if not m.startswith("ppo_sumo")]
 
 
 def test_bench_cri():
@@ -82,7 +85,7 @@ def test_record_video_with_a_shipped_model(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("name", HIGHWAY_MODELS)
 def test_record_video_every_shipped_model(tmp_path, name):
     _record_with_model(tmp_path, name)
 

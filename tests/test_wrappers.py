@@ -12,7 +12,6 @@ from envs import HIGHWAY_TRAFFIC_ENVS
 from envs.factory import StackSpec, make_env, make_vec_env
 from envs.generic import GenericActions
 from shield import CRIParams, Ego, Objects, Road, Scene
-from shield.filter.params import ShieldParams
 from shield.wrappers import CRIObservation, CRIReward, CRIShield
 
 warnings.filterwarnings("ignore")
@@ -159,7 +158,9 @@ def test_frame_control_bounds_the_controller_every_frame():
     rec = env
     while not hasattr(rec, "speeds"):
         rec = rec.env
-    cap = ShieldParams().accel_cap["aggressive"]
+    # the declared capability of HighwayActions (the mode's caps bind only while something may
+    # come into the path: caps_need_conflict)
+    cap = 5.0
     braked = False
     for _ in range(20):
         _, _, te, tr, info = env.step(3)  # always FASTER: highway-env's P-controller asks for up to 8 m/s^2
@@ -167,7 +168,7 @@ def test_frame_control_bounds_the_controller_every_frame():
         if te or tr:
             break
     acc = np.diff(np.asarray(rec.speeds)) / rec.dt
-    assert acc.max() <= cap + 1e-6  # the mode's acceleration cap held in every frame
+    assert acc.max() <= cap + 1e-6  # the declared acceleration capability held in every frame
     assert acc.min() >= -8.0 - 1e-6  # and the declared braking capability
     assert braked  # the always-FASTER driver meets traffic it must brake for within 20 steps
 

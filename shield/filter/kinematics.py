@@ -316,8 +316,12 @@ def kinematics(
 
 
 def describe(k: Kinematics, scene: Scene, i: int) -> str:
-    """``object <id> (<kind>)`` of hypothesis ``i``, for reasons."""
-    return f"object {scene.objects.ids[int(k.obj[i])]} ({HYPOTHESIS_KINDS[int(k.kind[i])]})"
+    """``object <index> (<kind>)`` of hypothesis ``i``, for reasons.
+
+    The object's index in the scene, not its id: providers' ids may count across episodes, and
+    the same seed must give the same ``info``.
+    """
+    return f"object {int(k.obj[i])} ({HYPOTHESIS_KINDS[int(k.kind[i])]})"
 
 
 def required_decel(
