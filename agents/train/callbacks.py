@@ -13,7 +13,8 @@ wrappers). At the end of every rollout it records the mean over the episodes tha
 * ``safety/collision_rate``: share of episodes that ended in a collision
   (``episode_cost_collision`` > 0, else highway-env's ``crashed``) [-];
 * ``safety/cri_mean``, ``safety/cri_max``: per-episode mean and peak CRI [-];
-* ``safety/intervention_rate``, ``safety/mode_share_<mode>``: shielded stacks [-];
+* ``safety/intervention_rate`` (and its ``safety_intervention_rate`` / ``comfort_intervention_rate``
+  parts), ``safety/mode_share_<mode>``: shielded stacks [-];
 * ``safety/episode_cost``, ``safety/episode_cost_collision``: the safe-RL cost sums
   (``shield.wrappers``) [-];
 * ``safety/episodes``: how many episodes ended in the rollout.
