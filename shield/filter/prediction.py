@@ -41,6 +41,7 @@ import numpy as np
 
 from shield.cri.enums import StrEnum
 from shield.cri.lanes import LaneMap
+from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
 from shield.filter.params import ShieldParams
 
@@ -299,7 +300,7 @@ def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, 
     """(object, lane, s0 along the lane [m], signed offset d0 [m]) for every lane an object is on."""
     along, side, dist2 = project(x, y, g.a, g.u, g.length)  # (N, S)
     seg_h = np.arctan2(g.u[:, 1], g.u[:, 0])
-    dpsi = np.abs(np.remainder(h[:, None] - seg_h + math.pi, 2.0 * math.pi) - math.pi)
+    dpsi = np.abs(wrap_angle(h[:, None] - seg_h))
     lim = g.half_width[g.lane] + p.lane_margin
     masked = np.where((dist2 <= lim**2) & (dpsi <= math.radians(p.lane_heading)), dist2, np.inf)
     lane_min = np.minimum.reduceat(masked, g.starts, axis=1)  # (N, L): nearest segment per lane
@@ -362,7 +363,7 @@ def _differs(
 def _turn_rate(h: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Each trajectory's yaw rate over its first second [rad/s]."""
     j = min(int(round(1.0 / max(t[1], 1e-9))), t.shape[0] - 1)
-    return np.remainder(h[:, j] - h[:, 0] + math.pi, 2.0 * math.pi) - math.pi
+    return wrap_angle(h[:, j] - h[:, 0])
 
 
 def predict(
