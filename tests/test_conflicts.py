@@ -107,6 +107,22 @@ def test_pass_refused_beyond_sight():
     assert decide([], lane_change=+1, lane_map=TWO_WAY, sight=400.0).lane_change_positive
 
 
+def test_pass_refused_beyond_sight_where_the_oncoming_lane_overlaps_a_forward_one():
+    # highway-env's two-way road: the oncoming lane lies on top of a forward lane (listed first),
+    # so the lane nearest the target point may be the forward one; the oncoming one still counts
+    stacked = LaneMap.of(
+        [
+            Lane("east", np.array([[-500.0, 0.0], [500.0, 0.0]]), 4.0),
+            Lane("east2", np.array([[-500.0, 4.0], [500.0, 4.0]]), 4.0),
+            Lane("west", np.array([[500.0, 4.0], [-500.0, 4.0]]), 4.0),
+        ],
+        ("east",),
+    )
+    e = decide([], lane_change=+1, lane_map=stacked, sight=150.0)
+    assert not e.lane_change_positive and e.lane_code == RuleCode.SIGHT
+    assert decide([], lane_change=+1, lane_map=stacked, sight=400.0).lane_change_positive
+
+
 def test_oncoming_car_in_its_own_lane_costs_nothing():
     # 60 m ahead in the oncoming lane at 20 m/s, ego 20 m/s, no lane change asked: no bound
     # beyond the fixed comfort cap (no follow, yield, headway or speed cap)

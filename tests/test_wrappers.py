@@ -325,3 +325,41 @@ def test_cri_info_reports_without_acting():
         o2, r2, *_ = plain.step(3)
         np.testing.assert_array_equal(o1, o2)
         assert r1 == r2 and 0 <= info["cri"]
+
+
+class _Car:
+    """A stand-in controlled vehicle whose own controller always asks for ``want`` [m/s^2]."""
+
+    speed_control = True
+    crashed = False
+
+    def __init__(self, want: float) -> None:
+        self.want, self.speed = want, 10.0
+        self.action = {"acceleration": 0.0, "steering": 0.0}
+        self.lane_index = self.target_lane_index = None
+
+    def act(self, action=None) -> None:
+        self.action["acceleration"] = self.want
+
+
+def test_frame_hook_never_holds_a_brake_the_envelope_released():
+    """After an emergency the applied braking ends at once; re-acceleration keeps the jerk bound."""
+    from envs.highway.actions import _EgoFrameHook, bounded_jerk
+    from shield.filter.contracts import Envelope
+
+    assert bounded_jerk(2.0, -8.0, 0.2) == pytest.approx(0.2)  # brake released, throttle ramps
+    assert bounded_jerk(-3.0, -8.0, 0.2) == -3.0  # a smaller brake: released at once
+    assert bounded_jerk(-3.0, 1.0, 0.2) == pytest.approx(0.8)  # braking onset keeps the bound
+    car = _Car(want=4.0)
+    envs = iter(
+        [Envelope(a_low=-8.0, a_high=-8.0, jerk_limit=None)]  # an emergency frame
+        + [Envelope(a_low=-8.0, a_high=5.0, jerk_limit=3.0, reason=str(i)) for i in range(5)]
+    )
+    hook = _EgoFrameHook(car, lambda sides=(): next(envs), frame_dt=1.0 / 15.0)
+    applied = []
+    for _ in range(6):
+        hook()
+        applied.append(car.action["acceleration"])
+    assert applied[0] == -8.0
+    assert applied[1] == pytest.approx(0.2)  # not -7.8: the brake is not faded at 3 m/s^3
+    assert np.allclose(np.diff(applied[1:]), 0.2)  # the throttle's jerk bound: 3 m/s^3 * 1/15 s

@@ -16,6 +16,18 @@ from shield.filter.apply import apply_continuous
 from shield.filter.contracts import Action, ActionKind, ActionSpec, Envelope, FrameTick, InterventionKind
 
 
+def bounded_jerk(new: float, base: float, step: float) -> float:
+    """``new`` changed by at most ``step`` from the last frame's ``base`` [m/s^2].
+
+    Releasing a brake is never held back (a rise is free up to 0, then bounded from there):
+    after an emergency the applied braking would otherwise fade at the mode's jerk bound and
+    keep braking for seconds for nothing (from -8 m/s^2 at 3 m/s^3: 2.7 s).
+    """
+    if new >= base:
+        return min(new, max(base, 0.0) + step)
+    return max(new, base - step)
+
+
 class _EgoFrameHook:
     """Bounds the ego's acceleration in every highway-env simulation frame (picklable).
 
@@ -24,7 +36,8 @@ class _EgoFrameHook:
     repeats the last command, kept here so that a bound never sticks), asks the shield for the
     frame's envelope and clips ``vehicle.action["acceleration"]`` into it, changing by at most the
     envelope's ``jerk_limit`` per second from the last frame (highway-env's speed controller is an
-    unclipped P-law whose output jumps; no limit in an emergency). A lane change under way toward
+    unclipped P-law whose output jumps; no limit in an emergency, none on releasing a brake:
+    :func:`bounded_jerk`). A lane change under way toward
     a side the frame's envelope refuses is sent back to the lane the ego is in.
     """
 
@@ -59,8 +72,7 @@ class _EgoFrameHook:
         if env is not self._frame_env:  # a new frame (the hook may run twice in one frame)
             self._frame_env, self._base = env, self.last
         if env.jerk_limit is not None and self._base is not None:  # the mode's comfort: bounded jerk
-            step = env.jerk_limit * self.frame_dt
-            new = min(max(new, self._base - step), self._base + step)
+            new = bounded_jerk(new, self._base, env.jerk_limit * self.frame_dt)
         if new < 0.0 and new < acc:  # braking the shield asks for stops at standstill, never reverses
             stop = -max(float(v.speed), 0.0) / self.frame_dt  # stops the car within this frame
             new = max(new, min(stop, acc))

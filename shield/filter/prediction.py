@@ -328,6 +328,7 @@ def _lane_hypotheses(
     s0s: list[float] = []
     pts: list[np.ndarray] = []
     ss: list[np.ndarray] = []
+    firsts: list[float] = []
     for i, ln, s0, d0 in on:
         for poly, s in g.sequences(ln):
             k = len(objs)
@@ -336,6 +337,7 @@ def _lane_hypotheses(
             s0s.append(s0 + k * _BIG)
             pts.append(poly)
             ss.append(s + k * _BIG)
+            firsts.append(float(s[0]) + k * _BIG)
     if not objs:
         return None
     obj = np.asarray(objs)
@@ -343,7 +345,10 @@ def _lane_hypotheses(
     q = np.asarray(s0s)[:, None] + _travel(v[obj], np.minimum(acc[obj], 0.0), t)
     cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
     ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
-    bx, by = np.interp(q - 0.5, alls, allp[:, 0]), np.interp(q - 0.5, alls, allp[:, 1])
+    # the heading's rear sample stays on its own sequence (else, within 0.5 m of a lane's start,
+    # it would be interpolated from the previous sequence's end)
+    back = np.maximum(q - 0.5, np.asarray(firsts)[:, None])
+    bx, by = np.interp(back, alls, allp[:, 0]), np.interp(back, alls, allp[:, 1])
     h = np.arctan2(ay - by, ax - bx)
     fade = np.maximum(1.0 - t / max(p.lane_merge_time, 1e-6), 0.0)[None, :]
     d = np.asarray(d0s)[:, None] * fade

@@ -41,6 +41,7 @@ import numpy as np
 
 from shield.cri.assess import assess
 from shield.cri.params import CRIParams
+from shield.cri.risk import wrap_angle
 from shield.cri.scene import Objects, Scene
 from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
 from shield.filter.kinematics import Conflicts, Kinematics, crossing_conflicts, describe, required_decel
@@ -372,8 +373,9 @@ def _blind_pass(c: RuleContext, side: int) -> bool:
     """A lane change toward ``side`` into a lane of oncoming traffic the sight does not cover.
 
     The pass needs ``(v + v_limit) * pass_time`` of clear road (the ego and an unseen oncoming
-    car at the speed limit closing during the pass); the target lane is oncoming when the map's
-    lane nearest a point one lane width to that side points the other way.
+    car at the speed limit closing during the pass); the target lane is oncoming when some lane
+    of the map within half a lane width of a point one lane width to that side points the other
+    way (highway-env's two-way road lays its oncoming lane on top of a forward one).
     """
     scene, p = c.tick.scene, c.params
     if scene.sight is None or scene.lane_map is None or not p.use_map:
@@ -386,11 +388,9 @@ def _blind_pass(c: RuleContext, side: int) -> bool:
     py = e.y + side * c.lane_width * math.cos(e.heading)
     g = map_geometry(scene.lane_map)
     _, _, dist2 = project(np.array([px]), np.array([py]), g.a, g.u, g.length)
-    j = int(np.argmin(dist2[0]))
-    if dist2[0, j] > (0.5 * c.lane_width) ** 2:
-        return False
-    lane_h = math.atan2(g.u[j, 1], g.u[j, 0])
-    return abs(math.remainder(lane_h - e.heading, 2.0 * math.pi)) > math.radians(150.0)
+    near = dist2[0] <= (0.5 * c.lane_width) ** 2
+    opposite = np.abs(wrap_angle(np.arctan2(g.u[:, 1], g.u[:, 0]) - e.heading)) > math.radians(150.0)
+    return bool((near & opposite).any())
 
 
 class SteerRule:
