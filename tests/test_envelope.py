@@ -420,12 +420,33 @@ def test_clear_crossing_with_acceleration_and_never_stop_inside():
     assert e.code == RuleCode.CLEAR and e.a_low == 1.0
 
 
-def test_too_late_to_yield_clears_the_zone():
-    # ego 20 m/s; crossing car 8 m to the left, 12 m ahead, at 10 m/s: in the path from
-    # (8 - 3.5) / 10 = 0.45 s. Stopping 2 m before the zone (12 - 3.5 - 2 = 6.5 m) needs
-    # 400 / 13 = 30.8 m/s^2 > 9: braking would stop the ego in its path; clear with 1 m/s^2
-    e = decide([crosser(12.0, -8.0, 10.0)], v=20.0, decider=FloorDecider)
+def test_too_late_to_yield_clears_the_zone_the_ego_reaches_first():
+    # ego 20 m/s; crossing car 12 m to the left, 12 m ahead, at 10 m/s: in the path (its half
+    # width 1 + the ego's 1 + path_margin 0.3 + half length... corridor edge at 3.5 + 0.3 m)
+    # from (12 - 3.8) / 10 = 0.82 s; the ego reaches the zone's front (12 - 3.5 = 8.5 m) at
+    # 0.425 s, first. Stopping 2 m before it (6.5 m) needs 400 / 13 = 30.8 m/s^2 > 9: braking
+    # would stop the ego in its path; clear with 1 m/s^2
+    e = decide([crosser(12.0, -12.0, 10.0)], v=20.0, decider=FloorDecider)
     assert e.code == RuleCode.CLEAR and e.a_low == 1.0 and RuleCode.YIELD not in e.codes
+
+
+def test_too_late_to_yield_to_a_car_that_arrives_first_brakes_fully():
+    # the same, the car 5 m to the left: in the path from (5 - 3.8) / 10 = 0.12 s, before the
+    # ego reaches the zone (0.425 s): accelerating would drive into its side; brake fully
+    e = decide([crosser(12.0, -5.0, 10.0)], v=20.0, decider=FloorDecider)
+    assert e.code == RuleCode.YIELD and e.a_high == -9.0 and e.jerk_limit is None
+    assert RuleCode.CLEAR not in e.codes
+
+
+def test_the_modes_caps_stand_aside_while_the_ego_clears_a_zone():
+    # always conservative (acceleration cap 1 m/s^2, speed cap 95 % of the speed the mode began
+    # at): on an empty road the caps bind (the speed cap: -1 m/s^2 above 19 m/s); clearing the
+    # zone of the car above, they do not (capping would hold the ego in the car's path)
+    free = decide([], v=20.0, params=ALWAYS_CONSERVATIVE)
+    assert free.a_high == -1.0 and free.high_code == RuleCode.SPEED_CAP
+    e = decide([crosser(12.0, -12.0, 10.0)], v=20.0, params=ALWAYS_CONSERVATIVE)
+    assert e.low_code == RuleCode.CLEAR and e.a_high == SPEC.accel_limits[1] > 1.0
+    assert RuleCode.COMFORT not in e.codes and RuleCode.SPEED_CAP not in e.codes
 
 
 def test_crossing_well_ahead_or_behind_does_not_brake():

@@ -14,14 +14,16 @@ above the upper one), so the order is the priority:
 2. :class:`CrossingRule` (safety): inside another car's path never brake below 0 (and pull
    away from standstill); a conflict that cannot be cleared: yield, the least deceleration
    that lets the other car pass first or stops ``yield_gap`` before the zone (when even full
-   braking cannot stop before the zone, clear it: braking would stop the ego inside the other
-   car's path); one that can be cleared by accelerating: accelerate with ``clear_accel``.
+   braking cannot, clear it: braking would stop the ego inside the other car's path; unless
+   the other car reaches the zone first, then brake fully); one that can be cleared by
+   accelerating: accelerate with ``clear_accel``.
 3. :class:`HeadwayRule` (comfort, per mode): approach an object in the path so as to match its
    speed at the mode's headway, braking at most ``comfort_decel``; no acceleration while the
    gap is below ``standstill_gap + headway * v``.
 4. :class:`SpeedCapRule` (per mode): risk the CRI sees that is not in the path only caps the
    speed at ``(1 - speed_cap_drop) * v_entry`` (v_entry: the speed when the mode began).
-5. :class:`ComfortRule` (per mode): the mode's acceleration cap.
+5. :class:`ComfortRule` (per mode): the mode's acceleration cap. Neither cap applies while the
+   crossing rule has the ego clear a conflict zone (:func:`clearing`).
 6. Lane changes: :class:`CRILaneRule` (the side's CRI, current and, for the side asked for,
    prospective with the ego moving sideways) and :class:`LaneGapRule` (kinematic: gap and time
    to contact in the target lane).
@@ -220,7 +222,12 @@ class CrossingRule:
         if yielding.any():
             worst = int(np.argmax(np.where(yielding, cf.a_yield, -np.inf)))
             a_y, who = float(cf.a_yield[worst]), describe(k, c.tick.scene, worst)
-            if not math.isfinite(a_y) or a_y > c.max_brake:
+            if (not math.isfinite(a_y) or a_y > c.max_brake) and _arrives_first(cf, k, worst):
+                # too close to yield, and the other car gets to the zone first: accelerating would
+                # drive into its side; braking fully keeps the ego out for longest
+                b.cap(-c.max_brake, RuleCode.YIELD, f"crossing conflict: {who} arrives first: brake")
+                b.emergency = True
+            elif not math.isfinite(a_y) or a_y > c.max_brake:
                 # stopping before the zone is no longer possible: braking would stop the ego in the
                 # other car's path; commit and clear it instead
                 b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
@@ -229,6 +236,11 @@ class CrossingRule:
             return
         if cf.clear.any():
             b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
+
+
+def _arrives_first(cf: Conflicts, k: Kinematics, i: int) -> bool:
+    """Whether hypothesis ``i`` enters the ego's path before the ego reaches its zone at its speed."""
+    return bool(cf.t_object[i] < max(float(k.zone[i, 0]), 0.0) / max(k.v, 0.1))
 
 
 class SightRule:
@@ -276,6 +288,15 @@ class HeadwayRule:
             b.cap(0.0, RuleCode.HEADWAY, f"{c.comfort}: below {th:g} s headway")
 
 
+def clearing(b: EnvelopeBuilder) -> bool:
+    """Whether the crossing rule has the ego clear a conflict zone this tick.
+
+    The mode's caps (speed and acceleration) then stand aside: capping the acceleration of an
+    ego crossing another car's path holds it there longer, the opposite of caution.
+    """
+    return b.low_code is RuleCode.CLEAR
+
+
 class SpeedCapRule:
     """Rule 4: risk out of the path only caps the speed (CRI modes)."""
 
@@ -283,6 +304,8 @@ class SpeedCapRule:
         """Narrow ``b``."""
         drop = c.params.speed_cap_drop.get(c.comfort, 0.0)
         if drop <= 0.0 or c.v_entry is None or (c.params.caps_need_conflict and not c.conflicting):
+            return
+        if clearing(b):
             return
         v_cap = (1.0 - drop) * c.v_entry
         if c.kin.v > v_cap:
@@ -297,6 +320,8 @@ class ComfortRule:
     def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
         """Narrow ``b`` (only while something conflicts, with ``caps_need_conflict``)."""
         if c.params.caps_need_conflict and not c.conflicting and c.mode is not Mode.FIXED:
+            return
+        if clearing(b):
             return
         b.cap(c.params.accel_cap[c.comfort], RuleCode.COMFORT, f"{c.comfort}: acceleration cap")
 
