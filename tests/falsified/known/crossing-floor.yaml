@@ -12,10 +12,10 @@ params:
   noise_pos: 0.8111359690434793
   noise_vel: 0.8048026889463369
 seed: 18
-robustness: -9.124197953821213
+robustness: -7.968094646401629
 feasible: true
 oracle_plan: u=-1@0.0s
-commit: b3353369c422f2005a6b7908a772a56a5f2cff51
+commit: 8c45cae1cb8f3b3f43c631529ddf4278f9ab766e
 found_by:
   search: results/falsify/runs/crossing/floor/tpe-s0
   trial: 18

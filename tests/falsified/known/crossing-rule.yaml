@@ -15,7 +15,7 @@ seed: 0
 robustness: -13.944158292035016
 feasible: true
 oracle_plan: u=-1@0.0s
-commit: b3353369c422f2005a6b7908a772a56a5f2cff51
+commit: 8c45cae1cb8f3b3f43c631529ddf4278f9ab766e
 found_by:
   search: results/falsify/runs/crossing/rule/tpe-s0
   trial: 0

@@ -14,7 +14,7 @@ seed: 1
 robustness: -2.5998235523083526
 feasible: true
 oracle_plan: u=-1@2.4s
-commit: b3353369c422f2005a6b7908a772a56a5f2cff51
+commit: 8c45cae1cb8f3b3f43c631529ddf4278f9ab766e
 found_by:
   search: results/falsify/runs/rear/cri/tpe-s0
   trial: 1
