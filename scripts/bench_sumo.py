@@ -91,8 +91,14 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=5, help="episodes per family (default 5)")
     ap.add_argument("--families", default=",".join(SumoFamily))
     args = ap.parse_args()
-    if args.seeds < 1:
-        raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
+    known = [f.value for f in SumoFamily]
+    bad = [f for f in args.families.split(",") if f not in known]
+    if args.seeds < 1 or bad:  # bad input: one line, exit 2
+        what = (
+            f"--seeds must be >= 1, got {args.seeds}" if args.seeds < 1 else f"--families: unknown {bad[0]!r}"
+        )
+        print(f"error: {what}; known families: {', '.join(known)}", file=sys.stderr)
+        return 2
     print(f"# python scripts/bench_sumo.py --seeds {args.seeds} --families {args.families}")
     print(
         "| family | episodes | steps | SUMO step [ms] (median) | shield [ms] (median) "

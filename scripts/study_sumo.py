@@ -13,6 +13,9 @@ yet); its seed is ``base + 1000 * family index + i``. The policy is ``models/ppo
 (``cri-shield train configs/train_sumo_<family>.yaml``), acting deterministically once per SUMO
 step (0.1 s, the control tick); the passive paper CRI is assessed before every step.
 Rows are appended as they finish (``OUT/parts/<family>_good.csv``); a rerun skips the done ones.
+The folder's ``settings.json`` (:mod:`agents.study.runs`: the scenarios, the conditions'
+definitions, the parsed shield config, the policies' hashes) must match the command's: a folder
+made with other settings is refused with one line (exit 2), or moved aside with ``--new``.
 
     python scripts/study_sumo.py --seeds 40 --out results/sumo
 """
@@ -176,6 +179,26 @@ def run_episode(scn: SumoScenario, cond: Condition, policy: Any, cfg: Any) -> tu
     return row, trace
 
 
+def run_settings(
+    scns: list[SumoScenario], conditions: Sequence[str], cfg: Any, models: Path, shield_config: Path
+) -> Any:
+    """The run's :class:`agents.study.runs.RunSettings` (what its rows depend on)."""
+    from agents.study.conditions import condition_hash
+    from agents.study.runs import RunSettings, config_hash, model_hash, scenarios_hash
+
+    names = sorted(set(conditions))
+    policies = sorted({f"ppo_sumo_{s.family.value}" for s in scns})
+    return RunSettings(
+        scenarios=scenarios_hash(scns),  # type: ignore[arg-type]  # id and seed, as a Scenario's
+        n_scenarios=len(scns),
+        conditions=tuple(names),
+        shield_config=config_hash(cfg),
+        models={m: model_hash(models / m) for m in policies},
+        condition_defs={c: condition_hash(c, {}) for c in names},
+        info={"shield_config_path": str(shield_config), "models_dir": str(models)},
+    )
+
+
 def run(out: Path, scns: list[SumoScenario], conditions: Sequence[str], models: Path, cfg: Any) -> None:
     """Every pending episode, appended to ``out/parts`` as it finishes."""
     from agents.train.ppo import load_policy
@@ -244,25 +267,68 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--conditions", default=",".join(DEFAULT_CONDITIONS))
     ap.add_argument("--models", default=str(ROOT / "models"))
     ap.add_argument("--shield-config", default=str(ROOT / "configs" / "shield.yaml"))
+    ap.add_argument("--new", action="store_true", help="move a folder made with other settings aside")
     args = ap.parse_args(argv)
-    from agents.report.build import write_report
+    try:  # bad input or another run's folder: one line, exit 2, before any episode runs
+        plan = _prepare(args)
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return _run(plan, sys.argv[1:] if argv is None else list(argv))
+
+
+@dataclass(frozen=True)
+class _Plan:
+    out: Path
+    scns: list[SumoScenario]
+    conditions: list[str]
+    models: Path
+    cfg: Any
+
+
+def _bad(what: str, value: object, known: Sequence[str]) -> ValueError:
+    return ValueError(f"{what}: unknown {value!r}; known: {', '.join(known)}")
+
+
+def _prepare(args: argparse.Namespace) -> _Plan:
+    """Validate the command, check (and claim) its run folder."""
+    from agents.study.runs import check_folder, move_aside, write_settings
     from shield.wrappers.config import load_shield_config
 
+    known = [f.value for f in SumoFamily]
+    for f in args.families.split(","):
+        if f not in known:
+            raise _bad("--families", f, known)
     fams = [SumoFamily(f) for f in args.families.split(",")]
     conditions = args.conditions.split(",")
     for c in conditions:
         if c not in CONDITIONS:
-            raise SystemExit(f"unknown condition {c!r}; known: {', '.join(CONDITIONS)}")
+            raise _bad("--conditions", c, list(CONDITIONS))
     if args.seeds < 1:
-        raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
-    out = Path(args.out)
-    cfg = load_shield_config(args.shield_config)
-    run(out, scenarios(fams, args.seeds, args.base_seed), conditions, Path(args.models), cfg)
-    cmd = "python scripts/study_sumo.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    (out / "run.json").write_text(json.dumps({"command": cmd}, indent=2) + "\n")
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    out, models, shield_config = Path(args.out), Path(args.models), Path(args.shield_config)
+    cfg = load_shield_config(shield_config)
+    scns = scenarios(fams, args.seeds, args.base_seed)
+    settings = run_settings(scns, conditions, cfg, models, shield_config)
+    if check_folder(out, settings, new=args.new) == "replace":
+        print(f"# --new: moved the old folder to {move_aside(out)}", flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    write_settings(out, settings)
+    return _Plan(out, scns, conditions, models, cfg)
+
+
+def _run(plan: _Plan, argv: list[str]) -> int:
+    """Run the pending episodes, then write the rows, the report and the family table."""
+    from agents.report.build import write_report
+    from agents.train.ppo import git_commit
+
+    out = plan.out
+    run(out, plan.scns, plan.conditions, plan.models, plan.cfg)
+    cmd = "python scripts/study_sumo.py " + " ".join(argv)
+    (out / "run.json").write_text(json.dumps({"command": cmd, "git_commit": git_commit()}, indent=2) + "\n")
     merge_rows(out)
     print(f"wrote {write_report(out)}")
-    table = family_table(out, conditions)
+    table = family_table(out, plan.conditions)
     (out / "families.md").write_text(f"Per family ({cmd}):\n\n" + table)
     print(table)
     return 0
