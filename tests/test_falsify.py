@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import one_error_line, run_cli
+from helpers import one_error_line, run_cli, run_python
 
 from agents.falsify.counterexample import Counterexample, load, replay, reproduces
 from agents.falsify.episode import EPS, Trace, evaluate, oracle, robustness
@@ -214,3 +214,19 @@ def test_cli_search_killed_then_resumed_and_replay_with_figure(tmp_path):
     r = run_cli("rollout", "--scenario", str(found[0]), "--record")
     assert r.returncode == 0 and "reproduced" in r.stdout, r.stdout + r.stderr
     assert found[0].with_suffix(".png").stat().st_size > 1000
+
+
+def test_campaign_runs_resumes_and_reports(tmp_path):
+    out = tmp_path / "campaign"
+    args = ["-m", "agents.falsify.campaign", "--out", str(out), "--targets", "rear", "--shields", "cri"]
+    args += ["--samplers", "random", "--seeds", "0", "--budget", "3", "--long", "0"]
+    r = run_python(*args, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = (out / "runs/rear/cri/random-s0/evaluations.csv").read_text().strip().splitlines()
+    assert len(rows) == 4  # header + 3 evaluations
+    report = (out / "report.md").read_text()
+    assert "| rear | cri | random | 1 |" in report and (out / "falsify.png").exists()
+    again = run_python(*args, timeout=300)  # everything done: resumes, runs nothing new
+    evaluations = out / "runs/rear/cri/random-s0/evaluations.csv"
+    assert again.returncode == 0 and evaluations.read_text().count("\n") == 4
+    one_error_line(run_python(*args[:6], "--shields", "magic", timeout=60), "--shields", "magic")

@@ -1,8 +1,8 @@
 """The falsification campaign: every target x shield x sampler x search seed, then the report.
 
 ``python -m agents.falsify.campaign --out results/falsify`` runs, for every battery target,
-shield (cri, floor, rule), sampler (``--samplers``, default tpe and random) and search seed
-(``--seeds``, default 0..4), one search of ``--budget`` evaluations (default 100) in
+shield (``--shields``, default cri, floor and rule), sampler (``--samplers``, default tpe and
+random) and search seed (``--seeds``, default 0..4), one search of ``--budget`` evaluations (default 100) in
 ``OUT/runs/<target>/<shield>/<sampler>-s<seed>/``; then it extends each target's CRI search of
 the first sampler and seed 0 to ``--long`` evaluations (default 500; 0: none) and writes the
 report (:mod:`agents.falsify.report`). Every search resumes from its folder, so a killed
@@ -39,9 +39,14 @@ class Cell:
         return out / "runs" / self.target.value / self.shield.value / f"{self.sampler.value}-s{self.seed}"
 
 
-def cells(targets: Sequence[Target], samplers: Sequence[Sampler], seeds: Sequence[int]) -> list[Cell]:
+def cells(
+    targets: Sequence[Target],
+    samplers: Sequence[Sampler],
+    seeds: Sequence[int],
+    shields: Sequence[ShieldKind] = SHIELDS,
+) -> list[Cell]:
     """The campaign's searches, in the order they run."""
-    return [Cell(t, k, s, n) for t in targets for k in SHIELDS for s in samplers for n in seeds]
+    return [Cell(t, k, s, n) for t in targets for k in shields for s in samplers for n in seeds]
 
 
 def run_campaign(
@@ -51,15 +56,16 @@ def run_campaign(
     seeds: Sequence[int],
     budget: int,
     long: int,
+    shields: Sequence[ShieldKind] = SHIELDS,
 ) -> Path:
     """Run (or resume) every search, then the long CRI ones, then write the report; its path."""
     t0 = time.time()
-    todo = cells(targets, samplers, seeds)
+    todo = cells(targets, samplers, seeds, shields)
     for i, c in enumerate(todo, 1):
         argv = ["campaign", "--out", str(out), "--budget", str(budget)]
         run_search(c.folder(out), c.target, c.shield, c.sampler, budget, seed=c.seed, argv=argv)
         print(f"# {i}/{len(todo)} {c.folder(out)} ({time.time() - t0:.0f} s)", flush=True)
-    if long > budget:
+    if long > budget and ShieldKind.CRI in shields:
         for t in targets:
             c = Cell(t, ShieldKind.CRI, samplers[0], seeds[0])
             run_search(
@@ -94,12 +100,27 @@ def _enums(text: str, enum: type[Target] | type[Sampler], what: str) -> list:
     return out
 
 
+def _shields(text: str) -> list[ShieldKind]:
+    known = {k.value: k for k in SHIELDS}
+    out = []
+    for x in (x.strip() for x in text.split(",") if x.strip()):
+        if x not in known:
+            raise ValueError(f"--shields: unknown {x!r}; known: {','.join(known)}")
+        out.append(known[x])
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line (module docstring); bad input: one line on stderr, exit status 2."""
     p = argparse.ArgumentParser(prog="python -m agents.falsify.campaign", description=__doc__.splitlines()[0])
     p.add_argument("--out", default="results/falsify", help="campaign folder (default results/falsify)")
     p.add_argument(
         "--targets", default=",".join(t.value for t in Target), help="comma-separated battery targets"
+    )
+    p.add_argument(
+        "--shields",
+        default=",".join(k.value for k in SHIELDS),
+        help="comma-separated shields (default cri,floor,rule)",
     )
     p.add_argument("--samplers", default="tpe,random", help="comma-separated samplers (default tpe,random)")
     p.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated search seeds (default 0..4)")
@@ -114,6 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _ints(args.seeds, "seeds"),
             args.budget,
             args.long,
+            _shields(args.shields),
         )
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
