@@ -357,6 +357,8 @@ class Conflicts:
         a_yield: Deceleration needed to let the object pass first or stop before the zone
             [m/s^2] (inf: neither is possible).
         t_object: Time the object enters the ego's path [s].
+        t_ego: Time the ego reaches the front of the object's zone at its current speed [s]
+            (inf: no crossing hypothesis).
     """
 
     conflict: np.ndarray
@@ -364,6 +366,7 @@ class Conflicts:
     clear: np.ndarray
     a_yield: np.ndarray
     t_object: np.ndarray
+    t_ego: np.ndarray
 
 
 def _stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndarray:
@@ -388,7 +391,7 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     none = np.zeros(n, dtype=bool)
     sel = k.crossing
     if not sel.any():
-        return Conflicts(none, none, none, np.zeros(n), np.full(n, np.inf))
+        return Conflicts(none, none, none, np.zeros(n), np.full(n, np.inf), np.full(n, np.inf))
     t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, k.t_out, 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
     v = max(k.v, 0.1)
@@ -406,4 +409,5 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     a_yield = _stop_or_let_pass(k.v, front - p.yield_gap, t_out + m)
     a_yield = np.where(np.isfinite(a_yield), a_yield, _stop_or_let_pass(k.v, front, t_out + m))
     a_yield = np.where(conflict & ~inside & ~clear, a_yield, 0.0)
-    return Conflicts(conflict, inside, clear, a_yield, np.where(sel, t_in, np.inf))
+    t_object, t_ego = np.where(sel, t_in, np.inf), np.where(sel, e_in, np.inf)
+    return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego)

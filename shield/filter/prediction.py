@@ -133,6 +133,7 @@ class MapGeometry:
         s0: Arc length of each segment's start along its lane [m], (S,).
         starts: Index of each lane's first segment, (L,).
         half_width: Half lane width per lane [m], (L,).
+        heading: Segment headings [rad], (S,) (derived from ``u`` once).
     """
 
     lane_map: LaneMap
@@ -146,6 +147,7 @@ class MapGeometry:
     half_width: np.ndarray
 
     def __post_init__(self) -> None:
+        self.heading = np.arctan2(self.u[:, 1], self.u[:, 0])
         self._seqs: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
         self._index = {lid: i for i, lid in enumerate(self.ids)}
         self._routes: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
@@ -299,8 +301,7 @@ def _ctrv(x0, y0, h0, v, w, t, max_turn) -> tuple[np.ndarray, np.ndarray, np.nda
 def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, float, float]]:
     """(object, lane, s0 along the lane [m], signed offset d0 [m]) for every lane an object is on."""
     along, side, dist2 = project(x, y, g.a, g.u, g.length)  # (N, S)
-    seg_h = np.arctan2(g.u[:, 1], g.u[:, 0])
-    dpsi = np.abs(wrap_angle(h[:, None] - seg_h))
+    dpsi = np.abs(wrap_angle(h[:, None] - g.heading))
     lim = g.half_width[g.lane] + p.lane_margin
     masked = np.where((dist2 <= lim**2) & (dpsi <= math.radians(p.lane_heading)), dist2, np.inf)
     lane_min = np.minimum.reduceat(masked, g.starts, axis=1)  # (N, L): nearest segment per lane

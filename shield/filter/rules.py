@@ -222,12 +222,13 @@ class CrossingRule:
         if yielding.any():
             worst = int(np.argmax(np.where(yielding, cf.a_yield, -np.inf)))
             a_y, who = float(cf.a_yield[worst]), describe(k, c.tick.scene, worst)
-            if (not math.isfinite(a_y) or a_y > c.max_brake) and _arrives_first(cf, k, worst):
+            too_late = not math.isfinite(a_y) or a_y > c.max_brake
+            if too_late and cf.t_object[worst] < cf.t_ego[worst]:
                 # too close to yield, and the other car gets to the zone first: accelerating would
                 # drive into its side; braking fully keeps the ego out for longest
                 b.cap(-c.max_brake, RuleCode.YIELD, f"crossing conflict: {who} arrives first: brake")
                 b.emergency = True
-            elif not math.isfinite(a_y) or a_y > c.max_brake:
+            elif too_late:
                 # stopping before the zone is no longer possible: braking would stop the ego in the
                 # other car's path; commit and clear it instead
                 b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
@@ -236,11 +237,6 @@ class CrossingRule:
             return
         if cf.clear.any():
             b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
-
-
-def _arrives_first(cf: Conflicts, k: Kinematics, i: int) -> bool:
-    """Whether hypothesis ``i`` enters the ego's path before the ego reaches its zone at its speed."""
-    return bool(cf.t_object[i] < max(float(k.zone[i, 0]), 0.0) / max(k.v, 0.1))
 
 
 class SightRule:
@@ -414,7 +410,7 @@ def _blind_pass(c: RuleContext, side: int) -> bool:
     g = map_geometry(scene.lane_map)
     _, _, dist2 = project(np.array([px]), np.array([py]), g.a, g.u, g.length)
     near = dist2[0] <= (0.5 * c.lane_width) ** 2
-    opposite = np.abs(wrap_angle(np.arctan2(g.u[:, 1], g.u[:, 0]) - e.heading)) > math.radians(150.0)
+    opposite = np.abs(wrap_angle(g.heading - e.heading)) > math.radians(150.0)
     return bool((near & opposite).any())
 
 
