@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,22 +90,13 @@ def _ints(text: str, what: str) -> list[int]:
         raise ValueError(f"--{what} must be comma-separated integers, got {text!r}") from None
 
 
-def _enums(text: str, enum: type[Target] | type[Sampler], what: str) -> list:
-    out = []
-    for x in (x.strip() for x in text.split(",") if x.strip()):
-        try:
-            out.append(enum(x))
-        except ValueError:
-            raise ValueError(f"--{what}: unknown {x!r}; known: {','.join(e.value for e in enum)}") from None
-    return out
-
-
-def _shields(text: str) -> list[ShieldKind]:
-    known = {k.value: k for k in SHIELDS}
+def _enums(text: str, choices: Iterable[Target | Sampler | ShieldKind], what: str) -> list:
+    """The comma-separated values of ``text``, each one of ``choices`` (an enum or some members)."""
+    known = {e.value: e for e in choices}
     out = []
     for x in (x.strip() for x in text.split(",") if x.strip()):
         if x not in known:
-            raise ValueError(f"--shields: unknown {x!r}; known: {','.join(known)}")
+            raise ValueError(f"--{what}: unknown {x!r}; known: {','.join(known)}")
         out.append(known[x])
     return out
 
@@ -135,7 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _ints(args.seeds, "seeds"),
             args.budget,
             args.long,
-            _shields(args.shields),
+            _enums(args.shields, SHIELDS, "shields"),
         )
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
