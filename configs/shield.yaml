@@ -53,12 +53,15 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   conflict_horizon: 6.0    # [s] conflicts further away in time are ignored
   yield_gap: 2.0           # [m] stop this far before the zone when yielding
   clear_accel: 1.0         # [m/s^2] to clear a zone; the least kept inside another car's path
+  stay_behind: true        # a crossing reached only after the other car left caps the acceleration
   # --- lane changes (kinematic gap check) ---
   lane_gap_time: 0.5       # [s] gap to keep in the target lane, in seconds of ego speed
   lane_ttc: 3.0            # [s] time to contact in the target lane that refuses a lane change
   # --- object permanence and time ---
-  track_horizon: 1.0       # [s] a vanished object is kept this long, at constant velocity
-  track_window: 0.4        # [s] time base of the object acceleration estimate
+  track_horizon: 2.0       # [s] a vanished object is kept this long, coasted from its last sighting
+  track_window: 0.4        # [s] time base of the object acceleration and yaw-rate estimates
+  track_coast_accel: true  # coast with the last acceleration estimate (stopping); false: constant velocity
+  track_noise_k: 2.0       # [-] the acceleration slope is shrunk by this many standard errors
   control_dt: 0.1          # [s] tick period assumed when scenes carry no time
 
 reward:                    # shield.wrappers.config.RewardParams (CRIReward)

@@ -449,6 +449,20 @@ def test_the_modes_caps_stand_aside_while_the_ego_clears_a_zone():
     assert RuleCode.COMFORT not in e.codes and RuleCode.SPEED_CAP not in e.codes
 
 
+def test_a_crossing_the_ego_reaches_after_it_cleared_caps_the_acceleration():
+    # ego 10 m/s; crossing car 30 m ahead, 8 m to the left, at 10 m/s: in the ego's path from
+    # (8 - 3.8) / 10 = 0.42 s to (8 + 3.8) / 10 = 1.18 s; the zone's front is 30 - 3.5 = 26.5 m,
+    # reached at 2.65 s > 1.18 + conflict_margin 1 = 2.18 s: no conflict at the current speed.
+    # Accelerating at more than 2 (26.5 - 10 * 2.18) / 2.18^2 = 1.978 m/s^2 would make one: the
+    # cap that keeps a yield that let the car pass from turning into a conflict again
+    e = decide([crosser(30.0, -8.0, 10.0)], v=10.0, decider=FloorDecider)
+    assert e.high_code == RuleCode.YIELD and e.a_high == pytest.approx(2 * (26.5 - 21.8) / 2.18**2)
+    assert not e.braking
+    # switched off (stay_behind false): nothing binds without a conflict at the current speed
+    off = decide([crosser(30.0, -8.0, 10.0)], v=10.0, decider=FloorDecider, params=ShieldParams(stay_behind=False))
+    assert RuleCode.YIELD not in off.codes and off.a_high > e.a_high
+
+
 def test_crossing_well_ahead_or_behind_does_not_brake():
     for obj in (crosser(60.0, -5.0, 10.0), crosser(10.0, -60.0, 10.0)):
         e = decide([obj], v=10.0, decider=FloorDecider)

@@ -35,20 +35,49 @@ def by_id(s: Scene) -> dict:
     return {oid: o.state[:, i] for i, oid in enumerate(o.ids)}
 
 
-def test_missing_for_one_tick_is_kept_at_constant_velocity():
+def test_missing_for_one_tick_coasts_along_its_heading():
     m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
-    m.update(
-        scene([obj("a", 30.0, 1.0, vx=8.0, vy=-2.0, heading=0.3, length=4.5, width=1.8), obj("b", 50.0)], 0.0)
-    )
+    m.update(scene([obj("a", 30.0, 1.0, vx=8.0, vy=6.0, heading=0.0, length=4.5, width=1.8), obj("b", 50.0)], 0.0))
     out = m.update(scene([obj("b", 50.0)], 0.25))
     got = by_id(out)
     assert set(got) == {"a", "b"} and len(out.objects) == 2
-    # x = 30 + 8 * 0.25 = 32, y = 1 - 2 * 0.25 = 0.5; heading, velocity and size as last seen
-    assert got["a"].tolist() == pytest.approx([32.0, 0.5, 0.3, 8.0, -2.0, 4.5, 1.8])
+    # along the body heading (0 rad) at the speed along it (v . u = 8 m/s): x = 30 + 8 * 0.25 = 32,
+    # y stays 1; heading and size as last seen; velocity (8, 0); no acceleration estimate yet
+    assert got["a"].tolist() == pytest.approx([32.0, 1.0, 0.0, 8.0, 0.0, 4.5, 1.8])
     assert out.time == 0.25 and m.accel["a"] == 0.0
-    # still missing at 0.75 s: x = 30 + 8 * 0.75 = 36, y = 1 - 1.5 = -0.5 (from the last sighting)
+    # still missing at 0.75 s: x = 30 + 8 * 0.75 = 36 (from the last sighting)
     got = by_id(m.update(scene([obj("b", 50.0)], 0.75)))
-    assert got["a"][:2].tolist() == pytest.approx([36.0, -0.5])
+    assert got["a"][:2].tolist() == pytest.approx([36.0, 1.0])
+
+
+def test_missing_object_keeps_braking_and_stops():
+    # 10 m/s braking at 4 m/s^2 (exact samples 10, 9, 8 at 0, 0.25, 0.5 s), then missing:
+    # at age 0.5 s v = 8 - 4 * 0.5 = 6, s = 8 * 0.5 - 2 * 0.25 = 3.5 m; it stops after 2 s,
+    # 8^2 / (2 * 4) = 8 m on, and stays there (never reverses)
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5))
+    for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
+        m.update(scene([obj("a", 30.0, vx=v)], t))
+    assert m.accel["a"] == pytest.approx(-4.0)
+    got = by_id(m.update(scene([], 1.0)))["a"]
+    assert got[[0, 3]].tolist() == pytest.approx([30.0 + 3.5, 6.0]) and m.accel["a"] == pytest.approx(-4.0)
+    got = by_id(m.update(scene([], 3.0)))["a"]
+    assert got[[0, 3]].tolist() == pytest.approx([38.0, 0.0]) and m.accel["a"] == 0.0
+
+
+def test_missing_object_that_sped_up_coasts_at_constant_speed():
+    # accelerating at +4 m/s^2 when it vanished: it is not assumed to speed away
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5))
+    for t, v in ((0.0, 8.0), (0.25, 9.0), (0.5, 10.0)):
+        m.update(scene([obj("a", 30.0, vx=v)], t))
+    got = by_id(m.update(scene([], 1.0)))["a"]
+    assert got[[0, 3]].tolist() == pytest.approx([35.0, 10.0])
+
+
+def test_constant_velocity_coasting_when_switched_off():
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, coast_accel=False))
+    for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
+        m.update(scene([obj("a", 30.0, vx=v)], t))
+    assert by_id(m.update(scene([], 1.0)))["a"][0] == pytest.approx(34.0)
 
 
 def test_dropped_after_the_horizon():
@@ -82,15 +111,37 @@ def test_scene_without_missing_objects_is_returned_unchanged():
 
 
 def test_acceleration_estimate_over_the_window():
-    # window 0.5 s; speeds 10, 10, 10, 9, 7 m/s at 0, 0.25, 0.5, 0.75, 1 s
-    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    # window 0.5 s; speeds 10, 10, 10, 8, 6 m/s at 0, 0.25, 0.5, 0.75, 1 s; noise_k 0: the plain
+    # least-squares slope over the samples of the last window
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5, noise_k=0.0))
     got = []
-    for t, v in ((0.0, 10.0), (0.25, 10.0), (0.5, 10.0), (0.75, 9.0), (1.0, 7.0)):
+    for t, v in ((0.0, 10.0), (0.25, 10.0), (0.5, 10.0), (0.75, 8.0), (1.0, 6.0)):
         m.update(scene([obj("a", 30.0 + 10 * t, vx=v)], t))
         got.append(m.accel["a"])
-    # less than a window of history: 0; at 0.5 s: (10 - 10) / 0.5 = 0;
-    # at 0.75 s: (9 - 10 [at 0.25 s]) / 0.5 = -2; at 1 s: (7 - 10 [at 0.5 s]) / 0.5 = -6
-    assert got == pytest.approx([0.0, 0.0, 0.0, -2.0, -6.0])
+    # less than a window of history: 0; at 0.5 s: 0 (10, 10, 10);
+    # at 0.75 s over (0.25, 10), (0.5, 10), (0.75, 8): t_bar = 0.5, q_bar = 28/3,
+    #   b = (-0.25 * 2/3 + 0.25 * -4/3) / 0.125 = -4; at 1 s over (10, 8, 6): b = -8
+    assert got == pytest.approx([0.0, 0.0, 0.0, -4.0, -8.0])
+
+
+def test_noisy_speeds_shrink_the_estimate():
+    # speeds 10, 9.75, 9 over 0.5 s: slope b = 0.25 * (9 - 10) / 0.125 = -2; about the fit
+    # (q_bar = 28.75 / 3) the residuals are (-1/12, 1/6, -1/12), sum r^2 = 1/24,
+    # se = sqrt((1/24) / (3 - 2) / 0.125) = sqrt(1/3); shrunk by k * se, never past 0
+    se = (1.0 / 3.0) ** 0.5
+    for k, want in ((0.0, -2.0), (1.0, -2.0 + se), (2.0, -2.0 + 2 * se), (4.0, 0.0)):
+        m = TrackMemory(TrackParams(horizon=1.0, window=0.5, noise_k=k))
+        for t, v in ((0.0, 10.0), (0.25, 9.75), (0.5, 9.0)):
+            m.update(scene([obj("a", 30.0, vx=v)], t))
+        assert m.accel["a"] == pytest.approx(want)
+
+
+def test_yaw_rate_from_unwrapped_headings():
+    # headings 3.0, 3.2, 3.4 - 2 pi (crossing pi): a yaw rate of 0.2 / 0.25 = 0.8 rad/s
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    for t, h in ((0.0, 3.0), (0.25, 3.2), (0.5, 3.4 - 2 * np.pi)):
+        m.update(scene([obj("a", 30.0, vx=5.0, heading=h)], t))
+    assert m.yaw_rate["a"] == pytest.approx(0.8)
 
 
 def test_acceleration_uses_the_speed_not_a_component():
@@ -125,7 +176,14 @@ def test_fallback_clock_without_scene_time():
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("horizon", -1.0), ("window", 0.0), ("fallback_dt", 0.0), ("window", float("nan")), ("horizon", True)],
+    [
+        ("horizon", -1.0),
+        ("window", 0.0),
+        ("fallback_dt", 0.0),
+        ("window", float("nan")),
+        ("horizon", True),
+        ("noise_k", -1.0),
+    ],
 )
 def test_track_params_reject_bad_values(field, value):
     with pytest.raises(ValueError, match=field):

@@ -39,7 +39,12 @@ Crossing conflicts. The ego occupies the zone ``[front, back]`` during ``[front 
 If that overlaps the object's ``[t_in, t_out]`` within ``conflict_margin``: *clear* if the ego,
 accelerating with ``clear_accel``, leaves the zone ``conflict_margin`` before the object
 arrives; else *yield*: the least deceleration that either lets the object pass first or stops
-the ego ``yield_gap`` before the zone; *inside* when the ego is already in the zone.
+the ego ``yield_gap`` before the zone; *inside* when the ego is already in the zone. A crossing
+the ego reaches only after the object has left it (no conflict at the ego's current speed) caps
+its acceleration at the highest constant value that keeps it so, ``a_behind = 2 (front - v T)
+/ T^2`` with ``T = t_out + conflict_margin``: the conflict test assumes the current speed, so
+without the cap a yield that slowed the ego enough would end, the ego would speed up again and
+the conflict return, each time closer (the half-hearted yield).
 """
 
 from __future__ import annotations
@@ -359,6 +364,10 @@ class Conflicts:
         t_object: Time the object enters the ego's path [s].
         t_ego: Time the ego reaches the front of the object's zone at its current speed [s]
             (inf: no crossing hypothesis).
+        a_behind: For a crossing the ego reaches only after the object has left it (no conflict
+            at its current speed): the highest constant acceleration that keeps it so [m/s^2],
+            ``2 (front - v T) / T^2`` with ``T = t_out + conflict_margin`` (inf: no such
+            crossing). A yield that let the object pass stays a yield.
     """
 
     conflict: np.ndarray
@@ -367,6 +376,7 @@ class Conflicts:
     a_yield: np.ndarray
     t_object: np.ndarray
     t_ego: np.ndarray
+    a_behind: np.ndarray
 
 
 def _stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndarray:
@@ -391,7 +401,8 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     none = np.zeros(n, dtype=bool)
     sel = k.crossing
     if not sel.any():
-        return Conflicts(none, none, none, np.zeros(n), np.full(n, np.inf), np.full(n, np.inf))
+        inf = np.full(n, np.inf)
+        return Conflicts(none, none, none, np.zeros(n), inf, inf, inf)
     t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, k.t_out, 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
     v = max(k.v, 0.1)
@@ -410,4 +421,7 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     a_yield = np.where(np.isfinite(a_yield), a_yield, _stop_or_let_pass(k.v, front, t_out + m))
     a_yield = np.where(conflict & ~inside & ~clear, a_yield, 0.0)
     t_object, t_ego = np.where(sel, t_in, np.inf), np.where(sel, e_in, np.inf)
-    return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego)
+    t_pass = np.maximum(t_out + m, _EPS)
+    behind = sel & (back > 0.0) & (front > 0.0) & (e_in >= t_out + m)
+    a_behind = np.where(behind, 2.0 * (front - k.v * t_pass) / t_pass**2, np.inf)
+    return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego, np.maximum(a_behind, 0.0))

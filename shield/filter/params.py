@@ -68,6 +68,7 @@ _NON_NEGATIVE = (
     "lane_gap_time",
     "lane_ttc",
     "track_horizon",
+    "track_noise_k",
     "min_yaw_rate",
     "lane_margin",
     "pass_time",
@@ -180,10 +181,17 @@ class ShieldParams:
             inside the scene's sight distance (assured clear distance ahead), in (0, 1].
         pass_time: Time a lane change into a lane of oncoming traffic must stay clear of every
             oncoming hypothesis [s] (the pass).
+        stay_behind: Whether a crossing the ego reaches only after the other car has left it
+            caps the ego's acceleration at the highest value that keeps it so (the crossing
+            rule's ``a_behind``; False: no cap without a conflict at the current speed).
 
     Object permanence and time:
-        track_horizon: How long a vanished object is kept, predicted at constant velocity [s].
-        track_window: Time base of the object acceleration estimate [s].
+        track_horizon: How long a vanished object is kept, coasted from its last sighting [s].
+        track_window: Time base of the object acceleration and yaw-rate estimates [s].
+        track_coast_accel: Whether a vanished object coasts with its last acceleration estimate
+            (stopping, never reversing); False: at constant velocity.
+        track_noise_k: Standard errors by which the tracks shrink their fitted acceleration
+            slope toward 0 [-] (0: the plain least-squares slope).
         control_dt: Time between ticks when scenes carry no time [s].
     """
 
@@ -236,8 +244,11 @@ class ShieldParams:
     caps_need_conflict: bool = True
     sight_decel: float = 0.7
     pass_time: float = 8.0
-    track_horizon: float = 1.0
+    stay_behind: bool = True
+    track_horizon: float = 2.0
     track_window: float = 0.4
+    track_coast_accel: bool = True
+    track_noise_k: float = 2.0
     control_dt: float = 0.1
 
     def __post_init__(self) -> None:
@@ -262,7 +273,7 @@ class ShieldParams:
         self._check_range("plausibility_min", 0.0, 1.0, lo_open=True)
         self._check_range("lane_heading", 0.0, 90.0, lo_open=True)
         self._check_range("sight_decel", 0.0, 1.0, lo_open=True)
-        for name in ("use_map", "caps_need_conflict"):
+        for name in ("use_map", "caps_need_conflict", "stay_behind", "track_coast_accel"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"ShieldParams.{name} must be true or false, got {getattr(self, name)!r}")
         object.__setattr__(self, "accel_cap", _per_mode("accel_cap", self.accel_cap, 0, 20))
@@ -309,12 +320,20 @@ class TrackParams:
         horizon: How long a vanished object is kept [s], >= 0 (0: no permanence).
         window: Time base of the acceleration estimate [s], > 0.
         fallback_dt: Time between ticks when scenes carry no ``time`` [s], > 0.
+        coast_accel: Whether a vanished object coasts with its last acceleration estimate
+            (stopping, never reversing); False: at constant velocity.
+        noise_k: Standard errors of the fitted slope by which the acceleration estimate is
+            shrunk toward 0 [-], >= 0 (0: the plain least-squares slope).
     """
 
-    horizon: float = 1.0
+    horizon: float = 2.0
     window: float = 0.4
     fallback_dt: float = 0.1
+    coast_accel: bool = True
+    noise_k: float = 2.0
 
     def __post_init__(self) -> None:
-        for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False)):
+        for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False), ("noise_k", True)):
             finite_number(f"TrackParams.{name}", getattr(self, name), low=0, low_open=not lo_ok)
+        if not isinstance(self.coast_accel, bool):
+            raise TypeError(f"TrackParams.coast_accel must be true or false, got {self.coast_accel!r}")

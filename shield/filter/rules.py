@@ -214,6 +214,10 @@ class CrossingRule:
         p, k = c.params, c.kin
         cap = min(p.clear_accel, c.tick.spec.max_accel)
         cf = c.conflicts
+        behind = int(np.argmin(cf.a_behind)) if p.stay_behind and len(cf.a_behind) else -1
+        if behind >= 0 and math.isfinite(cf.a_behind[behind]):
+            a_b = float(cf.a_behind[behind])
+            b.cap(a_b, RuleCode.YIELD, f"stay behind {describe(k, c.tick.scene, behind)}: {a_b:.1f} m/s^2")
         if not cf.conflict.any():
             return
         if cf.inside.any():

@@ -3,17 +3,33 @@
 A missed detection, a perception range edge or an occlusion can make an object vanish for a
 frame or two; a safety layer must not take that as a clear road. :class:`TrackMemory` follows
 objects by their ``ids`` from one control tick to the next and, while an object is missing for
-at most ``horizon`` seconds, puts it back into the scene predicted at constant velocity from its
-last sighting:
+at most ``horizon`` seconds, puts it back into the scene coasted from its last sighting along its
+body heading ``u`` at its speed along it ``v_seen = max(v . u, 0)``, slowing with its last
+fitted deceleration ``a = min(b, 0)`` (``coast_accel``; without it, or when it was speeding up,
+at constant speed): a vanished object is never assumed to speed away, turn or reverse. With
+age ``tau = t - t_seen``:
 
-    x(t) = x(t_seen) + vx * (t - t_seen),   y(t) = y(t_seen) + vy * (t - t_seen)
+    v(tau) = max(v_seen + a * tau, 0)                                        [m/s]
+    s(tau) = v_seen * tau + a * tau^2 / 2   if v(tau) > 0,  else v_seen^2 / (2 |a|)   [m]
+    (x, y)(t) = (x, y)(t_seen) + s(tau) * u,   (vx, vy)(t) = v(tau) * u
+
+A lead seen braking before it vanished is thus kept braking, not cruising into the gap. A
+coasting object reports the deceleration it coasts with and no yaw rate (it coasts straight), and
+an object seen again within the horizon keeps its history, so its estimates span the gap.
 
 It also estimates each tracked object's acceleration along its own velocity and its yaw rate
-from its speed and heading ``window`` seconds earlier (plain finite differences over the
-window; the heading difference wrapped to (-pi, pi]):
+from the samples of its speed and heading over the last ``window`` seconds (the headings
+unwrapped): the least-squares slope ``b`` of each over time. The acceleration is shrunk toward
+0 by ``noise_k`` standard errors of its slope (soft thresholding), so that noisy speeds do not
+read as hard braking; the yaw rate is not (a real turn's rate is not constant, and its residuals
+would hide it):
 
-    a = (|v|(t) - |v|(t - window)) / window                [m/s^2]
-    omega = wrap(heading(t) - heading(t - window)) / window  [rad/s]
+    b = sum((t_i - t_bar) (q_i - q_bar)) / S,   S = sum((t_i - t_bar)^2)
+    se = sqrt(sum(r_i^2) / (n - 2) / S)   (r_i the fit's residuals; 0 for n <= 2)
+    a = sign(b_speed) * max(|b_speed| - noise_k * se, 0)   [m/s^2],   omega = b_heading   [rad/s]
+
+Noise-free samples of a constant acceleration have ``se = 0`` and give the exact value; with two
+samples this is the plain finite difference.
 """
 
 from __future__ import annotations
@@ -27,13 +43,53 @@ from shield.cri.scene import Objects, Scene
 from shield.filter.params import TrackParams
 
 
+def _slope(t: np.ndarray, q: np.ndarray, noise_k: float) -> float:
+    """Least-squares slope of ``q`` over ``t``, shrunk by ``noise_k`` standard errors."""
+    tc = t - t.mean()
+    sxx = float(tc @ tc)
+    b = float(tc @ (q - q.mean())) / sxx
+    n = t.shape[0]
+    if n <= 2 or noise_k == 0.0:
+        return b
+    r = q - q.mean() - b * tc
+    se = math.sqrt(float(r @ r) / (n - 2) / sxx)
+    return math.copysign(max(abs(b) - noise_k * se, 0.0), b)
+
+
+def _rates(samples: deque[tuple[float, float, float]], noise_k: float) -> tuple[float, float]:
+    """(acceleration [m/s^2], yaw rate [rad/s]) from (t, speed, heading) samples (module docstring)."""
+    arr = np.asarray(samples, dtype=float)
+    t = arr[:, 0]
+    heading = np.unwrap(arr[:, 2])
+    return _slope(t, arr[:, 1], noise_k), _slope(t, heading, 0.0)
+
+
 class _Track:
-    __slots__ = ("state", "seen", "speeds")
+    __slots__ = ("state", "seen", "speeds", "accel", "yaw", "coast")
 
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
         self.seen = t
         self.speeds: deque[tuple[float, float, float]] = deque()  # (t, speed, heading)
+        self.accel = 0.0  # [m/s^2] the last estimates, kept while the object is missing
+        self.yaw = 0.0  # [rad/s]
+        self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
+
+    def coasted(self, age: float, coast_accel: bool) -> tuple[np.ndarray, float]:
+        """The state ``age`` s after the last sighting, and the acceleration it still has."""
+        s = self.state.copy()
+        ux, uy = math.cos(s[2]), math.sin(s[2])
+        v0 = max(s[3] * ux + s[4] * uy, 0.0)
+        a = min(self.coast, 0.0) if coast_accel else 0.0
+        v = v0 + a * age
+        if v > 0.0:
+            dist = v0 * age + 0.5 * a * age * age
+        else:
+            v, dist, a = 0.0, (v0 * v0 / (2.0 * -a) if a < 0.0 else 0.0), 0.0
+        s[0] += ux * dist
+        s[1] += uy * dist
+        s[3], s[4] = ux * v, uy * v
+        return s, a
 
 
 class TrackMemory:
@@ -85,10 +141,12 @@ class TrackMemory:
             tr.speeds.append((t, speed, float(col[2])))
             while len(tr.speeds) > 1 and t - tr.speeds[1][0] >= p.window:
                 tr.speeds.popleft()
-            t0, v0, h0 = tr.speeds[0]
-            filled = t - t0 >= p.window * 0.999
-            accel[oid] = (speed - v0) / (t - t0) if filled else 0.0
-            yaw[oid] = math.remainder(float(col[2]) - h0, 2.0 * math.pi) / (t - t0) if filled else 0.0
+            if t - tr.speeds[0][0] >= p.window * 0.999:
+                tr.accel, tr.yaw = _rates(tr.speeds, p.noise_k)
+                tr.coast = _rates(tr.speeds, 0.0)[0]
+            else:
+                tr.accel, tr.yaw, tr.coast = 0.0, 0.0, 0.0
+            accel[oid], yaw[oid] = tr.accel, tr.yaw
         kept, kept_ids = [], []
         for oid in list(self._tracks):
             if oid in seen:
@@ -98,13 +156,11 @@ class TrackMemory:
             if age > p.horizon or age < 0:
                 del self._tracks[oid]
                 continue
-            s = tr.state.copy()
-            s[0] += s[3] * age
-            s[1] += s[4] * age
+            s, a = tr.coasted(age, p.coast_accel)
             kept.append(s)
             kept_ids.append(oid)
-            accel[oid] = 0.0
-            yaw[oid] = 0.0
+            accel[oid] = a
+            yaw[oid] = 0.0  # it coasts straight
         self.accel, self.yaw_rate = accel, yaw
         if not kept:
             return scene

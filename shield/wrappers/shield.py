@@ -120,7 +120,11 @@ class CRIShield(_CRIWrapper):
         sp = self.config.shield
         self.actions: ActionAdapter = action_adapter or _default_actions()
         self.decider: Decider = decider or CRIDecider(sp, self.cri_state.params.n_sectors)
-        self.tracker = TrackMemory(TrackParams(sp.track_horizon, sp.track_window, sp.control_dt))
+        self.tracker = TrackMemory(
+            TrackParams(
+                sp.track_horizon, sp.track_window, sp.control_dt, sp.track_coast_accel, sp.track_noise_k
+            )
+        )
         self.cri_state.attach_shield(self.tracker, self.actions.frame_key)  # step 1 (module docstring)
         self._control: FrameControl | None = None
         self._spec: ActionSpec | None = None
