@@ -459,7 +459,9 @@ def test_a_crossing_the_ego_reaches_after_it_cleared_caps_the_acceleration():
     assert e.high_code == RuleCode.YIELD and e.a_high == pytest.approx(2 * (26.5 - 21.8) / 2.18**2)
     assert not e.braking
     # switched off (stay_behind false): nothing binds without a conflict at the current speed
-    off = decide([crosser(30.0, -8.0, 10.0)], v=10.0, decider=FloorDecider, params=ShieldParams(stay_behind=False))
+    off = decide(
+        [crosser(30.0, -8.0, 10.0)], v=10.0, decider=FloorDecider, params=ShieldParams(stay_behind=False)
+    )
     assert RuleCode.YIELD not in off.codes and off.a_high > e.a_high
 
 

@@ -37,7 +37,9 @@ def by_id(s: Scene) -> dict:
 
 def test_missing_for_one_tick_coasts_along_its_heading():
     m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
-    m.update(scene([obj("a", 30.0, 1.0, vx=8.0, vy=6.0, heading=0.0, length=4.5, width=1.8), obj("b", 50.0)], 0.0))
+    m.update(
+        scene([obj("a", 30.0, 1.0, vx=8.0, vy=6.0, heading=0.0, length=4.5, width=1.8), obj("b", 50.0)], 0.0)
+    )
     out = m.update(scene([obj("b", 50.0)], 0.25))
     got = by_id(out)
     assert set(got) == {"a", "b"} and len(out.objects) == 2
