@@ -184,7 +184,7 @@ def test_corpus_replays(path):
 @pytest.mark.slow
 def test_cli_search_killed_then_resumed_and_replay_with_figure(tmp_path):
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "agents.cli", "falsify", "--target", "rear", "--shield", "rule"]
+    cmd = [sys.executable, "-m", "agents.cli", "falsify", "--target", "crossing", "--shield", "rule"]
     cmd += ["--sampler", "cmaes", "--budget", "400", "--run-dir", str(run)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     journal = run / "study.journal"
@@ -196,7 +196,7 @@ def test_cli_search_killed_then_resumed_and_replay_with_figure(tmp_path):
     r = run_cli(
         "falsify",
         "--target",
-        "rear",
+        "crossing",
         "--shield",
         "rule",
         "--sampler",
@@ -210,7 +210,7 @@ def test_cli_search_killed_then_resumed_and_replay_with_figure(tmp_path):
     table = (run / "evaluations.csv").read_text().strip().splitlines()
     assert len(table) - 1 == 20  # the killed run's finished evaluations, and the rest
     found = sorted((run / "counterexamples").glob("*.yaml"))
-    assert found, "the rule shield collides on the rear target within 20 evaluations"
+    assert found, "the rule shield collides on the crossing target within 20 evaluations"
     r = run_cli("rollout", "--scenario", str(found[0]), "--record")
     assert r.returncode == 0 and "reproduced" in r.stdout, r.stdout + r.stderr
     assert found[0].with_suffix(".png").stat().st_size > 1000
