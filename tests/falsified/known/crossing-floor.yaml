@@ -12,10 +12,10 @@ params:
   noise_pos: 0.8111359690434793
   noise_vel: 0.8048026889463369
 seed: 18
-robustness: -7.968094646401629
+robustness: -3.6284112397479658
 feasible: true
 oracle_plan: u=-1@0.0s
-commit: 8c45cae1cb8f3b3f43c631529ddf4278f9ab766e
+commit: 4e59151dbccf7d0ea514001ca4c47893ec9e9300
 found_by:
   search: results/falsify/runs/crossing/floor/tpe-s0
   trial: 18
