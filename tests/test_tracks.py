@@ -67,12 +67,24 @@ def test_missing_object_keeps_braking_and_stops():
 
 
 def test_missing_object_that_sped_up_coasts_at_constant_speed():
-    # accelerating at +4 m/s^2 when it vanished: it is not assumed to speed away
+    # accelerating at +4 m/s^2 when it vanished: it is not assumed to speed away; it coasts at
+    # the lower of its last speed (10) and its window's mean (9 m/s): x = 30 + 9 * 0.5
     m = TrackMemory(TrackParams(horizon=3.0, window=0.5))
     for t, v in ((0.0, 8.0), (0.25, 9.0), (0.5, 10.0)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     got = by_id(m.update(scene([], 1.0)))["a"]
-    assert got[[0, 3]].tolist() == pytest.approx([35.0, 10.0])
+    assert got[[0, 3]].tolist() == pytest.approx([34.5, 9.0])
+
+
+def test_a_stopped_car_seen_with_noise_does_not_creep_on():
+    # stopped, its speed along the heading seen as +0.8, -0.6, +0.4 m/s: the mean (0.2) is lower
+    # than the last sample, so it coasts at 0.2 m/s (without the mean it would creep at 0.4)
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, noise_k=0.0))
+    for t, v in ((0.0, 0.8), (0.25, -0.6), (0.5, 0.4)):
+        m.update(scene([obj("a", 30.0, vx=v)], t))
+    got = by_id(m.update(scene([], 1.5)))["a"]
+    # its slope (0.4 - 0.8) / 0.5 = -0.8 m/s^2 stops it after 0.25 s: 0.2^2 / (2 * 0.8) = 0.025 m
+    assert got[[0, 3]].tolist() == pytest.approx([30.025, 0.0])
 
 
 def test_constant_velocity_coasting_when_switched_off():

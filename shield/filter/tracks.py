@@ -4,10 +4,11 @@ A missed detection, a perception range edge or an occlusion can make an object v
 frame or two; a safety layer must not take that as a clear road. :class:`TrackMemory` follows
 objects by their ``ids`` from one control tick to the next and, while an object is missing for
 at most ``horizon`` seconds, puts it back into the scene coasted from its last sighting along its
-body heading ``u`` at its speed along it ``v_seen = max(v . u, 0)``, slowing with its last
-fitted deceleration ``a = min(b, 0)`` (``coast_accel``; without it, or when it was speeding up,
-at constant speed): a vanished object is never assumed to speed away, turn or reverse. With
-age ``tau = t - t_seen``:
+body heading ``u``, at ``v_seen``: its last speed along ``u`` or, if lower, the mean of its
+speeds along ``u`` over the last ``window`` (noise does not make a stopped car creep on), never
+below 0; slowing with its last fitted deceleration ``a = min(b, 0)`` (``coast_accel``; without it,
+or when it was speeding up, at constant speed): a vanished object is never assumed to speed away,
+turn or reverse. With age ``tau = t - t_seen``:
 
     v(tau) = max(v_seen + a * tau, 0)                                        [m/s]
     s(tau) = v_seen * tau + a * tau^2 / 2   if v(tau) > 0,  else v_seen^2 / (2 |a|)   [m]
@@ -65,21 +66,22 @@ def _rates(samples: deque[tuple[float, float, float]], noise_k: float) -> tuple[
 
 
 class _Track:
-    __slots__ = ("state", "seen", "speeds", "accel", "yaw", "coast")
+    __slots__ = ("state", "seen", "speeds", "accel", "yaw", "coast", "v_along")
 
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
         self.seen = t
-        self.speeds: deque[tuple[float, float, float]] = deque()  # (t, speed, heading)
+        self.speeds: deque[tuple[float, float, float, float]] = deque()  # (t, speed, heading, along)
         self.accel = 0.0  # [m/s^2] the last estimates, kept while the object is missing
         self.yaw = 0.0  # [rad/s]
         self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
+        self.v_along = 0.0  # [m/s] speed along the heading to coast with (module docstring)
 
     def coasted(self, age: float, coast_accel: bool) -> tuple[np.ndarray, float]:
         """The state ``age`` s after the last sighting, and the acceleration it still has."""
         s = self.state.copy()
         ux, uy = math.cos(s[2]), math.sin(s[2])
-        v0 = max(s[3] * ux + s[4] * uy, 0.0)
+        v0 = self.v_along
         a = min(self.coast, 0.0) if coast_accel else 0.0
         v = v0 + a * age
         if v > 0.0:
@@ -138,9 +140,12 @@ class TrackMemory:
                 tr = self._tracks[oid] = _Track(col, t)
             tr.state, tr.seen = col, t
             speed = math.hypot(col[3], col[4])
-            tr.speeds.append((t, speed, float(col[2])))
+            along = col[3] * math.cos(col[2]) + col[4] * math.sin(col[2])
+            tr.speeds.append((t, speed, float(col[2]), float(along)))
             while len(tr.speeds) > 1 and t - tr.speeds[1][0] >= p.window:
                 tr.speeds.popleft()
+            mean_along = sum(q[3] for q in tr.speeds) / len(tr.speeds)
+            tr.v_along = max(min(float(along), mean_along), 0.0)
             if t - tr.speeds[0][0] >= p.window * 0.999:
                 tr.accel, tr.yaw = _rates(tr.speeds, p.noise_k)
                 tr.coast = _rates(tr.speeds, 0.0)[0]
