@@ -8,8 +8,9 @@ Subcommands:
                    direction each step.
     train CONFIG.. Train PPO from YAML configs, each (config, seed) of ``--seeds`` in parallel,
                    one folder and manifest each (resumes from the newest checkpoint).
-    evaluate       The shielded-versus-unshielded study; resumes a run folder with the same
-                   settings only, retries failed episodes.
+    evaluate       The shielded-versus-unshielded study (``--suite highway``, the default, or
+                   ``--suite sumo``); resumes a run folder with the same settings only, retries
+                   failed episodes.
 
 ``train``, ``evaluate`` and ``tune`` run their work on ``--backend local`` (``--jobs`` worker
 processes, the default) or ``--backend ray`` (a local Ray, or a cluster at ``--address``).
@@ -171,20 +172,53 @@ def _suite(
     return build_suite(args.base_seed, seeds, fams, lv, split=split), suite
 
 
+#: ``evaluate --suite``: highway-env's scenario suite (the default) or SUMO's.
+SUITES = ("highway", "sumo")
+
+
+def _sumo_suite(args: argparse.Namespace, seeds: int, split: str) -> tuple[list[Scenario], SuiteSpec]:
+    """The SUMO scenarios of ``--families`` (default all) and how they were asked for."""
+    from agents.study.runs import SuiteSpec
+    from agents.study.sumo import LEVEL, build_sumo_suite, family_names
+
+    fams = family_names(_split_list(args.families, "families"))
+    suite = SuiteSpec(
+        split=split, base_seed=args.base_seed, seeds_per_cell=seeds, families=fams, levels=[LEVEL]
+    )
+    return build_sumo_suite(args.base_seed, seeds, fams, split=split), suite
+
+
+def _evaluation(args: argparse.Namespace) -> tuple[list[Scenario], SuiteSpec, list[str], str, str]:
+    """The scenarios, suite, conditions, run folder and a description of ``--suite``'s run."""
+    from agents.study.conditions import CONDITIONS
+    from envs.suite import SEEDS_PER_CELL
+
+    if args.suite not in SUITES:
+        raise ValueError(f"--suite: unknown {args.suite!r}; known: {', '.join(SUITES)}")
+    sumo = args.suite == "sumo"
+    full_seeds, total, folder, default = SEEDS_PER_CELL, 216, "", list(CONDITIONS)
+    if sumo:
+        from agents.study.sumo import DEFAULT_CONDITIONS, FAMILIES, SEEDS_FULL
+
+        full_seeds, total, folder = SEEDS_FULL, SEEDS_FULL * len(FAMILIES), "sumo-"
+        default = list(DEFAULT_CONDITIONS)
+    seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (full_seeds if args.full else 2)
+    conds = _split_list(args.conditions, "conditions") or default
+    scenarios, suite = _sumo_suite(args, seeds, args.split) if sumo else _suite(args, seeds, None, args.split)
+    run = args.run_dir or f"runs/eval/{folder}{'full' if args.full else 'quick'}"
+    kind = "full suite" if args.full else f"quick subset (use --full for all {total} scenarios)"
+    return scenarios, suite, conds, run, kind
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import time as _time
 
     from agents.backends import make_backend
     from agents.report.build import build, short_table, write_report
-    from agents.study.conditions import CONDITIONS
     from agents.study.evaluate import run_plan
     from agents.study.plan import plan_run
-    from envs.suite import SEEDS_PER_CELL
 
-    seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (SEEDS_PER_CELL if args.full else 2)
-    conds = _split_list(args.conditions, "conditions") or list(CONDITIONS)
-    scenarios, suite = _suite(args, seeds, None, args.split)
-    run = args.run_dir or f"runs/eval/{'full' if args.full else 'quick'}"
+    scenarios, suite, conds, run, kind = _evaluation(args)
     # everything is validated (and the folder's settings checked) before anything is written
     integer_at_least("--unit-size", args.unit_size, 1)
     plan = plan_run(
@@ -197,7 +231,6 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         suite=suite,
         new=args.new,
     )
-    kind = "full suite" if args.full else "quick subset (use --full for all 216 scenarios)"
     where = f"Ray at {args.address}" if args.address else f"{args.jobs} workers ({args.backend})"
     print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {where} -> {run}")
     print(plan.describe())
@@ -362,6 +395,7 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
     """The ``evaluate`` subcommand."""
     from agents.study.conditions import CONDITIONS
     from envs.suite import FAMILIES
+    from envs.sumo.routes import SumoFamily
 
     e = sub.add_parser(
         "evaluate",
@@ -369,13 +403,26 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         description="The study. A run folder resumes only with the same settings "
         "(RUN_DIR/settings.json); episodes that failed are run again.",
     )
-    e.add_argument("--full", action="store_true", help="all 216 scenarios (default: a quick subset)")
-    e.add_argument("--run-dir", default=None, help="output folder (default runs/eval/quick|full)")
+    e.add_argument(
+        "--suite",
+        default="highway",
+        help="highway: highway-env's families x visibility levels (default); sumo: the SUMO "
+        'families (pip install -e ".[sumo]"), ground truth, conditions baseline,cri_paper,floor,rule '
+        "by default",
+    )
+    e.add_argument(
+        "--full", action="store_true", help="all 216 scenarios, or SUMO's 102 (default: a quick subset)"
+    )
+    e.add_argument(
+        "--run-dir",
+        default=None,
+        help="output folder (default runs/eval/quick|full; SUMO: runs/eval/sumo-quick|full)",
+    )
     e.add_argument(
         "--seeds-per-cell",
         type=int,
         default=None,
-        help="seeds per (family, visibility) (default 2, or 9 with --full)",
+        help="seeds per (family, visibility) (default 2, or 9 with --full; SUMO: 34 with --full)",
     )
     e.add_argument("--base-seed", type=int, default=0, help="base seed of the suite (default 0)")
     e.add_argument(
@@ -385,10 +432,16 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         help="scenario seeds: evaluation (default) or the disjoint calibration split",
     )
     e.add_argument(
-        "--families", default=None, help=f"comma-separated subset of: {','.join(FAMILIES)} (default all)"
+        "--families",
+        default=None,
+        help=f"comma-separated subset of: {','.join(FAMILIES)} (default all; with --suite sumo: of "
+        f"{','.join(SumoFamily)})",
     )
     e.add_argument(
-        "--conditions", default=None, help=f"comma-separated subset of: {','.join(CONDITIONS)} (default all)"
+        "--conditions",
+        default=None,
+        help=f"comma-separated subset of: {','.join(CONDITIONS)} (default all; with --suite sumo: "
+        "baseline,cri_paper,floor,rule)",
     )
     e.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     _backend_args(e)

@@ -271,27 +271,7 @@ def test_the_map_has_the_nets_lanes_and_connections(make, family):
     assert route[-1] == {"merge": "m3_0", "junction": "CE_0"}[family]
 
 
-# --- the scripts: the SUMO study's run folder and the cost benchmark --------------------------
-
-
-def test_study_sumo_runs_resumes_and_refuses_other_settings(tmp_path):
-    from helpers import one_error_line, run_python
-
-    out = tmp_path / "run"
-    args = ["scripts/study_sumo.py", "--seeds", "1", "--families", "motorway", "--out", str(out)]
-    r = run_python(*args, "--conditions", "baseline,cri_paper", timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert "2 episodes to run (0 done)" in r.stdout and (out / "settings.json").exists()
-    rows = (out / "episodes.csv").read_text().strip().splitlines()
-    assert len(rows) == 3  # header + 2 episodes
-    again = run_python(*args, "--conditions", "cri_paper,baseline", timeout=600)  # the same set
-    assert again.returncode == 0 and "0 episodes to run (2 done)" in again.stdout, again.stderr[-2000:]
-    line = one_error_line(run_python(*args, "--conditions", "baseline,floor", timeout=600), "conditions")
-    assert "--new" in line
-    fresh = run_python(*args, "--conditions", "baseline,floor", "--new", timeout=600)
-    assert fresh.returncode == 0 and "moved the old folder" in fresh.stdout, fresh.stderr[-2000:]
-    one_error_line(run_python(*args, "--conditions", "nope", timeout=120), "--conditions", "nope")
-    one_error_line(run_python("scripts/study_sumo.py", "--families", "moon", timeout=120), "moon")
+# --- the cost benchmark (the study on SUMO: tests/test_sumo_study.py) ----------------------------
 
 
 def test_bench_sumo_smoke_and_bad_input():

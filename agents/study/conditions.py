@@ -59,9 +59,18 @@ class Condition:
 
     def policy_dir(self, models: Path, family: str) -> Path:
         """The folder of the condition's policy for ``family`` under ``models``."""
-        from envs.suite import FAMILIES
+        return models / (plain_policy(family) if self.policy == "plain" else self.policy)
 
-        return models / (FAMILIES[family].policy if self.policy == "plain" else self.policy)
+
+def plain_policy(family: str) -> str:
+    """The plain policy's model name of a highway-env family or of a SUMO one (``sumo_<family>``)."""
+    from envs.suite import FAMILIES
+
+    if family in FAMILIES:
+        return FAMILIES[family].policy
+    from agents.study.sumo import sumo_policy
+
+    return sumo_policy(family)
 
 
 _HIGHWAY = ("highway",)

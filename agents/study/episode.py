@@ -9,6 +9,7 @@ the degraded perception sees. Metrics: :mod:`agents.study.metrics`.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -18,7 +19,9 @@ from shield.filter.contracts import InterventionKind
 
 if TYPE_CHECKING:
     from envs.suite import Family, Scenario
+    from shield import Scene
     from shield.wrappers.config import ShieldConfig
+    from shield.wrappers.episode import EpisodeStats
 
 MAX_STEPS = 500  # an episode that has not ended by then is an error (a family's limit is lower)
 _SUMMARY_KEYS = (
@@ -87,7 +90,7 @@ def _make_env(scn: Scenario, cond: Condition, cfg: ShieldConfig) -> Any:
 
 
 @dataclass
-class _Drive:
+class Drive:
     """What one episode's loop records."""
 
     cris: list[float] = field(default_factory=list)
@@ -95,19 +98,40 @@ class _Drive:
     steps: int = 0
     terminated: bool = False
     truncated: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
 
 
-def _drive(env: Any, obs: Any, policy: Any, cfg: ShieldConfig, stats: Any) -> _Drive:
-    """Step the env with the policy until the episode ends; the passive CRI before every step."""
+def drive(
+    env: Any,
+    obs: Any,
+    policy: Any,
+    cfg: ShieldConfig,
+    stats: Any,
+    scene: Callable[[Any], Scene] | None = None,
+    max_steps: int = MAX_STEPS,
+) -> Drive:
+    """Step the env with the policy until the episode ends; the passive CRI before every step.
+
+    Args:
+        env: The condition's stack.
+        obs: The observation after ``reset``.
+        policy: Anything with SB3's ``predict``.
+        cfg: The episode's shield config (its CRI parameters, paper-exact TTC, for the passive CRI).
+        stats: The episode's :class:`~shield.wrappers.episode.EpisodeStats`.
+        scene: The scene the passive CRI is assessed on (default: highway-env's, as perceived:
+            :func:`envs.perception.perceived_scene`).
+        max_steps: Steps after which an episode that has not ended is an error.
+    """
     import numpy as np
 
     from envs.perception import perceived_scene
     from shield import assess
 
+    provider = perceived_scene if scene is None else scene
     passive_params = cfg.cri.replace(ttc_mode="paper")
-    d = _Drive()
+    d = Drive()
     while not (d.terminated or d.truncated):
-        d.cris.append(float(assess(perceived_scene(env), passive_params).cri))
+        d.cris.append(float(assess(provider(env), passive_params).cri))
         action, _ = policy.predict(np.asarray(obs), deterministic=True)
         action = (
             int(np.asarray(action).reshape(-1)[0]) if np.asarray(action).size == 1 else np.asarray(action)
@@ -118,13 +142,14 @@ def _drive(env: Any, obs: Any, policy: Any, cfg: ShieldConfig, stats: Any) -> _D
         stats.add(d.cris[-1], info.get("shield_intervened"), info.get("cri_mode"), safety=safety)
         if "cri_mode" in info:
             d.modes.append(info["cri_mode"])
-        if d.steps > MAX_STEPS:
-            raise RuntimeError(f"episode did not end within {MAX_STEPS} steps")
+        if d.steps > max_steps:
+            raise RuntimeError(f"episode did not end within {max_steps} steps")
+    d.info = info
     return d
 
 
 def _metrics(
-    env: Any, recorder: Any, fam: Family, start_x: float, d: _Drive, veh: int, static: int
+    env: Any, recorder: Any, fam: Family, start_x: float, d: Drive, veh: int, static: int
 ) -> dict[str, float]:
     """The episode's metrics (:func:`agents.study.metrics.episode_metrics`) from the ego's record."""
     from agents.study.metrics import episode_metrics, path_length
@@ -141,15 +166,15 @@ def _metrics(
     )
 
 
-def _trace(
-    scn: Scenario, cond: Condition, env: Any, recorder: Any, d: _Drive, collision: bool
+def episode_trace(
+    scn: Scenario, cond: Condition, policy_dt: float, recorder: Any, d: Drive, collision: bool
 ) -> EpisodeTrace:
     """The episode's trace (speeds per simulation step, CRI and modes per policy step)."""
     return EpisodeTrace(
         scenario_id=scn.id,
         condition=cond.name,
         dt=recorder.dt,
-        policy_dt=1.0 / float(env.unwrapped.config.get("policy_frequency", 1)),
+        policy_dt=policy_dt,
         speeds=[round(v, 3) for v in recorder.speeds],
         cri=[round(c, 5) for c in d.cris],
         modes=d.modes,
@@ -157,10 +182,46 @@ def _trace(
     )
 
 
+def condition_config(shield_cfg: ShieldConfig, cond: Condition) -> ShieldConfig:
+    """The run's (or the condition's own) shield config with the condition's TTC variant."""
+    from shield.wrappers.config import ShieldConfig
+
+    return ShieldConfig(
+        cri=shield_cfg.cri.replace(ttc_mode=cond.ttc_mode), shield=shield_cfg.shield, reward=shield_cfg.reward
+    )
+
+
+def episode_row(
+    scn: Scenario,
+    cond: Condition,
+    d: Drive,
+    collisions: tuple[int, int],
+    m: dict[str, float],
+    stats: EpisodeStats,
+    t0: float,
+) -> EpisodeRow:
+    """The episode's row: the scenario, the condition, its collisions, metrics and shield summary."""
+    summary = stats.summary()
+    return EpisodeRow(
+        scenario_id=scn.id,
+        family=scn.family,
+        visibility=scn.visibility,
+        seed=scn.seed,
+        condition=cond.name,
+        steps=d.steps,
+        vehicle_collisions=collisions[0],
+        static_collisions=collisions[1],
+        # the float fields by name (mypy cannot tell a dict's keys from the row's str fields)
+        **m,  # type: ignore[arg-type]
+        **{k: summary.get(k, 0.0) for k in _SUMMARY_KEYS},  # type: ignore[arg-type]
+        wall_s=round(time.time() - t0, 3),
+    )
+
+
 def run_episode(
     scn: Scenario, cond: Condition, policy: Any, shield_cfg: ShieldConfig, trace: bool = False
 ) -> tuple[EpisodeRow, EpisodeTrace | None]:
-    """Run one (scenario, condition) episode.
+    """Run one (scenario, condition) episode of a highway-env family.
 
     Args:
         scn: The scenario (family, visibility, seed).
@@ -175,36 +236,20 @@ def run_episode(
     from envs.factory import SimRecorder
     from envs.suite import FAMILIES
     from shield.wrappers.chain import find_wrapper
-    from shield.wrappers.config import ShieldConfig
     from shield.wrappers.episode import EpisodeStats
 
-    cfg = ShieldConfig(
-        cri=shield_cfg.cri.replace(ttc_mode=cond.ttc_mode), shield=shield_cfg.shield, reward=shield_cfg.reward
-    )
+    cfg = condition_config(shield_cfg, cond)
     t0 = time.time()
     env = _make_env(scn, cond, cfg)
     recorder = find_wrapper(env, SimRecorder)
     obs, _ = env.reset(seed=scn.seed)
     start_x = float(env.unwrapped.vehicle.position[0])
     stats = EpisodeStats()
-    d = _drive(env, obs, policy, cfg, stats)
+    d = drive(env, obs, policy, cfg, stats)
     veh, static = _collision_kind(env)
     m = _metrics(env, recorder, FAMILIES[scn.family], start_x, d, veh, static)
-    summary = stats.summary()
-    row = EpisodeRow(
-        scenario_id=scn.id,
-        family=scn.family,
-        visibility=scn.visibility,
-        seed=scn.seed,
-        condition=cond.name,
-        steps=d.steps,
-        vehicle_collisions=veh,
-        static_collisions=static,
-        # the float fields by name (mypy cannot tell a dict's keys from the row's str fields)
-        **m,  # type: ignore[arg-type]
-        **{k: summary.get(k, 0.0) for k in _SUMMARY_KEYS},  # type: ignore[arg-type]
-        wall_s=round(time.time() - t0, 3),
-    )
-    tr = _trace(scn, cond, env, recorder, d, bool(veh or static)) if trace else None
+    row = episode_row(scn, cond, d, (veh, static), m, stats, t0)
+    policy_dt = 1.0 / float(env.unwrapped.config.get("policy_frequency", 1))
+    tr = episode_trace(scn, cond, policy_dt, recorder, d, bool(veh or static)) if trace else None
     env.close()
     return row, tr

@@ -24,6 +24,7 @@ from agents.study.conditions import (
 )
 from agents.study.rows import EpisodeRow, latest_rows, read_rows
 from agents.study.runs import RunSettings, SuiteSpec, check_folder, config_hash, model_hash, scenarios_hash
+from agents.study.sumo import check_sumo
 from shield.cri.checks import integer_at_least
 
 if TYPE_CHECKING:
@@ -164,7 +165,8 @@ def plan_run(
 
     Args:
         run_dir: The run folder.
-        scenarios: The scenarios (:func:`envs.suite.build_suite`).
+        scenarios: The scenarios (:func:`envs.suite.build_suite`, or SUMO's:
+            :func:`agents.study.sumo.build_sumo_suite`).
         conditions: Condition names (:data:`~agents.study.conditions.CONDITIONS`).
         models: The models folder (default: the shipped ``models/``).
         shield_config: The run's shield YAML (default ``configs/shield.yaml``).
@@ -175,7 +177,8 @@ def plan_run(
 
     Raises:
         ValueError: An unknown condition, a shield config that does not load (ConfigError), a
-            missing policy, no scenario, or a folder holding rows made with other settings
+            missing policy, no scenario, SUMO scenarios without libsumo or with a condition
+            that does not run on SUMO, or a folder holding rows made with other settings
             (:class:`~agents.study.runs.SettingsMismatch`), each with one line naming it.
     """
     from shield.wrappers.config import load_shield_config
@@ -183,6 +186,7 @@ def plan_run(
     check_conditions(conditions)
     if not scenarios:
         raise ValueError("no scenario to run")
+    check_sumo(scenarios, conditions)
     models = Path(models) if models else DEFAULT_MODELS
     shield_config = Path(shield_config) if shield_config else ROOT / "configs" / "shield.yaml"
     cfg = load_shield_config(shield_config)

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 from agents.study.conditions import CONDITIONS, TRACE_CONDITIONS, Condition
 from agents.study.episode import run_episode
 from agents.study.rows import EpisodeRow, EpisodeTrace
+from agents.study.sumo import is_sumo, run_sumo_episode
 
 if TYPE_CHECKING:
     from agents.study.plan import RunPlan, WorkUnit
@@ -60,7 +61,9 @@ def run_unit(unit: WorkUnit, shared: SharedWeights | None = None) -> UnitResult:
 
     Writes nothing: the driver is the only writer of rows. Before each episode highway-env's
     vehicle class constants are restored (:mod:`envs.highway.patches`), so a row does not
-    depend on what the worker process ran before. Without ``shared``, the policies are read
+    depend on what the worker process ran before. A SUMO scenario's episode is
+    :func:`agents.study.sumo.run_sumo_episode`, any other's
+    :func:`agents.study.episode.run_episode`. Without ``shared``, the policies are read
     from ``unit.models``. A failing episode is a row with ``status = error``.
     """
     import warnings
@@ -78,7 +81,8 @@ def run_unit(unit: WorkUnit, shared: SharedWeights | None = None) -> UnitResult:
             restore_vehicle_classes()
             policy = _policy(unit.models, scn.family, cond, shared)
             cfg = unit.condition_configs.get(cond.name, unit.shield_config)
-            row, tr = run_episode(scn, cond, policy, cfg, trace=cond.name in TRACE_CONDITIONS)
+            runner = run_sumo_episode if is_sumo(scn.family) else run_episode
+            row, tr = runner(scn, cond, policy, cfg, trace=cond.name in TRACE_CONDITIONS)
             if tr is not None:
                 traces.append(tr)
         except Exception as exc:  # noqa: BLE001 - recorded, the run goes on
