@@ -30,8 +30,10 @@ What exists (``docs/sumo.md``):
       base = SumoEnv("merge", discrete=True)
       env = CRIShield(base, scene_provider=sumo_scene, action_adapter=sumo_actions(base))
 
-* ``configs/train_sumo_<family>.yaml`` (plain PPO, ``cri-shield train``), ``scripts/study_sumo.py``
-  (the study's conditions, rows and report on SUMO scenarios: ``results/sumo``),
+* :class:`~envs.sumo.record.SumoRecorder` (the ego's speed and position after every step, for
+  the study's metrics); ``configs/train_sumo_<family>.yaml`` (plain PPO, ``cri-shield train``);
+  ``cri-shield evaluate --suite sumo`` (the study on SUMO scenarios: :mod:`agents.study.sumo`;
+  ``scripts/study_sumo.py`` adds a per-family table: ``results/sumo``);
   ``scripts/bench_sumo.py`` (the shield's cost per SUMO step as a ratio).
 
 Install: ``pip install -e '.[sumo]'`` (``eclipse-sumo`` for the binaries, ``libsumo`` to run
@@ -43,9 +45,7 @@ a ``RuntimeError`` saying so; vectorise with subprocesses (``AsyncVectorEnv``,
 ``SubprocVecEnv``). Importing libsumo sets ``SUMO_HOME`` to the ``sumo-data`` package, which
 has no binaries: :func:`~envs.sumo.network.sumo_binary` looks in the ``eclipse-sumo`` package too.
 
-Left of issue 16: ``cri-shield evaluate --suite sumo`` (the study's planner, workers and
-backends know only highway-env families; ``scripts/study_sumo.py`` runs the same conditions and
-rows in one process); perception degradation (visibility levels) on SUMO; the roundabout and
+Left of issue 16: perception degradation (visibility levels) on SUMO; the roundabout and
 urban-grid families; continuous steering / lateral motion; ``render_mode="rgb_array"``; the
 shield's cost per SUMO step is about 2x a step (target 10 %, missed: ``results/sumo/bench.md``).
 """
