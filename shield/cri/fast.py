@@ -439,6 +439,15 @@ def active_backend() -> Backend:
     return Backend.NUMBA if on else Backend.NUMPY
 
 
+def compiled() -> bool:
+    """Whether the compiled kernels run now (cheap after the first call; loads numba if needed).
+
+    The switch that ``shield.filter.fast``'s decision kernels follow too.
+    """
+    on = _State.active
+    return _resolve() if on is None else on
+
+
 def backend_reason() -> str:
     """Why :func:`active_backend` is what it is (for logs and benchmarks)."""
     active_backend()

@@ -51,8 +51,9 @@ import numpy as np
 
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
+from shield.filter import fast
 from shield.filter.params import ShieldParams
-from shield.filter.prediction import HYPOTHESIS_KINDS, Hypotheses, map_geometry, project
+from shield.filter.prediction import HYPOTHESIS_KINDS, Hypotheses, MapGeometry, map_geometry, project
 
 _EPS = 1e-6
 
@@ -103,20 +104,28 @@ def _route(scene: Scene, length: float, p: ShieldParams) -> EgoPath | None:
     lanes = m.lanes
     pts, s = g.route(m.ego_route)
     e = scene.ego
-    seg = np.diff(pts, axis=0)
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    u = seg / seg_len[:, None]
-    along, side, dist2 = project(np.array([e.x]), np.array([e.y]), pts[:-1], u, seg_len)
-    k = int(np.argmin(dist2[0]))
+    k, along_k, side_k, dist2_k = _on_route(g, m.ego_route, e.x, e.y)
+    u = g.route_segments(m.ego_route)[5]
     heading_err = abs(wrap_angle(e.heading - math.atan2(u[k, 1], u[k, 0])))
-    if dist2[0, k] > (0.5 * lanes[m.ego_route[0]].width + 1.0) ** 2 or heading_err > math.radians(30.0):
+    if dist2_k > (0.5 * lanes[m.ego_route[0]].width + 1.0) ** 2 or heading_err > math.radians(30.0):
         return None
-    s_e = float(s[k] + along[0, k])
+    s_e = float(s[k] + along_k)
     idx = np.flatnonzero((s >= s_e - 10.0) & (s <= s_e + length))
     lo = max(int(idx[0]) - 1, 0) if idx.size else max(k - 1, 0)
     hi = min(int(idx[-1]) + 2, len(s)) if idx.size else min(k + 2, len(s))
     pts, s = pts[lo:hi], s[lo:hi] - s_e
-    return EgoPath(pts, s, float(side[0, k]), True)
+    return EgoPath(pts, s, float(side_k), True)
+
+
+def _on_route(g: MapGeometry, route: tuple[str, ...], x: float, y: float) -> tuple[int, float, float, float]:
+    """The route segment nearest to (x, y) (the first of equals): (index, along, offset, dist2)."""
+    ax, ay, ux, uy, seg_len, u = g.route_segments(route)
+    if fast.active():
+        return fast.nearest(x, y, ax, ay, ux, uy, seg_len)
+    pts = g.route(route)[0]
+    along, side, dist2 = project(np.array([x]), np.array([y]), pts[:-1], u, seg_len)
+    k = int(np.argmin(dist2[0]))
+    return k, float(along[0, k]), float(side[0, k]), float(dist2[0, k])
 
 
 def ego_path(scene: Scene, curvature: float, p: ShieldParams, max_brake: float) -> EgoPath:
@@ -256,9 +265,15 @@ def _entering(
 def kinematics(
     scene: Scene, hyp: Hypotheses, p: ShieldParams, curvature: float = 0.0, max_brake: float = 8.0
 ) -> Kinematics:
-    """The kinematic view of one tick (see the module docstring)."""
+    """The kinematic view of one tick (see the module docstring).
+
+    With the ``[fast]`` extra the compiled kernels of :mod:`shield.filter.fast` compute it
+    (:func:`compiled_kinematics`); the numpy code below is the reference and the fallback.
+    """
     v = max(float(scene.ego.speed), 0.0)
     path = ego_path(scene, curvature, p, max_brake)
+    if fast.active():
+        return compiled_kinematics(scene, hyp, p, v, path)
     s, d, phi = _frenet(path, hyp)
     d = d - path.offset
     half_lon, half_lat = _bodies(scene, hyp, phi)
@@ -311,6 +326,63 @@ def kinematics(
         d=d,
         s=s,
         t=t,
+        path=path,
+    )
+
+
+def _segments(path: EgoPath) -> tuple:
+    """The path's segments as the kernels take them (as ``_frenet`` derives them)."""
+    pts = path.points
+    seg = np.diff(pts, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    u = seg / np.maximum(seg_len, _EPS)[:, None]
+    tan = np.arctan2(u[:, 1], u[:, 0])
+    lo, hi = np.zeros_like(seg_len), seg_len.copy()
+    lo[0], hi[-1] = -np.inf, np.inf
+    c = np.ascontiguousarray
+    return c(pts[:-1, 0]), c(pts[:-1, 1]), c(u[:, 0]), c(u[:, 1]), lo, hi, c(path.s[:-1]), tan
+
+
+def compiled_kinematics(
+    scene: Scene, hyp: Hypotheses, p: ShieldParams, v: float, path: EgoPath, kernels: dict | None = None
+) -> Kinematics:
+    """:func:`kinematics` through the kernels of :mod:`shield.filter.fast` (identical values).
+
+    ``kernels``: None for the compiled ones, or ``shield.filter.fast.PYTHON_KERNELS``.
+    """
+    s, d, phi = fast.frenet(_segments(path), path.offset, hyp.x, hyp.y, hyp.heading, kernels=kernels)
+    ca, sa = np.abs(np.cos(phi)), np.abs(np.sin(phi))
+    e, o = scene.ego, scene.objects
+    q = np.zeros(5)
+    q[fast.P_MARGIN], q[fast.P_LIM] = p.path_margin, math.radians(p.crossing_angle)
+    q[fast.P_CONFLICT_MARGIN] = p.conflict_margin
+    q[fast.P_ENTERING_H], q[fast.P_CONFLICT_H] = p.entering_horizon, p.conflict_horizon
+    length, width = o.length[hyp.obj], o.width[hyp.obj]
+    fo, bo, _ = fast.conflicts(
+        s, d, phi, ca, sa, length, width, 0.5 * e.length, 0.5 * e.width, hyp.t, v, q, kernels=kernels
+    )
+    return Kinematics(
+        v=v,
+        obj=hyp.obj,
+        kind=hyp.kind,
+        plausibility=hyp.plausibility,
+        u_lon=fo[fast.F_U_LON],
+        gap_lon=fo[fast.F_GAP],
+        lat_p=d[:, 0],
+        gap_path=fo[fast.F_GAP_PATH],
+        ahead=bo[fast.B_AHEAD],
+        in_path=bo[fast.B_IN_PATH],
+        entering=bo[fast.B_ENTERING],
+        crossing=bo[fast.B_CROSSING],
+        t_in=fo[fast.F_T_IN],
+        t_out=fo[fast.F_T_OUT],
+        zone=np.stack([fo[fast.F_FRONT], fo[fast.F_BACK]], axis=1),
+        half_lon=fo[fast.F_HALF_LON],
+        half_lat=fo[fast.F_HALF_LAT],
+        lon=s[:, 0],
+        d=d,
+        s=s,
+        t=hyp.t,
         path=path,
     )
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -43,6 +44,7 @@ from shield.cri.enums import StrEnum
 from shield.cri.lanes import LaneMap
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
+from shield.filter import fast
 from shield.filter.params import ShieldParams
 
 __all__ = [
@@ -134,6 +136,7 @@ class MapGeometry:
         starts: Index of each lane's first segment, (L,).
         half_width: Half lane width per lane [m], (L,).
         heading: Segment headings [rad], (S,) (derived from ``u`` once).
+        columns: ``a`` and ``u`` as four contiguous columns (ax, ay, ux, uy), for the kernels.
     """
 
     lane_map: LaneMap
@@ -148,9 +151,13 @@ class MapGeometry:
 
     def __post_init__(self) -> None:
         self.heading = np.arctan2(self.u[:, 1], self.u[:, 0])
+        c = np.ascontiguousarray
+        self.columns = (c(self.a[:, 0]), c(self.a[:, 1]), c(self.u[:, 0]), c(self.u[:, 1]))
+        self._lim2: dict[float, np.ndarray] = {}
         self._seqs: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
         self._index = {lid: i for i, lid in enumerate(self.ids)}
         self._routes: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._route_segs: dict[tuple[str, ...], tuple[np.ndarray, ...]] = {}
 
     def sequences(
         self, lane: int, max_len: float = 250.0, max_seqs: int = 8
@@ -177,6 +184,13 @@ class MapGeometry:
         self._seqs[lane] = out
         return out
 
+    def lim2(self, margin: float) -> np.ndarray:
+        """Squared on-lane distance per segment, ``(half_width + margin) ** 2`` [m^2] (cached)."""
+        got = self._lim2.get(margin)
+        if got is None:
+            got = self._lim2[margin] = (self.half_width[self.lane] + margin) ** 2
+        return got
+
     def index(self, lane_id: str) -> int | None:
         """The lane index of ``lane_id`` (None if not in the map)."""
         return self._index.get(lane_id)
@@ -188,6 +202,23 @@ class MapGeometry:
             got = self._routes[ids] = joined_polyline([self.lane_map.lanes[i].centre for i in ids])
             if len(self._routes) > 64:
                 self._routes.pop(next(iter(self._routes)))
+        return got
+
+    def route_segments(self, ids: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+        """A route's segments: starts (x, y), unit directions (x, y), lengths, directions (S, 2).
+
+        As contiguous columns for the kernels, and cached with the route.
+        """
+        got = self._route_segs.get(ids)
+        if got is None:
+            pts = self.route(ids)[0]
+            seg = np.diff(pts, axis=0)
+            seg_len = np.hypot(seg[:, 0], seg[:, 1])
+            u = seg / seg_len[:, None]
+            c = np.ascontiguousarray
+            got = self._route_segs[ids] = (c(pts[:-1, 0]), c(pts[:-1, 1]), c(u[:, 0]), c(u[:, 1]), seg_len, u)
+            if len(self._route_segs) > 64:
+                self._route_segs.pop(next(iter(self._route_segs)))
         return got
 
 
@@ -300,6 +331,8 @@ def _ctrv(x0, y0, h0, v, w, t, max_turn) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, float, float]]:
     """(object, lane, s0 along the lane [m], signed offset d0 [m]) for every lane an object is on."""
+    if fast.active():
+        return compiled_on_lanes(g, x, y, h, p)
     along, side, dist2 = project(x, y, g.a, g.u, g.length)  # (N, S)
     dpsi = np.abs(wrap_angle(h[:, None] - g.heading))
     lim = g.half_width[g.lane] + p.lane_margin
@@ -311,6 +344,20 @@ def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, 
     i, k = i[first], k[first]
     s0 = g.s0[k] + along[i, k]
     return list(zip(i.tolist(), g.lane[k].tolist(), s0.tolist(), side[i, k].tolist(), strict=True))
+
+
+def compiled_on_lanes(
+    g: MapGeometry, x, y, h, p: ShieldParams, kernels: dict | None = None
+) -> list[tuple[int, int, float, float]]:
+    """``_on_lanes`` through the kernel of :mod:`shield.filter.fast` (identical values)."""
+    ax, ay, ux, uy = g.columns
+    lanes, vals = fast.on_lanes(
+        x, y, h, ax, ay, ux, uy, g.length, g.heading, g.s0, g.lim2(p.lane_margin), g.starts,
+        math.radians(p.lane_heading), kernels=kernels,
+    )  # fmt: skip
+    return list(
+        zip(lanes[:, 0].tolist(), lanes[:, 1].tolist(), vals[:, 0].tolist(), vals[:, 1].tolist(), strict=True)
+    )
 
 
 def _travel(v: np.ndarray, a: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -344,12 +391,16 @@ def _lane_hypotheses(
     obj = np.asarray(objs)
     allp, alls = np.concatenate(pts), np.concatenate(ss)
     q = np.asarray(s0s)[:, None] + _travel(v[obj], np.minimum(acc[obj], 0.0), t)
-    cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
-    ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
     # the heading's rear sample stays on its own sequence (else, within 0.5 m of a lane's start,
     # it would be interpolated from the previous sequence's end)
     back = np.maximum(q - 0.5, np.asarray(firsts)[:, None])
-    bx, by = np.interp(back, alls, allp[:, 0]), np.interp(back, alls, allp[:, 1])
+    if fast.active():
+        px, py = np.ascontiguousarray(allp[:, 0]), np.ascontiguousarray(allp[:, 1])
+        cx, cy, ax, ay, bx, by = fast.interp(q, back, alls, px, py)
+    else:
+        cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
+        ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
+        bx, by = np.interp(back, alls, allp[:, 0]), np.interp(back, alls, allp[:, 1])
     h = np.arctan2(ay - by, ax - bx)
     fade = np.maximum(1.0 - t / max(p.lane_merge_time, 1e-6), 0.0)[None, :]
     d = np.asarray(d0s)[:, None] * fade
@@ -433,11 +484,14 @@ def _off_road_ends(g: MapGeometry, hyp: Hypotheses, p: ShieldParams, checks: int
     roundabout's island or off the carriageway. Objects off the map keep theirs whole.
     """
     free = hyp.kind != 2
-    on_map = np.isin(hyp.obj, hyp.obj[hyp.kind == 2])
-    rows = np.flatnonzero(free & on_map)
+    laned = np.zeros(int(hyp.obj.max(initial=-1)) + 1, dtype=bool)
+    laned[hyp.obj[~free]] = True
+    rows = np.flatnonzero(free & laned[hyp.obj])  # CV / CTRV of objects with a lane hypothesis
     if not rows.size:
         return hyp
-    j = np.unique(np.linspace(0, hyp.t.shape[0] - 1, checks + 1).round().astype(int)[1:])
+    j = _check_times(hyp.t.shape[0], checks)
+    if fast.active():
+        return compiled_off_road(g, hyp, rows, j, p)
     _, _, dist2 = project(hyp.x[np.ix_(rows, j)], hyp.y[np.ix_(rows, j)], g.a, g.u, g.length)
     lim = (g.half_width[g.lane] + p.lane_margin) ** 2
     off = (dist2 > lim).all(axis=-1)  # (rows, checks)
@@ -448,6 +502,32 @@ def _off_road_ends(g: MapGeometry, hyp: Hypotheses, p: ShieldParams, checks: int
     gone = np.arange(hyp.t.shape[0])[None, :] >= first[:, None]
     x[rows] = np.where(gone, _FAR, x[rows])
     y[rows] = np.where(gone, _FAR, y[rows])
+    return Hypotheses(hyp.obj, hyp.kind, hyp.plausibility, hyp.t, x, y, hyp.heading)
+
+
+@lru_cache(maxsize=16)
+def _check_times(n: int, checks: int) -> np.ndarray:
+    """The sample indices ``_off_road_ends`` checks (of ``n`` samples)."""
+    j = np.unique(np.linspace(0, n - 1, checks + 1).round().astype(int)[1:])
+    j.setflags(write=False)
+    return j
+
+
+def compiled_off_road(
+    g: MapGeometry,
+    hyp: Hypotheses,
+    rows: np.ndarray,
+    j: np.ndarray,
+    p: ShieldParams,
+    kernels: dict | None = None,
+) -> Hypotheses:
+    """``_off_road_ends`` of ``rows`` at sample indices ``j`` through the kernel (identical values)."""
+    x, y = hyp.x.copy(), hyp.y.copy()
+    ax, ay, ux, uy = g.columns
+    if not fast.off_road(
+        x, y, rows, j, ax, ay, ux, uy, g.length, g.lim2(p.lane_margin), _FAR, kernels=kernels
+    ):
+        return hyp
     return Hypotheses(hyp.obj, hyp.kind, hyp.plausibility, hyp.t, x, y, hyp.heading)
 
 

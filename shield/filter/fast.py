@@ -1,0 +1,425 @@
+"""Compiled kernels of the decision layer: the prediction's map tests and the conflict test.
+
+The decision of one tick (:mod:`shield.filter.prediction`, :mod:`shield.filter.kinematics`) is
+numpy over arrays of about 15 objects x 40 hypotheses x 17 times: its cost is the numpy calls'
+overhead, not arithmetic. This module holds the hot loops as scalar code, compiled by numba
+when the optional extra is installed (``pip install -e ".[fast]"``), as :mod:`shield.cri.fast`
+does for the assessment; the numpy code in those two modules stays the reference and the
+fallback:
+
+* :func:`nearest` -- the ego's nearest segment of its route: ``kinematics._route``.
+* :func:`frenet` -- every hypothesis sample projected onto the ego's path (arc length, offset,
+  heading against the tangent): ``kinematics._frenet``.
+* :func:`conflicts` -- the bodies, the occupancy of the path, its first run and the flags
+  (in the path, entering, crossing) with the zone: the rest of ``kinematics.kinematics``.
+* :func:`on_lanes` -- the lanes each object is on: ``prediction._on_lanes``.
+* :func:`interp` -- the lane hypotheses' centreline samples (``numpy.interp``'s arithmetic).
+* :func:`off_road` -- where a CV / CTRV hypothesis leaves every lane: ``prediction._off_road_ends``.
+
+The kernels only add, multiply, divide, compare and take remainders; every transcendental
+function (``arctan2``, ``sin``, ``cos``, ``exp``) stays a numpy call on the whole array, between
+the kernels, so the two paths are bit-identical on any machine (numpy's SIMD ``exp`` and
+``arctan2`` round differently from the C library's that numba calls). The tests hold them to
+1e-12 and to exact equality of every flag and index.
+
+One switch for both layers: the compiled kernels run when :func:`shield.cri.fast.active_backend`
+is ``numba`` (``CRI_SHIELD_NO_NUMBA``, ``shield.cri.fast.set_backend`` / ``use_backend``).
+Nothing is imported or compiled when ``shield`` is imported: numba compiles the kernels (or
+loads them from its on-disk cache, ``cache=True``) on the first call that needs them. Without
+numba the kernels are plain Python (:data:`PYTHON_KERNELS`, used by the tests); numpy, not the
+scalar Python, is then the path that runs.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+
+from shield.cri import fast as cri_fast
+
+__all__ = ["PYTHON_KERNELS", "active", "conflicts", "frenet", "interp", "nearest", "off_road", "on_lanes"]
+
+_EPS = 1e-6  # as shield.filter.kinematics._EPS
+_TWO_PI = 2.0 * math.pi
+
+# conflicts' float output rows and boolean output rows
+F_U_LON, F_GAP, F_T_IN, F_T_OUT, F_FRONT, F_BACK, F_HALF_LON, F_HALF_LAT, F_GAP_PATH = range(9)
+N_FLOAT = 9
+B_AHEAD, B_IN_PATH, B_ENTERING, B_CROSSING = range(4)
+N_BOOL = 4
+# conflicts' packed parameters
+P_MARGIN, P_LIM, P_CONFLICT_MARGIN, P_ENTERING_H, P_CONFLICT_H = range(5)
+
+
+# ---- scalar helpers (numpy's semantics, operation by operation) ------------------------------
+
+
+def _wrap(a):
+    """shield.cri.risk.wrap_angle of one value: np.mod(a + pi, 2 pi) - pi, -pi taken as pi."""
+    w = (a + math.pi) % _TWO_PI - math.pi
+    return math.pi if w == -math.pi else w
+
+
+def _clip(x, lo, hi):
+    """np.clip of one finite value (numpy's maximum, then minimum)."""
+    y = x if x > lo else lo
+    return y if y < hi else hi
+
+
+def _seg(px, py, ax, ay, ux, uy, lo, hi):
+    """shield.filter.prediction.project of one point on one segment: (along, side, dist2)."""
+    vx = px - ax
+    vy = py - ay
+    along = vx * ux + vy * uy
+    side = ux * vy - uy * vx
+    t = _clip(along, lo, hi)
+    dx = vx - t * ux
+    dy = vy - t * uy
+    return t, side, dx * dx + dy * dy
+
+
+# ---- kernels ---------------------------------------------------------------------------------
+
+
+def _frenet(ax, ay, ux, uy, lo, hi, s_start, tan, offset, hx, hy, hh, s_out, d_out, phi_out):
+    """(s, d - offset, phi) of every sample: the nearest segment (first of equals) of the path."""
+    n, m = hx.shape
+    for r in range(n):
+        for j in range(m):
+            px, py = hx[r, j], hy[r, j]
+            tb, sb, best = _seg(px, py, ax[0], ay[0], ux[0], uy[0], lo[0], hi[0])
+            kb = 0
+            for k in range(1, ax.shape[0]):
+                t, side, d2 = _seg(px, py, ax[k], ay[k], ux[k], uy[k], lo[k], hi[k])
+                if d2 < best:
+                    tb, sb, best, kb = t, side, d2, k
+            s_out[r, j] = s_start[kb] + tb
+            d_out[r, j] = sb - offset
+            phi_out[r, j] = _wrap(hh[r, j] - tan[kb])
+
+
+def _nearest(px, py, ax, ay, ux, uy, length):
+    """The segment nearest to one point (the first of equals): (index, along, side, dist2)."""
+    tb, sb, best = _seg(px, py, ax[0], ay[0], ux[0], uy[0], 0.0, length[0])
+    kb = 0
+    for k in range(1, ax.shape[0]):
+        t, side, d2 = _seg(px, py, ax[k], ay[k], ux[k], uy[k], 0.0, length[k])
+        if d2 < best:
+            tb, sb, best, kb = t, side, d2, k
+    return kb, tb, sb, best
+
+
+def _first_run(g, r, t, dt):
+    """shield.filter.kinematics._first_run of row ``r``: (t_in, t_out, last)."""
+    m = g.shape[1]
+    first = -1
+    for j in range(m):
+        if g[r, j] <= 0.0:
+            first = j
+            break
+    if first < 0:
+        return math.inf, -math.inf, -1
+    last = m - 1
+    for j in range(first + 1, m):
+        if not g[r, j] <= 0.0:
+            last = j - 1
+            break
+    before = max(first - 1, 0)
+    g0, g1 = g[r, before], g[r, first]
+    frac_in = g0 / max(g0 - g1, _EPS) if (first > 0 and g0 > g1) else 1.0
+    t_in = t[before] + _clip(frac_in, 0.0, 1.0) * dt if first > 0 else 0.0
+    after = min(last + 1, m - 1)
+    h0, h1 = g[r, max(last, 0)], g[r, after]
+    frac_out = -h0 / max(h1 - h0, _EPS) if (last < m - 1 and h1 > h0) else 0.0
+    t_out = t[max(last, 0)] + _clip(frac_out, 0.0, 1.0) * dt
+    return t_in, t_out, last
+
+
+def _bodies(s, d, ca, sa, length, width, e_half_len, e_half_wid, margin, half_lon, half_lat, g):
+    """Half extents along / across the path and the lateral gap to the corridor per sample."""
+    n, m = s.shape
+    for r in range(n):
+        for j in range(m):
+            half_lon[r, j] = 0.5 * (length[r] * ca[r, j] + width[r] * sa[r, j]) + e_half_len
+            half_lat[r, j] = 0.5 * (length[r] * sa[r, j] + width[r] * ca[r, j]) + e_half_wid
+            inside = s[r, j] + half_lon[r, j] > 0.0
+            g[r, j] = abs(d[r, j]) - half_lat[r, j] - margin if inside else 1.0e6
+
+
+def _speed(s, r, j, dt):
+    """np.gradient(s, dt, axis=1)[r, j] (uniform spacing, first-order edges)."""
+    m = s.shape[1]
+    if j == 0:
+        return (s[r, 1] - s[r, 0]) / dt
+    if j == m - 1:
+        return (s[r, m - 1] - s[r, m - 2]) / dt
+    return (s[r, j + 1] - s[r, j - 1]) / (2.0 * dt)
+
+
+def _zone(s, g, half_lon, r, last):
+    """Front and back of the zone row ``r``'s first run covers [m] (inf / -inf: no run)."""
+    lo, hi, h = math.inf, -math.inf, -math.inf
+    for j in range(s.shape[1]):
+        h = max(h, half_lon[r, j])
+        if j <= last and g[r, j] <= 0.0:
+            lo = min(lo, s[r, j])
+            hi = max(hi, s[r, j])
+    return lo - h, hi + h
+
+
+def _flags(s, phi, half_lon, r, j_in, t_in, t_out, last, gap, v, ahead, occ0, q):
+    """(in_path, entering, crossing) of row ``r`` (kinematics.kinematics and _entering)."""
+    m = s.shape[1]
+    lim = q[P_LIM]
+    rel0 = abs(phi[r, 0])
+    aligned_now = (rel0 < lim) or (rel0 > math.pi - lim)
+    t_arrive = max(gap, 0.0) / max(v, 0.1)
+    leaves = (last < m - 1) and (t_out + q[P_CONFLICT_MARGIN] < t_arrive) and not aligned_now
+    in_path = occ0 and ahead and not leaves
+    phi_in = abs(phi[r, j_in])
+    aligned_in = (phi_in < lim) or (phi_in > math.pi - lim)
+    finite = t_in != math.inf
+    ahead_at_entry = finite and (s[r, j_in] - half_lon[r, j_in] > v * (t_in if finite else 0.0))
+    opposite_in = phi_in > math.pi - lim
+    same_in = aligned_in and not opposite_in
+    stays = last == m - 1
+    turns_in = stays and (abs(phi[r, m - 1]) < lim) and (t_in <= q[P_CONFLICT_H])
+    entering = (not occ0) and ahead_at_entry and finite
+    entering = entering and (
+        (same_in and t_in <= q[P_ENTERING_H]) or (opposite_in and t_in <= q[P_CONFLICT_H]) or turns_in
+    )
+    crossing = (not in_path) and (not entering) and finite and (t_in <= q[P_CONFLICT_H]) and not aligned_in
+    return in_path, entering, crossing
+
+
+def _conflicts(s, d, phi, ca, sa, length, width, e_half_len, e_half_wid, t, v, q, fo, bo, lasts):
+    """Everything ``kinematics.kinematics`` derives from (s, d, phi): rows of ``fo`` and ``bo``."""
+    n, m = s.shape
+    half_lon = np.empty((n, m))
+    half_lat = np.empty((n, m))
+    g = np.empty((n, m))
+    _bodies(s, d, ca, sa, length, width, e_half_len, e_half_wid, q[P_MARGIN], half_lon, half_lat, g)
+    dt = float(t[1] - t[0])
+    for r in range(n):
+        t_in, t_out, last = _first_run(g, r, t, dt)
+        gap = abs(s[r, 0]) - half_lon[r, 0]
+        ahead = s[r, 0] > 0.0
+        j_in = 0
+        while j_in < m and t[j_in] < t_in:  # np.searchsorted(t, t_in), side left
+            j_in += 1
+        j_in = min(j_in, m - 1)
+        flags = _flags(s, phi, half_lon, r, j_in, t_in, t_out, last, gap, v, ahead, g[r, 0] <= 0.0, q)
+        front, back = _zone(s, g, half_lon, r, last)
+        fo[F_U_LON, r] = _speed(s, r, j_in if flags[1] else 0, dt)
+        fo[F_GAP, r] = gap
+        fo[F_T_IN, r], fo[F_T_OUT, r] = t_in, t_out
+        fo[F_FRONT, r], fo[F_BACK, r] = front, back
+        fo[F_HALF_LON, r], fo[F_HALF_LAT, r] = half_lon[r, 0], half_lat[r, 0]
+        fo[F_GAP_PATH, r] = abs(d[r, 0]) - half_lat[r, 0]
+        bo[B_AHEAD, r] = ahead
+        bo[B_IN_PATH, r], bo[B_ENTERING, r], bo[B_CROSSING, r] = flags
+        lasts[r] = last
+
+
+def _on_lanes(x, y, h, ax, ay, ux, uy, length, heading, s0, lim2, starts, max_dpsi, out, lanes):
+    """prediction._on_lanes: rows (object, lane, s0, d0) of ``out``; returns the row count."""
+    n_seg, n_lanes = ax.shape[0], starts.shape[0]
+    count = 0
+    for i in range(x.shape[0]):
+        for ln in range(n_lanes):
+            end = starts[ln + 1] if ln + 1 < n_lanes else n_seg
+            best, kb, tb, sb = math.inf, -1, 0.0, 0.0
+            for k in range(starts[ln], end):
+                t, side, d2 = _seg(x[i], y[i], ax[k], ay[k], ux[k], uy[k], 0.0, length[k])
+                if d2 <= lim2[k] and abs(_wrap(h[i] - heading[k])) <= max_dpsi and d2 < best:
+                    best, kb, tb, sb = d2, k, t, side
+            if kb >= 0:
+                out[count, 0], out[count, 1] = s0[kb] + tb, sb
+                lanes[count, 0], lanes[count, 1] = i, ln
+                count += 1
+    return count
+
+
+def _interp1(x, xp, fx, fy):
+    """numpy.interp of one value on two tables (default left / right values)."""
+    n = xp.shape[0]
+    if x < xp[0]:
+        return fx[0], fy[0]
+    if x >= xp[n - 1]:  # numpy: x == xp[-1] gives fp[-1], beyond it the right value fp[-1]
+        return fx[n - 1], fy[n - 1]
+    lo, hi = 0, n
+    while lo < hi:  # the largest j with xp[j] <= x (numpy's bisection)
+        mid = lo + ((hi - lo) >> 1)
+        if x >= xp[mid]:
+            lo = mid + 1
+        else:
+            hi = mid
+    j = lo - 1
+    if xp[j] == x:
+        return fx[j], fy[j]
+    dx = x - xp[j]
+    sx = (fx[j + 1] - fx[j]) / (xp[j + 1] - xp[j])
+    sy = (fy[j + 1] - fy[j]) / (xp[j + 1] - xp[j])
+    return sx * dx + fx[j], sy * dx + fy[j]
+
+
+def _interp(q, back, xp, fx, fy, out):
+    """Centreline (x, y) at q, at q + 0.5 and at back: out (6, K, J) = cx, cy, ax, ay, bx, by."""
+    n, m = q.shape
+    for r in range(n):
+        for j in range(m):
+            out[0, r, j], out[1, r, j] = _interp1(q[r, j], xp, fx, fy)
+            out[2, r, j], out[3, r, j] = _interp1(q[r, j] + 0.5, xp, fx, fy)
+            out[4, r, j], out[5, r, j] = _interp1(back[r, j], xp, fx, fy)
+
+
+def _off_road(x, y, rows, checks, ax, ay, ux, uy, length, lim2, far):
+    """prediction._off_road_ends in place on x, y: returns whether any row was cut."""
+    m = x.shape[1]
+    cut = False
+    for r in rows:
+        first = m
+        for j in checks:
+            off = True
+            for k in range(ax.shape[0]):
+                d2 = _seg(x[r, j], y[r, j], ax[k], ay[k], ux[k], uy[k], 0.0, length[k])[2]
+                if not d2 > lim2[k]:
+                    off = False
+                    break
+            if off:
+                first = j
+                break
+        for j in range(first, m):
+            x[r, j] = far
+            y[r, j] = far
+            cut = True
+    return cut
+
+
+_HELPERS = ("_wrap", "_clip", "_seg", "_first_run", "_bodies", "_speed", "_zone", "_flags", "_interp1")
+_ENTRY_POINTS = ("_nearest", "_frenet", "_conflicts", "_on_lanes", "_interp", "_off_road")
+#: The plain-Python kernels, kept before compilation replaces the module's names.
+PYTHON_KERNELS: dict[str, Any] = {name: globals()[name] for name in (*_HELPERS, *_ENTRY_POINTS)}
+
+
+# ---- compilation and the switch --------------------------------------------------------------
+
+
+class _State:
+    compiled: bool | None = None  # None: not tried yet
+    reason: str = "not loaded yet"
+
+
+def _compile() -> None:
+    """Compile every kernel (callees first), or load it from numba's cache."""
+    import numba
+
+    g = globals()
+    for name in (*_HELPERS, *_ENTRY_POINTS):
+        inline = "always" if name in _HELPERS else "never"  # small callees inlined
+        g[name] = numba.njit(cache=True, nogil=True, inline=inline)(PYTHON_KERNELS[name])  # type: ignore[call-overload]
+
+
+def active() -> bool:
+    """Whether the compiled kernels run now (the assessment's backend choice; compiles once)."""
+    if not cri_fast.compiled():
+        return False
+    if _State.compiled is None:
+        try:
+            _compile()
+            _warm_up()
+            _State.compiled, _State.reason = True, "numba kernels"
+        except Exception as exc:  # a numba that imports but cannot compile: keep working
+            globals().update(PYTHON_KERNELS)
+            _State.compiled, _State.reason = False, f"decision kernels failed to compile ({exc!r})"
+            warnings.warn(f"shield.filter.fast: {_State.reason}; using numpy", RuntimeWarning, stacklevel=2)
+    return _State.compiled
+
+
+def _warm_up() -> None:
+    """Compile (or load) every entry point now, with the argument types the decision uses."""
+    seg = np.array([0.0, 1.0])
+    pts = np.zeros((1, 2))
+    grid = np.zeros((1, 3))
+    checks = np.ones(1, np.int64)
+    checks.setflags(write=False)  # as prediction._check_times gives them
+    frenet((seg, seg, seg, seg, seg, seg, seg, seg), 0.0, pts, pts, pts)
+    conflicts(grid, grid, grid, grid, grid, seg[:1], seg[:1], 1.0, 1.0, np.arange(3.0), 1.0, np.zeros(5))
+    on_lanes(seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, np.zeros(1, np.int64), 1.0)
+    interp(pts, pts, seg, seg, seg)
+    nearest(0.0, 0.0, seg, seg, seg, seg, seg)
+    off_road(pts.copy(), pts.copy(), np.zeros(1, np.int64), checks, seg, seg, seg, seg, seg, seg)
+
+
+def _k(kernels: dict[str, Any] | None, name: str) -> Any:
+    return globals()[name] if kernels is None else kernels[name]
+
+
+# ---- entry points (array in, array out) -------------------------------------------------------
+
+
+def nearest(px: float, py: float, ax, ay, ux, uy, length, kernels=None) -> tuple[int, float, float, float]:
+    """The segment nearest to (px, py) (first of equals): (index, along, side, squared distance)."""
+    k, t, side, d2 = _k(kernels, "_nearest")(float(px), float(py), ax, ay, ux, uy, length)
+    return int(k), float(t), float(side), float(d2)
+
+
+def frenet(
+    segments: tuple, offset: float, hx, hy, hh, kernels: dict[str, Any] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, d - offset, phi) of every hypothesis sample on the path, shape (K, J + 1).
+
+    Args:
+        segments: The path's segments (ax, ay, ux, uy, lo, hi, s_start, tangent heading), as
+            ``shield.filter.kinematics._segments`` gives them.
+        offset: The ego's offset from the path [m].
+        hx: Hypothesis centres x [m], (K, J + 1).
+        hy: Their y [m].
+        hh: Their headings [rad].
+        kernels: None for the module's (compiled once :func:`active` has run), or
+            :data:`PYTHON_KERNELS` (the tests' plain-Python run).
+    """
+    s, d, phi = np.empty(hx.shape), np.empty(hx.shape), np.empty(hx.shape)
+    _k(kernels, "_frenet")(*segments, float(offset), hx, hy, hh, s, d, phi)
+    return s, d, phi
+
+
+def conflicts(
+    s, d, phi, ca, sa, length, width, e_half_len: float, e_half_wid: float, t, v: float, q,
+    kernels: dict[str, Any] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """Float rows (``F_*``, K), boolean rows (``B_*``, K) and the first run's last index (K,)."""
+    n = s.shape[0]
+    fo, bo, lasts = np.empty((N_FLOAT, n)), np.zeros((N_BOOL, n), np.bool_), np.empty(n, np.int64)
+    _k(kernels, "_conflicts")(
+        s, d, phi, ca, sa, length, width, float(e_half_len), float(e_half_wid), t, float(v), q, fo, bo, lasts
+    )
+    return fo, bo, lasts
+
+
+def on_lanes(
+    x, y, h, ax, ay, ux, uy, length, heading, s0, lim2, starts, max_dpsi: float,
+    kernels: dict[str, Any] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """(object, lane) int rows (R, 2) and (s0, d0) float rows (R, 2) of every lane an object is on."""
+    cap = x.shape[0] * starts.shape[0]
+    out, lanes = np.empty((cap, 2)), np.empty((cap, 2), np.int64)
+    n = _k(kernels, "_on_lanes")(
+        x, y, h, ax, ay, ux, uy, length, heading, s0, lim2, starts, float(max_dpsi), out, lanes
+    )
+    return lanes[:n], out[:n]
+
+
+def interp(q, back, xp, fx, fy, kernels: dict[str, Any] | None = None) -> np.ndarray:
+    """numpy.interp of (fx, fy) at q, q + 0.5 and back: (6, K, J) = cx, cy, ax, ay, bx, by."""
+    out = np.empty((6, *q.shape))
+    _k(kernels, "_interp")(q, back, xp, fx, fy, out)
+    return out
+
+
+def off_road(x, y, rows, checks, ax, ay, ux, uy, length, lim2, far: float = 1.0e7, kernels=None) -> bool:
+    """Cut rows ``rows`` of x, y (in place) from the first check time off every lane."""
+    return bool(_k(kernels, "_off_road")(x, y, rows, checks, ax, ay, ux, uy, length, lim2, float(far)))
