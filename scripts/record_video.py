@@ -1,15 +1,19 @@
 """Record one episode, unshielded and CRI-shielded side by side, to an animated GIF.
 
 Both runs use the same policy and the same seed. The policy is a shipped PPO model
-(``--model models/ppo_plain_highway``, any folder of ``models/``) or, without one, a driver that
-always chooses FASTER. With a model, the env, its config and the observation the policy was
-trained on (CRIObservation for the ``observation`` variant) come from the model's
-``manifest.json``, so every shipped model works as it is. Each panel is labelled
+(``--model models/ppo_plain_highway``, any folder of ``models/``, the SUMO ones included) or,
+without one, a driver that always chooses FASTER. On a SUMO env (``Sumo*``) a frame is the env's
+own top-down view (``envs.sumo.render``) after every SUMO step (0.1 s), labelled with the CRI
+and the shield's mode; on highway-env, highway-env's view with the CRI sectors drawn over it.
+With a model, the env, its config and the observation the policy was trained on
+(CRIObservation for the ``observation`` variant) come from the model's ``manifest.json``, so
+every shipped model works as it is. Each panel is labelled
 (``unshielded`` / ``shielded (CRI)``); the frame of a crash, and every frame after it, has a
 red border and ``CRASH``.
 
 Usage:
     python scripts/record_video.py --model models/ppo_plain_highway --seed 5 --out runs/videos/demo.gif
+    python scripts/record_video.py --model models/ppo_sumo_junction --seed 3 --max-steps 300 --fps 10
 """
 
 from __future__ import annotations
@@ -75,12 +79,11 @@ def run(
 ):
     """One episode; returns the annotated frames and whether the ego crashed."""
     from envs.factory import StackSpec, make_env
-    from envs.highway.provider import highway_scene
-    from envs.highway.render import overlay
-    from shield import assess
     from shield.filter.contracts import ShieldKind
 
-    stack = StackSpec(shield=ShieldKind.CRI if shielded else None, observation=observation)
+    sumo = env_id.startswith("Sumo")  # SUMO: the top-down view, the CRI in the label
+    shield = ShieldKind.CRI if shielded else None
+    stack = StackSpec(shield=shield, observation=observation, info=sumo and not shielded)
     env = make_env(env_id, stack, env_config=env_config, render_mode="rgb_array")
     obs, _ = env.reset(seed=seed)
     label = "shielded (CRI)" if shielded else "unshielded"
@@ -88,14 +91,43 @@ def run(
     for _ in range(max_steps):
         obs, _, te, tr, info = env.step(policy(obs))
         crashed |= bool(info.get("crashed", False))
-        # both runs show the CRI of the scene reached; only the shielded one has a mode
-        sectors = assess(highway_scene(env)).sectors
-        frame = overlay(env.render(), env, sectors, info.get("cri_mode"))
-        frames.append(annotate(frame, label, crashed))
+        if sumo:
+            mode = f", {info['cri_mode']}" if "cri_mode" in info else ""
+            frames.append(
+                annotate(env.render(), f"{label}  CRI {info.get('cri', float('nan')):.2f}{mode}", crashed)
+            )
+        else:
+            frames.append(annotate(_highway_frame(env, info), label, crashed))
         if te or tr:
             break
     env.close()
     return frames, crashed
+
+
+def _highway_frame(env, info) -> np.ndarray:
+    """highway-env's frame with the CRI sectors of the scene reached (and the shield's mode)."""
+    from envs.highway.provider import highway_scene
+    from envs.highway.render import overlay
+    from shield import assess
+
+    # both runs show the CRI of the scene reached; only the shielded one has a mode
+    sectors = assess(highway_scene(env)).sectors
+    return overlay(env.render(), env, sectors, info.get("cri_mode"))
+
+
+def _faster(env_id: str) -> tuple[int, dict | None]:
+    """The FASTER action of ``env_id`` and the env config that has it (SUMO: discrete actions)."""
+    if env_id.startswith("Sumo"):
+        from envs.sumo.env import META_ACTIONS
+
+        return next(i for i, n in META_ACTIONS.items() if n == "FASTER"), {"discrete": True}
+    import gymnasium as gym
+
+    from envs.factory import _register
+
+    _register()
+    names = gym.make(env_id).unwrapped.action_type.actions
+    return next(i for i, n in names.items() if n == "FASTER"), None
 
 
 def side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.ndarray]:
@@ -138,14 +170,9 @@ def main() -> int:
             # the observation as the policy was trained on it (SB3 checks the shape)
             return int(np.asarray(pol.predict(np.asarray(obs), deterministic=True)[0]).reshape(-1)[0])
     else:
-        import gymnasium as gym
-
-        from envs.factory import _register
-
         env_id = args.env or "highway-fast-v0"
-        _register()
-        names = gym.make(env_id).unwrapped.action_type.actions
-        faster = next(i for i, n in names.items() if n == "FASTER")
+        faster, env_config = _faster(env_id)
+        kw = {"env_config": env_config}
 
         def policy(obs):
             return faster

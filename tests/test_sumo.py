@@ -163,7 +163,7 @@ def test_the_shield_stops_a_full_throttle_rear_end(make, discrete):
     assert crashed == {False: True, True: False}
 
 
-FAMILIES = ["motorway", "merge", "junction"]
+FAMILIES = ["motorway", "merge", "junction", "roundabout"]
 
 
 @pytest.mark.parametrize("family", FAMILIES[1:])
@@ -179,9 +179,58 @@ def test_same_seed_same_episode_per_family(make, family):
     assert np.array_equal(a, b) and scene_a == scene_b
 
 
+@pytest.mark.parametrize("family", FAMILIES)
+def test_check_env_with_the_rgb_array_render(make, family):
+    check_env(make(family=family, discrete=True, duration=2.0, render_mode="rgb_array"))
+
+
+def test_the_top_down_view_draws_the_ego_at_the_centre(make):
+    from envs.sumo.render import COLOURS, GRASS, ROAD
+
+    env = make(duration=3.0, render_mode="rgb_array")
+    blank = env.render()  # before reset: grass only
+    assert blank.shape == (300, 600, 3) and blank.dtype == np.uint8 and (blank == GRASS).all()
+    env.reset(seed=3)
+    frame = env.render()
+    assert frame.shape == (300, 600, 3) and frame.dtype == np.uint8
+    # the ego (5 m, front bumper at the centre, heading east at 4 px/m) is red, its lane grey
+    assert tuple(frame[150, 290]) == COLOURS["ego"]
+    assert tuple(frame[150, 330]) in (ROAD, *COLOURS.values(), (40, 90, 220))
+    assert tuple(frame[10, 300]) == GRASS  # 35 m north of a 3-lane motorway
+    assert make(duration=1.0).render() is None  # no render mode
+    with pytest.raises(ValueError, match="render_mode must be None or 'rgb_array'"):
+        make(render_mode="human")
+
+
+def test_record_video_on_a_sumo_policy(tmp_path):
+    from helpers import run_ok
+
+    gif = tmp_path / "sumo.gif"
+    args = ["--model", "models/ppo_sumo_merge", "--max-steps", "3", "--out", str(gif)]
+    out = run_ok("scripts/record_video.py", *args, timeout=300)
+    assert "3 frames (SumoMerge-v0)" in out and gif.stat().st_size > 0
+
+
+def test_the_roundabout_runs_counter_clockwise_and_gives_way_to_the_ring(make):
+    sumolib = pytest.importorskip("sumolib")
+    from envs.sumo.network import ring_path
+
+    assert ring_path("W", "E") == ("rWS", "rSE") and len(ring_path("N", "N")) == 4
+    env = make(family="roundabout", duration=2.0)
+    env.reset(seed=0)
+    assert env.layout.ego_route == ("WR", "rWS", "rSE", "RE")
+    net = sumolib.net.readNet(str(env.network()))
+    (ring,) = net.getRoundabouts()
+    assert sorted(ring.getEdges()) == ["rEN", "rNW", "rSE", "rWS"]
+    # entering from the west arm, a car turns right (south): counter-clockwise, right-hand traffic
+    assert [e.getID() for e in net.getEdge("WR").getOutgoing()] == ["rWS"]
+    types = {env.sim.vehicle.getTypeID(v) for v in env.sim.vehicle.getIDList()}
+    assert "ego" in types and types <= {"ego", "car", "impatient"}
+
+
 def test_bad_settings_are_named(make):
     with pytest.raises(ValueError, match="family must be one of"):
-        make(family="roundabout")
+        make(family="grid")
     with pytest.raises(ValueError, match="config: unknown key"):
         make(config={"lane": 2})
     with pytest.raises(ValueError, match="duration must be a number > 0"):
@@ -190,7 +239,11 @@ def test_bad_settings_are_named(make):
 
 
 def test_the_gym_ids_make_each_family():
-    for env_id, family in (("SumoMerge-v0", "merge"), ("SumoJunction-v0", "junction")):
+    for env_id, family in (
+        ("SumoMerge-v0", "merge"),
+        ("SumoJunction-v0", "junction"),
+        ("SumoRoundabout-v0", "roundabout"),
+    ):
         env = gym.make(env_id, duration=1.0)
         try:
             env.reset(seed=0)
@@ -251,7 +304,7 @@ def test_make_env_gives_sumo_its_own_glue():
         env.close()
 
 
-@pytest.mark.parametrize("family", ["merge", "junction"])
+@pytest.mark.parametrize("family", ["merge", "junction", "roundabout"])
 def test_the_map_has_the_nets_lanes_and_connections(make, family):
     sumolib = pytest.importorskip("sumolib")
     env = make(family=family, duration=2.0)
@@ -268,7 +321,7 @@ def test_the_map_has_the_nets_lanes_and_connections(make, family):
     route = lane_map.ego_route
     assert route[0] == env.sim.vehicle.getLaneID("ego")
     assert all(b in lane_map.lanes[a].successors for a, b in zip(route, route[1:]))
-    assert route[-1] == {"merge": "m3_0", "junction": "CE_0"}[family]
+    assert route[-1] == {"merge": "m3_0", "junction": "CE_0", "roundabout": "RE_0"}[family]
 
 
 # --- the cost benchmark (the study on SUMO: tests/test_sumo_study.py) ----------------------------

@@ -18,6 +18,7 @@ What exists (``docs/sumo.md``):
   Kinematics shape in the ego's frame. Reward: progress. Terminated on SUMO's collision detection
   (junction collisions included) or at the route's end; truncated by time.
   ``collision_output=`` has SUMO write its own collision list (the agreement test).
+  ``render_mode="rgb_array"``: a top-down view around the ego (:mod:`envs.sumo.render`).
 * :func:`~envs.sumo.provider.sumo_scene` (centres from SUMO's front bumpers, headings from its
   degrees clockwise from north, SUMO ids, SUMO's time, ``Scene.lane_map`` from the network with
   the ego's own route lanes: :mod:`envs.sumo.lanes`) and
@@ -46,8 +47,8 @@ a ``RuntimeError`` saying so; vectorise with subprocesses (``AsyncVectorEnv``,
 has no binaries: :func:`~envs.sumo.network.sumo_binary` looks in the ``eclipse-sumo`` package too.
 
 Left of issue 16: perception degradation (visibility levels) on SUMO; the roundabout and
-urban-grid families; continuous steering / lateral motion; ``render_mode="rgb_array"``; the
-shield's cost per SUMO step is about 2x a step (target 10 %, missed: ``results/sumo/bench.md``).
+urban-grid families; continuous steering / lateral motion; the shield's cost per SUMO step is
+four to five SUMO steps (target 10 %, missed: ``results/sumo/bench.md``).
 """
 
 import gymnasium as gym
@@ -72,6 +73,7 @@ ENV_IDS = {
     SumoFamily.MOTORWAY: "SumoMotorway-v0",
     SumoFamily.MERGE: "SumoMerge-v0",
     SumoFamily.JUNCTION: "SumoJunction-v0",
+    SumoFamily.ROUNDABOUT: "SumoRoundabout-v0",
 }
 for _family, _id in ENV_IDS.items():
     if _id not in gym.registry:

@@ -1,4 +1,4 @@
-"""A gymnasium env over libsumo: the ego in seeded SUMO traffic (motorway, on-ramp merge, junction)."""
+"""A gymnasium env over libsumo: the ego in seeded SUMO traffic (motorway, merge, junction, roundabout)."""
 
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from envs.sumo.network import (
     junction_net,
     merge_net,
     motorway_net,
+    roundabout_net,
     sumo_binary,
 )
 from envs.sumo.routes import EGO_ID, Layout, SumoFamily, Traffic, layout, write_routes
@@ -55,8 +56,18 @@ def heading_of(angle_deg: float) -> float:
 
 #: Each family's episode length [s] (the time its route takes at about 16 m/s on the motorways,
 #: 10 m/s through the junction) and speed limit of the ego's road [m/s].
-FAMILY_DURATION = {SumoFamily.MOTORWAY: 40.0, SumoFamily.MERGE: 50.0, SumoFamily.JUNCTION: 40.0}
-FAMILY_SPEED_LIMIT = {SumoFamily.MOTORWAY: 33.33, SumoFamily.MERGE: 33.33, SumoFamily.JUNCTION: 13.89}
+FAMILY_DURATION = {
+    SumoFamily.MOTORWAY: 40.0,
+    SumoFamily.MERGE: 50.0,
+    SumoFamily.JUNCTION: 40.0,
+    SumoFamily.ROUNDABOUT: 40.0,
+}
+FAMILY_SPEED_LIMIT = {
+    SumoFamily.MOTORWAY: 33.33,
+    SumoFamily.MERGE: 33.33,
+    SumoFamily.JUNCTION: 13.89,
+    SumoFamily.ROUNDABOUT: 13.89,
+}
 
 
 @dataclass(frozen=True)
@@ -134,14 +145,15 @@ class SumoEnv(gym.Env):
         family: See :class:`SumoConfig` (and every keyword up to ``collision_output``).
         config: A mapping (or :class:`SumoConfig`) overriding the keywords (highway-env's
             ``config=``, so ``make_env(..., env_config=...)`` reaches it).
-        render_mode: None (no render modes yet).
+        render_mode: None, or ``"rgb_array"``: :meth:`render` returns a top-down view around
+            the ego (:class:`~envs.sumo.render.TopDown`: north up, 150 m x 75 m at 4 px/m).
 
     Raises:
         ValueError: A bad setting or render mode (naming it).
         RuntimeError: On ``reset``, if another env in this process has a libsumo simulation open.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -159,10 +171,9 @@ class SumoEnv(gym.Env):
         render_mode: str | None = None,
         config: Mapping[str, Any] | SumoConfig | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(
-                f"render_mode must be None (SumoEnv has no render modes yet), got {render_mode!r}"
-            )
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
         cfg = SumoConfig(
             family,  # type: ignore[arg-type]  # a str becomes a SumoFamily (or a ValueError)
             discrete, duration, lanes, length, route_m, vehicles_count, traffic or Traffic(),
@@ -177,6 +188,7 @@ class SumoEnv(gym.Env):
             cfg = replace(cfg, **config)
         self.cfg = cfg
         self._setup(cfg)
+        self.metadata = {**self.metadata, "render_fps": max(int(round(1.0 / self.dt)), 1)}
 
     def _setup(self, cfg: SumoConfig) -> None:
         """The env's attributes from its config (the adapter and provider read them)."""
@@ -207,6 +219,7 @@ class SumoEnv(gym.Env):
         self._tmp: Path | None = None
         self._last_obs = np.zeros((self.vehicles_count, len(FEATURES)), np.float32)
         self._crashed = False
+        self._view: Any = None  # the TopDown renderer, made on the first render
 
     # -- the simulation -------------------------------------------------------------------
     def _claim(self) -> Any:
@@ -233,6 +246,8 @@ class SumoEnv(gym.Env):
             return merge_net()
         if self.family is SumoFamily.JUNCTION:
             return junction_net()
+        if self.family is SumoFamily.ROUNDABOUT:
+            return roundabout_net()
         return motorway_net(self.lanes, self.cfg.length, self.speed_limit, self.lane_width)
 
     def _command(self, net: Path, routes: Path, seed: int) -> list[str]:
@@ -362,6 +377,23 @@ class SumoEnv(gym.Env):
         terminated = bool(self._crashed or at_end)
         truncated = bool(not terminated and self.steps * self.dt >= self.duration - 1e-9)
         return self._observe(), reward, terminated, truncated, self._info(arrived=at_end)
+
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``: the top-down view (H x W x 3 uint8); else None.
+
+        Before ``reset`` (no simulation yet) the frame is empty.
+        """
+        if self.render_mode != "rgb_array":
+            return None
+        from envs.sumo.lanes import network_map
+        from envs.sumo.render import TopDown
+
+        if self._view is None:
+            self._view = TopDown()
+        if self.sim is None:
+            return self._view.blank()
+        lanes = network_map(self.sim, str(self.network())).lanes.values()
+        return self._view.frame(self.sim, lanes, self.ego_id)
 
     # -- observation ----------------------------------------------------------------------
     def _observe(self) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -188,4 +189,62 @@ def junction_net(major_speed: float = 13.89, minor_speed: float = 11.11, lane_wi
         prio = 3 if major else 1
         edges += _edge(f"{arm}C", arm, "C", 1, speed, lane_width, prio)
         edges += _edge(f"C{arm}", "C", arm, 1, speed, lane_width, prio)
+    return _netconvert(key, nodes, edges)
+
+
+#: The roundabout network's ring radius and arm length [m] (from the centre to each arm's end).
+ROUNDABOUT_RADIUS, ROUNDABOUT_ARM = 20.0, 220.0
+#: The ring's nodes, counter-clockwise from the east (SUMO drives on the right: the ring runs
+#: counter-clockwise), and the compass direction of the arm at each.
+RING = ("E", "N", "W", "S")
+
+
+def ring_edge(a: str, b: str) -> str:
+    """The id of the ring edge from the ring node at arm ``a`` to the next one, ``b``."""
+    return f"r{a}{b}"
+
+
+def ring_path(entry: str, exit_: str) -> tuple[str, ...]:
+    """The ring edges from arm ``entry`` to arm ``exit_``, counter-clockwise."""
+    i, j = RING.index(entry), RING.index(exit_)
+    steps = (j - i) % len(RING) or len(RING)
+    return tuple(ring_edge(RING[(i + k) % 4], RING[(i + k + 1) % 4]) for k in range(steps))
+
+
+def roundabout_net(
+    arm_speed: float = 13.89, ring_speed: float = 8.33, lane_width: float = 3.5, points: int = 8
+) -> Path:
+    """A single-lane roundabout of four arms at the origin (ring radius :data:`ROUNDABOUT_RADIUS`).
+
+    Arms ``<X>R`` (into the ring) and ``R<X>`` (out of it) for X in E, N, W, S, one lane each,
+    :data:`ROUNDABOUT_ARM` long; the ring edges ``r<X><Y>`` (:func:`ring_edge`) run
+    counter-clockwise between the arms' ring nodes, each a quarter arc of ``points`` segments.
+    The ring is declared a roundabout (netconvert's ``<roundabout>``): a driver entering yields
+    to the ring (SUMO's right of way).
+
+    Returns:
+        The path of the ``.net.xml`` file (in :data:`CACHE`).
+    """
+    r, a = ROUNDABOUT_RADIUS, ROUNDABOUT_ARM
+    key = f"roundabout-r{r:g}-a{a:g}-{arm_speed:g}-{ring_speed:g}-w{lane_width:g}-p{points}"
+    angle = {"E": 0.0, "N": 90.0, "W": 180.0, "S": 270.0}
+    nodes, edges = "", ""
+    for arm, deg in angle.items():
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        nodes += _node(f"r{arm}", r * c, r * s, "priority") + _node(arm, a * c, a * s)
+        edges += _edge(f"{arm}R", arm, f"r{arm}", 1, arm_speed, lane_width, 1)
+        edges += _edge(f"R{arm}", f"r{arm}", arm, 1, arm_speed, lane_width, 1)
+    ring = []
+    for k, arm in enumerate(RING):
+        nxt = RING[(k + 1) % len(RING)]
+        arc = [math.radians(angle[arm] + 90.0 * i / points) for i in range(points + 1)]
+        shape = " ".join(f"{r * math.cos(t):.3f},{r * math.sin(t):.3f}" for t in arc)
+        eid = ring_edge(arm, nxt)
+        ring.append(eid)
+        edges += (
+            f'  <edge id="{eid}" from="r{arm}" to="r{nxt}" numLanes="1" speed="{ring_speed:g}" '
+            f'width="{lane_width:g}" priority="2" shape="{shape}"/>\n'
+        )
+    ring_nodes = " ".join(f"r{x}" for x in RING)
+    edges += f'  <roundabout nodes="{ring_nodes}" edges="{" ".join(ring)}"/>\n'
     return _netconvert(key, nodes, edges)

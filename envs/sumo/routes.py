@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from envs.sumo.network import RING, ring_path
 from shield.cri.enums import StrEnum
 
 #: The ego's vehicle id in every scenario.
@@ -36,6 +37,7 @@ class SumoFamily(StrEnum):
     MOTORWAY = "motorway"
     MERGE = "merge"
     JUNCTION = "junction"
+    ROUNDABOUT = "roundabout"
 
 
 @dataclass(frozen=True)
@@ -147,7 +149,30 @@ def layout(family: SumoFamily, traffic: Traffic, route_m: float) -> Layout:
             for a in arms
         )
         return Layout(family, ("WC", "CE"), 0, 100.0, 12.0, 200.0, streams)
+    if family is SumoFamily.ROUNDABOUT:
+        return _roundabout()
     raise ValueError(f"family must be one of {', '.join(SumoFamily)}, got {family!r}")
+
+
+def _roundabout() -> Layout:
+    """The roundabout's layout: the ego from the west arm across to the east one.
+
+    Every arm's traffic goes to the three other exits, uniformly (the ring runs
+    counter-clockwise: :func:`envs.sumo.network.ring_path`).
+    """
+    streams = tuple(
+        Stream(
+            tuple((f"{a}R", *ring_path(a, b), f"R{b}") for b in RING if b != a),
+            1,
+            12.0,
+            (10.0, 180.0),
+            (6, 12),
+            0.25,
+        )
+        for a in RING
+    )
+    ego_route = ("WR", *ring_path("W", "E"), "RE")
+    return Layout(SumoFamily.ROUNDABOUT, ego_route, 0, 100.0, 10.0, 120.0, streams)
 
 
 def _vehicle(
