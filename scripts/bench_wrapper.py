@@ -15,17 +15,22 @@ seeds ``--seed`` ...): the same calls the shield makes, timed one by one with
   captured scenes cut to their 10 nearest objects (the 10-object target);
 * decision: ``decider.decide(tick)`` of a fresh copy of the shield's decider, the captured ticks
   replayed in order (the decider keeps memory), on both backends (a lane change asked for
-  assesses a prospective scene);
+  assesses a prospective scene); inside it, timed in the same replays, its two compiled parts
+  (issue 18): the prediction (``shield.filter.prediction.predict``) and the conflict test
+  (``shield.filter.kinematics.kinematics``), the rest being the rules;
 * adaptation: the per-frame hook's own work (``envs.highway.actions._EgoFrameHook`` on a stand-in
   vehicle whose controller does nothing: the lane-change check, the clip, the jerk bound, the
   standstill stop), the captured envelopes replayed in order.
 
-Each component row: median over ticks (and the 90th percentile) of the per-tick median; these
-are warm-cache figures (the same call repeated). In situ, where the shield really runs, between
+Each component row: median over ticks (and the 90th percentile) of the per-tick median, with
+the compiled kernels (numba: ``shield.cri.fast`` and ``shield.filter.fast``) and with the numpy
+reference path, and their ratio (numpy / numba, the speed-up of the kernels in the same run);
+these are warm-cache figures (the same call repeated). In situ, where the shield really runs, between
 simulation frames of highway-env that leave the caches cold: the shield's frame tick (scene +
 track + assessment + decision, the ticks that decide anew) as timed inside the full-stack runs,
 and, in a separate pass of ``--capture-steps / 2`` steps per seed, each component timed where it
-runs (a timer around the provider, ``TrackMemory.update``, ``assess`` and ``decide``).
+runs (a timer around the provider, ``TrackMemory.update``, ``assess``, ``decide`` and, inside it,
+``predict`` and ``kinematics``).
 
 Full stack: the plain env and ``make_env(env_id, StackSpec(shield="cri", reward=True,
 observation=True))`` stepped INTERLEAVED, step by step (the order alternating), on the same seeds
@@ -33,7 +38,8 @@ with the same random actions, ``--steps`` steps over ``--seeds`` seeds (episodes
 reset with the next seed of that env's own sequence; resets are not timed); the overhead is
 (full - plain) / plain of the mean step times. Repeated ``--repeats`` times, alternating the
 numba kernel and the numpy path; each figure is min / median / max over the runs. No
-wall-clock assertion anywhere: the targets of issue 8 are printed beside the figures.
+wall-clock assertion anywhere: the targets of issue 18 (issue 8's for the 10-object assessment)
+are printed beside the figures.
 
 Usage:
     python scripts/bench_wrapper.py [--steps 300] [--seeds 3] [--repeats 3] [--env highway-fast-v0]
@@ -60,10 +66,14 @@ warnings.filterwarnings("ignore")
 
 ENVS = ("highway-fast-v0", "highway-v0")
 BACKENDS = ("numba", "numpy")
-#: Issue 8's targets (benchmarks, not timed tests).
+#: Issue 18's targets (issue 8's for the 10-object assessment); benchmarks, not timed tests.
 TARGET_ASSESS_10_US = 10.0
 TARGET_TICK_US = 40.0
-TARGET_STACK_PCT = {"highway-fast-v0": "<= 2 % (at most 5 %)", "highway-v0": "<= 5 %"}
+TARGET_TICK_REACH_US = 20.0
+TARGET_TICK_IN_SITU_US = 80.0
+TARGET_STACK_PCT = {"highway-fast-v0": "<= 3 %", "highway-v0": "<= 2 %"}
+#: The decision's parts timed inside decide (shield.filter.deciders' names), with their labels.
+DECISION_PARTS = {"predict": "prediction (predict)", "kinematics": "conflict test (kinematics)"}
 
 perf = time.perf_counter
 
@@ -242,25 +252,47 @@ def _nearest(scene, n: int):
     return Scene(scene.ego, scene.road, cut, time=scene.time)
 
 
-def time_decide(cap: Capture, calls: int, backend: str) -> list[float]:
-    """Per tick: median over ``calls`` in-order replays (a fresh decider each) of decide(tick)."""
+def time_decide(cap: Capture, calls: int, backend: str) -> dict[str, list[float]]:
+    """Per tick: median over ``calls`` in-order replays (a fresh decider each) of decide(tick).
+
+    Returns the decision's per-tick times under ``"decide"`` and, timed inside the same calls,
+    those of its parts (:data:`DECISION_PARTS`) and of the rest (``"rules"``: decide less them).
+    """
+    import shield.filter.deciders as deciders_mod
     from shield.cri import fast
 
-    per_tick: list[list[float]] = []
-    with fast.use_backend(backend):
-        for ep in cap.episodes:
-            runs = []
-            for _ in range(calls):
-                d = copy.deepcopy(cap.decider)
-                d.reset()
-                ts = []
-                for tick in ep.ticks:
-                    t0 = perf()
-                    d.decide(tick)
-                    ts.append(perf() - t0)
-                runs.append(ts)
-            per_tick += [list(x) for x in zip(*runs)]
-    return [statistics.median(x) * 1e6 for x in per_tick]
+    keys = ("decide", *DECISION_PARTS, "rules")
+    per_tick: dict[str, list[list[float]]] = {k: [] for k in keys}
+    sinks: dict[str, list[float]] = {k: [] for k in DECISION_PARTS}
+    originals = {k: getattr(deciders_mod, k) for k in DECISION_PARTS}
+    for k, fn in originals.items():
+        setattr(deciders_mod, k, _Timed(fn, sinks[k], scale=1.0))
+    try:
+        with fast.use_backend(backend):
+            for ep in cap.episodes:
+                runs: dict[str, list[list[float]]] = {k: [] for k in keys}
+                for _ in range(calls):
+                    d = copy.deepcopy(cap.decider)
+                    d.reset()
+                    ts = []
+                    for sink in sinks.values():
+                        sink.clear()
+                    for tick in ep.ticks:
+                        t0 = perf()
+                        d.decide(tick)
+                        ts.append(perf() - t0)
+                    runs["decide"].append(ts)
+                    for k in DECISION_PARTS:
+                        runs[k].append(list(sinks[k]))
+                    runs["rules"].append(
+                        [t - sum(sinks[k][i] for k in DECISION_PARTS) for i, t in enumerate(ts)]
+                    )
+                for k in keys:
+                    per_tick[k] += [list(x) for x in zip(*runs[k])]
+    finally:
+        for k, fn in originals.items():
+            setattr(deciders_mod, k, fn)
+    return {k: [statistics.median(x) * 1e6 for x in v] for k, v in per_tick.items()}
 
 
 class _StandIn:
@@ -394,15 +426,15 @@ def interleaved(pair, seeds: list[int], steps: int, backend: str, rng_seed: int)
 
 
 class _Timed:
-    """Calls ``fn`` and appends its time to ``sink`` [us]."""
+    """Calls ``fn`` and appends its time to ``sink`` (times ``scale``: 1e6 for microseconds)."""
 
-    def __init__(self, fn: Callable, sink: list) -> None:
-        self.fn, self.sink = fn, sink
+    def __init__(self, fn: Callable, sink: list, scale: float = 1e6) -> None:
+        self.fn, self.sink, self.scale = fn, sink, scale
 
     def __call__(self, *args, **kwargs):
         t0 = perf()
         out = self.fn(*args, **kwargs)
-        self.sink.append((perf() - t0) * 1e6)
+        self.sink.append((perf() - t0) * self.scale)
         return out
 
 
@@ -428,6 +460,8 @@ IN_SITU_LABELS = {
     "track": "track memory update",
     "assess": "assessment",
     "decide": "decision",
+    "predict": "decision: prediction",
+    "kinematics": "decision: conflict test",
     "tick": "frame tick (the four + glue)",
 }
 
@@ -442,6 +476,7 @@ def in_situ(env_id: str, seeds: list[int], steps: int, backend: str, rng_seed: i
     the frame tick are wrapped by timers (about 0.2 us each) for ``steps`` steps per seed; a
     separate pass, so that the overhead runs carry no timers but the frame tick's.
     """
+    import shield.filter.deciders as deciders_mod
     import shield.wrappers.state as state_mod
     from envs.factory import StackSpec, make_env
     from shield.cri import fast
@@ -458,6 +493,9 @@ def in_situ(env_id: str, seeds: list[int], steps: int, backend: str, rng_seed: i
     shield._frame_tick = timer
     original = state_mod.assess
     state_mod.assess = _Timed(original, t["assess"])
+    parts = {k: getattr(deciders_mod, k) for k in DECISION_PARTS}
+    for k, fn in parts.items():
+        setattr(deciders_mod, k, _Timed(fn, t[k]))
     try:
         with fast.use_backend(backend):
             for seed in seeds:
@@ -469,6 +507,8 @@ def in_situ(env_id: str, seeds: list[int], steps: int, backend: str, rng_seed: i
                         env.reset(seed=int(rng.integers(1 << 30)))
     finally:
         state_mod.assess = original
+        for k, fn in parts.items():
+            setattr(deciders_mod, k, fn)
         env.close()
     t["tick"] = timer.times
     return t
@@ -509,14 +549,21 @@ def _time_backend_components(cap: Capture, calls: int) -> dict[str, dict[str, li
         rows[b] = {
             "assess": time_assess(cap, calls, b),
             "assess10": time_assess(cap, calls, b, nearest=10),
-            "decide": time_decide(cap, calls, b),
+            **time_decide(cap, calls, b),
         }
     return rows
 
 
+def _ratio(a: list[float], b: list[float]) -> str:
+    """The ratio numpy / numba of the medians: the kernels' speed-up in the same run."""
+    if not a or not b or _q(a, 0.5) <= 0:
+        return f"{'-':>6}"
+    return f"{_q(b, 0.5) / _q(a, 0.5):5.2f}x"
+
+
 def _row(label: str, a: list[float], b: list[float], target: str = "") -> None:
-    """One table row: the numba column, the numpy column, the target."""
-    print(f"  {label:44s} {_cell(a)}   {_cell(b)}   {target}")
+    """One table row: the numba column, the numpy column, their ratio, the target."""
+    print(f"  {label:44s} {_cell(a)}   {_cell(b)}   {_ratio(a, b)}   {target}")
 
 
 def _print_tick_total(
@@ -533,7 +580,8 @@ def _print_tick_total(
     }
     print(
         f"  {'per tick: sum of the medians above':44s} {tot['numba']:7.1f} {'':7}   "
-        f"{tot['numpy']:7.1f} {'':7}   <= {TARGET_TICK_US:.0f} us"
+        f"{tot['numpy']:7.1f} {'':7}   {tot['numpy'] / tot['numba']:5.2f}x   "
+        f"<= {TARGET_TICK_US:.0f} us (reach for {TARGET_TICK_REACH_US:.0f})"
     )
 
 
@@ -554,7 +602,8 @@ def report_components(
     _print_capture_summary(cap)
     scene, tracks, adapt = time_scene(cap), time_tracks(cap, calls), time_adapt(cap, calls)
     rows = _time_backend_components(cap, calls)
-    print(f"  {'per tick [us]':44s} {'numba':>7} {'(p90)':>7}   {'numpy':>7} {'(p90)':>7}   target")
+    head = f"{'numba':>7} {'(p90)':>7}   {'numpy':>7} {'(p90)':>7}   {'ratio':>6}"
+    print(f"  {'per tick [us]':44s} {head}   target (issue 18)")
     _row("scene extraction (highway_scene)", scene, scene)
     _row("track memory update (+ accel array)", tracks, tracks)
     _row("assessment (shield.cri.assess)", rows["numba"]["assess"], rows["numpy"]["assess"])
@@ -565,6 +614,8 @@ def report_components(
         f"<= {TARGET_ASSESS_10_US:.0f} us",
     )
     _row("decision (decider.decide)", rows["numba"]["decide"], rows["numpy"]["decide"])
+    for key, label in (*DECISION_PARTS.items(), ("rules", "rules and the rest (less both)")):
+        _row(f"  decision: {label}", rows["numba"][key], rows["numpy"][key])
     _row("adaptation (frame hook's clip work)", adapt, adapt)
     _print_tick_total(scene, tracks, adapt, rows)
     if runs:
@@ -573,7 +624,7 @@ def report_components(
             "per tick in situ (frame tick, full-stack runs)",
             ticks["numba"],
             ticks["numpy"],
-            "(no adaptation)",
+            f"<= {TARGET_TICK_IN_SITU_US:.0f} us (no adaptation)",
         )
     _row("per step, once: action spec + side + apply", cap.step_us, cap.step_us)
     if situ:

@@ -149,6 +149,12 @@ def test_python_kernels_prediction_equal_numpy(case):
     assert [r[:2] for r in on_got] == [r[:2] for r in on_ref]
     if on_ref:
         assert_same([r[2:] for r in on_ref], [r[2:] for r in on_got], "s0, d0")
+        t = pred._times(P)
+        with cri_fast.use_backend("numpy"):
+            lane_ref = pred._lane_hypotheses(g, on_ref, v, acc, t, P)
+        lane_got = pred.compiled_lane_hypotheses(g, on_ref, v, acc, t, P, kernels=PY)
+        for name, a, b in zip(("obj", "x", "y", "heading", "member"), lane_ref, lane_got, strict=True):
+            assert_same(a, b, name)
     # the kernel of _off_road_ends on the rows the numpy code checks (CV / CTRV of laned objects)
     free = hyp.kind != 2
     rows = np.flatnonzero(free & np.isin(hyp.obj, hyp.obj[~free]))

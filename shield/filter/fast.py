@@ -13,7 +13,9 @@ fallback:
 * :func:`conflicts` -- the bodies, the occupancy of the path, its first run and the flags
   (in the path, entering, crossing) with the zone: the rest of ``kinematics.kinematics``.
 * :func:`on_lanes` -- the lanes each object is on: ``prediction._on_lanes``.
-* :func:`interp` -- the lane hypotheses' centreline samples (``numpy.interp``'s arithmetic).
+* :func:`lane_samples` -- the lane hypotheses' centreline samples (``numpy.interp``'s arithmetic
+  on the joined successor sequences): ``prediction._lane_hypotheses``; :func:`interp` the same
+  on given tables.
 * :func:`off_road` -- where a CV / CTRV hypothesis leaves every lane: ``prediction._off_road_ends``.
 
 The kernels only add, multiply, divide, compare and take remainders; every transcendental
@@ -40,7 +42,17 @@ import numpy as np
 
 from shield.cri import fast as cri_fast
 
-__all__ = ["PYTHON_KERNELS", "active", "conflicts", "frenet", "interp", "nearest", "off_road", "on_lanes"]
+__all__ = [
+    "PYTHON_KERNELS",
+    "active",
+    "conflicts",
+    "frenet",
+    "interp",
+    "lane_samples",
+    "nearest",
+    "off_road",
+    "on_lanes",
+]
 
 _EPS = 1e-6  # as shield.filter.kinematics._EPS
 _TWO_PI = 2.0 * math.pi
@@ -276,6 +288,38 @@ def _interp(q, back, xp, fx, fy, out):
             out[4, r, j], out[5, r, j] = _interp1(back[r, j], xp, fx, fy)
 
 
+def _lane_samples(seqs, s0, travel, fs, fx, fy, start, big, out):
+    """The lane hypotheses' centreline samples: out (6, K, J) = cx, cy, ax, ay, bx, by.
+
+    As ``prediction._lane_hypotheses``: row r's sequence ``seqs[r]`` (a slice of the flat
+    tables fs, fx, fy) is offset by ``r * big`` along the joined tables, the object at
+    ``s0[r] + r * big`` moves by ``travel[r]``; samples at q, q + 0.5 and max(q - 0.5, its first).
+    """
+    n, m = travel.shape
+    total = 0
+    for r in range(n):
+        total += start[seqs[r] + 1] - start[seqs[r]]
+    xp, px, py = np.empty(total), np.empty(total), np.empty(total)
+    firsts = np.empty(n)
+    pos = 0
+    for r in range(n):
+        a, b = start[seqs[r]], start[seqs[r] + 1]
+        off = r * big
+        firsts[r] = fs[a] + off
+        for i in range(a, b):
+            xp[pos], px[pos], py[pos] = fs[i] + off, fx[i], fy[i]
+            pos += 1
+    for r in range(n):
+        s0k = s0[r] + r * big
+        for j in range(m):
+            q = s0k + travel[r, j]
+            back = q - 0.5
+            back = back if back >= firsts[r] else firsts[r]
+            out[0, r, j], out[1, r, j] = _interp1(q, xp, px, py)
+            out[2, r, j], out[3, r, j] = _interp1(q + 0.5, xp, px, py)
+            out[4, r, j], out[5, r, j] = _interp1(back, xp, px, py)
+
+
 def _off_road(x, y, rows, checks, ax, ay, ux, uy, length, lim2, far):
     """prediction._off_road_ends in place on x, y: returns whether any row was cut."""
     m = x.shape[1]
@@ -300,7 +344,7 @@ def _off_road(x, y, rows, checks, ax, ay, ux, uy, length, lim2, far):
 
 
 _HELPERS = ("_wrap", "_clip", "_seg", "_first_run", "_bodies", "_speed", "_zone", "_flags", "_interp1")
-_ENTRY_POINTS = ("_nearest", "_frenet", "_conflicts", "_on_lanes", "_interp", "_off_road")
+_ENTRY_POINTS = ("_nearest", "_frenet", "_conflicts", "_on_lanes", "_interp", "_lane_samples", "_off_road")
 #: The plain-Python kernels, kept before compilation replaces the module's names.
 PYTHON_KERNELS: dict[str, Any] = {name: globals()[name] for name in (*_HELPERS, *_ENTRY_POINTS)}
 
@@ -350,6 +394,8 @@ def _warm_up() -> None:
     conflicts(grid, grid, grid, grid, grid, seg[:1], seg[:1], 1.0, 1.0, np.arange(3.0), 1.0, np.zeros(5))
     on_lanes(seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, np.zeros(1, np.int64), 1.0)
     interp(pts, pts, seg, seg, seg)
+    ints = np.zeros(1, np.int64)
+    lane_samples(ints, seg[:1], pts, (seg, seg, seg, np.array([0, 2], np.int64)), 1.0)
     nearest(0.0, 0.0, seg, seg, seg, seg, seg)
     off_road(pts.copy(), pts.copy(), np.zeros(1, np.int64), checks, seg, seg, seg, seg, seg, seg)
 
@@ -417,6 +463,16 @@ def interp(q, back, xp, fx, fy, kernels: dict[str, Any] | None = None) -> np.nda
     """numpy.interp of (fx, fy) at q, q + 0.5 and back: (6, K, J) = cx, cy, ax, ay, bx, by."""
     out = np.empty((6, *q.shape))
     _k(kernels, "_interp")(q, back, xp, fx, fy, out)
+    return out
+
+
+def lane_samples(seqs, s0, travel, tables: tuple, big: float, kernels=None) -> np.ndarray:
+    """The lane hypotheses' centreline samples (6, K, J): see ``_lane_samples``.
+
+    ``tables``: (s, x, y, start) of the map's numbered sequences (``MapGeometry.flat_sequences``).
+    """
+    out = np.empty((6, *travel.shape))
+    _k(kernels, "_lane_samples")(seqs, s0, travel, *tables, float(big), out)
     return out
 
 

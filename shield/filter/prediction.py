@@ -158,6 +158,9 @@ class MapGeometry:
         self._index = {lid: i for i, lid in enumerate(self.ids)}
         self._routes: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._route_segs: dict[tuple[str, ...], tuple[np.ndarray, ...]] = {}
+        self._seq_ids: dict[int, list[int]] = {}
+        self._flat_parts: list[tuple[np.ndarray, np.ndarray]] = []
+        self._flat: tuple[np.ndarray, ...] | None = None
 
     def sequences(
         self, lane: int, max_len: float = 250.0, max_seqs: int = 8
@@ -183,6 +186,28 @@ class MapGeometry:
             stack.extend(seq + [n] for n in reversed(nxt))
         self._seqs[lane] = out
         return out
+
+    def sequence_ids(self, lane: int) -> list[int]:
+        """The numbers of the lane's :meth:`sequences` in :meth:`flat_sequences` (cached)."""
+        got = self._seq_ids.get(lane)
+        if got is None:
+            seqs = self.sequences(lane)
+            n = len(self._flat_parts)
+            got = self._seq_ids[lane] = list(range(n, n + len(seqs)))
+            self._flat_parts.extend(seqs)
+            self._flat = None
+        return got
+
+    def flat_sequences(self) -> tuple[np.ndarray, ...]:
+        """Every sequence numbered so far, concatenated: s, x, y (M,) and each one's start (Q + 1,)."""
+        if self._flat is None:
+            pts = np.concatenate([p for p, _ in self._flat_parts])
+            s = np.concatenate([q for _, q in self._flat_parts])
+            start = np.concatenate([[0], np.cumsum([q.shape[0] for _, q in self._flat_parts])]).astype(
+                np.int64
+            )
+            self._flat = (s, np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), start)
+        return self._flat
 
     def lim2(self, margin: float) -> np.ndarray:
         """Squared on-lane distance per segment, ``(half_width + margin) ** 2`` [m^2] (cached)."""
@@ -371,6 +396,8 @@ def _lane_hypotheses(
     g: MapGeometry, on: list, v: np.ndarray, acc: np.ndarray, t: np.ndarray, p: ShieldParams
 ):
     """Trajectories along every successor sequence of every lane an object is on (vectorised)."""
+    if fast.active():
+        return compiled_lane_hypotheses(g, on, v, acc, t, p)
     objs: list[int] = []
     d0s: list[float] = []
     s0s: list[float] = []
@@ -394,19 +421,49 @@ def _lane_hypotheses(
     # the heading's rear sample stays on its own sequence (else, within 0.5 m of a lane's start,
     # it would be interpolated from the previous sequence's end)
     back = np.maximum(q - 0.5, np.asarray(firsts)[:, None])
-    if fast.active():
-        px, py = np.ascontiguousarray(allp[:, 0]), np.ascontiguousarray(allp[:, 1])
-        cx, cy, ax, ay, bx, by = fast.interp(q, back, alls, px, py)
-    else:
-        cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
-        ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
-        bx, by = np.interp(back, alls, allp[:, 0]), np.interp(back, alls, allp[:, 1])
+    cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
+    ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
+    bx, by = np.interp(back, alls, allp[:, 0]), np.interp(back, alls, allp[:, 1])
+    return _lane_poses(obj, np.asarray(d0s), (cx, cy, ax, ay, bx, by), t, p)
+
+
+def _lane_poses(obj: np.ndarray, d0: np.ndarray, samples, t: np.ndarray, p: ShieldParams):
+    """The lane hypotheses from their centreline samples (at q, q + 0.5 m and behind)."""
+    cx, cy, ax, ay, bx, by = samples
     h = np.arctan2(ay - by, ax - bx)
     fade = np.maximum(1.0 - t / max(p.lane_merge_time, 1e-6), 0.0)[None, :]
-    d = np.asarray(d0s)[:, None] * fade
+    d = d0[:, None] * fade
     x, y = cx - d * np.sin(h), cy + d * np.cos(h)
-    member = np.exp(-0.5 * (np.asarray(d0s) / p.lane_offset_sigma) ** 2)
+    member = np.exp(-0.5 * (d0 / p.lane_offset_sigma) ** 2)
     return obj, x, y, h, member
+
+
+def compiled_lane_hypotheses(
+    g: MapGeometry, on: list, v: np.ndarray, acc: np.ndarray, t: np.ndarray, p: ShieldParams, kernels=None
+):
+    """``_lane_hypotheses`` through the kernel of :mod:`shield.filter.fast` (identical values).
+
+    The kernel joins the sequences with the same ``_BIG`` offsets and interpolates as
+    ``numpy.interp`` does, from the map's numbered sequences (:meth:`MapGeometry.flat_sequences`).
+    """
+    objs: list[int] = []
+    d0s: list[float] = []
+    s0s: list[float] = []
+    seqs: list[int] = []
+    for i, ln, s0, d0 in on:
+        for q in g.sequence_ids(ln):
+            objs.append(i)
+            d0s.append(d0)
+            s0s.append(s0)
+            seqs.append(q)
+    if not objs:
+        return None
+    obj = np.asarray(objs)
+    travel = _travel(v[obj], np.minimum(acc[obj], 0.0), t)
+    samples = fast.lane_samples(
+        np.asarray(seqs), np.asarray(s0s), travel, g.flat_sequences(), _BIG, kernels=kernels
+    )
+    return _lane_poses(obj, np.asarray(d0s), samples, t, p)
 
 
 def _differs(
