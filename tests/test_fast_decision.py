@@ -105,6 +105,8 @@ def assert_same(a, b, where: str = "") -> None:
 
 def assert_same_fields(ref, got) -> None:
     for f in dataclasses.fields(ref):
+        if not f.compare:  # a cache (EgoPath.segments)
+            continue
         a, b = getattr(ref, f.name), getattr(got, f.name)
         if dataclasses.is_dataclass(a):
             assert_same_fields(a, b)
@@ -131,6 +133,13 @@ def test_python_kernels_kinematics_equal_numpy(case):
     hyp, ref = _reference(scene, yaw, acc, curvature)
     got = kin.compiled_kinematics(scene, hyp, P, ref.v, ref.path, kernels=PY)
     assert_same_fields(ref, got)
+    with cri_fast.use_backend("numpy"):  # the floor's and the crossing rule's arithmetic
+        need = [kin.required_decel(ref, P, 8.0, a) for a in (acc, None)]
+        conflicts = [kin.crossing_conflicts(ref, P, a) for a in (0.0, 2.5)]
+    for a, want in zip((acc, None), need, strict=True):
+        assert_same(want, kin.compiled_required_decel(ref, P, 8.0, a, kernels=PY), "a_req")
+    for a, want in zip((0.0, 2.5), conflicts, strict=True):
+        assert_same_fields(want, kin.compiled_crossing_conflicts(ref, P, a, kernels=PY))
 
 
 @settings(max_examples=40, deadline=None)
@@ -223,6 +232,11 @@ def test_compiled_prediction_and_kinematics_equal_numpy(case):
         got = kin.kinematics(scene, hyp, P, curvature)
     assert_same_fields(hyp_ref, hyp)
     assert_same_fields(ref, got)
+    with cri_fast.use_backend("numba"):
+        need, conflicts = kin.required_decel(got, P, 8.0, acc), kin.crossing_conflicts(got, P, 2.5)
+    with cri_fast.use_backend("numpy"):
+        assert_same(kin.required_decel(ref, P, 8.0, acc), need, "a_req")
+        assert_same_fields(kin.crossing_conflicts(ref, P, 2.5), conflicts)
 
 
 def _recorded(env_id: str, steps: int, seed: int):

@@ -12,6 +12,8 @@ fallback:
   heading against the tangent): ``kinematics._frenet``.
 * :func:`conflicts` -- the bodies, the occupancy of the path, its first run and the flags
   (in the path, entering, crossing) with the zone: the rest of ``kinematics.kinematics``.
+* :func:`required` and :func:`crossing` -- ``kinematics.required_decel`` and
+  ``kinematics.crossing_conflicts`` (the floor's and the crossing rule's arithmetic).
 * :func:`on_lanes` -- the lanes each object is on: ``prediction._on_lanes``.
 * :func:`lane_samples` -- the lane hypotheses' centreline samples (``numpy.interp``'s arithmetic
   on the joined successor sequences): ``prediction._lane_hypotheses``; :func:`interp` the same
@@ -46,20 +48,22 @@ __all__ = [
     "PYTHON_KERNELS",
     "active",
     "conflicts",
+    "crossing",
     "frenet",
     "interp",
     "lane_samples",
     "nearest",
     "off_road",
     "on_lanes",
+    "required",
 ]
 
 _EPS = 1e-6  # as shield.filter.kinematics._EPS
 _TWO_PI = 2.0 * math.pi
 
 # conflicts' float output rows and boolean output rows
-F_U_LON, F_GAP, F_T_IN, F_T_OUT, F_FRONT, F_BACK, F_HALF_LON, F_HALF_LAT, F_GAP_PATH = range(9)
-N_FLOAT = 9
+F_U_LON, F_GAP, F_T_IN, F_T_OUT, F_HALF_LON, F_HALF_LAT, F_GAP_PATH = range(7)
+N_FLOAT = 7
 B_AHEAD, B_IN_PATH, B_ENTERING, B_CROSSING = range(4)
 N_BOOL = 4
 # conflicts' packed parameters
@@ -207,8 +211,8 @@ def _flags(s, phi, half_lon, r, j_in, t_in, t_out, last, gap, v, ahead, occ0, q)
     return in_path, entering, crossing
 
 
-def _conflicts(s, d, phi, ca, sa, length, width, e_half_len, e_half_wid, t, v, q, fo, bo, lasts):
-    """Everything ``kinematics.kinematics`` derives from (s, d, phi): rows of ``fo`` and ``bo``."""
+def _conflicts(s, d, phi, ca, sa, length, width, e_half_len, e_half_wid, t, v, q, fo, bo, zone):
+    """Everything ``kinematics.kinematics`` derives from (s, d, phi): rows of ``fo``, ``bo``, zone."""
     n, m = s.shape
     half_lon = np.empty((n, m))
     half_lat = np.empty((n, m))
@@ -228,12 +232,75 @@ def _conflicts(s, d, phi, ca, sa, length, width, e_half_len, e_half_wid, t, v, q
         fo[F_U_LON, r] = _speed(s, r, j_in if flags[1] else 0, dt)
         fo[F_GAP, r] = gap
         fo[F_T_IN, r], fo[F_T_OUT, r] = t_in, t_out
-        fo[F_FRONT, r], fo[F_BACK, r] = front, back
+        zone[r, 0], zone[r, 1] = front, back
         fo[F_HALF_LON, r], fo[F_HALF_LAT, r] = half_lon[r, 0], half_lat[r, 0]
         fo[F_GAP_PATH, r] = abs(d[r, 0]) - half_lat[r, 0]
         bo[B_AHEAD, r] = ahead
         bo[B_IN_PATH, r], bo[B_ENTERING, r], bo[B_CROSSING, r] = flags
-        lasts[r] = last
+
+
+def _required(in_path, entering, gap, half_lon, u, obj, acc, has_acc, v, q, out):
+    """kinematics.required_decel per hypothesis; q = (lead_brake, standstill_gap, max_brake)."""
+    lead_brake, d0, max_brake = q[0], q[1], q[2]
+    for r in range(u.shape[0]):
+        if not ((in_path[r] or entering[r]) and gap[r] > -0.5 * half_lon[r]):
+            out[r] = 0.0
+            continue
+        b = lead_brake
+        if has_acc:
+            b = max(b, min(-acc[obj[r]], 12.0))
+        v_o = max(u[r], 0.0)
+        oncoming = max(-u[r], 0.0) * v / max(max_brake, _EPS)
+        room = max(gap[r], 0.0) - d0 + v_o * v_o / (2.0 * b) - oncoming
+        if room > 0.05:
+            out[r] = v**2 / (2.0 * max(room, 0.05))
+        else:
+            out[r] = max_brake if v > 0.05 else 0.0
+
+
+def _stop_or_let_pass(v, dist, t_pass):
+    """kinematics._stop_or_let_pass of one zone."""
+    stop = v**2 / (2.0 * max(dist, 0.05)) if dist > 0.05 else math.inf
+    t = max(t_pass, _EPS)
+    late = 2.0 * (v * t - dist) / (t * t)
+    moving_at_t = v - late * t >= 0.0
+    if v * t <= dist:
+        slow = 0.0
+    else:
+        slow = late if (moving_at_t and dist > 0) else stop
+    return slow if slow < stop else stop
+
+
+def _crossing(sel, t_in_all, t_out_all, zone, v_ego, accel, q, bo, fo):
+    """kinematics.crossing_conflicts: bo rows (conflict, inside, clear), fo (a_yield, t_object, t_ego).
+
+    q = (conflict_margin, yield_gap).
+    """
+    m, gap = q[0], q[1]
+    v = max(v_ego, 0.1)
+    for r in range(sel.shape[0]):
+        t_in = t_in_all[r] if sel[r] else 0.0
+        t_out = t_out_all[r] if sel[r] else 0.0
+        front, back = zone[r, 0], zone[r, 1]
+        e_in = max(front, 0.0) / v
+        e_out = back / v
+        overlap = (e_in < t_out + m) and (t_in < e_out + m)
+        conflict = sel[r] and back > 0.0 and overlap
+        inside = conflict and front <= 0.0
+        if accel > 0:
+            e_out_acc = (-v_ego + math.sqrt(v_ego**2 + 2.0 * accel * max(back, 0.0))) / accel
+        else:
+            e_out_acc = e_out
+        clear = conflict and not inside and (e_out_acc + m <= t_in)
+        a_yield = 0.0
+        if conflict and not inside and not clear:
+            a_yield = _stop_or_let_pass(v_ego, front - gap, t_out + m)
+            if not math.isfinite(a_yield):
+                a_yield = _stop_or_let_pass(v_ego, front, t_out + m)
+        bo[0, r], bo[1, r], bo[2, r] = conflict, inside, clear
+        fo[0, r] = a_yield
+        fo[1, r] = t_in if sel[r] else math.inf
+        fo[2, r] = e_in if sel[r] else math.inf
 
 
 def _on_lanes(x, y, h, ax, ay, ux, uy, length, heading, s0, lim2, starts, max_dpsi, out, lanes):
@@ -343,8 +410,29 @@ def _off_road(x, y, rows, checks, ax, ay, ux, uy, length, lim2, far):
     return cut
 
 
-_HELPERS = ("_wrap", "_clip", "_seg", "_first_run", "_bodies", "_speed", "_zone", "_flags", "_interp1")
-_ENTRY_POINTS = ("_nearest", "_frenet", "_conflicts", "_on_lanes", "_interp", "_lane_samples", "_off_road")
+_HELPERS = (
+    "_wrap",
+    "_clip",
+    "_seg",
+    "_first_run",
+    "_bodies",
+    "_speed",
+    "_zone",
+    "_flags",
+    "_interp1",
+    "_stop_or_let_pass",
+)
+_ENTRY_POINTS = (
+    "_nearest",
+    "_frenet",
+    "_conflicts",
+    "_required",
+    "_crossing",
+    "_on_lanes",
+    "_interp",
+    "_lane_samples",
+    "_off_road",
+)
 #: The plain-Python kernels, kept before compilation replaces the module's names.
 PYTHON_KERNELS: dict[str, Any] = {name: globals()[name] for name in (*_HELPERS, *_ENTRY_POINTS)}
 
@@ -392,6 +480,9 @@ def _warm_up() -> None:
     checks.setflags(write=False)  # as prediction._check_times gives them
     frenet((seg, seg, seg, seg, seg, seg, seg, seg), 0.0, pts, pts, pts)
     conflicts(grid, grid, grid, grid, grid, seg[:1], seg[:1], 1.0, 1.0, np.arange(3.0), 1.0, np.zeros(5))
+    flags = np.zeros(1, np.bool_)
+    required(flags, flags, seg[:1], seg[:1], seg[:1], np.zeros(1, np.int64), seg[:1], 1.0, (1.0, 1.0, 1.0))
+    crossing(flags, seg[:1], seg[:1], pts, 1.0, 1.0, (1.0, 1.0))
     on_lanes(seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, np.zeros(1, np.int64), 1.0)
     interp(pts, pts, seg, seg, seg)
     ints = np.zeros(1, np.int64)
@@ -437,13 +528,40 @@ def conflicts(
     s, d, phi, ca, sa, length, width, e_half_len: float, e_half_wid: float, t, v: float, q,
     kernels: dict[str, Any] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """Float rows (``F_*``, K), boolean rows (``B_*``, K) and the first run's last index (K,)."""
+    """Float rows (``F_*``, K), boolean rows (``B_*``, K) and the zones (K, 2) of the hypotheses."""
     n = s.shape[0]
-    fo, bo, lasts = np.empty((N_FLOAT, n)), np.zeros((N_BOOL, n), np.bool_), np.empty(n, np.int64)
+    fo, bo, zone = np.empty((N_FLOAT, n)), np.zeros((N_BOOL, n), np.bool_), np.empty((n, 2))
     _k(kernels, "_conflicts")(
-        s, d, phi, ca, sa, length, width, float(e_half_len), float(e_half_wid), t, float(v), q, fo, bo, lasts
+        s, d, phi, ca, sa, length, width, float(e_half_len), float(e_half_wid), t, float(v), q, fo, bo, zone
     )
-    return fo, bo, lasts
+    return fo, bo, zone
+
+
+def required(in_path, entering, gap, half_lon, u, obj, acc, v: float, q: tuple, kernels=None) -> np.ndarray:
+    """Required deceleration per hypothesis (``kinematics.required_decel``); ``acc`` per object.
+
+    ``q``: (lead_brake, standstill_gap, max_brake); ``acc`` empty: no observed accelerations.
+    """
+    out = np.empty(u.shape[0])
+    has = acc.shape[0] > 0
+    _k(kernels, "_required")(
+        in_path, entering, gap, half_lon, u, obj, acc, has, float(v), np.asarray(q, float), out
+    )
+    return out
+
+
+def crossing(
+    sel, t_in, t_out, zone, v: float, accel: float, q: tuple, kernels=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Crossing conflicts (``kinematics.crossing_conflicts``), each row (K,).
+
+    Returns bool rows (conflict, inside, clear) and float rows (a_yield, t_object, t_ego);
+    ``q``: (conflict_margin, yield_gap).
+    """
+    n = sel.shape[0]
+    bo, fo = np.zeros((3, n), np.bool_), np.empty((3, n))
+    _k(kernels, "_crossing")(sel, t_in, t_out, zone, float(v), float(accel), np.asarray(q, float), bo, fo)
+    return bo, fo
 
 
 def on_lanes(

@@ -45,7 +45,7 @@ the ego ``yield_gap`` before the zone; *inside* when the ego is already in the z
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -67,12 +67,15 @@ class EgoPath:
         s: Arc length of each point from the ego's centre [m] (negative behind it).
         offset: The ego's lateral offset from the path [m] (kept over the horizon).
         on_route: Whether the path follows the ego's route on the map.
+        segments: Its segments as the kernels take them (:func:`_segments`), where the route's
+            cached ones give them; None: derived from the points when needed.
     """
 
     points: np.ndarray
     s: np.ndarray
     offset: float
     on_route: bool
+    segments: tuple | None = field(default=None, compare=False, repr=False)
 
 
 def _arc(scene: Scene, curvature: float, length: float) -> EgoPath:
@@ -106,7 +109,7 @@ def _route(scene: Scene, length: float, p: ShieldParams) -> EgoPath | None:
     e = scene.ego
     k, along_k, side_k, dist2_k = _on_route(g, m.ego_route, e.x, e.y)
     u = g.route_segments(m.ego_route)[5]
-    heading_err = abs(wrap_angle(e.heading - math.atan2(u[k, 1], u[k, 0])))
+    heading_err = abs(float(wrap_angle(e.heading - math.atan2(u[k, 1], u[k, 0]))))
     if dist2_k > (0.5 * lanes[m.ego_route[0]].width + 1.0) ** 2 or heading_err > math.radians(30.0):
         return None
     s_e = float(s[k] + along_k)
@@ -114,12 +117,36 @@ def _route(scene: Scene, length: float, p: ShieldParams) -> EgoPath | None:
     lo = max(int(idx[0]) - 1, 0) if idx.size else max(k - 1, 0)
     hi = min(int(idx[-1]) + 2, len(s)) if idx.size else min(k + 2, len(s))
     pts, s = pts[lo:hi], s[lo:hi] - s_e
-    return EgoPath(pts, s, float(side_k), True)
+    segments = _route_slice(g, m.ego_route, lo, hi, s) if fast.active() else None
+    return EgoPath(pts, s, float(side_k), True, segments)
+
+
+def _route_slice(g: MapGeometry, route: tuple[str, ...], lo: int, hi: int, s: np.ndarray) -> tuple | None:
+    """:func:`_segments` of the route's points ``lo:hi`` from its cached segments (same values).
+
+    None where a segment is shorter than ``_EPS`` (``_segments`` would divide by ``_EPS``).
+    """
+    ax, ay, ux, uy, seg_len, _, tan = g.route_segments(route)
+    length = seg_len[lo : hi - 1]
+    if not length.size or length.min() < _EPS:
+        return None
+    lo_end, hi_end = np.zeros_like(length), length.copy()
+    lo_end[0], hi_end[-1] = -np.inf, np.inf
+    return (
+        ax[lo : hi - 1],
+        ay[lo : hi - 1],
+        ux[lo : hi - 1],
+        uy[lo : hi - 1],
+        lo_end,
+        hi_end,
+        s[:-1],
+        tan[lo : hi - 1],
+    )
 
 
 def _on_route(g: MapGeometry, route: tuple[str, ...], x: float, y: float) -> tuple[int, float, float, float]:
     """The route segment nearest to (x, y) (the first of equals): (index, along, offset, dist2)."""
-    ax, ay, ux, uy, seg_len, u = g.route_segments(route)
+    ax, ay, ux, uy, seg_len, u, _ = g.route_segments(route)
     if fast.active():
         return fast.nearest(x, y, ax, ay, ux, uy, seg_len)
     pts = g.route(route)[0]
@@ -332,6 +359,8 @@ def kinematics(
 
 def _segments(path: EgoPath) -> tuple:
     """The path's segments as the kernels take them (as ``_frenet`` derives them)."""
+    if path.segments is not None:
+        return path.segments
     pts = path.points
     seg = np.diff(pts, axis=0)
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
@@ -358,7 +387,7 @@ def compiled_kinematics(
     q[fast.P_CONFLICT_MARGIN] = p.conflict_margin
     q[fast.P_ENTERING_H], q[fast.P_CONFLICT_H] = p.entering_horizon, p.conflict_horizon
     length, width = o.length[hyp.obj], o.width[hyp.obj]
-    fo, bo, _ = fast.conflicts(
+    fo, bo, zone = fast.conflicts(
         s, d, phi, ca, sa, length, width, 0.5 * e.length, 0.5 * e.width, hyp.t, v, q, kernels=kernels
     )
     return Kinematics(
@@ -376,7 +405,7 @@ def compiled_kinematics(
         crossing=bo[fast.B_CROSSING],
         t_in=fo[fast.F_T_IN],
         t_out=fo[fast.F_T_OUT],
-        zone=np.stack([fo[fast.F_FRONT], fo[fast.F_BACK]], axis=1),
+        zone=zone,
         half_lon=fo[fast.F_HALF_LON],
         half_lat=fo[fast.F_HALF_LAT],
         lon=s[:, 0],
@@ -404,6 +433,8 @@ def required_decel(
     See the module docstring for the formula. A gap already used up gives ``max_brake`` while
     the ego moves (and 0 at standstill). ``observed_accel`` is per object (indexed by ``k.obj``).
     """
+    if fast.active():
+        return compiled_required_decel(k, p, max_brake, observed_accel)
     sel = (k.in_path | k.entering) & (k.gap_lon > -0.5 * k.half_lon)
     if not sel.any():
         return np.zeros_like(k.u_lon)
@@ -415,6 +446,15 @@ def required_decel(
     room = np.maximum(k.gap_lon, 0.0) - p.standstill_gap + v_o**2 / (2.0 * b) - oncoming
     need = np.where(room > 0.05, k.v**2 / (2.0 * np.maximum(room, 0.05)), max_brake if k.v > 0.05 else 0.0)
     return np.where(sel, need, 0.0)
+
+
+def compiled_required_decel(
+    k: Kinematics, p: ShieldParams, max_brake: float, observed_accel: np.ndarray | None = None, kernels=None
+) -> np.ndarray:
+    """:func:`required_decel` through the kernel of :mod:`shield.filter.fast` (identical values)."""
+    acc = np.zeros(0) if observed_accel is None else np.ascontiguousarray(observed_accel, dtype=float)
+    q = (p.lead_brake, p.standstill_gap, max_brake)
+    return fast.required(k.in_path, k.entering, k.gap_lon, k.half_lon, k.u_lon, k.obj, acc, k.v, q, kernels)
 
 
 @dataclass(frozen=True)
@@ -459,6 +499,8 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
         p: Parameters.
         accel: Acceleration available to clear a zone [m/s^2].
     """
+    if fast.active():
+        return compiled_crossing_conflicts(k, p, accel)
     n = k.u_lon.shape[0]
     none = np.zeros(n, dtype=bool)
     sel = k.crossing
@@ -483,3 +525,11 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     a_yield = np.where(conflict & ~inside & ~clear, a_yield, 0.0)
     t_object, t_ego = np.where(sel, t_in, np.inf), np.where(sel, e_in, np.inf)
     return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego)
+
+
+def compiled_crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float, kernels=None) -> Conflicts:
+    """:func:`crossing_conflicts` through the kernel of :mod:`shield.filter.fast` (identical values)."""
+    zone = np.ascontiguousarray(k.zone)
+    q = (p.conflict_margin, p.yield_gap)
+    bo, fo = fast.crossing(k.crossing, k.t_in, k.t_out, zone, k.v, accel, q, kernels)
+    return Conflicts(bo[0], bo[1], bo[2], fo[0], fo[1], fo[2])

@@ -230,9 +230,10 @@ class MapGeometry:
         return got
 
     def route_segments(self, ids: tuple[str, ...]) -> tuple[np.ndarray, ...]:
-        """A route's segments: starts (x, y), unit directions (x, y), lengths, directions (S, 2).
+        """A route's segments, as contiguous columns for the kernels (cached with the route).
 
-        As contiguous columns for the kernels, and cached with the route.
+        Returns starts x and y, unit directions x and y, lengths, the directions (S, 2) and their
+        headings [rad] (``arctan2`` of the directions).
         """
         got = self._route_segs.get(ids)
         if got is None:
@@ -241,7 +242,16 @@ class MapGeometry:
             seg_len = np.hypot(seg[:, 0], seg[:, 1])
             u = seg / seg_len[:, None]
             c = np.ascontiguousarray
-            got = self._route_segs[ids] = (c(pts[:-1, 0]), c(pts[:-1, 1]), c(u[:, 0]), c(u[:, 1]), seg_len, u)
+            ux, uy = c(u[:, 0]), c(u[:, 1])
+            got = self._route_segs[ids] = (
+                c(pts[:-1, 0]),
+                c(pts[:-1, 1]),
+                ux,
+                uy,
+                seg_len,
+                u,
+                np.arctan2(uy, ux),
+            )
             if len(self._route_segs) > 64:
                 self._route_segs.pop(next(iter(self._route_segs)))
         return got
