@@ -283,3 +283,24 @@ def test_compiled_decisions_equal_numpy_on_recorded_scenes(env_id, seed):
             hyp = pred.predict(t.scene, t.object_yaw_rate, P, acc)
             got = kin.kinematics(t.scene, hyp.select(hyp.plausibility >= P.plausibility_min), P, 0.01)
         assert_same_fields(ref, got)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 2**31))
+def test_python_plausibility_equals_assemble(n, seed):
+    rng = np.random.default_rng(seed)
+    k = n + int(rng.integers(0, 3 * n))
+    obj = np.concatenate([np.arange(n), rng.integers(0, n, k - n)])
+    member = np.where(rng.random(k) < 0.3, 1.0, rng.random(k))
+    w, a_obs = rng.normal(0, 0.3, n), rng.normal(0, 2, n)
+    w_hyp, a_hyp = rng.normal(0, 0.3, k), np.minimum(rng.normal(0, 2, k), 0.0)
+    parts = [
+        (obj, np.zeros(k, int), np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3)), member, w_hyp, a_hyp)
+    ]
+    t = np.arange(3.0)
+    with cri_fast.use_backend("numpy"):
+        ref = pred._assemble(parts, w, a_obs, t, n, P)
+    log_m = np.log(np.maximum(member, 1e-300))
+    sigmas = (P.yaw_rate_sigma, P.accel_sigma)
+    got = np.exp(fast.relative_log_q(log_m, obj, w, a_obs, w_hyp, a_hyp, sigmas, n, kernels=PY))
+    assert_same(ref.plausibility, got, "plausibility")

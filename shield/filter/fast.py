@@ -18,6 +18,8 @@ fallback:
 * :func:`lane_samples` -- the lane hypotheses' centreline samples (``numpy.interp``'s arithmetic
   on the joined successor sequences): ``prediction._lane_hypotheses``; :func:`interp` the same
   on given tables.
+* :func:`relative_log_q` -- the plausibilities' arithmetic (before their ``exp``):
+  ``prediction._assemble``.
 * :func:`off_road` -- where a CV / CTRV hypothesis leaves every lane: ``prediction._off_road_ends``.
 
 The kernels only add, multiply, divide, compare and take remainders; every transcendental
@@ -55,6 +57,7 @@ __all__ = [
     "nearest",
     "off_road",
     "on_lanes",
+    "relative_log_q",
     "required",
 ]
 
@@ -387,6 +390,20 @@ def _lane_samples(seqs, s0, travel, fs, fx, fy, start, big, out):
             out[4, r, j], out[5, r, j] = _interp1(back, xp, px, py)
 
 
+def _log_q(log_m, obj, w, a_obs, w_hyp, a_hyp, sig_w, sig_a, n, out):
+    """prediction._assemble's log plausibility less each object's best, in ``out``."""
+    best = np.full(max(n, 1), -math.inf)
+    for r in range(obj.shape[0]):
+        dw = (w[obj[r]] - w_hyp[r]) / sig_w
+        da = (a_obs[obj[r]] - a_hyp[r]) / sig_a
+        q = log_m[r] - 0.5 * (dw * dw) - 0.5 * (da * da)
+        out[r] = q
+        if q > best[obj[r]]:
+            best[obj[r]] = q
+    for r in range(obj.shape[0]):
+        out[r] = out[r] - best[obj[r]]
+
+
 def _off_road(x, y, rows, checks, ax, ay, ux, uy, length, lim2, far):
     """prediction._off_road_ends in place on x, y: returns whether any row was cut."""
     m = x.shape[1]
@@ -423,6 +440,7 @@ _HELPERS = (
     "_stop_or_let_pass",
 )
 _ENTRY_POINTS = (
+    "_log_q",
     "_nearest",
     "_frenet",
     "_conflicts",
@@ -483,6 +501,7 @@ def _warm_up() -> None:
     flags = np.zeros(1, np.bool_)
     required(flags, flags, seg[:1], seg[:1], seg[:1], np.zeros(1, np.int64), seg[:1], 1.0, (1.0, 1.0, 1.0))
     crossing(flags, seg[:1], seg[:1], pts, 1.0, 1.0, (1.0, 1.0))
+    relative_log_q(seg, np.zeros(2, np.int64), seg, seg, seg, seg, (1.0, 1.0), 1)
     on_lanes(seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, seg, np.zeros(1, np.int64), 1.0)
     interp(pts, pts, seg, seg, seg)
     ints = np.zeros(1, np.int64)
@@ -591,6 +610,19 @@ def lane_samples(seqs, s0, travel, tables: tuple, big: float, kernels=None) -> n
     """
     out = np.empty((6, *travel.shape))
     _k(kernels, "_lane_samples")(seqs, s0, travel, *tables, float(big), out)
+    return out
+
+
+def relative_log_q(log_m, obj, w, a_obs, w_hyp, a_hyp, sigmas: tuple, n: int, kernels=None) -> np.ndarray:
+    """Each hypothesis' log plausibility less its object's best (``prediction._assemble``).
+
+    ``log_m``: log lane membership per hypothesis; ``w``, ``a_obs``: observed yaw rate and
+    acceleration per object; ``w_hyp``, ``a_hyp``: each hypothesis' own; ``sigmas``: (yaw rate,
+    acceleration) sigmas; ``n``: the object count.
+    """
+    out = np.empty(obj.shape[0])
+    sig_w, sig_a = float(sigmas[0]), float(sigmas[1])
+    _k(kernels, "_log_q")(log_m, obj, w, a_obs, w_hyp, a_hyp, sig_w, sig_a, int(n), out)
     return out
 
 

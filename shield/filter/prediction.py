@@ -350,7 +350,7 @@ def _times(p: ShieldParams) -> np.ndarray:
 def _cv(x0, y0, vx, vy, body, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Constant velocity; the body keeps its heading ``body`` [rad]."""
     x, y = x0[:, None] + vx[:, None] * t, y0[:, None] + vy[:, None] * t
-    return x, y, np.broadcast_to(body[:, None], x.shape).copy()
+    return x, y, np.repeat(body[:, None], x.shape[1], axis=1)
 
 
 def _ctrv(x0, y0, h0, v, w, t, max_turn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -610,8 +610,14 @@ def _assemble(
     w_hyp = np.concatenate([q[6] for q in parts])
     a_hyp = np.concatenate([q[7] for q in parts])
     # in logs, so that an object whose every hypothesis explains it badly still has a best one
+    log_m = np.log(np.maximum(member, 1e-300))
+    if fast.active():
+        sigmas = (p.yaw_rate_sigma, p.accel_sigma)
+        return Hypotheses(
+            obj, kind, np.exp(fast.relative_log_q(log_m, obj, w, a_obs, w_hyp, a_hyp, sigmas, n)), t, x, y, h
+        )
     log_q = (
-        np.log(np.maximum(member, 1e-300))
+        log_m
         - 0.5 * ((w[obj] - w_hyp) / p.yaw_rate_sigma) ** 2
         - 0.5 * ((a_obs[obj] - a_hyp) / p.accel_sigma) ** 2
     )
