@@ -165,7 +165,7 @@ def _roundabout() -> Layout:
             tuple((f"{a}R", *ring_path(a, b), f"R{b}") for b in RING if b != a),
             1,
             12.0,
-            (10.0, 180.0),
+            (10.0, 150.0),  # far enough from the ring to stop before it (SUMO refuses closer)
             (6, 12),
             0.25,
         )
