@@ -14,8 +14,9 @@ seeds ``--seed`` ...): the same calls the shield makes, timed one by one with
   the compiled kernel (numba) and with the numpy path (``shield.cri.fast.use_backend``); also on the
   captured scenes cut to their 10 nearest objects (the 10-object target);
 * decision: ``decider.decide(tick)`` of a fresh copy of the shield's decider, the captured ticks
-  replayed in order (the decider keeps memory), on both backends (a lane change asked for
-  assesses a prospective scene); inside it, timed in the same replays, its two compiled parts
+  replayed in order (the decider keeps memory), on both backends, their replays alternating
+  (a lane change asked for assesses a prospective scene); inside it, timed in the same replays,
+  its two compiled parts
   (issue 18): the prediction (``shield.filter.prediction.predict``) and the conflict test
   (``shield.filter.kinematics.kinematics``), the rest being the rules;
 * adaptation: the per-frame hook's own work (``envs.highway.actions._EgoFrameHook`` on a stand-in
@@ -252,47 +253,53 @@ def _nearest(scene, n: int):
     return Scene(scene.ego, scene.road, cut, time=scene.time)
 
 
-def time_decide(cap: Capture, calls: int, backend: str) -> dict[str, list[float]]:
-    """Per tick: median over ``calls`` in-order replays (a fresh decider each) of decide(tick).
+def _replay(cap: Capture, ep: Episode, sinks: dict[str, list[float]]) -> dict[str, list[float]]:
+    """One in-order replay of an episode's ticks through a fresh decider: per-tick times [s]."""
+    d = copy.deepcopy(cap.decider)
+    d.reset()
+    for sink in sinks.values():
+        sink.clear()
+    ts = []
+    for tick in ep.ticks:
+        t0 = perf()
+        d.decide(tick)
+        ts.append(perf() - t0)
+    out = {"decide": ts, **{k: list(sinks[k]) for k in DECISION_PARTS}}
+    out["rules"] = [t - sum(sinks[k][i] for k in DECISION_PARTS) for i, t in enumerate(ts)]
+    return out
 
-    Returns the decision's per-tick times under ``"decide"`` and, timed inside the same calls,
-    those of its parts (:data:`DECISION_PARTS`) and of the rest (``"rules"``: decide less them).
+
+def time_decide(cap: Capture, calls: int) -> dict[str, dict[str, list[float]]]:
+    """Per backend and tick: median over ``calls`` in-order replays (a fresh decider each) of decide.
+
+    The backends' replays alternate (numba, numpy, numpy, numba, ...), so that both see the same
+    machine. Per backend: the decision's per-tick times under ``"decide"`` and, timed inside the
+    same calls, those of its parts (:data:`DECISION_PARTS`) and the rest (``"rules"``) [us].
     """
     import shield.filter.deciders as deciders_mod
     from shield.cri import fast
 
     keys = ("decide", *DECISION_PARTS, "rules")
-    per_tick: dict[str, list[list[float]]] = {k: [] for k in keys}
+    per_tick = {b: {k: [] for k in keys} for b in BACKENDS}
     sinks: dict[str, list[float]] = {k: [] for k in DECISION_PARTS}
     originals = {k: getattr(deciders_mod, k) for k in DECISION_PARTS}
     for k, fn in originals.items():
         setattr(deciders_mod, k, _Timed(fn, sinks[k], scale=1.0))
     try:
-        with fast.use_backend(backend):
-            for ep in cap.episodes:
-                runs: dict[str, list[list[float]]] = {k: [] for k in keys}
-                for _ in range(calls):
-                    d = copy.deepcopy(cap.decider)
-                    d.reset()
-                    ts = []
-                    for sink in sinks.values():
-                        sink.clear()
-                    for tick in ep.ticks:
-                        t0 = perf()
-                        d.decide(tick)
-                        ts.append(perf() - t0)
-                    runs["decide"].append(ts)
-                    for k in DECISION_PARTS:
-                        runs[k].append(list(sinks[k]))
-                    runs["rules"].append(
-                        [t - sum(sinks[k][i] for k in DECISION_PARTS) for i, t in enumerate(ts)]
-                    )
+        for ep in cap.episodes:
+            runs: dict[str, dict[str, list]] = {b: {k: [] for k in keys} for b in BACKENDS}
+            for c in range(calls):
+                for b in BACKENDS if c % 2 == 0 else BACKENDS[::-1]:
+                    with fast.use_backend(b):
+                        for k, v in _replay(cap, ep, sinks).items():
+                            runs[b][k].append(v)
+            for b in BACKENDS:
                 for k in keys:
-                    per_tick[k] += [list(x) for x in zip(*runs[k])]
+                    per_tick[b][k] += [list(x) for x in zip(*runs[b][k])]
     finally:
         for k, fn in originals.items():
             setattr(deciders_mod, k, fn)
-    return {k: [statistics.median(x) * 1e6 for x in v] for k, v in per_tick.items()}
+    return {b: {k: [statistics.median(x) * 1e6 for x in v] for k, v in per_tick[b].items()} for b in BACKENDS}
 
 
 class _StandIn:
@@ -546,11 +553,9 @@ def _time_backend_components(cap: Capture, calls: int) -> dict[str, dict[str, li
     """Per backend, the assessment (all objects and the 10 nearest) and the decision [us]."""
     rows: dict[str, dict[str, list[float]]] = {}
     for b in BACKENDS:
-        rows[b] = {
-            "assess": time_assess(cap, calls, b),
-            "assess10": time_assess(cap, calls, b, nearest=10),
-            **time_decide(cap, calls, b),
-        }
+        rows[b] = {"assess": time_assess(cap, calls, b), "assess10": time_assess(cap, calls, b, nearest=10)}
+    for b, times in time_decide(cap, calls).items():
+        rows[b].update(times)
     return rows
 
 
