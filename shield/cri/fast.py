@@ -32,7 +32,7 @@ import os
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -360,6 +360,22 @@ def _compile() -> None:
     from shield.cri.assess import Assessment
 
     _ASSESSMENT = Assessment
+
+
+def compile_kernels(kernels: dict[str, Any], inline: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Compile plain-Python kernels with numba's ``njit(cache=True, nogil=True)``.
+
+    Shared with ``shield.filter.fast``: the numba import lives here, the filter imports none.
+    ``inline``: the names compiled with ``inline="always"`` (small callees); the kernels in
+    order, callees first. Raises ImportError without numba.
+    """
+    import numba
+
+    out: dict[str, Any] = {}
+    for name, fn in kernels.items():
+        how: Literal["never", "always"] = "always" if name in inline else "never"
+        out[name] = numba.njit(cache=True, nogil=True, inline=how)(fn)
+    return out
 
 
 def _default_params() -> CRIParams:

@@ -465,12 +465,7 @@ class _State:
 
 def _compile() -> None:
     """Compile every kernel (callees first), or load it from numba's cache."""
-    import numba
-
-    g = globals()
-    for name in (*_HELPERS, *_ENTRY_POINTS):
-        inline = "always" if name in _HELPERS else "never"  # small callees inlined
-        g[name] = numba.njit(cache=True, nogil=True, inline=inline)(PYTHON_KERNELS[name])  # type: ignore[call-overload]
+    globals().update(cri_fast.compile_kernels(PYTHON_KERNELS, inline=_HELPERS))
 
 
 def active() -> bool:
