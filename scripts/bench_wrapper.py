@@ -72,7 +72,10 @@ TARGET_ASSESS_10_US = 10.0
 TARGET_TICK_US = 40.0
 TARGET_TICK_REACH_US = 20.0
 TARGET_TICK_IN_SITU_US = 80.0
-TARGET_STACK_PCT = {"highway-fast-v0": "<= 3 %", "highway-v0": "<= 2 %"}
+TARGET_STACK_PCT = {
+    "highway-fast-v0": "<= 3 % (issue 18; issue 8's: <= 2 % (at most 5 %))",
+    "highway-v0": "<= 2 % (issue 18; issue 8's: <= 5 %)",
+}
 #: The decision's parts timed inside decide (shield.filter.deciders' names), with their labels.
 DECISION_PARTS = {"predict": "prediction (predict)", "kinematics": "conflict test (kinematics)"}
 
