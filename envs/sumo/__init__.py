@@ -18,6 +18,7 @@ What exists (``docs/sumo.md``):
   Kinematics shape in the ego's frame. Reward: progress. Terminated on SUMO's collision detection
   (junction collisions included) or at the route's end; truncated by time.
   ``collision_output=`` has SUMO write its own collision list (the agreement test).
+  ``render_mode="rgb_array"``: a top-down view around the ego (:mod:`envs.sumo.render`).
 * :func:`~envs.sumo.provider.sumo_scene` (centres from SUMO's front bumpers, headings from its
   degrees clockwise from north, SUMO ids, SUMO's time, ``Scene.lane_map`` from the network with
   the ego's own route lanes: :mod:`envs.sumo.lanes`) and
@@ -30,8 +31,10 @@ What exists (``docs/sumo.md``):
       base = SumoEnv("merge", discrete=True)
       env = CRIShield(base, scene_provider=sumo_scene, action_adapter=sumo_actions(base))
 
-* ``configs/train_sumo_<family>.yaml`` (plain PPO, ``cri-shield train``), ``scripts/study_sumo.py``
-  (the study's conditions, rows and report on SUMO scenarios: ``results/sumo``),
+* :class:`~envs.sumo.record.SumoRecorder` (the ego's speed and position after every step, for
+  the study's metrics); ``configs/train_sumo_<family>.yaml`` (plain PPO, ``cri-shield train``);
+  ``cri-shield evaluate --suite sumo`` (the study on SUMO scenarios: :mod:`agents.study.sumo`;
+  ``scripts/study_sumo.py`` adds a per-family table: ``results/sumo``);
   ``scripts/bench_sumo.py`` (the shield's cost per SUMO step as a ratio).
 
 Install: ``pip install -e '.[sumo]'`` (``eclipse-sumo`` for the binaries, ``libsumo`` to run
@@ -43,11 +46,9 @@ a ``RuntimeError`` saying so; vectorise with subprocesses (``AsyncVectorEnv``,
 ``SubprocVecEnv``). Importing libsumo sets ``SUMO_HOME`` to the ``sumo-data`` package, which
 has no binaries: :func:`~envs.sumo.network.sumo_binary` looks in the ``eclipse-sumo`` package too.
 
-Left of issue 16: ``cri-shield evaluate --suite sumo`` (the study's planner, workers and
-backends know only highway-env families; ``scripts/study_sumo.py`` runs the same conditions and
-rows in one process); perception degradation (visibility levels) on SUMO; the roundabout and
-urban-grid families; continuous steering / lateral motion; ``render_mode="rgb_array"``; the
-shield's cost per SUMO step is about 2x a step (target 10 %, missed: ``results/sumo/bench.md``).
+Left of issue 16: perception degradation (visibility levels) on SUMO; the roundabout and
+urban-grid families; continuous steering / lateral motion; the shield's cost per SUMO step is
+four to five SUMO steps (target 10 %, missed: ``results/sumo/bench.md``).
 """
 
 import gymnasium as gym
@@ -72,6 +73,7 @@ ENV_IDS = {
     SumoFamily.MOTORWAY: "SumoMotorway-v0",
     SumoFamily.MERGE: "SumoMerge-v0",
     SumoFamily.JUNCTION: "SumoJunction-v0",
+    SumoFamily.ROUNDABOUT: "SumoRoundabout-v0",
 }
 for _family, _id in ENV_IDS.items():
     if _id not in gym.registry:

@@ -32,7 +32,7 @@ import os
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -362,6 +362,22 @@ def _compile() -> None:
     _ASSESSMENT = Assessment
 
 
+def compile_kernels(kernels: dict[str, Any], inline: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Compile plain-Python kernels with numba's ``njit(cache=True, nogil=True)``.
+
+    Shared with ``shield.filter.fast``: the numba import lives here, the filter imports none.
+    ``inline``: the names compiled with ``inline="always"`` (small callees); the kernels in
+    order, callees first. Raises ImportError without numba.
+    """
+    import numba
+
+    out: dict[str, Any] = {}
+    for name, fn in kernels.items():
+        how: Literal["never", "always"] = "always" if name in inline else "never"
+        out[name] = numba.njit(cache=True, nogil=True, inline=how)(fn)
+    return out
+
+
 def _default_params() -> CRIParams:
     from shield.cri.params import CRIParams
 
@@ -437,6 +453,15 @@ def active_backend() -> Backend:
     """The code that runs now: ``Backend.NUMBA`` or ``Backend.NUMPY`` (loads numba if needed)."""
     on = _State.active if _State.active is not None else _resolve()
     return Backend.NUMBA if on else Backend.NUMPY
+
+
+def compiled() -> bool:
+    """Whether the compiled kernels run now (cheap after the first call; loads numba if needed).
+
+    The switch that ``shield.filter.fast``'s decision kernels follow too.
+    """
+    on = _State.active
+    return _resolve() if on is None else on
 
 
 def backend_reason() -> str:

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -43,6 +44,7 @@ from shield.cri.enums import StrEnum
 from shield.cri.lanes import LaneMap
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
+from shield.filter import fast
 from shield.filter.params import ShieldParams
 
 __all__ = [
@@ -134,6 +136,7 @@ class MapGeometry:
         starts: Index of each lane's first segment, (L,).
         half_width: Half lane width per lane [m], (L,).
         heading: Segment headings [rad], (S,) (derived from ``u`` once).
+        columns: ``a`` and ``u`` as four contiguous columns (ax, ay, ux, uy), for the kernels.
     """
 
     lane_map: LaneMap
@@ -148,9 +151,16 @@ class MapGeometry:
 
     def __post_init__(self) -> None:
         self.heading = np.arctan2(self.u[:, 1], self.u[:, 0])
+        c = np.ascontiguousarray
+        self.columns = (c(self.a[:, 0]), c(self.a[:, 1]), c(self.u[:, 0]), c(self.u[:, 1]))
+        self._lim2: dict[float, np.ndarray] = {}
         self._seqs: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
         self._index = {lid: i for i, lid in enumerate(self.ids)}
         self._routes: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._route_segs: dict[tuple[str, ...], tuple[np.ndarray, ...]] = {}
+        self._seq_ids: dict[int, list[int]] = {}
+        self._flat_parts: list[tuple[np.ndarray, np.ndarray]] = []
+        self._flat: tuple[np.ndarray, ...] | None = None
 
     def sequences(
         self, lane: int, max_len: float = 250.0, max_seqs: int = 8
@@ -177,6 +187,35 @@ class MapGeometry:
         self._seqs[lane] = out
         return out
 
+    def sequence_ids(self, lane: int) -> list[int]:
+        """The numbers of the lane's :meth:`sequences` in :meth:`flat_sequences` (cached)."""
+        got = self._seq_ids.get(lane)
+        if got is None:
+            seqs = self.sequences(lane)
+            n = len(self._flat_parts)
+            got = self._seq_ids[lane] = list(range(n, n + len(seqs)))
+            self._flat_parts.extend(seqs)
+            self._flat = None
+        return got
+
+    def flat_sequences(self) -> tuple[np.ndarray, ...]:
+        """Every sequence numbered so far, concatenated: s, x, y (M,) and each one's start (Q + 1,)."""
+        if self._flat is None:
+            pts = np.concatenate([p for p, _ in self._flat_parts])
+            s = np.concatenate([q for _, q in self._flat_parts])
+            start = np.concatenate([[0], np.cumsum([q.shape[0] for _, q in self._flat_parts])]).astype(
+                np.int64
+            )
+            self._flat = (s, np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), start)
+        return self._flat
+
+    def lim2(self, margin: float) -> np.ndarray:
+        """Squared on-lane distance per segment, ``(half_width + margin) ** 2`` [m^2] (cached)."""
+        got = self._lim2.get(margin)
+        if got is None:
+            got = self._lim2[margin] = (self.half_width[self.lane] + margin) ** 2
+        return got
+
     def index(self, lane_id: str) -> int | None:
         """The lane index of ``lane_id`` (None if not in the map)."""
         return self._index.get(lane_id)
@@ -188,6 +227,33 @@ class MapGeometry:
             got = self._routes[ids] = joined_polyline([self.lane_map.lanes[i].centre for i in ids])
             if len(self._routes) > 64:
                 self._routes.pop(next(iter(self._routes)))
+        return got
+
+    def route_segments(self, ids: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+        """A route's segments, as contiguous columns for the kernels (cached with the route).
+
+        Returns starts x and y, unit directions x and y, lengths, the directions (S, 2) and their
+        headings [rad] (``arctan2`` of the directions).
+        """
+        got = self._route_segs.get(ids)
+        if got is None:
+            pts = self.route(ids)[0]
+            seg = np.diff(pts, axis=0)
+            seg_len = np.hypot(seg[:, 0], seg[:, 1])
+            u = seg / seg_len[:, None]
+            c = np.ascontiguousarray
+            ux, uy = c(u[:, 0]), c(u[:, 1])
+            got = self._route_segs[ids] = (
+                c(pts[:-1, 0]),
+                c(pts[:-1, 1]),
+                ux,
+                uy,
+                seg_len,
+                u,
+                np.arctan2(uy, ux),
+            )
+            if len(self._route_segs) > 64:
+                self._route_segs.pop(next(iter(self._route_segs)))
         return got
 
 
@@ -284,7 +350,7 @@ def _times(p: ShieldParams) -> np.ndarray:
 def _cv(x0, y0, vx, vy, body, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Constant velocity; the body keeps its heading ``body`` [rad]."""
     x, y = x0[:, None] + vx[:, None] * t, y0[:, None] + vy[:, None] * t
-    return x, y, np.broadcast_to(body[:, None], x.shape).copy()
+    return x, y, np.repeat(body[:, None], x.shape[1], axis=1)
 
 
 def _ctrv(x0, y0, h0, v, w, t, max_turn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -300,6 +366,8 @@ def _ctrv(x0, y0, h0, v, w, t, max_turn) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, float, float]]:
     """(object, lane, s0 along the lane [m], signed offset d0 [m]) for every lane an object is on."""
+    if fast.active():
+        return compiled_on_lanes(g, x, y, h, p)
     along, side, dist2 = project(x, y, g.a, g.u, g.length)  # (N, S)
     dpsi = np.abs(wrap_angle(h[:, None] - g.heading))
     lim = g.half_width[g.lane] + p.lane_margin
@@ -313,6 +381,20 @@ def _on_lanes(g: MapGeometry, x, y, h, p: ShieldParams) -> list[tuple[int, int, 
     return list(zip(i.tolist(), g.lane[k].tolist(), s0.tolist(), side[i, k].tolist(), strict=True))
 
 
+def compiled_on_lanes(
+    g: MapGeometry, x, y, h, p: ShieldParams, kernels: dict | None = None
+) -> list[tuple[int, int, float, float]]:
+    """``_on_lanes`` through the kernel of :mod:`shield.filter.fast` (identical values)."""
+    ax, ay, ux, uy = g.columns
+    lanes, vals = fast.on_lanes(
+        x, y, h, ax, ay, ux, uy, g.length, g.heading, g.s0, g.lim2(p.lane_margin), g.starts,
+        math.radians(p.lane_heading), kernels=kernels,
+    )  # fmt: skip
+    return list(
+        zip(lanes[:, 0].tolist(), lanes[:, 1].tolist(), vals[:, 0].tolist(), vals[:, 1].tolist(), strict=True)
+    )
+
+
 def _travel(v: np.ndarray, a: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Distance covered [m] by t from speed v at acceleration a <= 0, stopping at standstill."""
     t_stop = np.where(a < -1e-9, v / np.maximum(-a, 1e-9), np.inf)[:, None]
@@ -324,6 +406,8 @@ def _lane_hypotheses(
     g: MapGeometry, on: list, v: np.ndarray, acc: np.ndarray, t: np.ndarray, p: ShieldParams
 ):
     """Trajectories along every successor sequence of every lane an object is on (vectorised)."""
+    if fast.active():
+        return compiled_lane_hypotheses(g, on, v, acc, t, p)
     objs: list[int] = []
     d0s: list[float] = []
     s0s: list[float] = []
@@ -344,18 +428,52 @@ def _lane_hypotheses(
     obj = np.asarray(objs)
     allp, alls = np.concatenate(pts), np.concatenate(ss)
     q = np.asarray(s0s)[:, None] + _travel(v[obj], np.minimum(acc[obj], 0.0), t)
-    cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
-    ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
     # the heading's rear sample stays on its own sequence (else, within 0.5 m of a lane's start,
     # it would be interpolated from the previous sequence's end)
     back = np.maximum(q - 0.5, np.asarray(firsts)[:, None])
+    cx, cy = np.interp(q, alls, allp[:, 0]), np.interp(q, alls, allp[:, 1])
+    ax, ay = np.interp(q + 0.5, alls, allp[:, 0]), np.interp(q + 0.5, alls, allp[:, 1])
     bx, by = np.interp(back, alls, allp[:, 0]), np.interp(back, alls, allp[:, 1])
+    return _lane_poses(obj, np.asarray(d0s), (cx, cy, ax, ay, bx, by), t, p)
+
+
+def _lane_poses(obj: np.ndarray, d0: np.ndarray, samples, t: np.ndarray, p: ShieldParams):
+    """The lane hypotheses from their centreline samples (at q, q + 0.5 m and behind)."""
+    cx, cy, ax, ay, bx, by = samples
     h = np.arctan2(ay - by, ax - bx)
     fade = np.maximum(1.0 - t / max(p.lane_merge_time, 1e-6), 0.0)[None, :]
-    d = np.asarray(d0s)[:, None] * fade
+    d = d0[:, None] * fade
     x, y = cx - d * np.sin(h), cy + d * np.cos(h)
-    member = np.exp(-0.5 * (np.asarray(d0s) / p.lane_offset_sigma) ** 2)
+    member = np.exp(-0.5 * (d0 / p.lane_offset_sigma) ** 2)
     return obj, x, y, h, member
+
+
+def compiled_lane_hypotheses(
+    g: MapGeometry, on: list, v: np.ndarray, acc: np.ndarray, t: np.ndarray, p: ShieldParams, kernels=None
+):
+    """``_lane_hypotheses`` through the kernel of :mod:`shield.filter.fast` (identical values).
+
+    The kernel joins the sequences with the same ``_BIG`` offsets and interpolates as
+    ``numpy.interp`` does, from the map's numbered sequences (:meth:`MapGeometry.flat_sequences`).
+    """
+    objs: list[int] = []
+    d0s: list[float] = []
+    s0s: list[float] = []
+    seqs: list[int] = []
+    for i, ln, s0, d0 in on:
+        for q in g.sequence_ids(ln):
+            objs.append(i)
+            d0s.append(d0)
+            s0s.append(s0)
+            seqs.append(q)
+    if not objs:
+        return None
+    obj = np.asarray(objs)
+    travel = _travel(v[obj], np.minimum(acc[obj], 0.0), t)
+    samples = fast.lane_samples(
+        np.asarray(seqs), np.asarray(s0s), travel, g.flat_sequences(), _BIG, kernels=kernels
+    )
+    return _lane_poses(obj, np.asarray(d0s), samples, t, p)
 
 
 def _differs(
@@ -433,11 +551,14 @@ def _off_road_ends(g: MapGeometry, hyp: Hypotheses, p: ShieldParams, checks: int
     roundabout's island or off the carriageway. Objects off the map keep theirs whole.
     """
     free = hyp.kind != 2
-    on_map = np.isin(hyp.obj, hyp.obj[hyp.kind == 2])
-    rows = np.flatnonzero(free & on_map)
+    laned = np.zeros(int(hyp.obj.max(initial=-1)) + 1, dtype=bool)
+    laned[hyp.obj[~free]] = True
+    rows = np.flatnonzero(free & laned[hyp.obj])  # CV / CTRV of objects with a lane hypothesis
     if not rows.size:
         return hyp
-    j = np.unique(np.linspace(0, hyp.t.shape[0] - 1, checks + 1).round().astype(int)[1:])
+    j = _check_times(hyp.t.shape[0], checks)
+    if fast.active():
+        return compiled_off_road(g, hyp, rows, j, p)
     _, _, dist2 = project(hyp.x[np.ix_(rows, j)], hyp.y[np.ix_(rows, j)], g.a, g.u, g.length)
     lim = (g.half_width[g.lane] + p.lane_margin) ** 2
     off = (dist2 > lim).all(axis=-1)  # (rows, checks)
@@ -448,6 +569,32 @@ def _off_road_ends(g: MapGeometry, hyp: Hypotheses, p: ShieldParams, checks: int
     gone = np.arange(hyp.t.shape[0])[None, :] >= first[:, None]
     x[rows] = np.where(gone, _FAR, x[rows])
     y[rows] = np.where(gone, _FAR, y[rows])
+    return Hypotheses(hyp.obj, hyp.kind, hyp.plausibility, hyp.t, x, y, hyp.heading)
+
+
+@lru_cache(maxsize=16)
+def _check_times(n: int, checks: int) -> np.ndarray:
+    """The sample indices ``_off_road_ends`` checks (of ``n`` samples)."""
+    j = np.unique(np.linspace(0, n - 1, checks + 1).round().astype(int)[1:])
+    j.setflags(write=False)
+    return j
+
+
+def compiled_off_road(
+    g: MapGeometry,
+    hyp: Hypotheses,
+    rows: np.ndarray,
+    j: np.ndarray,
+    p: ShieldParams,
+    kernels: dict | None = None,
+) -> Hypotheses:
+    """``_off_road_ends`` of ``rows`` at sample indices ``j`` through the kernel (identical values)."""
+    x, y = hyp.x.copy(), hyp.y.copy()
+    ax, ay, ux, uy = g.columns
+    if not fast.off_road(
+        x, y, rows, j, ax, ay, ux, uy, g.length, g.lim2(p.lane_margin), _FAR, kernels=kernels
+    ):
+        return hyp
     return Hypotheses(hyp.obj, hyp.kind, hyp.plausibility, hyp.t, x, y, hyp.heading)
 
 
@@ -463,8 +610,14 @@ def _assemble(
     w_hyp = np.concatenate([q[6] for q in parts])
     a_hyp = np.concatenate([q[7] for q in parts])
     # in logs, so that an object whose every hypothesis explains it badly still has a best one
+    log_m = np.log(np.maximum(member, 1e-300))
+    if fast.active():
+        sigmas = (p.yaw_rate_sigma, p.accel_sigma)
+        return Hypotheses(
+            obj, kind, np.exp(fast.relative_log_q(log_m, obj, w, a_obs, w_hyp, a_hyp, sigmas, n)), t, x, y, h
+        )
     log_q = (
-        np.log(np.maximum(member, 1e-300))
+        log_m
         - 0.5 * ((w[obj] - w_hyp) / p.yaw_rate_sigma) ** 2
         - 0.5 * ((a_obs[obj] - a_hyp) / p.accel_sigma) ** 2
     )
