@@ -57,8 +57,8 @@ def _slope(t: np.ndarray, q: np.ndarray, noise_k: float) -> float:
     return math.copysign(max(abs(b) - noise_k * se, 0.0), b)
 
 
-def _rates(samples: deque[tuple[float, float, float]], noise_k: float) -> tuple[float, float]:
-    """(acceleration [m/s^2], yaw rate [rad/s]) from (t, speed, heading) samples (module docstring)."""
+def _rates(samples: deque[tuple[float, float, float, float]], noise_k: float) -> tuple[float, float]:
+    """(acceleration [m/s^2], yaw rate [rad/s]) from (t, speed, heading, along) samples (module docstring)."""
     arr = np.asarray(samples, dtype=float)
     t = arr[:, 0]
     heading = np.unwrap(arr[:, 2])
