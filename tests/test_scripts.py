@@ -8,8 +8,8 @@ import pytest
 from helpers import ROOT, run, run_cli, run_ok, run_python
 
 MODELS = sorted(p.parent.name for p in (ROOT / "models").glob("*/policy.pth"))
-#: the highway-env policies (record_video draws highway-env's top-down view; SumoEnv has no
-#: render mode yet: docs/sumo.md)
+#: the highway-env policies (record_video on the SUMO policies, which need the [sumo] extra and
+#: libsumo's one simulation per process, is tested in tests/test_sumo.py)
 HIGHWAY_MODELS = [m for m in MODELS if not m.startswith("ppo_sumo")]
 
 
