@@ -44,36 +44,37 @@ from shield.cri.scene import Objects, Scene
 from shield.filter.params import TrackParams
 
 
-def _slope(t: np.ndarray, q: np.ndarray, noise_k: float) -> float:
-    """Least-squares slope of ``q`` over ``t``, shrunk by ``noise_k`` standard errors."""
+def _slope(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[float, float]:
+    """Least-squares slope of ``q`` over ``t``: (plain, shrunk by ``noise_k`` standard errors)."""
     tc = t - t.mean()
     sxx = float(tc @ tc)
     b = float(tc @ (q - q.mean())) / sxx
     n = t.shape[0]
     if n <= 2 or noise_k == 0.0:
-        return b
+        return b, b
     r = q - q.mean() - b * tc
     se = math.sqrt(float(r @ r) / (n - 2) / sxx)
-    return math.copysign(max(abs(b) - noise_k * se, 0.0), b)
+    return b, math.copysign(max(abs(b) - noise_k * se, 0.0), b)
 
 
-def _rates(samples: deque[tuple[float, float, float, float]], noise_k: float) -> tuple[float, float]:
-    """(acceleration [m/s^2], yaw rate [rad/s]) from (t, speed, heading, along) samples (module docstring)."""
+def _rates(samples: deque[tuple[float, float, float, float]], noise_k: float) -> tuple[float, float, float]:
+    """(acceleration, its unshrunk slope [m/s^2], yaw rate [rad/s]) of the samples.
+
+    The samples are (t, speed, heading, along) tuples; see the module docstring.
+    """
     arr = np.asarray(samples, dtype=float)
     t = arr[:, 0]
-    heading = np.unwrap(arr[:, 2])
-    return _slope(t, arr[:, 1], noise_k), _slope(t, heading, 0.0)
+    raw, accel = _slope(t, arr[:, 1], noise_k)
+    return accel, raw, _slope(t, np.unwrap(arr[:, 2]), 0.0)[0]
 
 
 class _Track:
-    __slots__ = ("state", "seen", "speeds", "accel", "yaw", "coast", "v_along")
+    __slots__ = ("state", "seen", "speeds", "coast", "v_along")
 
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
         self.seen = t
         self.speeds: deque[tuple[float, float, float, float]] = deque()  # (t, speed, heading, along)
-        self.accel = 0.0  # [m/s^2] the last estimates, kept while the object is missing
-        self.yaw = 0.0  # [rad/s]
         self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
         self.v_along = 0.0  # [m/s] speed along the heading to coast with (module docstring)
 
@@ -147,11 +148,9 @@ class TrackMemory:
             mean_along = sum(q[3] for q in tr.speeds) / len(tr.speeds)
             tr.v_along = max(min(float(along), mean_along), 0.0)
             if t - tr.speeds[0][0] >= p.window * 0.999:
-                tr.accel, tr.yaw = _rates(tr.speeds, p.noise_k)
-                tr.coast = _rates(tr.speeds, 0.0)[0]
+                accel[oid], tr.coast, yaw[oid] = _rates(tr.speeds, p.noise_k)
             else:
-                tr.accel, tr.yaw, tr.coast = 0.0, 0.0, 0.0
-            accel[oid], yaw[oid] = tr.accel, tr.yaw
+                accel[oid], tr.coast, yaw[oid] = 0.0, 0.0, 0.0
         kept, kept_ids = [], []
         for oid in list(self._tracks):
             if oid in seen:
