@@ -215,6 +215,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     from agents.backends import make_backend
     from agents.report.build import build, short_table, write_report
+    from agents.study.ego_driver import EgoDriver
     from agents.study.evaluate import run_plan
     from agents.study.plan import plan_run
 
@@ -230,6 +231,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         tuned_config=args.tuned_config,
         suite=suite,
         new=args.new,
+        ego_driver=EgoDriver(args.ego_driver),
     )
     where = f"Ray at {args.address}" if args.address else f"{args.jobs} workers ({args.backend})"
     print(f"# {len(scenarios)} scenarios ({kind}), {len(conds)} conditions, {where} -> {run}")
@@ -452,6 +454,13 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         "--tuned-config", default=None, help="shield YAML of cri_tuned (default results/tune/chosen.yaml)"
     )
     e.add_argument("--models", default=None, help="models folder (default: the shipped models/)")
+    e.add_argument(
+        "--ego-driver",
+        choices=("ppo", "idm"),
+        default="ppo",
+        help="who drives the ego: ppo, each condition's policy from --models (default); idm, "
+        "highway-env's IDM/MOBIL for every condition (conditions of the plain policy only)",
+    )
     e.add_argument("--shield-config", default=None, help="shield YAML (default configs/shield.yaml)")
     e.add_argument(
         "--new",

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from agents.study.conditions import Condition
+from agents.study.ego_driver import EnvBound
 from agents.study.rows import EpisodeRow, EpisodeTrace
 from shield.filter.contracts import InterventionKind
 
@@ -226,7 +227,8 @@ def run_episode(
     Args:
         scn: The scenario (family, visibility, seed).
         cond: The condition (its TTC variant replaces the config's).
-        policy: Anything with SB3's ``predict(obs, deterministic=True)``.
+        policy: Anything with SB3's ``predict(obs, deterministic=True)``; one that is also
+            :class:`~agents.study.ego_driver.EnvBound` is bound to the env after ``reset``.
         shield_cfg: The shield config of the run (or of the condition).
         trace: Whether to return the episode's trace too.
 
@@ -243,6 +245,8 @@ def run_episode(
     env = _make_env(scn, cond, cfg)
     recorder = find_wrapper(env, SimRecorder)
     obs, _ = env.reset(seed=scn.seed)
+    if isinstance(policy, EnvBound):  # a driver that decides on the env itself (IDM/MOBIL)
+        policy.bind(env)
     start_x = float(env.unwrapped.vehicle.position[0])
     stats = EpisodeStats()
     d = drive(env, obs, policy, cfg, stats)

@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from agents.backends import Backend
+from agents.study.ego_driver import EgoDriver
 from agents.study.plan import DEFAULT_UNIT_SIZE, RunPlan, WorkUnit, plan_run
 from agents.study.rows import EpisodeRow, EpisodeTrace, append_rows, append_traces, merge_rows
 from agents.study.runs import SuiteSpec, move_aside, write_run_info, write_settings
@@ -151,6 +152,7 @@ def evaluate(
     suite: SuiteSpec | None = None,
     new: bool = False,
     argv: list[str] | None = None,
+    ego_driver: EgoDriver = EgoDriver.PPO,
 ) -> Path:
     """Run every pending (scenario, condition) and merge the rows into ``episodes.csv``.
 
@@ -166,5 +168,6 @@ def evaluate(
         tuned_config=tuned_config,
         suite=suite,
         new=new,
+        ego_driver=ego_driver,
     )
     return run_plan(plan, jobs=jobs, backend=backend, progress=progress, argv=argv)

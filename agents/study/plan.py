@@ -22,9 +22,10 @@ from agents.study.conditions import (
     condition_configs,
     condition_hash,
 )
+from agents.study.ego_driver import IDM_MODEL, EgoDriver, idm_fingerprint
 from agents.study.rows import EpisodeRow, latest_rows, read_rows
 from agents.study.runs import RunSettings, SuiteSpec, check_folder, config_hash, model_hash, scenarios_hash
-from agents.study.sumo import check_sumo
+from agents.study.sumo import check_sumo, is_sumo
 from shield.cri.checks import integer_at_least
 
 if TYPE_CHECKING:
@@ -54,6 +55,7 @@ class WorkUnit:
         models: The models folder (where a worker without shared weights reads the policies).
         shield_config: The run's parsed shield config.
         condition_configs: The parsed configs of the conditions that bring their own.
+        ego_driver: Who drives the ego: each condition's policy, or the IDM/MOBIL driver.
     """
 
     family: str
@@ -63,6 +65,7 @@ class WorkUnit:
     models: Path
     shield_config: ShieldConfig
     condition_configs: Mapping[str, ShieldConfig] = field(default_factory=dict)
+    ego_driver: EgoDriver = EgoDriver.PPO
 
     @property
     def cell(self) -> str:
@@ -111,8 +114,17 @@ class RunPlan:
         return f"# {self.pending} episodes to run"
 
 
-def used_models(models: Path, scenarios: list[Scenario], conditions: list[str]) -> dict[str, str]:
-    """Hash of every policy the run needs, by model name; a missing one is a ValueError naming it."""
+def used_models(
+    models: Path, scenarios: list[Scenario], conditions: list[str], ego_driver: EgoDriver = EgoDriver.PPO
+) -> dict[str, str]:
+    """Hash of every policy the run needs, by model name; a missing one is a ValueError naming it.
+
+    With the IDM driver, the one entry :data:`~agents.study.ego_driver.IDM_MODEL` (highway-env's
+    version and IDM/MOBIL constants): every condition must then be one that drives its
+    family's plain policy, with the plain observation.
+    """
+    if ego_driver is EgoDriver.IDM:
+        return _idm_models(scenarios, conditions)
     out: dict[str, str] = {}
     for fam in dict.fromkeys(s.family for s in scenarios):  # in the suite's order
         for c in conditions:
@@ -129,6 +141,18 @@ def used_models(models: Path, scenarios: list[Scenario], conditions: list[str]) 
                 )
             out[pdir.name] = model_hash(pdir)
     return out
+
+
+def _idm_models(scenarios: list[Scenario], conditions: list[str]) -> dict[str, str]:
+    """The IDM driver's entry of the run's models (:func:`used_models`), after checking the run."""
+    for c in conditions:
+        cond = CONDITIONS[c]
+        if cond.policy != "plain" or cond.observation:
+            raise ValueError(f"--ego-driver idm: condition {c} drives its own policy {cond.policy!r}")
+    sumo = sorted({s.family for s in scenarios if is_sumo(s.family)})
+    if sumo:
+        raise ValueError(f"--ego-driver idm: highway-env families only, not SUMO's {','.join(sumo)}")
+    return {IDM_MODEL: idm_fingerprint()}
 
 
 def _pending(
@@ -160,6 +184,7 @@ def plan_run(
     tuned_config: str | Path | None = None,
     suite: SuiteSpec | None = None,
     new: bool = False,
+    ego_driver: EgoDriver = EgoDriver.PPO,
 ) -> RunPlan:
     """Validate every input and the run folder, and list what is to run; writes nothing.
 
@@ -174,6 +199,8 @@ def plan_run(
             (``cri_tuned``: by default ``results/tune/chosen.yaml``).
         suite: How the scenarios were asked for (part of the settings; None: not given).
         new: Move a folder with other settings aside instead of refusing it.
+        ego_driver: Who drives the ego (:mod:`agents.study.ego_driver`): each condition's policy, or
+            highway-env's IDM/MOBIL for every condition (recorded in the settings' models).
 
     Raises:
         ValueError: An unknown condition, a shield config that does not load (ConfigError), a
@@ -193,14 +220,15 @@ def plan_run(
     if not models.is_dir():
         raise ValueError(f"models folder {models}: no such directory")
     own = condition_configs(conditions, tuned_config)
-    settings = _settings(scenarios, conditions, cfg, shield_config, models, own, suite)
+    settings = _settings(scenarios, conditions, cfg, shield_config, models, own, suite, ego_driver)
     run = Path(run_dir)
     action = check_folder(run, settings, new=new)
     latest = latest_rows(read_rows(run)) if action == "resume" else {}
     cells, done, retry = _pending(scenarios, conditions, latest)
     own_cfgs = {c: c_cfg for c, (_, c_cfg) in own.items()}
     tasks = tuple(
-        WorkUnit(f, v, tuple(jobs), run, models, cfg, own_cfgs) for (f, v), jobs in sorted(cells.items())
+        WorkUnit(f, v, tuple(jobs), run, models, cfg, own_cfgs, ego_driver)
+        for (f, v), jobs in sorted(cells.items())
     )
     pending = sum(len(t.jobs) for t in tasks)
     return RunPlan(run, settings, action, tasks, done, retry, pending)
@@ -214,6 +242,7 @@ def _settings(
     models: Path,
     own: dict[str, tuple[Path, ShieldConfig]],
     suite: SuiteSpec | None,
+    ego_driver: EgoDriver,
 ) -> RunSettings:
     """The run's settings fingerprint (hashes the policies it uses: a missing one is a ValueError)."""
     names = sorted(set(conditions))
@@ -222,7 +251,7 @@ def _settings(
         n_scenarios=len(scenarios),
         conditions=tuple(names),
         shield_config=config_hash(cfg),
-        models=used_models(models, scenarios, conditions),
+        models=used_models(models, scenarios, conditions, ego_driver),
         suite=suite,
         condition_defs={c: condition_hash(c, own) for c in names},
         info={

@@ -13,10 +13,10 @@ import sys
 import traceback
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from agents.study.conditions import CONDITIONS, TRACE_CONDITIONS, Condition
+from agents.study.ego_driver import EgoDriver, IDMDriver
 from agents.study.episode import run_episode
 from agents.study.rows import EpisodeRow, EpisodeTrace
 from agents.study.sumo import is_sumo, run_sumo_episode
@@ -44,9 +44,16 @@ _POLICIES: dict[tuple[str, str], Any] = {}  # in a worker: (model name, hash or 
 _SHARED_CACHE: dict[tuple, SharedWeights] = {}  # in the driver: the last set of weights sent
 
 
-def _policy(models: Path, family: str, cond: Condition, shared: SharedWeights | None) -> Any:
-    """The condition's policy for the family: from the shared weights, or read from ``models``."""
+def _policy(unit: WorkUnit, family: str, cond: Condition, shared: SharedWeights | None) -> Any:
+    """The condition's policy for the family: from the shared weights, or read from ``models``.
+
+    With the IDM driver (``unit.ego_driver``), a fresh :class:`~agents.study.ego_driver.IDMDriver`.
+    """
     from agents.train.ppo import load_policy
+
+    if unit.ego_driver is EgoDriver.IDM:
+        return IDMDriver()
+    models = unit.models
 
     pdir = cond.policy_dir(models, family)
     weights = shared.models.get(pdir.name) if shared else None
@@ -79,7 +86,7 @@ def run_unit(unit: WorkUnit, shared: SharedWeights | None = None) -> UnitResult:
         scn, cond = job.scenario, CONDITIONS[job.condition]
         try:
             restore_vehicle_classes()
-            policy = _policy(unit.models, scn.family, cond, shared)
+            policy = _policy(unit, scn.family, cond, shared)
             cfg = unit.condition_configs.get(cond.name, unit.shield_config)
             runner = run_sumo_episode if is_sumo(scn.family) else run_episode
             row, tr = runner(scn, cond, policy, cfg, trace=cond.name in TRACE_CONDITIONS)
@@ -99,7 +106,7 @@ def shared_weights(plans: list[RunPlan]) -> SharedWeights:
     """
     wanted = {}
     for p in plans:
-        models = p.tasks[0].models if p.tasks else None
+        models = p.tasks[0].models if p.tasks and p.tasks[0].ego_driver is EgoDriver.PPO else None
         for name, digest in p.settings.models.items():
             if models is not None:
                 wanted[name] = (digest, models / name / "policy.pth")
