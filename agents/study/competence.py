@@ -226,6 +226,14 @@ class LevelSummary:
     effects: dict[str, Effect]
 
 
+def _num(r: EpisodeRow, name: str) -> float:
+    """A metric of an ok row (every ok row has it)."""
+    v = getattr(r, name)
+    if v is None:
+        raise ValueError(f"row {r.scenario_id}/{r.condition}: no {name}")
+    return float(v)
+
+
 def _mean_ci(x: np.ndarray, scale: float = 1.0) -> tuple[float, float, float]:
     lo, hi = bootstrap_ci(x)
     return float(np.mean(x)) * scale, lo * scale, hi * scale
@@ -235,17 +243,20 @@ def _effect(base: dict[str, EpisodeRow], rows: dict[str, EpisodeRow]) -> Effect:
     ids = sorted(set(base) & set(rows))
     b = [base[i] for i in ids]
     c = [rows[i] for i in ids]
-    p, _, _ = mcnemar_exact_p([r.collision for r in b], [r.collision for r in c])
-    diff = lambda f: np.array([f(y) - f(x) for x, y in zip(b, c)], dtype=float)  # noqa: E731
-    base_dist = float(np.mean([r.distance_m for r in b]))
+    p, _, _ = mcnemar_exact_p([_num(r, "collision") for r in b], [_num(r, "collision") for r in c])
+
+    def diff(name: str) -> np.ndarray:
+        return np.array([_num(y, name) - _num(x, name) for x, y in zip(b, c)], dtype=float)
+
+    base_dist = float(np.mean([_num(r, "distance_m") for r in b]))
     return Effect(
         n=len(ids),
-        collided=float(np.mean([r.collision for r in c])),
+        collided=float(np.mean([_num(r, "collision") for r in c])),
         p=p,
-        d_collided=_mean_ci(diff(lambda r: float(r.collision))),
-        d_rt=_mean_ci(diff(lambda r: r.rt)),
-        d_dist_pct=_mean_ci(diff(lambda r: r.distance_m), 100.0 / base_dist if base_dist else np.nan),
-        d_cs=_mean_ci(diff(lambda r: r.cs)),
+        d_collided=_mean_ci(diff("collision")),
+        d_rt=_mean_ci(diff("rt")),
+        d_dist_pct=_mean_ci(diff("distance_m"), 100.0 / base_dist if base_dist else np.nan),
+        d_cs=_mean_ci(diff("cs")),
     )
 
 
@@ -258,16 +269,16 @@ def summarize(name: str, folder: Path, steps: str = "") -> LevelSummary:
     base = by.get("baseline", {})
     if not base:
         raise ValueError(f"{folder}: no baseline rows")
-    col = np.array([float(r.collision) for r in base.values()])
+    col = np.array([_num(r, "collision") for r in base.values()])
     return LevelSummary(
         name=name,
         steps=steps,
         n=len(base),
         base_collided=float(col.mean()),
         base_collided_ci=bootstrap_ci(col),
-        base_rt=float(np.mean([r.rt for r in base.values()])),
-        base_dist=float(np.mean([r.distance_m for r in base.values()])),
-        base_cs=float(np.mean([r.cs for r in base.values()])),
+        base_rt=float(np.mean([_num(r, "rt") for r in base.values()])),
+        base_dist=float(np.mean([_num(r, "distance_m") for r in base.values()])),
+        base_cs=float(np.mean([_num(r, "cs") for r in base.values()])),
         effects={c: _effect(base, by[c]) for c in SHIELDED if c in by},
     )
 
@@ -323,10 +334,10 @@ def family_table(runs: Sequence[tuple[str, Path]], condition: str = "cri_paper")
             if not b or not c:
                 continue
             cells = [
-                "{:.3f} / {:.3f}".format(*(np.mean([float(r.collision) for r in x]) for x in (b, c))),
-                "{:.3f} / {:.3f}".format(*(np.mean([r.rt for r in x]) for x in (b, c))),
-                "{:.0f} / {:.0f}".format(*(np.mean([r.distance_m for r in x]) for x in (b, c))),
-                "{:.1f} / {:.1f}".format(*(np.mean([r.mean_speed for r in x]) for x in (b, c))),
+                "{:.3f} / {:.3f}".format(*(np.mean([_num(r, "collision") for r in x]) for x in (b, c))),
+                "{:.3f} / {:.3f}".format(*(np.mean([_num(r, "rt") for r in x]) for x in (b, c))),
+                "{:.0f} / {:.0f}".format(*(np.mean([_num(r, "distance_m") for r in x]) for x in (b, c))),
+                "{:.1f} / {:.1f}".format(*(np.mean([_num(r, "mean_speed") for r in x]) for x in (b, c))),
             ]
             lines.append(f"| {name} | {fam} | {len(b)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -340,7 +351,7 @@ def baseline_table(runs: Sequence[tuple[str, Path]]) -> str:
     for name, rows in per.items():
         cells = []
         for fam in (*fams, None):
-            got = [float(r.collision) for r in rows if fam is None or r.family == fam]
+            got = [_num(r, "collision") for r in rows if fam is None or r.family == fam]
             cells.append(f"{np.mean(got):.3f} ({len(got)})" if got else "-")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -23,7 +23,9 @@ def read_curve(run_dir: Path, tag: str = COLLISION_RATE) -> tuple[np.ndarray, np
     Raises:
         FileNotFoundError: The run has no TensorBoard log.
     """
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from tensorboard.backend.event_processing.event_accumulator import (  # type: ignore[import-untyped]
+        EventAccumulator,
+    )
 
     files = sorted((run_dir / "tb").rglob("events.out.tfevents.*"))
     if not files:
