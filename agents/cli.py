@@ -197,6 +197,8 @@ def _evaluation(args: argparse.Namespace) -> tuple[list[Scenario], SuiteSpec, li
         raise ValueError(f"--suite: unknown {args.suite!r}; known: {', '.join(SUITES)}")
     sumo = args.suite == "sumo"
     full_seeds, total, folder, default = SEEDS_PER_CELL, 216, "", list(CONDITIONS)
+    if args.ego_driver == "idm":  # the conditions that drive the plain policy (IDM replaces it)
+        default = [c for c, d in CONDITIONS.items() if d.policy == "plain" and not d.observation]
     if sumo:
         from agents.study.sumo import DEFAULT_CONDITIONS, FAMILIES, SEEDS_FULL
 
@@ -459,7 +461,8 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         choices=("ppo", "idm"),
         default="ppo",
         help="who drives the ego: ppo, each condition's policy from --models (default); idm, "
-        "highway-env's IDM/MOBIL for every condition (conditions of the plain policy only)",
+        "highway-env's IDM/MOBIL for every condition (conditions of the plain policy only, "
+        "and by default all of those)",
     )
     e.add_argument("--shield-config", default=None, help="shield YAML (default configs/shield.yaml)")
     e.add_argument(

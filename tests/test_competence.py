@@ -8,7 +8,7 @@ import gymnasium as gym
 import highway_env  # noqa: F401  (registers highway-env's envs)
 import numpy as np
 import pytest
-from helpers import ROOT, one_error_line, run_python
+from helpers import ROOT, one_error_line, run_cli, run_python
 
 from agents.study import competence as cp
 from agents.study.ego_driver import IDM_MODEL, EgoDriver, IDMDriver, speed_action
@@ -197,7 +197,8 @@ def test_study_competence_script_runs_the_idm_reference_and_tabulates(tmp_path):
     settings = json.loads((out / "idm" / "settings.json").read_text())
     assert list(settings["models"]) == [IDM_MODEL]
     assert (out / "idm" / "report.md").is_file()
-    assert "calibration split (1 seeds per cell)" in table and "| idm | " in table.split("calibration split")[-1]
+    assert "calibration split (1 seeds per cell)" in table
+    assert "| idm | " in table.split("calibration split")[-1]
     assert not (out / "learning.png").exists()  # no training runs under --train-root
 
 
@@ -218,3 +219,10 @@ def test_study_competence_script_bad_input_is_one_line(tmp_path):
     )
     one_error_line(r, "not trained")
     assert ROOT.is_dir()
+
+
+def test_evaluate_ego_driver_idm_refuses_a_trained_policy_in_one_line(tmp_path):
+    args = ["evaluate", "--ego-driver", "idm", "--conditions", "baseline,trained_obs"]
+    r = run_cli(*args, "--run-dir", str(tmp_path / "r"), "--no-progress", timeout=120)
+    one_error_line(r, "--ego-driver idm", "trained_obs")
+    assert not (tmp_path / "r").exists()
