@@ -43,7 +43,7 @@ CONFIGS = {
 }
 FRACTIONS = (0.1, 0.25, 0.5, 1.0)
 #: Families whose strongest level was also trained with these seeds (the sweep's second part).
-REPLICATES: dict[str, tuple[int, ...]] = {"merge": (1,), "two_way": (1,)}
+REPLICATES: dict[str, tuple[int, ...]] = {"two_way": (1,)}
 CONDITIONS = ("baseline", "cri_paper", "floor", "rule")
 SHIELDED = CONDITIONS[1:]
 DEFAULT_TRAIN_ROOT = ROOT / "runs" / "train" / "competent"
