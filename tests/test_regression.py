@@ -1,6 +1,7 @@
 """Behaviour unchanged: the battery and a slice of the study rerun and give the committed rows.
 
-The committed rows (``results/battery/battery.json``, ``results/prediction/episodes.csv``) were
+The committed rows (``results/battery/battery.json``, ``results/prediction/episodes.csv``, and
+``results/competence/{l100,idm}/episodes.csv`` of the competence study) were
 made with the map-aware prediction of issue 15 and the ``[fast]`` extra's compiled kernel. With
 the kernel the rerun must give the same values to the last digit; without it (CI's first stage
 runs numpy) the assessment's transcendental functions may round differently in the last place,
@@ -89,3 +90,28 @@ def test_the_study_gives_the_committed_rows(tmp_path):
         if d := _differences(row, ref):
             bad[(row["condition"], row["scenario_id"])] = d
     assert not bad, list(bad.items())[:5]
+
+
+@pytest.mark.slow
+def test_the_competence_study_gives_the_committed_rows(tmp_path):
+    """The strongest level's policies and the IDM reference on the first seed of two families."""
+    out = tmp_path / "out"
+    args = ["--runs", "l100,idm", "--families", "highway,intersection", "--seeds-per-cell", "1"]
+    args += ["--calibration-seeds", "0", "--skip-export", "--run-root", str(out), "--no-progress"]
+    r = run_python("scripts/study_competence.py", *args, "--train-root", str(tmp_path / "none"), timeout=1500)
+    assert r.returncode == 0, r.stderr[-3000:]
+    bad, n = {}, 0
+    for name in ("l100", "idm"):
+        with open(out / name / "episodes.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        with open(ROOT / "results" / "competence" / name / "episodes.csv", newline="") as f:
+            committed = {(c["condition"], c["scenario_id"]): c for c in csv.DictReader(f)}
+        assert len(rows) == 32, (name, len(rows))  # 2 families x 4 visibility levels x 4 conditions
+        for row in rows:
+            ref = dict(committed[(row["condition"], row["scenario_id"])])
+            row = dict(row)
+            row.pop("wall_s"), ref.pop("wall_s")
+            n += 1
+            if d := _differences(row, ref):
+                bad[(name, row["condition"], row["scenario_id"])] = d
+    assert n == 64 and not bad, list(bad.items())[:5]
