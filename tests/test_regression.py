@@ -5,7 +5,8 @@ The committed rows (``results/battery/battery.json``, ``results/prediction/episo
 made with the map-aware prediction of issue 15 and the ``[fast]`` extra's compiled kernel. With
 the kernel the rerun must give the same values to the last digit; without it (CI's first stage
 runs numpy) the assessment's transcendental functions may round differently in the last place,
-so floats are compared to 1e-9.
+and a closed-loop episode compounds that, so numbers are compared to :data:`NUMPY_REL_TOL`.
+CI's ``[fast]`` stage reruns the study slice with the kernel, exactly.
 """
 
 from __future__ import annotations
@@ -19,6 +20,11 @@ import pytest
 from helpers import ROOT, run_cli, run_python
 
 EXACT = importlib.util.find_spec("numba") is not None
+#: Without the kernel, a float may differ by this much relative to the committed value: a
+#: last-place difference of the assessment compounds over a closed-loop episode (measured: 6e-6
+#: on intersection/moderate/3100's jerk and distance). Strings (statuses, codes) stay exact, and
+#: a count below 10,000 that changes by one is still a difference.
+NUMPY_REL_TOL = 1e-4
 
 
 def _same(a, b) -> bool:
@@ -28,7 +34,7 @@ def _same(a, b) -> bool:
         fa, fb = float(a), float(b)
     except (TypeError, ValueError):
         return a == b
-    return fa == fb or math.isclose(fa, fb, rel_tol=1e-9, abs_tol=1e-12)
+    return fa == fb or math.isclose(fa, fb, rel_tol=NUMPY_REL_TOL, abs_tol=1e-12)
 
 
 def _differences(row: dict, ref: dict) -> dict:
