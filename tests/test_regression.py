@@ -6,7 +6,8 @@ made with the map-aware prediction of issue 15 and the ``[fast]`` extra's compil
 the kernel the rerun must give the same values to the last digit; without it (CI's first stage
 runs numpy) the assessment's transcendental functions may round differently in the last place,
 and a closed-loop episode compounds that, so numbers are compared to :data:`NUMPY_REL_TOL`.
-CI's ``[fast]`` stage reruns the study slice with the kernel, exactly.
+(With the kernel compiled afresh in CI's venv, the study slice differed in the last digit too;
+CI runs this file without the kernel.)
 """
 
 from __future__ import annotations
