@@ -163,7 +163,7 @@ def test_the_shield_stops_a_full_throttle_rear_end(make, discrete):
     assert crashed == {False: True, True: False}
 
 
-FAMILIES = ["motorway", "merge", "junction", "roundabout"]
+FAMILIES = ["motorway", "merge", "junction", "roundabout", "grid"]
 
 
 @pytest.mark.parametrize("family", FAMILIES[1:])
@@ -304,7 +304,7 @@ def test_make_env_gives_sumo_its_own_glue():
         env.close()
 
 
-@pytest.mark.parametrize("family", ["merge", "junction", "roundabout"])
+@pytest.mark.parametrize("family", ["merge", "junction", "roundabout", "grid"])
 def test_the_map_has_the_nets_lanes_and_connections(make, family):
     sumolib = pytest.importorskip("sumolib")
     env = make(family=family, duration=2.0)
@@ -321,7 +321,33 @@ def test_the_map_has_the_nets_lanes_and_connections(make, family):
     route = lane_map.ego_route
     assert route[0] == env.sim.vehicle.getLaneID("ego")
     assert all(b in lane_map.lanes[a].successors for a, b in zip(route, route[1:]))
-    assert route[-1] == {"merge": "m3_0", "junction": "CE_0", "roundabout": "RE_0"}[family]
+    assert route[-1] == {"merge": "m3_0", "junction": "CE_0", "roundabout": "RE_0", "grid": "g12_N1_0"}[family]
+
+
+def test_grid_paths_are_connected_with_at_most_one_turn():
+    from envs.sumo.network import GRID_SIDES, GRID_SIZE, grid_path
+
+    arms = [(side, k) for side in GRID_SIDES for k in range(GRID_SIZE)]
+    paths = 0
+    for entry in arms:
+        for exit_ in arms:
+            try:
+                path = grid_path(entry, exit_)
+            except ValueError:
+                assert exit_[0] == entry[0] or {exit_[0], entry[0]} in ({"W", "E"}, {"S", "N"})
+                continue
+            paths += 1
+            nodes = [e.split("_") for e in path]
+            assert nodes[0][0] == f"{entry[0]}{entry[1]}" and nodes[-1][1] == f"{exit_[0]}{exit_[1]}"
+            assert all(a[1] == b[0] for a, b in zip(nodes, nodes[1:]))  # each edge starts where the last ended
+            # the grid nodes g<i><j> it passes: one block at a time, turning at most once
+            cells = [(int(b[1]), int(b[2])) for _, b in nodes[:-1]]
+            steps = [(b[0] - a[0], b[1] - a[1]) for a, b in zip(cells, cells[1:])]
+            assert all(abs(dx) + abs(dy) == 1 for dx, dy in steps)
+            assert sum(a != b for a, b in zip(steps, steps[1:])) <= 1
+    # from each of the 12 arms: the 3 + 3 arms on the two sides, and the one straight across
+    assert paths == 12 * 7
+    assert grid_path(("W", 1), ("N", 1)) == ("W1_g01", "g01_g11", "g11_g12", "g12_N1")
 
 
 # --- the cost benchmark (the study on SUMO: tests/test_sumo_study.py) ----------------------------

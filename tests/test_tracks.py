@@ -5,12 +5,16 @@ Times are multiples of 1/4 s so that every difference is exact in binary floatin
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from shield import Ego, Objects, Road, Scene
 from shield.filter.params import TrackParams
-from shield.filter.tracks import TrackMemory
+from shield.filter.tracks import TrackMemory, _rates, batch_rates
 
 
 def obj(oid, x, y=0.0, vx=0.0, vy=0.0, heading=0.0, length=5.0, width=2.0):
@@ -211,3 +215,29 @@ def test_many_objects_mixed():
     out = m.update(scene([obj(i, 10.0 * i + 0.25 * i, vx=float(i)) for i in (0, 2, 4)], 0.25))
     assert out.objects.ids == (0, 2, 4, 1, 3)
     assert np.allclose(out.objects.x, [0.0, 20.5, 41.0, 10.25, 30.75])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(2, 20),
+            st.sampled_from([0.05, 0.1, 1 / 15, 0.2]),
+            st.floats(0.0, 50.0),
+            st.integers(0, 2**31 - 1),
+        ),
+        min_size=1,
+        max_size=25,
+    ),
+    st.sampled_from([0.0, 2.0]),
+)
+def test_batched_rates_equal_the_per_object_fit_to_the_bit(windows, noise_k):
+    """The windows fitted together give exactly what each gives alone (equal lengths stack)."""
+    made = []
+    for n, dt, t0, seed in windows:
+        rng = np.random.default_rng(seed)
+        t = t0 + dt * np.arange(n)
+        speed = rng.normal(10.0, 3.0, n)
+        heading = np.cumsum(rng.normal(0.0, 1.0, n))  # wraps past pi: unwrapped in the fit
+        made.append(deque((float(a), float(b), float(c), float(b)) for a, b, c in zip(t, speed, heading)))
+    assert batch_rates(made, noise_k) == [_rates(w, noise_k) for w in made]

@@ -74,6 +74,7 @@ ENV_IDS = {
     SumoFamily.MERGE: "SumoMerge-v0",
     SumoFamily.JUNCTION: "SumoJunction-v0",
     SumoFamily.ROUNDABOUT: "SumoRoundabout-v0",
+    SumoFamily.GRID: "SumoGrid-v0",
 }
 for _family, _id in ENV_IDS.items():
     if _id not in gym.registry:

@@ -18,6 +18,7 @@ from gymnasium import spaces
 from envs.sumo.network import (
     INSTALL_HINT,
     SumoNotInstalledError,
+    grid_net,
     junction_net,
     merge_net,
     motorway_net,
@@ -61,12 +62,14 @@ FAMILY_DURATION = {
     SumoFamily.MERGE: 50.0,
     SumoFamily.JUNCTION: 40.0,
     SumoFamily.ROUNDABOUT: 40.0,
+    SumoFamily.GRID: 50.0,
 }
 FAMILY_SPEED_LIMIT = {
     SumoFamily.MOTORWAY: 33.33,
     SumoFamily.MERGE: 33.33,
     SumoFamily.JUNCTION: 13.89,
     SumoFamily.ROUNDABOUT: 13.89,
+    SumoFamily.GRID: 13.89,
 }
 
 
@@ -217,6 +220,7 @@ class SumoEnv(gym.Env):
         self.route_length = 0.0  # the ego's route from its start to the route's end [m]
         self._odo0 = 0.0  # SUMO's odometer of the ego at the start [m]
         self._tmp: Path | None = None
+        self.net_path: Path | None = None  # the network the running simulation loaded
         self._last_obs = np.zeros((self.vehicles_count, len(FEATURES)), np.float32)
         self._crashed = False
         self._view: Any = None  # the TopDown renderer, made on the first render
@@ -248,6 +252,8 @@ class SumoEnv(gym.Env):
             return junction_net()
         if self.family is SumoFamily.ROUNDABOUT:
             return roundabout_net()
+        if self.family is SumoFamily.GRID:
+            return grid_net()
         return motorway_net(self.lanes, self.cfg.length, self.speed_limit, self.lane_width)
 
     def _command(self, net: Path, routes: Path, seed: int) -> list[str]:
@@ -274,7 +280,7 @@ class SumoEnv(gym.Env):
         if self.sim is not None:
             sim.close()
             self.sim = None
-        net = self.network()
+        net = self.net_path = self.network()
         if self._tmp is None:
             self._tmp = Path(tempfile.mkdtemp(prefix="cri-sumo-"))
         routes = self._tmp / "scenario.rou.xml"
@@ -392,7 +398,7 @@ class SumoEnv(gym.Env):
             self._view = TopDown()
         if self.sim is None:
             return self._view.blank()
-        lanes = network_map(self.sim, str(self.network())).lanes.values()
+        lanes = network_map(self.sim, str(self.net_path)).lanes.values()
         return self._view.frame(self.sim, lanes, self.ego_id)
 
     # -- observation ----------------------------------------------------------------------

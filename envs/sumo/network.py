@@ -248,3 +248,97 @@ def roundabout_net(
     ring_nodes = " ".join(f"r{x}" for x in RING)
     edges += f'  <roundabout nodes="{ring_nodes}" edges="{" ".join(ring)}"/>\n'
     return _netconvert(key, nodes, edges)
+
+
+#: The urban grid's size (nodes per side), block length and arm length [m].
+GRID_SIZE, GRID_BLOCK, GRID_ARM = 3, 150.0, 250.0
+#: The grid's sides, each with the direction a vehicle entering from it drives (unit x, y).
+GRID_SIDES = {"W": (1, 0), "E": (-1, 0), "S": (0, 1), "N": (0, -1)}
+
+
+def grid_node(i: int, j: int) -> str:
+    """The id of the grid's node in column ``i`` (west to east) and row ``j`` (south to north)."""
+    return f"g{i}{j}"
+
+
+def grid_arm(side: str, k: int) -> str:
+    """The id of the arm's outer node on ``side`` at row or column ``k``."""
+    return f"{side}{k}"
+
+
+def grid_street(a: str, b: str) -> str:
+    """The id of the one-lane edge from node ``a`` to node ``b`` of the grid (or an arm's)."""
+    return f"{a}_{b}"
+
+
+def grid_cell(side: str, k: int) -> tuple[int, int]:
+    """The grid node an arm on ``side`` at row or column ``k`` joins."""
+    n = GRID_SIZE - 1
+    return {"W": (0, k), "E": (n, k), "S": (k, 0), "N": (k, n)}[side]
+
+
+def grid_path(entry: tuple[str, int], exit_: tuple[str, int]) -> tuple[str, ...]:
+    """The edges from an entry arm across the grid to an exit arm: straight on, at most one turn.
+
+    The vehicle drives along its entry row (or column) to the exit's row (or column), turns
+    there once (or goes straight on when the exit is opposite, on the same line) and leaves
+    by the exit arm. An exit on the entry's own side, or opposite on another line, is refused.
+
+    Raises:
+        ValueError: For an exit that needs a U-turn or two turns.
+    """
+    (s_in, k_in), (s_out, k_out) = entry, exit_
+    i, j = grid_cell(s_in, k_in)
+    goal = grid_cell(s_out, k_out)
+    dx, dy = GRID_SIDES[s_in]
+    opposite = {"W": "E", "E": "W", "S": "N", "N": "S"}
+    if s_out == s_in or (s_out == opposite[s_in] and k_out != k_in):
+        raise ValueError(f"no grid path with at most one turn from {entry} to {exit_}")
+    nodes = [grid_arm(s_in, k_in), grid_node(i, j)]
+    # along the entry line to the exit's line, then along the exit's line to the exit's node
+    while (i if dx else j) != (goal[0] if dx else goal[1]):
+        i, j = i + dx, j + dy
+        nodes.append(grid_node(i, j))
+    while (i, j) != goal:
+        i += (goal[0] > i) - (goal[0] < i)
+        j += (goal[1] > j) - (goal[1] < j)
+        nodes.append(grid_node(i, j))
+    nodes.append(grid_arm(s_out, k_out))
+    return tuple(grid_street(a, b) for a, b in zip(nodes, nodes[1:], strict=False))
+
+
+def grid_net(speed: float = 13.89, lane_width: float = 3.5) -> Path:
+    """An urban grid: :data:`GRID_SIZE` x :data:`GRID_SIZE` unsignalised junctions, one lane each way.
+
+    Nodes ``g<i><j>`` (column i, row j) :data:`GRID_BLOCK` apart; every boundary node has an
+    arm :data:`GRID_ARM` long to an outer node ``<side><k>``. The streets running west-east
+    have priority over those running south-north (SUMO's right of way at every junction:
+    the north-south driver yields, a left turn yields to oncoming traffic); the turns are
+    netconvert's. Edge ids: :func:`grid_street`.
+
+    Returns:
+        The path of the ``.net.xml`` file (in :data:`CACHE`).
+    """
+    n, b, a = GRID_SIZE, GRID_BLOCK, GRID_ARM
+    key = f"grid-n{n}-b{b:g}-a{a:g}-{speed:g}-w{lane_width:g}"
+    nodes, edges = "", ""
+
+    def both(u: str, v: str, prio: int) -> str:
+        return _edge(grid_street(u, v), u, v, 1, speed, lane_width, prio) + _edge(
+            grid_street(v, u), v, u, 1, speed, lane_width, prio
+        )
+
+    for i in range(n):
+        for j in range(n):
+            nodes += _node(grid_node(i, j), i * b, j * b, "priority")
+            if i + 1 < n:
+                edges += both(grid_node(i, j), grid_node(i + 1, j), 3)
+            if j + 1 < n:
+                edges += both(grid_node(i, j), grid_node(i, j + 1), 1)
+    for side, (dx, dy) in GRID_SIDES.items():
+        for k in range(n):
+            ci, cj = grid_cell(side, k)
+            outer = grid_arm(side, k)
+            nodes += _node(outer, ci * b - dx * a, cj * b - dy * a)
+            edges += both(outer, grid_node(ci, cj), 3 if dx else 1)
+    return _netconvert(key, nodes, edges)

@@ -79,7 +79,7 @@ def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
     limit = u.sim.lane.getMaxSpeed(lane) if lane else u.speed_limit
     width = u.sim.lane.getWidth(lane) if lane else u.lane_width
     road = Road(speed_limit=limit, lanes=lanes, lane_width=width)
-    lane_map = network_map(u.sim, str(u.network()))
+    lane_map = network_map(u.sim, str(u.net_path))
     lane_map = lane_map.with_route(ego_route(u.sim, ego_id, lane_map))
     return Scene(ego, road, objects, time=float(u.sim.simulation.getTime()), lane_map=lane_map, sight=radius)
 

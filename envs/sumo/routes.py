@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.sumo.network import RING, ring_path
+from envs.sumo.network import GRID_SIDES, GRID_SIZE, RING, grid_path, ring_path
 from shield.cri.enums import StrEnum
 
 #: The ego's vehicle id in every scenario.
@@ -38,6 +38,7 @@ class SumoFamily(StrEnum):
     MERGE = "merge"
     JUNCTION = "junction"
     ROUNDABOUT = "roundabout"
+    GRID = "grid"
 
 
 @dataclass(frozen=True)
@@ -151,6 +152,8 @@ def layout(family: SumoFamily, traffic: Traffic, route_m: float) -> Layout:
         return Layout(family, ("WC", "CE"), 0, 100.0, 12.0, 200.0, streams)
     if family is SumoFamily.ROUNDABOUT:
         return _roundabout()
+    if family is SumoFamily.GRID:
+        return _grid()
     raise ValueError(f"family must be one of {', '.join(SumoFamily)}, got {family!r}")
 
 
@@ -173,6 +176,28 @@ def _roundabout() -> Layout:
     )
     ego_route = ("WR", *ring_path("W", "E"), "RE")
     return Layout(SumoFamily.ROUNDABOUT, ego_route, 0, 100.0, 10.0, 120.0, streams)
+
+
+def _grid() -> Layout:
+    """The urban grid's layout: the ego from the west arm of the middle row, left at the centre.
+
+    Its route: straight through the junction where it enters (on the priority street), a left
+    turn at the centre across the oncoming lane, straight across the northern priority street
+    as the yielding driver, out by the north arm (:func:`envs.sumo.network.grid_net`). Every
+    arm's traffic goes to each exit reachable with at most one turn, uniformly.
+    """
+    arms = [(side, k) for side in GRID_SIDES for k in range(GRID_SIZE)]
+    streams = []
+    for entry in arms:
+        routes = []
+        for exit_ in arms:
+            try:
+                routes.append(grid_path(entry, exit_))
+            except ValueError:
+                continue
+        streams.append(Stream(tuple(routes), 1, 12.0, (10.0, 170.0), (6, 12), 0.2))
+    ego_route = grid_path(("W", 1), ("N", 1))
+    return Layout(SumoFamily.GRID, ego_route, 0, 190.0, 10.0, 60.0, tuple(streams))
 
 
 def _vehicle(

@@ -44,6 +44,11 @@ from shield.cri.scene import Objects, Scene
 from shield.filter.params import TrackParams
 
 
+#: Below this many samples a dot product is summed in order (as BLAS's ``ddot`` sums short
+#: vectors), so the batched slopes equal the per-object ones to the last bit.
+_SEQUENTIAL_DOT = 16
+
+
 def _slope(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[float, float]:
     """Least-squares slope of ``q`` over ``t``: (plain, shrunk by ``noise_k`` standard errors)."""
     tc = t - t.mean()
@@ -57,6 +62,28 @@ def _slope(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[float, float]:
     return b, math.copysign(max(abs(b) - noise_k * se, 0.0), b)
 
 
+def _rowdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of (M, n) arrays, summed column by column (exact to ``ddot``)."""
+    acc = a[:, 0] * b[:, 0]
+    for j in range(1, a.shape[1]):
+        acc = acc + a[:, j] * b[:, j]
+    return acc
+
+
+def _slopes(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_slope` of every row of (M, n) arrays ``t`` and ``q``, with the same values."""
+    tc = t - t.mean(axis=1, keepdims=True)
+    qc = q - q.mean(axis=1, keepdims=True)
+    sxx = _rowdot(tc, tc)
+    b = _rowdot(tc, qc) / sxx
+    n = t.shape[1]
+    if n <= 2 or noise_k == 0.0:
+        return b, b
+    r = qc - b[:, None] * tc
+    se = np.sqrt(_rowdot(r, r) / (n - 2) / sxx)
+    return b, np.copysign(np.maximum(np.abs(b) - noise_k * se, 0.0), b)
+
+
 def _rates(samples: deque[tuple[float, float, float, float]], noise_k: float) -> tuple[float, float, float]:
     """(acceleration, its unshrunk slope [m/s^2], yaw rate [rad/s]) of the samples.
 
@@ -66,6 +93,30 @@ def _rates(samples: deque[tuple[float, float, float, float]], noise_k: float) ->
     t = arr[:, 0]
     raw, accel = _slope(t, arr[:, 1], noise_k)
     return accel, raw, _slope(t, np.unwrap(arr[:, 2]), 0.0)[0]
+
+
+def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float, float]]:
+    """:func:`_rates` of many objects' sample windows at once (the same values, to the bit).
+
+    Windows of equal length are stacked and fitted together; windows of
+    ``_SEQUENTIAL_DOT`` samples or more go one by one (BLAS sums those in blocks).
+    """
+    out: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * len(windows)
+    groups: dict[int, list[int]] = {}
+    for i, w in enumerate(windows):
+        groups.setdefault(len(w), []).append(i)
+    for n, idx in groups.items():
+        if n >= _SEQUENTIAL_DOT or len(idx) == 1:
+            for i in idx:
+                out[i] = _rates(windows[i], noise_k)
+            continue
+        arr = np.array([windows[i] for i in idx], dtype=float)  # (M, n, 4)
+        t = arr[:, :, 0]
+        raw, accel = _slopes(t, arr[:, :, 1], noise_k)
+        yaw = _slopes(t, np.unwrap(arr[:, :, 2], axis=1), 0.0)[0]
+        for j, i in enumerate(idx):
+            out[i] = (float(accel[j]), float(raw[j]), float(yaw[j]))
+    return out
 
 
 class _Track:
@@ -133,6 +184,8 @@ class TrackMemory:
         state = o.state  # (7, N)
         seen = set()
         accel, yaw = {}, {}
+        fitted: list[_Track] = []
+        fitted_ids: list = []
         for i, oid in enumerate(o.ids):
             seen.add(oid)
             col = state[:, i].copy()
@@ -148,9 +201,14 @@ class TrackMemory:
             mean_along = sum(q[3] for q in tr.speeds) / len(tr.speeds)
             tr.v_along = max(min(float(along), mean_along), 0.0)
             if t - tr.speeds[0][0] >= p.window * 0.999:
-                accel[oid], tr.coast, yaw[oid] = _rates(tr.speeds, p.noise_k)
+                fitted.append(tr)
+                fitted_ids.append(oid)
             else:
                 accel[oid], tr.coast, yaw[oid] = 0.0, 0.0, 0.0
+        for oid, tr, (a, raw, w) in zip(
+            fitted_ids, fitted, batch_rates([tr.speeds for tr in fitted], p.noise_k), strict=True
+        ):
+            accel[oid], tr.coast, yaw[oid] = a, raw, w
         kept, kept_ids = [], []
         for oid in list(self._tracks):
             if oid in seen:
