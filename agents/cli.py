@@ -415,7 +415,7 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         "by default",
     )
     e.add_argument(
-        "--full", action="store_true", help="all 216 scenarios, or SUMO's 136 (default: a quick subset)"
+        "--full", action="store_true", help="all 216 scenarios, or SUMO's 170 (default: a quick subset)"
     )
     e.add_argument(
         "--run-dir",

@@ -10,7 +10,7 @@ pytest.importorskip("libsumo", reason="install the [sumo] extra: pip install -e 
 import gymnasium as gym  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from envs.sumo import SumoMotorwayEnv, sumo_actions, sumo_scene, vehicle_state  # noqa: E402
+from envs.sumo import SumoEnv, sumo_actions, sumo_scene, vehicle_state  # noqa: E402
 from envs.sumo.env import heading_of  # noqa: E402
 from shield.wrappers import CRIShield  # noqa: E402
 
@@ -20,7 +20,7 @@ def make():
     made = []
 
     def _make(**kw):
-        env = SumoMotorwayEnv(**kw)
+        env = SumoEnv(**kw)
         made.append(env)
         return env
 
@@ -321,7 +321,8 @@ def test_the_map_has_the_nets_lanes_and_connections(make, family):
     route = lane_map.ego_route
     assert route[0] == env.sim.vehicle.getLaneID("ego")
     assert all(b in lane_map.lanes[a].successors for a, b in zip(route, route[1:]))
-    assert route[-1] == {"merge": "m3_0", "junction": "CE_0", "roundabout": "RE_0", "grid": "g12_N1_0"}[family]
+    last = {"merge": "m3_0", "junction": "CE_0", "roundabout": "RE_0", "grid": "g12_N1_0"}
+    assert route[-1] == last[family]
 
 
 def test_grid_paths_are_connected_with_at_most_one_turn():
@@ -339,7 +340,8 @@ def test_grid_paths_are_connected_with_at_most_one_turn():
             paths += 1
             nodes = [e.split("_") for e in path]
             assert nodes[0][0] == f"{entry[0]}{entry[1]}" and nodes[-1][1] == f"{exit_[0]}{exit_[1]}"
-            assert all(a[1] == b[0] for a, b in zip(nodes, nodes[1:]))  # each edge starts where the last ended
+            # each edge starts where the last one ended
+            assert all(a[1] == b[0] for a, b in zip(nodes, nodes[1:]))
             # the grid nodes g<i><j> it passes: one block at a time, turning at most once
             cells = [(int(b[1]), int(b[2])) for _, b in nodes[:-1]]
             steps = [(b[0] - a[0], b[1] - a[1]) for a, b in zip(cells, cells[1:])]

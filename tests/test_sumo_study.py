@@ -31,6 +31,8 @@ def test_the_sumo_suite_keeps_the_scenarios_of_the_study_script():
         "sumo_junction/good/2001",
         "sumo_roundabout/good/3000",
         "sumo_roundabout/good/3001",
+        "sumo_grid/good/4000",
+        "sumo_grid/good/4001",
     ]
     assert [s.id for s in build_sumo_suite(5, 1, ["junction", "sumo_merge"])] == [
         "sumo_junction/good/2005",
@@ -66,7 +68,7 @@ def test_evaluate_suite_sumo_runs_resumes_and_refuses_other_settings(tmp_path):
     args += ["--run-dir", str(out), "--no-progress", "--jobs", "1"]
     r = run_cli(*args, "--conditions", "baseline,cri_paper", timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "1 scenarios (quick subset (use --full for all 136 scenarios))" in r.stdout, r.stdout
+    assert "1 scenarios (quick subset (use --full for all 170 scenarios))" in r.stdout, r.stdout
     rows = (out / "episodes.csv").read_text().strip().splitlines()
     assert len(rows) == 3 and (out / "report.md").exists()  # header + 2 episodes, the report
     settings = json.loads((out / "settings.json").read_text())

@@ -1,7 +1,7 @@
 """The study's SUMO suite (``cri-shield evaluate --suite sumo``): scenarios, policies, one episode.
 
 A SUMO scenario is an :class:`envs.suite.Scenario` whose family is ``sumo_<family>`` (the
-families of :class:`envs.sumo.routes.SumoFamily`: motorway, merge, junction) at
+families of :class:`envs.sumo.routes.SumoFamily`: motorway, merge, junction, roundabout, grid) at
 visibility ``good`` (ground truth: no perception degradation on SUMO yet); its id is
 ``sumo_<family>/good/<seed>`` and its seed ``base + 1000 * family index + i`` (the calibration
 split adds :data:`envs.suite.CALIBRATION_OFFSET`), so a scenario's seed depends on its family and
@@ -37,7 +37,7 @@ PREFIX = "sumo_"
 FAMILIES = tuple(f.value for f in SumoFamily)
 #: The only visibility level on SUMO (ground truth).
 LEVEL = "good"
-#: Scenarios per family of the full SUMO study (3 x 34 = 102 scenarios).
+#: Scenarios per family of the full SUMO study (5 x 34 = 170 scenarios).
 SEEDS_FULL = 34
 #: The conditions run when none are given.
 DEFAULT_CONDITIONS = ("baseline", "cri_paper", "floor", "rule")

@@ -2,11 +2,12 @@
 
 What exists (``docs/sumo.md``):
 
-* :class:`~envs.sumo.env.SumoEnv` (``SumoMotorwayEnv`` is its old name), settings in
-  :class:`~envs.sumo.env.SumoConfig`, three families (:class:`~envs.sumo.routes.SumoFamily`;
+* :class:`~envs.sumo.env.SumoEnv`, settings in
+  :class:`~envs.sumo.env.SumoConfig`, five families (:class:`~envs.sumo.routes.SumoFamily`;
   gym ids :data:`ENV_IDS`): ``motorway`` (3 lanes, 2 km), ``merge`` (a 2-lane mainline with an
-  on-ramp whose acceleration lane ends) and ``junction`` (an unsignalised four-arm priority
-  junction), networks built once with ``netconvert`` into ``~/.cache/cri-shield/sumo/``
+  on-ramp whose acceleration lane ends), ``junction`` (an unsignalised four-arm priority
+  junction), ``roundabout`` (single-lane, four arms) and ``grid`` (an urban grid of 3 x 3
+  unsignalised priority junctions), networks built once with ``netconvert`` into ``~/.cache/cri-shield/sumo/``
   (``CRI_SHIELD_SUMO_CACHE`` overrides). Each ``reset(seed)`` writes a route file drawn from the
   seed (:func:`~envs.sumo.routes.write_routes`: vehicles on each entry edge and inflows, a share
   of impatient drivers: large ``sigma``, short ``tau``, assertive LC2013 parameters,
@@ -46,14 +47,14 @@ a ``RuntimeError`` saying so; vectorise with subprocesses (``AsyncVectorEnv``,
 ``SubprocVecEnv``). Importing libsumo sets ``SUMO_HOME`` to the ``sumo-data`` package, which
 has no binaries: :func:`~envs.sumo.network.sumo_binary` looks in the ``eclipse-sumo`` package too.
 
-Left of issue 16: perception degradation (visibility levels) on SUMO; the roundabout and
-urban-grid families; continuous steering / lateral motion; the shield's cost per SUMO step is
-four to five SUMO steps (target 10 %, missed: ``results/sumo/bench.md``).
+Left of issue 16: perception degradation (visibility levels) on SUMO; continuous steering /
+lateral motion; the shield's cost per SUMO step is several SUMO steps (target 10 %, missed:
+``results/sumo/bench.md``).
 """
 
 import gymnasium as gym
 
-from envs.sumo.env import SumoConfig, SumoEnv, SumoMotorwayEnv
+from envs.sumo.env import SumoConfig, SumoEnv
 from envs.sumo.provider import sumo_actions, sumo_scene, vehicle_state
 from envs.sumo.routes import SumoFamily, Traffic
 
@@ -61,7 +62,6 @@ __all__ = [
     "SumoConfig",
     "SumoEnv",
     "SumoFamily",
-    "SumoMotorwayEnv",
     "Traffic",
     "sumo_actions",
     "sumo_scene",

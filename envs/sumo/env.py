@@ -447,7 +447,3 @@ class SumoEnv(gym.Env):
             "time": float(sim.simulation.getTime()),
             "scenario_seed": self.scenario_seed,
         }
-
-
-#: The name of the groundwork's class (the motorway family is the default).
-SumoMotorwayEnv = SumoEnv
