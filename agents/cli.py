@@ -177,15 +177,14 @@ SUITES = ("highway", "sumo")
 
 
 def _sumo_suite(args: argparse.Namespace, seeds: int, split: str) -> tuple[list[Scenario], SuiteSpec]:
-    """The SUMO scenarios of ``--families`` (default all) and how they were asked for."""
+    """The SUMO scenarios of ``--families`` (default all) x ``--levels`` (default ``good``)."""
     from agents.study.runs import SuiteSpec
     from agents.study.sumo import LEVEL, build_sumo_suite, family_names
 
     fams = family_names(_split_list(args.families, "families"))
-    suite = SuiteSpec(
-        split=split, base_seed=args.base_seed, seeds_per_cell=seeds, families=fams, levels=[LEVEL]
-    )
-    return build_sumo_suite(args.base_seed, seeds, fams, split=split), suite
+    lv = list(dict.fromkeys(_split_list(args.levels, "levels") or [LEVEL]))
+    suite = SuiteSpec(split=split, base_seed=args.base_seed, seeds_per_cell=seeds, families=fams, levels=lv)
+    return build_sumo_suite(args.base_seed, seeds, fams, split=split, levels=lv), suite
 
 
 def _evaluation(args: argparse.Namespace) -> tuple[list[Scenario], SuiteSpec, list[str], str, str]:
@@ -206,7 +205,9 @@ def _evaluation(args: argparse.Namespace) -> tuple[list[Scenario], SuiteSpec, li
         default = list(DEFAULT_CONDITIONS)
     seeds = args.seeds_per_cell if args.seeds_per_cell is not None else (full_seeds if args.full else 2)
     conds = _split_list(args.conditions, "conditions") or default
-    scenarios, suite = _sumo_suite(args, seeds, args.split) if sumo else _suite(args, seeds, None, args.split)
+    scenarios, suite = (
+        _sumo_suite(args, seeds, args.split) if sumo else _suite(args, seeds, args.levels, args.split)
+    )
     run = args.run_dir or f"runs/eval/{folder}{'full' if args.full else 'quick'}"
     kind = "full suite" if args.full else f"quick subset (use --full for all {total} scenarios)"
     return scenarios, suite, conds, run, kind
@@ -411,8 +412,8 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         "--suite",
         default="highway",
         help="highway: highway-env's families x visibility levels (default); sumo: the SUMO "
-        'families (pip install -e ".[sumo]"), ground truth, conditions baseline,cri_paper,floor,rule '
-        "by default",
+        'families (pip install -e ".[sumo]"), ground truth unless --levels, conditions '
+        "baseline,cri_paper,floor,rule by default",
     )
     e.add_argument(
         "--full", action="store_true", help="all 216 scenarios, or SUMO's 170 (default: a quick subset)"
@@ -440,6 +441,12 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         default=None,
         help=f"comma-separated subset of: {','.join(FAMILIES)} (default all; with --suite sumo: of "
         f"{','.join(SumoFamily)})",
+    )
+    e.add_argument(
+        "--levels",
+        default=None,
+        help="comma-separated visibility levels, of good,moderate,poor,very_poor (default all; "
+        "with --suite sumo: good, ground truth)",
     )
     e.add_argument(
         "--conditions",

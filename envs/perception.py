@@ -71,6 +71,24 @@ VISIBILITY = {
 }
 
 
+def visibility_of(visibility: Visibility | str, seed: Any, who: str) -> Visibility:
+    """A perception wrapper's level (a :class:`Visibility` or a level name), its seed checked.
+
+    Raises:
+        ValueError: An unknown level name.
+        TypeError: A seed that is not an int.
+    """
+    if isinstance(visibility, str):
+        if visibility not in VISIBILITY:
+            raise ValueError(f"unknown visibility {visibility!r}; known: {sorted(VISIBILITY)}")
+        visibility = VISIBILITY[visibility]
+    if not isinstance(visibility, Visibility):
+        raise TypeError(f"{who}.visibility must be a Visibility or a level name, got {visibility!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise TypeError(f"{who}.seed must be an int, got {seed!r}")
+    return visibility
+
+
 class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Degrade what the policy and the shield perceive (highway-env Kinematics observations).
 
@@ -81,12 +99,7 @@ class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """
 
     def __init__(self, env: gym.Env, visibility: Visibility | str, seed: int = 0) -> None:
-        if isinstance(visibility, str):
-            if visibility not in VISIBILITY:
-                raise ValueError(f"unknown visibility {visibility!r}; known: {sorted(VISIBILITY)}")
-            visibility = VISIBILITY[visibility]
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-            raise TypeError(f"DegradedPerception.seed must be an int, got {seed!r}")
+        visibility = visibility_of(visibility, seed, "DegradedPerception")
         gym.utils.RecordConstructorArgs.__init__(self, visibility=visibility, seed=seed)
         super().__init__(env)
         self.visibility = visibility

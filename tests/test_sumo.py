@@ -362,3 +362,68 @@ def test_bench_sumo_smoke_and_bad_input():
     assert "| merge | 1 |" in out
     one_error_line(run_python("scripts/bench_sumo.py", "--families", "moon", timeout=120), "moon")
     one_error_line(run_python("scripts/bench_sumo.py", "--seeds", "0", timeout=120), "--seeds")
+
+
+# --- perception degradation on SUMO -------------------------------------------------------------
+
+
+def test_perception_at_good_visibility_is_ground_truth_within_its_range(make):
+    from envs.sumo.perception import SumoPerception
+
+    base = make(family="junction", discrete=True, duration=3.0)
+    env = SumoPerception(base, "good", seed=1)
+    obs, _ = env.reset(seed=4)
+    scene, plain = sumo_scene(env), sumo_scene(base)  # the plain provider's radius is 200 m too
+    assert scene.sight == plain.sight == 200.0
+    assert scene.objects.ids == plain.objects.ids and np.array_equal(scene.objects.state, plain.objects.state)
+    within = set(plain.objects.ids)
+    assert env.ghosts == tuple(o for o in base.vehicles() if o.vid in within)  # exact copies
+    assert len(within) < len(base.vehicles())  # the junction's arms reach beyond 200 m
+    assert np.array_equal(obs, base.observe(env.ghosts))
+
+
+def test_perception_drops_far_vehicles_adds_noise_and_repeats_with_the_seed(make):
+    from envs.sumo.perception import SumoPerception
+
+    def run(seed):
+        base = make(discrete=True, duration=3.0)  # the motorway: neighbours within 35 m
+        env = SumoPerception(base, "very_poor", seed=seed)
+        env.reset(seed=2)
+        seen = []
+        for _ in range(10):
+            obs, *_ = env.step(1)
+            scene = sumo_scene(env)
+            truth = {o.vid: o for o in base.vehicles()}
+            ego = scene.ego
+            for g in env.ghosts:  # the range applies to the true centre
+                t = truth[g.vid]
+                cx, cy = vehicle_state(t.front_x, t.front_y, t.angle, t.speed, t.length)[:2]
+                assert math.hypot(cx - ego.x, cy - ego.y) <= 35.0
+            assert scene.sight == 35.0 and scene.objects.ids == tuple(g.vid for g in env.ghosts)
+            assert np.array_equal(obs, base.observe(env.ghosts))
+            seen.append(env.ghosts)
+        env.close()
+        return seen, truth
+
+    a, truth = run(7)
+    assert a == run(7)[0]  # same seeds, same perception
+    moved = [g for tick in a for g in tick if g.vid in truth]
+    assert moved and any(g != truth[g.vid] for g in a[-1])  # noisy copies, not the truth
+    assert a != run(8)[0]
+
+
+def test_perception_rejects_bad_input(make):
+    from envs.sumo.perception import SumoPerception
+
+    with pytest.raises(ValueError, match="unknown visibility 'foggy'"):
+        SumoPerception(make(duration=1.0), "foggy")
+    with pytest.raises(TypeError, match="SumoPerception.seed must be an int"):
+        SumoPerception(make(duration=1.0), "poor", seed=1.5)
+    with pytest.raises(TypeError, match="needs a SumoEnv"):
+        SumoPerception(gym.make("CartPole-v1"), "poor")
+
+
+def test_check_env_with_perception(make):
+    from envs.sumo.perception import SumoPerception
+
+    check_env(SumoPerception(make(family="roundabout", discrete=True, duration=2.0), "poor", seed=3))

@@ -39,6 +39,13 @@ def test_the_sumo_suite_keeps_the_scenarios_of_the_study_script():
         "sumo_merge/good/1005",
     ]
     assert build_sumo_suite(0, 1, ["merge"], split="calibration")[0].seed == 101000
+    # other visibility levels: 100 seeds apart, ground truth keeping its seeds
+    assert [s.id for s in build_sumo_suite(0, 1, ["junction"], levels=("good", "poor"))] == [
+        "sumo_junction/good/2000",
+        "sumo_junction/poor/2200",
+    ]
+    with pytest.raises(ValueError, match="--levels: unknown visibility 'foggy'"):
+        build_sumo_suite(0, 1, ["junction"], levels=("foggy",))
     assert sumo_policy("sumo_junction") == "ppo_sumo_junction"
     assert CONDITIONS["floor"].policy_dir(Path("m"), "sumo_merge") == Path("m/ppo_sumo_merge")
     assert "authority" not in SUMO_CONDITIONS and "trained_obs" not in SUMO_CONDITIONS
@@ -86,12 +93,13 @@ def test_evaluate_suite_sumo_runs_resumes_and_refuses_other_settings(tmp_path):
     [
         (["--suite", "moon"], ["--suite", "moon", "highway, sumo"]),
         (["--suite", "sumo", "--families", "moon"], ["--families", "moon", "motorway"]),
+        (["--suite", "sumo", "--levels", "foggy"], ["--levels", "foggy", "very_poor"]),
         (["--suite", "sumo", "--families", "highway"], ["--families", "highway"]),
         (["--suite", "sumo", "--conditions", "authority"], ["--conditions", "authority", "SUMO"]),
         (["--suite", "sumo", "--conditions", "trained_obs"], ["trained_obs"]),
         (["--suite", "sumo", "--seeds-per-cell", "0"], ["--seeds-per-cell", "0"]),
     ],
-    ids=["suite", "family", "highway-family", "authority", "trained", "seeds"],
+    ids=["suite", "family", "level", "highway-family", "authority", "trained", "seeds"],
 )
 def test_evaluate_suite_sumo_bad_input_is_one_line(tmp_path, extra, needles):
     out = tmp_path / "run"

@@ -2,10 +2,11 @@
 
 A SUMO scenario is an :class:`envs.suite.Scenario` whose family is ``sumo_<family>`` (the
 families of :class:`envs.sumo.routes.SumoFamily`: motorway, merge, junction, roundabout, grid) at
-visibility ``good`` (ground truth: no perception degradation on SUMO yet); its id is
-``sumo_<family>/good/<seed>`` and its seed ``base + 1000 * family index + i`` (the calibration
-split adds :data:`envs.suite.CALIBRATION_OFFSET`), so a scenario's seed depends on its family and
-index only. The plain policy of ``sumo_<family>`` is ``models/ppo_sumo_<family>``
+visibility ``good`` (ground truth) unless other levels are asked for (``--levels``: perception
+degradation, :mod:`envs.sumo.perception`); its id is ``sumo_<family>/<level>/<seed>`` and its
+seed ``base + 1000 * family index + 100 * level index + i`` (the calibration
+split adds :data:`envs.suite.CALIBRATION_OFFSET`), so a scenario's seed depends on its family,
+level and index only. The plain policy of ``sumo_<family>`` is ``models/ppo_sumo_<family>``
 (``cri-shield train configs/train_sumo_<family>.yaml``). Everything else is the study's own:
 the plan, the work units, the backends, the rows, the run folder's settings and the report
 (:mod:`agents.study.evaluate`); only the episode differs (:func:`run_sumo_episode`).
@@ -35,7 +36,7 @@ if TYPE_CHECKING:
 PREFIX = "sumo_"
 #: The SUMO families, in the order that gives their seeds (``envs.sumo.routes.SumoFamily``'s).
 FAMILIES = tuple(f.value for f in SumoFamily)
-#: The only visibility level on SUMO (ground truth).
+#: The visibility level of the SUMO study unless others are asked for (ground truth).
 LEVEL = "good"
 #: Scenarios per family of the full SUMO study (5 x 34 = 170 scenarios).
 SEEDS_FULL = 34
@@ -80,23 +81,36 @@ def family_names(given: Sequence[str] | None) -> list[str]:
 
 
 def build_sumo_suite(
-    base_seed: int, seeds_per_family: int, families: Sequence[str] | None = None, split: str = "evaluation"
+    base_seed: int,
+    seeds_per_family: int,
+    families: Sequence[str] | None = None,
+    split: str = "evaluation",
+    levels: Sequence[str] = (LEVEL,),
 ) -> list[Scenario]:
-    """The SUMO scenarios: ``seeds_per_family`` of each family (row names, default all).
+    """The SUMO scenarios: ``seeds_per_family`` of each family (row names, default all) and level.
+
+    A scenario's seed is ``base + 1000 * family index + 100 * level index + i`` (the levels of
+    :data:`envs.suite.LEVELS`; ``good`` is 0, so the ground-truth scenarios keep their seeds).
 
     Raises:
-        ValueError: An unknown family or split, or fewer than one seed.
+        ValueError: An unknown family, level or split, or fewer than one seed.
     """
-    from envs.suite import CALIBRATION_OFFSET, Scenario
+    from envs.suite import CALIBRATION_OFFSET, LEVELS, Scenario
 
     if split not in ("evaluation", "calibration"):
         raise ValueError(f"--split: must be evaluation or calibration, got {split!r}")
     if seeds_per_family < 1:
         raise ValueError(f"--seeds-per-cell: must be >= 1, got {seeds_per_family}")
+    for v in levels:
+        if v not in LEVELS:
+            raise ValueError(f"--levels: unknown visibility {v!r}; known: {', '.join(LEVELS)}")
+    if seeds_per_family > 100 and len(levels) > 1:
+        raise ValueError(f"--seeds-per-cell: at most 100 with several levels, got {seeds_per_family}")
     offset = base_seed + (CALIBRATION_OFFSET if split == "calibration" else 0)
     return [
-        Scenario(f, LEVEL, offset + 1000 * FAMILIES.index(f[len(PREFIX) :]) + i)
+        Scenario(f, v, offset + 1000 * FAMILIES.index(f[len(PREFIX) :]) + 100 * LEVELS.index(v) + i)
         for f in family_names(families)
+        for v in dict.fromkeys(levels)
         for i in range(seeds_per_family)
     ]
 
@@ -125,11 +139,15 @@ def _make_sumo_env(scn: Scenario, cond: Condition, cfg: ShieldConfig) -> Any:
     """The condition's stack on the scenario's SUMO family, the ego recorded every step."""
     from envs.factory import StackSpec, make_env
     from envs.sumo import ENV_IDS
+    from envs.sumo.perception import SumoPerception
     from envs.sumo.record import SumoRecorder
 
     stack = StackSpec(shield=cond.shield, observation=cond.observation)
     env_id = ENV_IDS[SumoFamily(scn.family[len(PREFIX) :])]
-    return make_env(env_id, stack, config=cfg, env_config={"discrete": True}, wrappers=[SumoRecorder])
+    wrappers: list[Any] = [SumoRecorder]
+    if scn.visibility != LEVEL:  # ground truth stays SUMO's own observation and scene
+        wrappers.append(lambda e: SumoPerception(e, scn.visibility, seed=scn.seed))
+    return make_env(env_id, stack, config=cfg, env_config={"discrete": True}, wrappers=wrappers)
 
 
 def run_sumo_episode(
@@ -138,7 +156,9 @@ def run_sumo_episode(
     """Run one (scenario, condition) episode of a SUMO family (see :func:`agents.study.episode.run_episode`).
 
     The policy acts once per SUMO step (the control tick), on the discrete meta-actions; the
-    passive paper CRI is assessed before every step on the SUMO scene (ground truth). A
+    passive paper CRI is assessed before every step on the SUMO scene as perceived (ground
+    truth at ``good``; else :class:`~envs.sumo.perception.SumoPerception` at the scenario's
+    level, seeded by its seed, for the policy and the shield alike). A
     collision is SUMO's (``info["crashed"]``, always with a vehicle), the route completion the
     env's (``info["completion"]``). The env is closed however the episode ends (libsumo holds
     one simulation per process).

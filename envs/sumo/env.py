@@ -55,6 +55,29 @@ def heading_of(angle_deg: float) -> float:
     return math.atan2(math.sin(h), math.cos(h))
 
 
+@dataclass(frozen=True)
+class SumoVehicle:
+    """One other vehicle as SUMO reports it (ground truth), or as a perception saw it.
+
+    Attributes:
+        vid: SUMO's vehicle id.
+        front_x: Front bumper x [m].
+        front_y: Front bumper y [m].
+        angle: Heading in SUMO's convention [deg, clockwise from north].
+        speed: Speed along the heading [m/s].
+        length: Body length [m].
+        width: Body width [m].
+    """
+
+    vid: str
+    front_x: float
+    front_y: float
+    angle: float
+    speed: float
+    length: float
+    width: float
+
+
 #: Each family's episode length [s] (the time its route takes at about 16 m/s on the motorways,
 #: 10 m/s through the junction) and speed limit of the ego's road [m/s].
 FAMILY_DURATION = {
@@ -221,6 +244,7 @@ class SumoEnv(gym.Env):
         self._odo0 = 0.0  # SUMO's odometer of the ego at the start [m]
         self._tmp: Path | None = None
         self.net_path: Path | None = None  # the network the running simulation loaded
+        self._vehicles: tuple[int, tuple[SumoVehicle, ...]] | None = None  # (step, vehicles)
         self._last_obs = np.zeros((self.vehicles_count, len(FEATURES)), np.float32)
         self._crashed = False
         self._view: Any = None  # the TopDown renderer, made on the first render
@@ -281,6 +305,7 @@ class SumoEnv(gym.Env):
             sim.close()
             self.sim = None
         net = self.net_path = self.network()
+        self._vehicles = None
         if self._tmp is None:
             self._tmp = Path(tempfile.mkdtemp(prefix="cri-sumo-"))
         routes = self._tmp / "scenario.rou.xml"
@@ -323,7 +348,7 @@ class SumoEnv(gym.Env):
         self._start(self.scenario_seed)
         self.steps = 0
         self._crashed = False
-        obs = self._observe()
+        obs = self.observe()
         return obs, self._info()
 
     def acceleration_of(self, action: Any) -> float:
@@ -382,7 +407,7 @@ class SumoEnv(gym.Env):
         at_end = self._at_end()
         terminated = bool(self._crashed or at_end)
         truncated = bool(not terminated and self.steps * self.dt >= self.duration - 1e-9)
-        return self._observe(), reward, terminated, truncated, self._info(arrived=at_end)
+        return self.observe(), reward, terminated, truncated, self._info(arrived=at_end)
 
     def render(self) -> np.ndarray | None:
         """With ``render_mode="rgb_array"``: the top-down view (H x W x 3 uint8); else None.
@@ -402,8 +427,35 @@ class SumoEnv(gym.Env):
         return self._view.frame(self.sim, lanes, self.ego_id)
 
     # -- observation ----------------------------------------------------------------------
-    def _observe(self) -> np.ndarray:
-        """highway-env's Kinematics shape in the ego's frame (x forward, y left), normalised."""
+    def vehicles(self) -> tuple[SumoVehicle, ...]:
+        """Every other vehicle of the current step (ground truth, SUMO's order), read once a step."""
+        if self._vehicles is None or self._vehicles[0] != self.steps:
+            veh = self.sim.vehicle
+            out = []
+            for vid in veh.getIDList():
+                if vid != self.ego_id:
+                    x, y = veh.getPosition(vid)
+                    out.append(
+                        SumoVehicle(
+                            vid,
+                            x,
+                            y,
+                            veh.getAngle(vid),
+                            veh.getSpeed(vid),
+                            veh.getLength(vid),
+                            veh.getWidth(vid),
+                        )
+                    )
+            self._vehicles = (self.steps, tuple(out))
+        return self._vehicles[1]
+
+    def observe(self, others: tuple[SumoVehicle, ...] | None = None) -> np.ndarray:
+        """highway-env's Kinematics shape in the ego's frame (x forward, y left), normalised.
+
+        Args:
+            others: The other vehicles to observe (a perception's view of them,
+                :class:`~envs.sumo.perception.SumoPerception`); None: every vehicle, ground truth.
+        """
         sim, ego = self.sim, self.ego_id
         ex, ey = sim.vehicle.getPosition(ego)
         eh = heading_of(sim.vehicle.getAngle(ego))
@@ -413,15 +465,14 @@ class SumoEnv(gym.Env):
         lanes = max(int(sim.edge.getLaneNumber(sim.vehicle.getRoadID(ego))), 1)
         lane_y = (2 * int(sim.vehicle.getLaneIndex(ego)) + 1) / lanes - 1.0  # (-1, 1): right to left
         rows[0] = (1.0, 0.0, lane_y, ev / V_RANGE, 0.0)
-        others = []
-        for vid in sim.vehicle.getIDList():
-            if vid != ego:
-                x, y = sim.vehicle.getPosition(vid)
-                others.append((math.hypot(x - ex, y - ey), vid, x - ex, y - ey))
-        others.sort()
-        for k, (_, vid, dx, dy) in enumerate(others[: self.vehicles_count - 1], start=1):
-            h = heading_of(sim.vehicle.getAngle(vid))
-            v = float(sim.vehicle.getSpeed(vid))
+        seen = self.vehicles() if others is None else others
+        near = sorted(
+            (math.hypot(o.front_x - ex, o.front_y - ey), o.vid, o.front_x - ex, o.front_y - ey, k)
+            for k, o in enumerate(seen)
+        )
+        for k, (_, _, dx, dy, i) in enumerate(near[: self.vehicles_count - 1], start=1):
+            h = heading_of(seen[i].angle)
+            v = float(seen[i].speed)
             dvx, dvy = v * math.cos(h) - ev * c, v * math.sin(h) - ev * s
             rows[k] = (
                 1.0,

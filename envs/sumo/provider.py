@@ -46,33 +46,36 @@ def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
     The ego and every vehicle whose centre is within ``radius`` metres of the ego's, with
     their SUMO ids as stable object ids, SUMO's simulation time as ``Scene.time``, ``radius``
     as ``Scene.sight``, and the network's lanes with the ego's own route as ``Scene.lane_map``
-    (:mod:`envs.sumo.lanes`, built once per network).
+    (:mod:`envs.sumo.lanes`, built once per network). With a
+    :class:`~envs.sumo.perception.SumoPerception` below it in the chain, the other vehicles are
+    the ones it perceived this step (the policy's too) and the sight is its range.
 
     Raises:
         TypeError: If ``env.unwrapped`` is not a ``SumoEnv``.
         RuntimeError: If its simulation is not running.
     """
+    from envs.sumo.perception import find_sumo_perception
+
     u = _sumo(env, "sumo_scene")
     veh = u.sim.vehicle
-
-    def state(vid: str) -> tuple[float, float, float, float, float]:
-        x, y = veh.getPosition(vid)
-        return vehicle_state(x, y, veh.getAngle(vid), veh.getSpeed(vid), veh.getLength(vid))
-
     ego_id = u.ego_id
-    ex, ey, eh, evx, evy = state(ego_id)
+    x, y = veh.getPosition(ego_id)
+    ex, ey, eh, evx, evy = vehicle_state(
+        x, y, veh.getAngle(ego_id), veh.getSpeed(ego_id), veh.getLength(ego_id)
+    )
     ego = Ego(ex, ey, eh, math.hypot(evx, evy), length=veh.getLength(ego_id), width=veh.getWidth(ego_id))
+    perception = find_sumo_perception(env)
+    seen = u.vehicles() if perception is None else perception.ghosts
+    sight = radius if perception is None else perception.visibility.range_m
     cols: dict[str, list[float]] = {k: [] for k in ("x", "y", "heading", "vx", "vy", "length", "width")}
     ids: list[str] = []
-    for vid in veh.getIDList():
-        if vid == ego_id:
-            continue
-        x, y, h, vx, vy = state(vid)
-        if math.hypot(x - ex, y - ey) > radius:
-            continue
-        for k, v in zip(cols, (x, y, h, vx, vy, veh.getLength(vid), veh.getWidth(vid))):
+    for o in seen:
+        x, y, h, vx, vy = vehicle_state(o.front_x, o.front_y, o.angle, o.speed, o.length)
+        if perception is None and math.hypot(x - ex, y - ey) > radius:
+            continue  # a perception has applied its range already (to the true positions)
+        for k, v in zip(cols, (x, y, h, vx, vy, o.length, o.width)):
             cols[k].append(float(v))
-        ids.append(vid)
+        ids.append(o.vid)
     objects = Objects(**cols, ids=tuple(ids)) if ids else Objects.empty()  # type: ignore[arg-type]
     lane = veh.getLaneID(ego_id)
     lanes = u.sim.edge.getLaneNumber(veh.getRoadID(ego_id)) if lane else u.lanes
@@ -81,7 +84,7 @@ def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
     road = Road(speed_limit=limit, lanes=lanes, lane_width=width)
     lane_map = network_map(u.sim, str(u.net_path))
     lane_map = lane_map.with_route(ego_route(u.sim, ego_id, lane_map))
-    return Scene(ego, road, objects, time=float(u.sim.simulation.getTime()), lane_map=lane_map, sight=radius)
+    return Scene(ego, road, objects, time=float(u.sim.simulation.getTime()), lane_map=lane_map, sight=sight)
 
 
 def sumo_actions(env: gym.Env) -> GenericActions:
