@@ -208,6 +208,8 @@ def _evaluation(args: argparse.Namespace) -> tuple[list[Scenario], SuiteSpec, li
     scenarios, suite = (
         _sumo_suite(args, seeds, args.split) if sumo else _suite(args, seeds, args.levels, args.split)
     )
+    if sumo:  # the SUMO suite's size grows with the levels asked for
+        total *= len(suite["levels"])
     run = args.run_dir or f"runs/eval/{folder}{'full' if args.full else 'quick'}"
     kind = "full suite" if args.full else f"quick subset (use --full for all {total} scenarios)"
     return scenarios, suite, conds, run, kind

@@ -230,7 +230,7 @@ def test_the_roundabout_runs_counter_clockwise_and_gives_way_to_the_ring(make):
 
 def test_bad_settings_are_named(make):
     with pytest.raises(ValueError, match="family must be one of"):
-        make(family="grid")
+        make(family="maze")
     with pytest.raises(ValueError, match="config: unknown key"):
         make(config={"lane": 2})
     with pytest.raises(ValueError, match="duration must be a number > 0"):
