@@ -94,9 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"study_competence: {exc}", file=sys.stderr)
         return 2
-    summaries = [cp.summarize(r.name, f, cp.level_steps(r)) for r, f in zip(runs, folders)]
+    rows = [(r.name, cp.run_rows(f)) for r, f in zip(runs, folders)]  # each run's rows read once
+    summaries = [cp.summarize(name, got, cp.level_steps(r)) for (name, got), r in zip(rows, runs)]
     table = cp.competence_table(summaries)
-    fams = cp.family_table([(r.name, f) for r, f in zip(runs, folders)])
+    fams = cp.family_table(rows)
     parts = [
         "# The shield against policies of rising competence\n",
         f"Produced by `python scripts/study_competence.py` ({args.seeds_per_cell} seeds per cell of "
@@ -106,22 +107,23 @@ def main(argv: list[str] | None = None) -> int:
         fams,
     ]
     if calibration:
-        cal = cp.baseline_table([(r.name, f) for r, f in zip(runs, calibration)])
+        cal = cp.baseline_table([(r.name, cp.run_rows(f)) for r, f in zip(runs, calibration)])
         parts += [
             f"\n## The baseline on the calibration split ({args.calibration_seeds} seeds per cell)\n",
             "Collided share per family (scenarios in brackets): the competence aims.\n",
             cal,
         ]
     train = Path(args.train_root)
-    trained = {f: r for f, (r, _) in cp.training_runs(train).items() if (r / "tb").is_dir()}
+    runs_of = cp.training_runs(train)  # the configs read once, for the figure and the table
+    trained = {f: r for f, (r, _) in runs_of.items() if (r / "tb").is_dir()}
     if trained:
-        marks = {f: m for f, (_, m) in cp.training_runs(train).items()}
+        marks = {f: m for f, (_, m) in runs_of.items()}
         curves_figure(trained, root / "learning.png", marks)
         parts += [
             "\n## Training collision rate at each level\n",
             "Share of training episodes that ended in a collision (running mean of 10 rollouts of "
             "256 steps), seed 0; the curves: `learning.png`.\n",
-            cp.training_table(train),
+            cp.training_table(runs_of),
         ]
     root.mkdir(parents=True, exist_ok=True)
     (root / "competence.md").write_text("\n".join(parts) + "\n")

@@ -22,7 +22,7 @@ plots them against the baseline's collided share.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -260,15 +260,19 @@ def _effect(base: dict[str, EpisodeRow], rows: dict[str, EpisodeRow]) -> Effect:
     )
 
 
-def summarize(name: str, folder: Path, steps: str = "") -> LevelSummary:
-    """The run's :class:`LevelSummary` from its rows (the latest ok row per episode)."""
+def run_rows(folder: Path) -> list[EpisodeRow]:
+    """A run folder's ok rows, in file order (read once; the tables below take them)."""
+    return [r for r in read_rows(folder) if r.ok]
+
+
+def summarize(name: str, rows: Sequence[EpisodeRow], steps: str = "") -> LevelSummary:
+    """The run's :class:`LevelSummary` from its ok rows (the latest row per episode)."""
     by: dict[str, dict[str, EpisodeRow]] = {}
-    for r in read_rows(folder):
-        if r.ok:
-            by.setdefault(r.condition, {})[r.scenario_id] = r
+    for r in rows:
+        by.setdefault(r.condition, {})[r.scenario_id] = r
     base = by.get("baseline", {})
     if not base:
-        raise ValueError(f"{folder}: no baseline rows")
+        raise ValueError(f"run {name}: no baseline rows")
     col = np.array([_num(r, "collision") for r in base.values()])
     return LevelSummary(
         name=name,
@@ -319,15 +323,14 @@ def competence_table(levels: Sequence[LevelSummary]) -> str:
     return "\n".join(lines)
 
 
-def family_table(runs: Sequence[tuple[str, Path]], condition: str = "cri_paper") -> str:
+def family_table(runs: Sequence[tuple[str, Sequence[EpisodeRow]]], condition: str = "cri_paper") -> str:
     """Per run and family: collided share, RT, distance and speed of the baseline and ``condition``."""
     lines = [
         f"| run | family | n | collided baseline / {condition} | RT baseline / {condition} "
         f"| dist [m] baseline / {condition} | speed [m/s] baseline / {condition} |",
         "|---|---|---:|---|---|---|---|",
     ]
-    for name, folder in runs:
-        rows = [r for r in read_rows(folder) if r.ok]
+    for name, rows in runs:
         for fam in dict.fromkeys(r.family for r in rows):
             b = [r for r in rows if r.family == fam and r.condition == "baseline"]
             c = [r for r in rows if r.family == fam and r.condition == condition]
@@ -343,9 +346,9 @@ def family_table(runs: Sequence[tuple[str, Path]], condition: str = "cri_paper")
     return "\n".join(lines)
 
 
-def baseline_table(runs: Sequence[tuple[str, Path]]) -> str:
+def baseline_table(runs: Sequence[tuple[str, Sequence[EpisodeRow]]]) -> str:
     """Per run: the baseline's collided share per family (the competence aims of issue 19)."""
-    per = {name: [r for r in read_rows(f) if r.ok and r.condition == "baseline"] for name, f in runs}
+    per = {name: [r for r in rows if r.condition == "baseline"] for name, rows in runs}
     fams = list(dict.fromkeys(r.family for rows in per.values() for r in rows))
     lines = ["| run | " + " | ".join(fams) + " | all |", "|---|" + "---:|" * (len(fams) + 1)]
     for name, rows in per.items():
@@ -357,25 +360,27 @@ def baseline_table(runs: Sequence[tuple[str, Path]]) -> str:
     return "\n".join(lines)
 
 
-def training_table(train_root: Path = DEFAULT_TRAIN_ROOT, window: int = 10) -> str:
-    """Per family: the training collision rate (running mean of ``window`` rollouts) at each level."""
+def training_table(runs: Mapping[str, tuple[Path, list[int]]], window: int = 10) -> str:
+    """Per family: the training collision rate (running mean of ``window`` rollouts) at each level.
+
+    Args:
+        runs: :func:`training_runs`' result (families without a TensorBoard log are left out).
+        window: Rollouts in the running mean.
+    """
     from agents.train.curves import read_curve, smoothed
-    from agents.train.ppo import load_train_config
 
     head = " | ".join(f"{round(f * 100)} %" for f in FRACTIONS)
     lines = [f"| family | budget | {head} |", "|---|---:|" + "---:|" * len(FRACTIONS)]
-    for fam, suffix in CONFIGS.items():
-        cfg = load_train_config(ROOT / "configs" / "competence" / f"train_{suffix}.yaml")
-        run = train_root / cfg.name / "seed_0"
+    for fam, (run, marks) in runs.items():
         if not (run / "tb").is_dir():
             continue
         steps, values = read_curve(run)
         if not len(steps):
             continue
         smooth = smoothed(values, window)
-        idx = [int(np.searchsorted(steps, f * cfg.total_timesteps, side="right")) - 1 for f in FRACTIONS]
+        idx = [int(np.searchsorted(steps, m, side="right")) - 1 for m in marks]
         cells = " | ".join(f"{smooth[i]:.3f}" if i >= 0 else "-" for i in idx)
-        lines.append(f"| {fam} | {cfg.total_timesteps // 1000}k | {cells} |")
+        lines.append(f"| {fam} | {marks[-1] // 1000}k | {cells} |")
     return "\n".join(lines)
 
 
