@@ -69,6 +69,10 @@ class GenericActions:
             for (the most negative and most positive of ``accelerations``).
         lane_change_side: Name -> +1 if that lane change moves toward positive lateral, -1 if
             toward negative (default: LANE_RIGHT +1, LANE_LEFT -1, as in highway-env).
+        lane_index: For Box spaces: position of a lane-change request (None: absent): at or
+            above ``lane_threshold`` a lane change toward positive lateral, at or below
+            ``-lane_threshold`` toward negative; the shield sets a refused one to 0.
+        lane_threshold: The request's threshold in the action's units, > 0.
         dt: The env's control period (one step) [s], used when the scene provider does not
             stamp ``Scene.time``; None: ``env.unwrapped.dt`` if the env has one, else the
             shield's ``control_dt`` (with a warning).
@@ -83,6 +87,8 @@ class GenericActions:
         accel_limits: tuple[float, float] = (-9.0, 3.0),
         lane_change_side: Mapping[str, int] | None = None,
         dt: float | None = None,
+        lane_index: int | None = None,
+        lane_threshold: float = 0.5,
     ) -> None:
         self.dt = None if dt is None else finite_number("dt", dt, low=0, low_open=True)
         if names is not None:
@@ -99,11 +105,16 @@ class GenericActions:
             if unknown:
                 raise ValueError(f"accelerations name actions that are not in names: {unknown}")
         self.accelerations = acc
-        for name, idx in (("accel_index", accel_index), ("steer_index", steer_index)):
+        indices = (("accel_index", accel_index), ("steer_index", steer_index), ("lane_index", lane_index))
+        for name, idx in indices:
             if idx is not None:
                 integer_at_least(name, idx, 0)
+        if lane_index is not None and lane_index in (accel_index, steer_index):
+            raise ValueError(f"lane_index {lane_index} is already the acceleration's or the steering's")
         self.accel_index = accel_index
         self.steer_index = steer_index
+        self.lane_index = lane_index
+        self.lane_threshold = finite_number("lane_threshold", lane_threshold, low=0, low_open=True)
         self.accel_limits = _check_limits(accel_limits)
         self.lane_change_side = dict(lane_change_side or {"LANE_LEFT": -1, "LANE_RIGHT": +1})
         self._warned = False
@@ -143,16 +154,30 @@ class GenericActions:
             size = space.shape[0]
             acc = self.accel_index if self.accel_index is not None and self.accel_index < size else None
             steer = self.steer_index if self.steer_index is not None and self.steer_index < size else None
-            for name, i in (("accel_index", acc), ("steer_index", steer)):
+            lane = self.lane_index
+            if lane is not None and lane >= size:
+                raise ActionAdapterError(
+                    f"{type(env.unwrapped).__name__}: lane_index {lane} is outside the action space {space}"
+                )
+            for name, i in (("accel_index", acc), ("steer_index", steer), ("lane_index", lane)):
                 if i is not None and not (np.isfinite(space.low[i]) and np.isfinite(space.high[i])):
                     raise ActionAdapterError(
                         f"{type(env.unwrapped).__name__}: the action at {name}={i} has infinite bounds "
                         f"[{space.low[i]}, {space.high[i]}]; the shield needs what its bounds mean"
                     )
+            if lane is not None and not (
+                space.low[lane] <= -self.lane_threshold and space.high[lane] >= self.lane_threshold
+            ):
+                raise ActionAdapterError(
+                    f"{type(env.unwrapped).__name__}: lane_threshold {self.lane_threshold} is outside the "
+                    f"bounds [{space.low[lane]}, {space.high[lane]}] of the action at lane_index={lane}"
+                )
             return ActionSpec(
                 kind=ActionKind.CONTINUOUS,
                 accel_index=acc,
                 steer_index=steer,
+                lane_index=lane,
+                lane_threshold=self.lane_threshold,
                 low=np.asarray(space.low, dtype=float),
                 high=np.asarray(space.high, dtype=float),
                 dtype=space.dtype,
@@ -166,7 +191,7 @@ class GenericActions:
     def lane_change_of(self, action: Action, spec: ActionSpec) -> int:
         """+1 / -1 for a lane change toward that lateral side, else 0."""
         if spec.kind != ActionKind.DISCRETE:
-            return 0
+            return spec.lane_request(action)
         name = (spec.names or {}).get(int(np.asarray(action).reshape(-1)[0]))
         return int(spec.lane_change_side.get(name, 0)) if name is not None else 0
 

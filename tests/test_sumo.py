@@ -427,3 +427,70 @@ def test_check_env_with_perception(make):
     from envs.sumo.perception import SumoPerception
 
     check_env(SumoPerception(make(family="roundabout", discrete=True, duration=2.0), "poor", seed=3))
+
+
+# --- the lane-change component of the Box action ------------------------------------------------
+
+
+def test_box_lane_action_changes_lanes_and_the_shield_refuses_a_blocked_one(make):
+    from envs.sumo.env import LANE_REQUEST
+
+    env = make(lane_action=True, duration=4.0)
+    assert env.action_space.shape == (2,)
+    check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    lane = env.sim.vehicle.getLaneIndex("ego")
+    for _ in range(15):  # hold the speed, ask for the left lane
+        env.step(np.array([0.0, 1.0], np.float32))
+    assert env.sim.vehicle.getLaneIndex("ego") == lane + 1
+    env.step(np.array([0.0, -LANE_REQUEST + 0.01], np.float32))  # below the threshold: no change
+    assert env.sim.vehicle.getLaneIndex("ego") == lane + 1
+
+    spec = sumo_actions(env).spec(env)
+    assert spec.lane_index == 1 and spec.lane_threshold == LANE_REQUEST
+    assert [spec.lane_request(np.array([0.0, x])) for x in (0.5, 0.49, -0.5, -1.0)] == [1, 0, -1, -1]
+
+
+def test_the_lane_component_of_a_refused_change_is_set_to_zero():
+    from shield.filter.apply import apply_continuous
+    from shield.filter.contracts import ActionKind, ActionSpec, Envelope
+
+    spec = ActionSpec(
+        kind=ActionKind.CONTINUOUS,
+        accel_index=0,
+        lane_index=1,
+        low=np.array([-1.0, -1.0]),
+        high=np.array([1.0, 1.0]),
+        accel_limits=(-6.0, 3.0),
+    )
+    blocked_left = Envelope(a_low=-6.0, a_high=3.0, lane_change_positive=False)
+    out, changed = apply_continuous(np.array([0.2, 0.9], np.float32), blocked_left, spec)
+    assert changed and out.dtype == np.float32 and out[1] == 0.0 and out[0] == pytest.approx(0.2)
+    out, changed = apply_continuous(np.array([0.2, -0.9], np.float32), blocked_left, spec)
+    assert not changed and out[1] == pytest.approx(-0.9)  # the right side is open
+
+
+def test_lane_action_bad_settings_are_named(make):
+    from envs.generic import ActionAdapterError, GenericActions
+
+    with pytest.raises(ValueError, match="lane_action is for the Box action"):
+        make(discrete=True, lane_action=True)
+    with pytest.raises(ValueError, match="lane_index 0 is already"):
+        GenericActions(accel_index=0, lane_index=0)
+    with pytest.raises(ValueError, match="lane_threshold"):
+        GenericActions(steer_index=None, lane_index=1, lane_threshold=0.0)
+    env = make(duration=1.0)  # a one-component Box
+    with pytest.raises(ActionAdapterError, match="lane_index 1 is outside"):
+        GenericActions(accel_index=0, steer_index=None, lane_index=1).spec(env)
+
+
+def test_shielded_box_lane_action_stays_in_the_space(make):
+    base = make(lane_action=True, duration=3.0)
+    env = CRIShield(base, scene_provider=sumo_scene, action_adapter=sumo_actions(base))
+    env.reset(seed=1)
+    for k in range(30):
+        _, _, terminated, truncated, info = env.step(np.array([1.0, (-1.0) ** k], np.float32))
+        applied = np.asarray(info["action_applied"])
+        assert applied.dtype == np.float32 and base.action_space.contains(applied)
+        if terminated or truncated:
+            break

@@ -47,9 +47,12 @@ a ``RuntimeError`` saying so; vectorise with subprocesses (``AsyncVectorEnv``,
 ``SubprocVecEnv``). Importing libsumo sets ``SUMO_HOME`` to the ``sumo-data`` package, which
 has no binaries: :func:`~envs.sumo.network.sumo_binary` looks in the ``eclipse-sumo`` package too.
 
-Left of issue 16: perception degradation (visibility levels) on SUMO; continuous steering /
-lateral motion; the shield's cost per SUMO step is several SUMO steps (target 10 %, missed:
-``results/sumo/bench.md``).
+Perception degradation: :class:`~envs.sumo.perception.SumoPerception` (the visibility levels of
+:mod:`envs.perception`, for the policy and the shield alike). ``lane_action=True`` adds a
+lane-change request to the Box action (its second component, from +-0.5).
+
+Left of issue 16: continuous lateral motion (SUMO's sublane model); the shield's cost per SUMO
+step is several SUMO steps (target 10 %, missed: ``results/sumo/bench.md``).
 """
 
 import gymnasium as gym

@@ -33,6 +33,8 @@ META_ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLO
 META_ACCELERATIONS = {"LANE_LEFT": 0.0, "IDLE": 0.0, "LANE_RIGHT": 0.0, "FASTER": 2.0, "SLOWER": -4.0}
 #: The continuous action's acceleration at -1 and +1 [m/s^2].
 ACCEL_LIMITS = (-6.0, 3.0)
+#: With ``lane_action``: the second Box component from which a lane change is asked for.
+LANE_REQUEST = 0.5
 #: Observation normalisation (highway-env's Kinematics style): x and y [m], velocities [m/s].
 X_RANGE, Y_RANGE, V_RANGE = 100.0, 20.0, 40.0
 FEATURES = ("presence", "x", "y", "vx", "vy")
@@ -104,6 +106,9 @@ class SumoConfig:
         family: The scenario family (:class:`~envs.sumo.routes.SumoFamily` or its value).
         discrete: Discrete meta-actions (:data:`META_ACTIONS`) instead of a Box acceleration
             in [-1, 1] (-1: -6 m/s^2, +1: +3 m/s^2, linear on each side of 0).
+        lane_action: With the Box: a second component in [-1, 1] that asks for a lane change,
+            to the left at :data:`LANE_REQUEST` or above, to the right at ``-LANE_REQUEST`` or
+            below (as LANE_LEFT / LANE_RIGHT: onto a lane that continues the ego's route).
         duration: Seconds until the episode is truncated (None: :data:`FAMILY_DURATION`).
         lanes: Lanes of the motorway family.
         length: Length of the motorway family's road [m].
@@ -119,6 +124,7 @@ class SumoConfig:
 
     family: SumoFamily = SumoFamily.MOTORWAY
     discrete: bool = False
+    lane_action: bool = False
     duration: float | None = None
     lanes: int = 3
     length: float = 2000.0
@@ -137,6 +143,11 @@ class SumoConfig:
         if isinstance(self.traffic, Mapping):
             object.__setattr__(self, "traffic", Traffic(**self.traffic))
         object.__setattr__(self, "traffic", replace(self.traffic, lanes=self.lanes))
+        for name in ("discrete", "lane_action"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.discrete and self.lane_action:
+            raise ValueError("lane_action is for the Box action; the discrete meta-actions change lanes")
         for name, low in (("lanes", 1), ("vehicles_count", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -185,6 +196,7 @@ class SumoEnv(gym.Env):
         self,
         family: SumoFamily | str = SumoFamily.MOTORWAY,
         discrete: bool = False,
+        lane_action: bool = False,
         duration: float | None = None,
         lanes: int = 3,
         length: float = 2000.0,
@@ -202,7 +214,7 @@ class SumoEnv(gym.Env):
         self.render_mode = render_mode
         cfg = SumoConfig(
             family,  # type: ignore[arg-type]  # a str becomes a SumoFamily (or a ValueError)
-            discrete, duration, lanes, length, route_m, vehicles_count, traffic or Traffic(),
+            discrete, lane_action, duration, lanes, length, route_m, vehicles_count, traffic or Traffic(),
             collision_reward, step_length, collision_output,
         )  # fmt: skip
         if isinstance(config, SumoConfig):
@@ -235,7 +247,7 @@ class SumoEnv(gym.Env):
         if cfg.discrete:
             self.action_space: spaces.Space = spaces.Discrete(len(META_ACTIONS))
         else:
-            self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+            self.action_space = spaces.Box(-1.0, 1.0, (2 if cfg.lane_action else 1,), np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, (self.vehicles_count, len(FEATURES)), np.float32)
         self.sim: Any = None  # the libsumo module while this env's simulation is open
         self.steps = 0
@@ -392,8 +404,13 @@ class SumoEnv(gym.Env):
             side = {"LANE_LEFT": +1, "LANE_RIGHT": -1}.get(
                 self.names[int(np.asarray(action).reshape(-1)[0])], 0
             )
-            if side:
-                self._change_lane(side)
+        elif self.cfg.lane_action:
+            x = float(np.asarray(action, dtype=float).reshape(-1)[1])
+            side = 1 if x >= LANE_REQUEST else (-1 if x <= -LANE_REQUEST else 0)
+        else:
+            side = 0
+        if side:
+            self._change_lane(side)
         d0 = self.distance()
         sim.simulationStep()
         self.steps += 1

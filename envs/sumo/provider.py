@@ -90,14 +90,25 @@ def sumo_scene(env: gym.Env, radius: float = 200.0) -> Scene:
 def sumo_actions(env: gym.Env) -> GenericActions:
     """The ``envs.generic.GenericActions`` adapter declaring the env's actions.
 
-    Continuous: the acceleration at index 0, [-1, 1] meaning [-6, 3] m/s^2, no steering;
-    discrete: the meta-actions with their accelerations and lane-change sides.
+    Continuous: the acceleration at index 0, [-1, 1] meaning [-6, 3] m/s^2, no steering; with
+    ``lane_action`` the lane-change request at index 1 (left, toward positive lateral, from
+    ``LANE_REQUEST``); discrete: the meta-actions with their accelerations and lane-change sides.
     """
+    from envs.sumo.env import LANE_REQUEST
+
     u = env.unwrapped
     if not isinstance(u, SumoEnv):
         raise TypeError(f"sumo_actions needs a SumoEnv, got {type(u).__name__}")
     if u.names is None:
-        return GenericActions(accel_index=0, steer_index=None, accel_limits=u.accel_limits, dt=u.dt)
+        lane = 1 if u.cfg.lane_action else None
+        return GenericActions(
+            accel_index=0,
+            steer_index=None,
+            accel_limits=u.accel_limits,
+            dt=u.dt,
+            lane_index=lane,
+            lane_threshold=LANE_REQUEST,
+        )
     accs = {n: u.meta_accelerations[n] for n in u.names.values()}
     return GenericActions(names=dict(u.names), accelerations=accs, lane_change_side=LANE_CHANGE_SIDE, dt=u.dt)
 

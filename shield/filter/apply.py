@@ -4,8 +4,9 @@ Continuous. The acceleration component ``u`` (normalised by the space's bounds: 
 for ``x > 0``, ``u = x / -low`` for ``x < 0``) means the physical acceleration
 ``u * max_accel`` for ``u >= 0`` and ``u * max_brake`` for ``u < 0`` (``ActionSpec.accel_limits``,
 declared by the adapter). It is clipped into ``[a_low, a_high]`` and mapped back. Steering
-toward the envelope's ``risk_side`` is bounded to ``steer_limit`` of the range on that side. The
-result is clipped to the space and has its dtype.
+toward the envelope's ``risk_side`` is bounded to ``steer_limit`` of the range on that side. A
+lane-change component (``ActionSpec.lane_index``) whose request the envelope refuses is set to 0.
+The result is clipped to the space and has its dtype.
 
 Discrete. Every meta-action declares the acceleration it asks for; the allowed ones have it
 inside ``[a_low - tolerance, a_high + tolerance]`` and, for lane changes, a permitted side (the
@@ -64,6 +65,9 @@ def apply_continuous(action: Any, env: Envelope, spec: ActionSpec) -> tuple[np.n
             x[j] = min(x[j], env.steer_limit * max(high[j], 0.0))
         else:
             x[j] = max(x[j], env.steer_limit * min(low[j], 0.0))
+    side = spec.lane_request(x)
+    if side and not env.lane_change_allowed(side):
+        x[spec.lane_index] = 0.0  # the refused lane change: stay in the lane
     out = np.clip(x, low, high).astype(spec.dtype)
     changed = not np.allclose(out.astype(float), before, rtol=0.0, atol=1e-6)
     return out, changed

@@ -235,6 +235,10 @@ class ActionSpec:
         accel_index: Continuous: position of the acceleration in the action vector, or None.
         steer_index: Continuous: position of the steering, or None (positive steering turns
             toward positive lateral).
+        lane_index: Continuous: position of a lane-change request, or None: at or above
+            ``lane_threshold`` a lane change toward positive lateral, at or below
+            ``-lane_threshold`` toward negative (a refused one is set to 0).
+        lane_threshold: Continuous: the request's threshold, in the action's units, > 0.
         low: Continuous: the space's lower bounds.
         high: Continuous: the space's upper bounds.
         dtype: Continuous: the space's dtype (the applied action has it).
@@ -250,6 +254,8 @@ class ActionSpec:
     lane_change_side: Mapping[str, int] = field(default_factory=lambda: {"LANE_LEFT": -1, "LANE_RIGHT": +1})
     accel_index: int | None = None
     steer_index: int | None = None
+    lane_index: int | None = None
+    lane_threshold: float = 0.5
     low: np.ndarray | None = None
     high: np.ndarray | None = None
     dtype: DTypeLike = np.float32
@@ -261,6 +267,15 @@ class ActionSpec:
             raise ValueError(
                 f"ActionSpec.accel_limits must be (negative, positive), got {self.accel_limits!r}"
             )
+        if not (is_finite_number(self.lane_threshold) and self.lane_threshold > 0.0):
+            raise ValueError(f"ActionSpec.lane_threshold must be a number > 0, got {self.lane_threshold!r}")
+
+    def lane_request(self, action: Any) -> int:
+        """Continuous: the side (+1 / -1) the lane-change component asks for, else 0."""
+        if self.lane_index is None:
+            return 0
+        x = float(np.asarray(action, dtype=float).reshape(-1)[self.lane_index])
+        return 1 if x >= self.lane_threshold else (-1 if x <= -self.lane_threshold else 0)
 
     @property
     def max_brake(self) -> float:

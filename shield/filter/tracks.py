@@ -43,7 +43,6 @@ import numpy as np
 from shield.cri.scene import Objects, Scene
 from shield.filter.params import TrackParams
 
-
 #: Below this many samples a dot product is summed in order (as BLAS's ``ddot`` sums short
 #: vectors), so the batched slopes equal the per-object ones to the last bit.
 _SEQUENTIAL_DOT = 16
