@@ -57,6 +57,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   # --- lane changes (kinematic gap check) ---
   lane_gap_time: 0.5       # [s] gap to keep in the target lane, in seconds of ego speed
   lane_ttc: 3.0            # [s] time to contact in the target lane that refuses a lane change
+  unseen_speed: 1.0        # with a sight: a car unseen just beyond it behind, at this x the speed limit, refuses a lane change it would reach within lane_ttc
   # --- object permanence and time ---
   track_horizon: 2.0       # [s] a vanished object is kept this long, coasted from its last sighting
   track_window: 0.4        # [s] time base of the object acceleration and yaw-rate estimates

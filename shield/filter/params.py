@@ -72,6 +72,7 @@ _NON_NEGATIVE = (
     "min_yaw_rate",
     "lane_margin",
     "pass_time",
+    "unseen_speed",
 )
 _POSITIVE = (
     "lead_brake",
@@ -179,6 +180,9 @@ class ShieldParams:
             modes cap on risk alone).
         sight_decel: Fraction of the ego's braking capability within which it must be able to stop
             inside the scene's sight distance (assured clear distance ahead), in (0, 1].
+        unseen_speed: With a sight distance, a lane change is refused when a car just beyond it
+            behind, at this multiple of the speed limit, would reach the ego within ``lane_ttc``
+            (0: no such check) [-].
         pass_time: Time a lane change into a lane of oncoming traffic must stay clear of every
             oncoming hypothesis [s] (the pass).
         stay_behind: Whether a crossing the ego reaches only after the other car has left it
@@ -244,6 +248,7 @@ class ShieldParams:
     caps_need_conflict: bool = True
     sight_decel: float = 0.7
     pass_time: float = 8.0
+    unseen_speed: float = 1.0
     stay_behind: bool = True
     track_horizon: float = 2.0
     track_window: float = 0.4

@@ -385,6 +385,8 @@ class LaneGapRule:
                 b.block_lane(side, RuleCode.LANE_BLOCKED, f"lane change {side:+d} blocked: target lane gap")
             elif _blind_pass(c, side):
                 b.block_lane(side, RuleCode.SIGHT, f"lane change {side:+d} blocked: pass beyond sight")
+            elif _blind_behind(c):
+                b.block_lane(side, RuleCode.SIGHT, f"lane change {side:+d} blocked: traffic behind beyond sight")
 
 
 def _enters_band(k: Kinematics, centre: float, half: float, horizon: float) -> np.ndarray:
@@ -392,6 +394,23 @@ def _enters_band(k: Kinematics, centre: float, half: float, horizon: float) -> n
     within = k.t <= horizon
     inside = np.abs(k.d[:, within] - centre) < half + 0.5 * (k.half_lat[:, None] - 2.0)
     return np.asarray(inside.any(axis=1), dtype=bool)
+
+
+def _blind_behind(c: RuleContext) -> bool:
+    """A lane change that a car unseen just beyond the sight behind could run into.
+
+    Such a car, in the target lane at ``unseen_speed`` times the speed limit, needs
+    ``(D - L_e/2 - standstill_gap) / (v_unseen - v)`` to reach the ego (``D`` the sight); below
+    ``lane_ttc`` the lane change is refused, as for a seen car.
+    """
+    scene, p = c.tick.scene, c.params
+    if scene.sight is None or p.unseen_speed <= 0.0:
+        return False
+    closing = p.unseen_speed * scene.road.speed_limit - c.kin.v
+    if closing <= 0.0:
+        return False
+    room = max(scene.sight - 0.5 * scene.ego.length - p.standstill_gap, 0.0)
+    return room / closing < p.lane_ttc
 
 
 def _blind_pass(c: RuleContext, side: int) -> bool:
