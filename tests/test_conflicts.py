@@ -107,6 +107,29 @@ def test_pass_refused_beyond_sight():
     assert decide([], lane_change=+1, lane_map=TWO_WAY, sight=400.0).lane_change_positive
 
 
+@pytest.mark.parametrize(
+    "v, sight, allowed",
+    [
+        # an unseen car just beyond the sight behind, at the speed limit (25 m/s), needs
+        # (sight - 2.5 - 2) / (25 - v): 30.5 / 15 = 2.03 s < lane_ttc 3 s: refused
+        (10.0, 35.0, False),
+        # 30.5 / 5 = 6.1 s: allowed; 55.5 / 15 = 3.7 s: allowed
+        (20.0, 35.0, True),
+        (10.0, 60.0, True),
+        # no sight distance in the scene: nothing unseen to assume
+        (10.0, None, True),
+    ],
+)
+def test_lane_change_refused_when_unseen_traffic_behind_could_reach_the_ego(v, sight, allowed):
+    e = decide([], v=v, lane_change=+1, sight=sight)
+    assert e.lane_change_positive is allowed
+    if not allowed:
+        assert e.lane_code == RuleCode.SIGHT and "traffic behind beyond sight" in e.reason
+    # switched off (unseen_speed 0): the gate checks only what it sees
+    off = ShieldParams(unseen_speed=0.0)
+    assert decide([], v=v, lane_change=+1, sight=sight, params=off).lane_change_positive
+
+
 def test_pass_refused_beyond_sight_where_the_oncoming_lane_overlaps_a_forward_one():
     # highway-env's two-way road: the oncoming lane lies on top of a forward lane (listed first),
     # so the lane nearest the target point may be the forward one; the oncoming one still counts

@@ -26,7 +26,8 @@ above the upper one), so the order is the priority:
    crossing rule has the ego clear a conflict zone (:func:`clearing`).
 6. Lane changes: :class:`CRILaneRule` (the side's CRI, current and, for the side asked for,
    prospective with the ego moving sideways) and :class:`LaneGapRule` (kinematic: gap and time
-   to contact in the target lane).
+   to contact in the target lane; with a sight distance, also for a car unseen just beyond it
+   behind, and for a pass into the oncoming lane).
 7. :class:`SteerRule`: steering toward the dominant risk side limited by the mode's gain.
 
 :class:`RateLimit` then bounds how fast the upper bound may fall (``jerk_brake``) and rise
@@ -386,7 +387,8 @@ class LaneGapRule:
             elif _blind_pass(c, side):
                 b.block_lane(side, RuleCode.SIGHT, f"lane change {side:+d} blocked: pass beyond sight")
             elif _blind_behind(c):
-                b.block_lane(side, RuleCode.SIGHT, f"lane change {side:+d} blocked: traffic behind beyond sight")
+                why = f"lane change {side:+d} blocked: traffic behind beyond sight"
+                b.block_lane(side, RuleCode.SIGHT, why)
 
 
 def _enters_band(k: Kinematics, centre: float, half: float, horizon: float) -> np.ndarray:
