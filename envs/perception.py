@@ -89,7 +89,38 @@ def visibility_of(visibility: Visibility | str, seed: Any, who: str) -> Visibili
     return visibility
 
 
-class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
+class PerceptionWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """A wrapper that perceives after every ``reset`` and ``step`` and rebuilds the observation.
+
+    Subclasses draw what is perceived (``_perceive``), rebuild the policy's observation from it
+    (``_observe``) and may restart their noise on a seeded ``reset`` (``_reseed``).
+    """
+
+    def _perceive(self) -> None:
+        raise NotImplementedError
+
+    def _observe(self, obs: Any) -> Any:
+        raise NotImplementedError
+
+    def _reseed(self, seed: int) -> None:
+        """A ``reset(seed=...)``: by default the noise goes on (its seed was the constructor's)."""
+
+    def reset(self, **kwargs):
+        """Reset and perceive."""
+        obs, info = self.env.reset(**kwargs)
+        if kwargs.get("seed") is not None:
+            self._reseed(int(kwargs["seed"]))
+        self._perceive()
+        return self._observe(obs), info
+
+    def step(self, action):
+        """Step and perceive."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._perceive()
+        return self._observe(obs), reward, terminated, truncated, info
+
+
+class DegradedPerception(PerceptionWrapper):
     """Degrade what the policy and the shield perceive (highway-env Kinematics observations).
 
     Args:
@@ -168,18 +199,6 @@ class DegradedPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return obs_type.observe()
         finally:
             del road.close_objects_to  # back to the class method
-
-    def reset(self, **kwargs):
-        """Reset and perceive."""
-        obs, info = self.env.reset(**kwargs)
-        self._perceive()
-        return self._observe(obs), info
-
-    def step(self, action):
-        """Step and perceive."""
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self._perceive()
-        return self._observe(obs), reward, terminated, truncated, info
 
 
 def find_perception(env: Any) -> DegradedPerception | None:

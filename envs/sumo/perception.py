@@ -20,12 +20,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from envs.perception import Visibility, visibility_of
+from envs.perception import PerceptionWrapper, Visibility, visibility_of
 from envs.sumo.env import SumoEnv, SumoVehicle
 from envs.sumo.provider import vehicle_state
 
 
-class SumoPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
+class SumoPerception(PerceptionWrapper):
     """Degrade what the policy and the shield perceive of a :class:`~envs.sumo.env.SumoEnv`.
 
     Args:
@@ -86,19 +86,8 @@ class SumoPerception(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return obs  # the env's last observation (the ego has arrived)
         return u.observe(self.ghosts)
 
-    def reset(self, **kwargs):
-        """Reset and perceive."""
-        obs, info = self.env.reset(**kwargs)
-        if kwargs.get("seed") is not None:
-            self.rng = np.random.default_rng([self.seed, int(kwargs["seed"])])
-        self._perceive()
-        return self._observe(obs), info
-
-    def step(self, action):
-        """Step and perceive."""
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self._perceive()
-        return self._observe(obs), reward, terminated, truncated, info
+    def _reseed(self, seed: int) -> None:
+        self.rng = np.random.default_rng([self.seed, seed])
 
 
 def find_sumo_perception(env: Any) -> SumoPerception | None:
