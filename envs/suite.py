@@ -92,6 +92,15 @@ class Scenario:
         return f"{self.family}/{self.visibility}/{self.seed}"
 
 
+def scenario_seed(offset: int, family_index: int, level_index: int, i: int) -> int:
+    """A scenario's seed: ``offset + 1000 * family index + 100 * level index + i``.
+
+    It depends on the family, the level and the index only, not on which subset was asked for
+    (the SUMO suite numbers its families and levels the same way).
+    """
+    return offset + family_index * 1000 + level_index * 100 + i
+
+
 def build_suite(
     base_seed: int = 0,
     seeds_per_cell: int = SEEDS_PER_CELL,
@@ -123,9 +132,8 @@ def build_suite(
     offset = base_seed + (CALIBRATION_OFFSET if split == "calibration" else 0)
     fam_index = {f: i for i, f in enumerate(FAMILIES)}
     lv_index = {v: i for i, v in enumerate(LEVELS)}
-    # a scenario's seed depends on its family and level, not on which subset was asked for
     return [
-        Scenario(f, v, offset + fam_index[f] * 1000 + lv_index[v] * 100 + i)
+        Scenario(f, v, scenario_seed(offset, fam_index[f], lv_index[v], i))
         for f in fams
         for v in lv
         for i in range(seeds_per_cell)

@@ -95,7 +95,7 @@ def build_sumo_suite(
     Raises:
         ValueError: An unknown family, level or split, or fewer than one seed.
     """
-    from envs.suite import CALIBRATION_OFFSET, LEVELS, Scenario
+    from envs.suite import CALIBRATION_OFFSET, LEVELS, Scenario, scenario_seed
 
     if split not in ("evaluation", "calibration"):
         raise ValueError(f"--split: must be evaluation or calibration, got {split!r}")
@@ -108,7 +108,7 @@ def build_sumo_suite(
         raise ValueError(f"--seeds-per-cell: at most 100 with several levels, got {seeds_per_family}")
     offset = base_seed + (CALIBRATION_OFFSET if split == "calibration" else 0)
     return [
-        Scenario(f, v, offset + 1000 * FAMILIES.index(f[len(PREFIX) :]) + 100 * LEVELS.index(v) + i)
+        Scenario(f, v, scenario_seed(offset, FAMILIES.index(f[len(PREFIX) :]), LEVELS.index(v), i))
         for f in family_names(families)
         for v in dict.fromkeys(levels)
         for i in range(seeds_per_family)

@@ -26,6 +26,7 @@ from envs.sumo.network import (
     sumo_binary,
 )
 from envs.sumo.routes import EGO_ID, Layout, SumoFamily, Traffic, layout, write_routes
+from shield.filter.contracts import lane_side
 
 #: The discrete meta-actions, in highway-env's order.
 META_ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
@@ -405,8 +406,7 @@ class SumoEnv(gym.Env):
                 self.names[int(np.asarray(action).reshape(-1)[0])], 0
             )
         elif self.cfg.lane_action:
-            x = float(np.asarray(action, dtype=float).reshape(-1)[1])
-            side = 1 if x >= LANE_REQUEST else (-1 if x <= -LANE_REQUEST else 0)
+            side = lane_side(float(np.asarray(action, dtype=float).reshape(-1)[1]), LANE_REQUEST)
         else:
             side = 0
         if side:

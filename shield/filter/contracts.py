@@ -221,6 +221,15 @@ class Envelope:
         return self.a_high < 0.0
 
 
+def lane_side(request: float, threshold: float) -> int:
+    """The side a continuous lane-change request asks for (+1 / -1, else 0).
+
+    +1 at or above ``threshold``, -1 at or below ``-threshold``: the env that carries the request
+    out and the shield's adapter read the component the same way.
+    """
+    return 1 if request >= threshold else (-1 if request <= -threshold else 0)
+
+
 @dataclass(frozen=True)
 class ActionSpec:
     """What the shield must know about an env's actions (filled in by an adapter).
@@ -274,8 +283,9 @@ class ActionSpec:
         """Continuous: the side (+1 / -1) the lane-change component asks for, else 0."""
         if self.lane_index is None:
             return 0
-        x = float(np.asarray(action, dtype=float).reshape(-1)[self.lane_index])
-        return 1 if x >= self.lane_threshold else (-1 if x <= -self.lane_threshold else 0)
+        return lane_side(
+            float(np.asarray(action, dtype=float).reshape(-1)[self.lane_index]), self.lane_threshold
+        )
 
     @property
     def max_brake(self) -> float:
