@@ -60,7 +60,7 @@ def test_missing_object_keeps_braking_and_stops():
     # 10 m/s braking at 4 m/s^2 (exact samples 10, 9, 8 at 0, 0.25, 0.5 s), then missing:
     # at age 0.5 s v = 8 - 4 * 0.5 = 6, s = 8 * 0.5 - 2 * 0.25 = 3.5 m; it stops after 2 s,
     # 8^2 / (2 * 4) = 8 m on, and stays there (never reverses)
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5))
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=False))
     for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     assert m.accel["a"] == pytest.approx(-4.0)
@@ -73,7 +73,7 @@ def test_missing_object_keeps_braking_and_stops():
 def test_missing_object_that_sped_up_coasts_at_constant_speed():
     # accelerating at +4 m/s^2 when it vanished: it is not assumed to speed away; it coasts at
     # the lower of its last speed (10) and its window's mean (9 m/s): x = 30 + 9 * 0.5
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5))
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=False))
     for t, v in ((0.0, 8.0), (0.25, 9.0), (0.5, 10.0)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     got = by_id(m.update(scene([], 1.0)))["a"]
@@ -83,7 +83,7 @@ def test_missing_object_that_sped_up_coasts_at_constant_speed():
 def test_a_stopped_car_seen_with_noise_does_not_creep_on():
     # stopped, its speed along the heading seen as +0.8, -0.6, +0.4 m/s: the mean (0.2) is lower
     # than the last sample, so it coasts at 0.2 m/s (without the mean it would creep at 0.4)
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, noise_k=0.0))
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, noise_k=0.0, smooth_coast=False))
     for t, v in ((0.0, 0.8), (0.25, -0.6), (0.5, 0.4)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     got = by_id(m.update(scene([], 1.5)))["a"]
@@ -92,10 +92,41 @@ def test_a_stopped_car_seen_with_noise_does_not_creep_on():
 
 
 def test_constant_velocity_coasting_when_switched_off():
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, coast_accel=False))
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, coast_accel=False, smooth_coast=False))
     for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     assert by_id(m.update(scene([], 1.0)))["a"][0] == pytest.approx(34.0)
+
+
+def test_a_vanished_object_coasts_from_its_windows_mean_position():
+    # (the tests above coast from the last sighting: smooth_coast=False, their samples' positions
+    # need not match their speeds.) A lead driving at 8 m/s along x, seen at 0, 0.25 and 0.5 s at
+    # x = 30, 32, 34 with lateral noise y = 0, 0.3, 1.5 m (the last frame 1.5 m to the side), then
+    # missing at 1 s. Its window's positions carried to 0.5 s at 8 m/s: mean x
+    # (30 + 32 + 34) / 3 + 8 * (0.5 + 0.25 + 0) / 3 = 32 + 2 = 34, mean y (0 + 0.3 + 1.5) / 3 = 0.6;
+    # then 8 * 0.5 = 4 m on: (38, 0.6); from the last sighting it would be (38, 1.5)
+    seen = ((0.0, 30.0, 0.0), (0.25, 32.0, 0.3), (0.5, 34.0, 1.5))
+    for smooth, y_end in ((True, 0.6), (False, 1.5)):
+        m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=smooth))
+        for t, x, y in seen:
+            m.update(scene([obj("a", x, y, vx=8.0)], t))
+        got = by_id(m.update(scene([], 1.0)))["a"]
+        assert got[[0, 1, 3]].tolist() == pytest.approx([38.0, y_end, 8.0])
+
+
+def test_a_stopped_lead_seen_with_noise_coasts_from_its_mean_position():
+    # stopped at x = 30 (speed 0 in every frame), its position seen as 30.4, 29.8, 30.9 m and
+    # y = -0.6, 0.2, 2.2 m: it coasts nowhere, from the mean (30.3667, 0.6)
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5))
+    for t, x, y in ((0.0, 30.4, -0.6), (0.25, 29.8, 0.2), (0.5, 30.9, 2.2)):
+        m.update(scene([obj("a", x, y)], t))
+    got = by_id(m.update(scene([], 1.5)))["a"]
+    assert got[[0, 1, 3, 4]].tolist() == pytest.approx([(30.4 + 29.8 + 30.9) / 3, 0.6, 0.0, 0.0])
+
+
+def test_smooth_coast_is_validated():
+    with pytest.raises(TypeError, match="TrackParams.smooth_coast must be true or false, got 1"):
+        TrackParams(smooth_coast=1)  # type: ignore[arg-type]
 
 
 def test_dropped_after_the_horizon():

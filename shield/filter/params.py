@@ -196,6 +196,8 @@ class ShieldParams:
             (stopping, never reversing); False: at constant velocity.
         track_noise_k: Standard errors by which the tracks shrink their fitted acceleration
             slope toward 0 [-] (0: the plain least-squares slope).
+        track_smooth_coast: Whether a vanished object coasts from the mean of its window's
+            sighted positions carried to its last sighting; False: from its last sighted position.
         control_dt: Time between ticks when scenes carry no time [s].
     """
 
@@ -254,6 +256,7 @@ class ShieldParams:
     track_window: float = 0.4
     track_coast_accel: bool = True
     track_noise_k: float = 2.0
+    track_smooth_coast: bool = True
     control_dt: float = 0.1
 
     def __post_init__(self) -> None:
@@ -278,7 +281,13 @@ class ShieldParams:
         self._check_range("plausibility_min", 0.0, 1.0, lo_open=True)
         self._check_range("lane_heading", 0.0, 90.0, lo_open=True)
         self._check_range("sight_decel", 0.0, 1.0, lo_open=True)
-        for name in ("use_map", "caps_need_conflict", "stay_behind", "track_coast_accel"):
+        for name in (
+            "use_map",
+            "caps_need_conflict",
+            "stay_behind",
+            "track_coast_accel",
+            "track_smooth_coast",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"ShieldParams.{name} must be true or false, got {getattr(self, name)!r}")
         object.__setattr__(self, "accel_cap", _per_mode("accel_cap", self.accel_cap, 0, 20))
@@ -329,6 +338,8 @@ class TrackParams:
             (stopping, never reversing); False: at constant velocity.
         noise_k: Standard errors of the fitted slope by which the acceleration estimate is
             shrunk toward 0 [-], >= 0 (0: the plain least-squares slope).
+        smooth_coast: Whether a vanished object coasts from the mean of its window's sighted
+            positions carried to its last sighting (True) or from its last sighted position.
     """
 
     horizon: float = 2.0
@@ -336,9 +347,11 @@ class TrackParams:
     fallback_dt: float = 0.1
     coast_accel: bool = True
     noise_k: float = 2.0
+    smooth_coast: bool = True
 
     def __post_init__(self) -> None:
         for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False), ("noise_k", True)):
             finite_number(f"TrackParams.{name}", getattr(self, name), low=0, low_open=not lo_ok)
-        if not isinstance(self.coast_accel, bool):
-            raise TypeError(f"TrackParams.coast_accel must be true or false, got {self.coast_accel!r}")
+        for name in ("coast_accel", "smooth_coast"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"TrackParams.{name} must be true or false, got {getattr(self, name)!r}")

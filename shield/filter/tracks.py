@@ -8,11 +8,15 @@ body heading ``u``, at ``v_seen``: its last speed along ``u`` or, if lower, the 
 speeds along ``u`` over the last ``window`` (noise does not make a stopped car creep on), never
 below 0; slowing with its last fitted deceleration ``a = min(b, 0)`` (``coast_accel``; without it,
 or when it was speeding up, at constant speed): a vanished object is never assumed to speed away,
-turn or reverse. With age ``tau = t - t_seen``:
+turn or reverse. It coasts from ``p_seen``, the mean of the window's ``n`` sighted positions
+``p_i`` each carried to ``t_seen`` at ``v_seen`` along ``u`` (``smooth_coast``; else the last
+sighted position): one noisy last frame does not put a vanished lead beside the ego's path, and
+the mean's error is ``1 / sqrt(n)`` of the position noise. With age ``tau = t - t_seen``:
 
+    p_seen = mean_i(p_i + v_seen * (t_seen - t_i) * u)                       [m]
     v(tau) = max(v_seen + a * tau, 0)                                        [m/s]
     s(tau) = v_seen * tau + a * tau^2 / 2   if v(tau) > 0,  else v_seen^2 / (2 |a|)   [m]
-    (x, y)(t) = (x, y)(t_seen) + s(tau) * u,   (vx, vy)(t) = v(tau) * u
+    (x, y)(t) = p_seen + s(tau) * u,   (vx, vy)(t) = v(tau) * u
 
 A lead seen braking before it vanished is thus kept braking, not cruising into the gap. A
 coasting object reports the deceleration it coasts with and no yaw rate (it coasts straight), and
@@ -86,7 +90,7 @@ def _slopes(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[np.ndarray, n
 def _rates(samples: deque[tuple[float, float, float, float]], noise_k: float) -> tuple[float, float, float]:
     """(acceleration, its unshrunk slope [m/s^2], yaw rate [rad/s]) of the samples.
 
-    The samples are (t, speed, heading, along) tuples; see the module docstring.
+    The samples are (t, speed, heading, along, x, y) tuples; see the module docstring.
     """
     arr = np.asarray(samples, dtype=float)
     t = arr[:, 0]
@@ -109,7 +113,7 @@ def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float
             for i in idx:
                 out[i] = _rates(windows[i], noise_k)
             continue
-        arr = np.array([windows[i] for i in idx], dtype=float)  # (M, n, 4)
+        arr = np.array([windows[i] for i in idx], dtype=float)  # (M, n, 6)
         t = arr[:, :, 0]
         raw, accel = _slopes(t, arr[:, :, 1], noise_k)
         yaw = _slopes(t, np.unwrap(arr[:, :, 2], axis=1), 0.0)[0]
@@ -124,15 +128,21 @@ class _Track:
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
         self.seen = t
-        self.speeds: deque[tuple[float, float, float, float]] = deque()  # (t, speed, heading, along)
+        # (t, speed, heading, along, x, y) of the sightings in the window
+        self.speeds: deque[tuple[float, float, float, float, float, float]] = deque()
         self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
         self.v_along = 0.0  # [m/s] speed along the heading to coast with (module docstring)
 
-    def coasted(self, age: float, coast_accel: bool) -> tuple[np.ndarray, float]:
+    def coasted(self, age: float, coast_accel: bool, smooth: bool) -> tuple[np.ndarray, float]:
         """The state ``age`` s after the last sighting, and the acceleration it still has."""
         s = self.state.copy()
         ux, uy = math.cos(s[2]), math.sin(s[2])
         v0 = self.v_along
+        if smooth and len(self.speeds) > 1:
+            n = len(self.speeds)
+            lag = sum(self.seen - q[0] for q in self.speeds) / n
+            s[0] = sum(q[4] for q in self.speeds) / n + ux * v0 * lag
+            s[1] = sum(q[5] for q in self.speeds) / n + uy * v0 * lag
         a = min(self.coast, 0.0) if coast_accel else 0.0
         v = v0 + a * age
         if v > 0.0:
@@ -194,7 +204,7 @@ class TrackMemory:
             tr.state, tr.seen = col, t
             speed = math.hypot(col[3], col[4])
             along = col[3] * math.cos(col[2]) + col[4] * math.sin(col[2])
-            tr.speeds.append((t, speed, float(col[2]), float(along)))
+            tr.speeds.append((t, speed, float(col[2]), float(along), float(col[0]), float(col[1])))
             while len(tr.speeds) > 1 and t - tr.speeds[1][0] >= p.window:
                 tr.speeds.popleft()
             mean_along = sum(q[3] for q in tr.speeds) / len(tr.speeds)
@@ -217,7 +227,7 @@ class TrackMemory:
             if age > p.horizon or age < 0:
                 del self._tracks[oid]
                 continue
-            s, a = tr.coasted(age, p.coast_accel)
+            s, a = tr.coasted(age, p.coast_accel, p.smooth_coast)
             kept.append(s)
             kept_ids.append(oid)
             accel[oid] = a

@@ -122,7 +122,12 @@ class CRIShield(_CRIWrapper):
         self.decider: Decider = decider or CRIDecider(sp, self.cri_state.params.n_sectors)
         self.tracker = TrackMemory(
             TrackParams(
-                sp.track_horizon, sp.track_window, sp.control_dt, sp.track_coast_accel, sp.track_noise_k
+                sp.track_horizon,
+                sp.track_window,
+                sp.control_dt,
+                sp.track_coast_accel,
+                sp.track_noise_k,
+                sp.track_smooth_coast,
             )
         )
         self.cri_state.attach_shield(self.tracker, self.actions.frame_key)  # step 1 (module docstring)
