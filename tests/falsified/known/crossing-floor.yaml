@@ -12,10 +12,10 @@ params:
   noise_pos: 0.8111359690434793
   noise_vel: 0.8048026889463369
 seed: 18
-robustness: -3.6284112397479658
+robustness: -1.7799654531762399
 feasible: true
 oracle_plan: u=-1@0.0s
-commit: 4e59151dbccf7d0ea514001ca4c47893ec9e9300
+commit: d029c233750d33fd6baec68f68b92077c3ec0649
 found_by:
   search: results/falsify/runs/crossing/floor/tpe-s0
   trial: 18

@@ -19,4 +19,4 @@ commit: caec7014a4ec9dc755b8b8818fbcbaa1fd3b6972
 found_by:
   search: results/falsify-v2/runs/crossing/cri/tpe-s0
   trial: 137
-note: feasible failure of the cri shield on crossing; avoided by the oracle's u=-1@0.0s
+note: feasible failure of the cri shield on crossing; avoided by the oracle's u=-1@0.0s; no collision since d029c23 (a vanished object coasts from its window's mean position)

@@ -18,4 +18,4 @@ commit: caec7014a4ec9dc755b8b8818fbcbaa1fd3b6972
 found_by:
   search: results/falsify-v2/runs/rear/cri/tpe-s0
   trial: 188
-note: feasible failure of the cri shield on rear; avoided by the oracle's u=-1@2.9s
+note: feasible failure of the cri shield on rear; avoided by the oracle's u=-1@2.9s; no collision since d029c23 (a vanished object coasts from its window's mean position)
