@@ -6,9 +6,15 @@ A thin caller of the study: every option is ``cri-shield evaluate``'s (``--full`
 same plan, run-folder rules, rows, report and paired statistics as the highway-env study
 (:mod:`agents.study.sumo`). Then it writes the one thing the study's report has not got, the
 per-family table ``RUN_DIR/families.md``: for each family and condition the collided share, the
-exact McNemar p against the baseline, route timeouts, completion, distance, speed and CS.
+exact McNemar p against the baseline, route timeouts, completion, distance, speed and CS; and,
+when the run has more than one visibility level (``--levels``), ``RUN_DIR/levels.md``: per level
+over the families, each condition's collided share (with the exact McNemar p against the
+baseline for ``cri_paper``), and route timeouts, distance and speed of the baseline and
+``cri_paper``.
 
     python scripts/study_sumo.py --full --run-dir results/sumo --no-progress
+    python scripts/study_sumo.py --levels good,moderate,poor,very_poor --seeds-per-cell 9 \
+        --conditions baseline,cri_paper,floor,rule --run-dir results/sumo-visibility --no-progress
 
 Bad input (an unknown family or condition, a folder made with other settings): one line on
 stderr, exit 2, as ``cri-shield evaluate``.
@@ -69,6 +75,52 @@ def family_table(out: Path, conditions: Sequence[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The visibility levels in the order of ``envs.perception`` (best first).
+LEVEL_ORDER = ("good", "moderate", "poor", "very_poor")
+
+
+def _by_scenario(rows: Sequence[EpisodeRow], condition: str) -> dict[str, EpisodeRow]:
+    return {r.scenario_id: r for r in rows if r.condition == condition}
+
+
+def _mean(rows: Sequence[EpisodeRow], key: str) -> float:
+    return float(np.mean([getattr(r, key) for r in rows]))
+
+
+def level_table(out: Path, conditions: Sequence[str], shield: str = "cri_paper") -> str:
+    """Per visibility level over all families: collided shares; RT, distance, speed of two conditions.
+
+    Columns: the baseline's collided share, ``shield``'s with the exact McNemar p against the
+    baseline on the same scenarios, the other conditions' collided shares, then route-timeout
+    rate, distance [m] and speed [m/s] as ``baseline / shield``. A last row ``all`` pools the levels.
+    """
+    rows = [r for r in read_rows(out) if r.ok]
+    present = {r.visibility for r in rows}
+    levels = [lv for lv in LEVEL_ORDER if lv in present] + sorted(present - set(LEVEL_ORDER))
+    others = [c for c in conditions if c not in ("baseline", shield)]
+    head = ["level", "baseline collided", f"{shield} collided (p)", *others]
+    head += [f"RT baseline / {shield}", f"dist [m] baseline / {shield}", f"speed [m/s] baseline / {shield}"]
+    lines = ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (2 + len(others)) + "---|---|---|"]
+    for level in [*levels, "all"]:
+        cell = [r for r in rows if level == "all" or r.visibility == level]
+        base, got = _by_scenario(cell, "baseline"), _by_scenario(cell, shield)
+        ids = sorted(set(base) & set(got))
+        if not ids:
+            continue
+        b, g = [base[i] for i in ids], [got[i] for i in ids]
+        pv, _, _ = mcnemar_exact_p([x.collision for x in b], [x.collision for x in g])
+        p = "< 0.001" if pv < 0.001 else f"{pv:.2g}"
+        vals = [f"{_mean(b, 'collision'):.3f}", f"{_mean(g, 'collision'):.3f} ({p})"]
+        for c in others:
+            rc = list(_by_scenario(cell, c).values())
+            vals.append(f"{_mean(rc, 'collision'):.3f}" if rc else "-")
+        vals.append(f"{_mean(b, 'rt'):.3f} / {_mean(g, 'rt'):.3f}")
+        vals.append(f"{_mean(b, 'distance_m'):.0f} / {_mean(g, 'distance_m'):.0f}")
+        vals.append(f"{_mean(b, 'mean_speed'):.1f} / {_mean(g, 'mean_speed'):.1f}")
+        lines.append(f"| {level} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cri-shield evaluate --suite sumo ARGV``, then write ``RUN_DIR/families.md``."""
     from agents.cli import build_parser
@@ -93,6 +145,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     cmd = "python scripts/study_sumo.py " + " ".join(given)
     (out / "families.md").write_text(f"Per family ({cmd}):\n\n" + table)
     print(table)
+    if len({r.visibility for r in read_rows(out)}) > 1 and "baseline" in conditions and len(conditions) > 1:
+        shielded = [c for c in conditions if c != "baseline"]
+        shield = "cri_paper" if "cri_paper" in shielded else shielded[0]
+        by_level = level_table(out, conditions, shield)
+        (out / "levels.md").write_text(f"Per visibility level ({cmd}):\n\n" + by_level)
+        print(by_level)
     return 0
 
 

@@ -110,10 +110,14 @@ def test_evaluate_suite_sumo_bad_input_is_one_line(tmp_path, extra, needles):
 def test_study_sumo_script_is_evaluate_and_a_family_table(tmp_path):
     out = tmp_path / "run"
     args = ["scripts/study_sumo.py", "--seeds-per-cell", "1", "--families", "junction", "--run-dir", str(out)]
+    args += ["--levels", "good,very_poor"]
     r = run_python(*args, "--conditions", "baseline,floor", "--no-progress", "--jobs", "1", timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     table = (out / "families.md").read_text()
-    assert "| sumo_junction | baseline | 1 |" in table and "| sumo_junction | floor | 1 |" in table
+    assert "| sumo_junction | baseline | 2 |" in table and "| sumo_junction | floor | 2 |" in table
+    levels = (out / "levels.md").read_text().splitlines()
+    assert "floor collided (p)" in levels[2], levels  # the shield column falls back to the one given
+    assert [line.split(" | ")[0] for line in levels[4:]] == ["| good", "| very_poor", "| all"], levels
     run_info = json.loads((out / "run.json").read_text())
     assert run_info["command"].startswith("cri-shield evaluate --seeds-per-cell 1"), run_info
     assert run_info["command"].endswith("--suite sumo")
