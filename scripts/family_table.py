@@ -8,6 +8,10 @@ issue-15 comparison: ``results/prediction`` against ``results/full``, made befor
 
     python scripts/family_table.py results/prediction --against results/full
         --conditions baseline,cri_paper,floor,rule,paper_modes   (one line)
+
+With ``--timeouts`` a second table follows: each shielded condition's route timeouts per family,
+split by what the unshielded baseline did in the same scenario (collided, timed out itself, or
+completed), so a timeout that replaced a crash is told apart from one the shield alone caused.
 """
 
 from __future__ import annotations
@@ -94,12 +98,51 @@ def table(new: dict, old: dict | None, conditions: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+#: The baseline's outcome in a scenario, in the order of the timeout table's columns.
+OUTCOMES = ("collided", "timed out", "completed")
+
+
+def _outcome(row: EpisodeRow) -> str:
+    if row.value("collision") > 0:
+        return "collided"
+    return "timed out" if row.value("rt") > 0 else "completed"
+
+
+def timeout_table(run: Path, conditions: Sequence[str]) -> str:
+    """Route timeouts of each shielded condition per group, by the baseline's outcome there."""
+    rows = [r for r in read_rows(run) if r.ok]
+    base = {r.scenario_id: r for r in rows if r.condition == "baseline"}
+    count: dict[tuple[str, str], dict[str, int]] = defaultdict(lambda: dict.fromkeys(("n", *OUTCOMES), 0))
+    for r in rows:
+        if r.condition == "baseline" or r.scenario_id not in base:
+            continue
+        for g in _groups(r):
+            cell = count[(r.condition, g)]
+            cell["n"] += 1
+            if r.value("rt") > 0:
+                cell[_outcome(base[r.scenario_id])] += 1
+    head = "| condition | family | n | timed out | of them, the baseline: " + " / ".join(OUTCOMES) + " |"
+    lines = [head, "|---|---|---:|---:|---|"]
+    for c in conditions:
+        for g in GROUPS:
+            cell = count.get((c, g))
+            if cell is None:
+                continue
+            total = sum(cell[o] for o in OUTCOMES)
+            split = " / ".join(str(cell[o]) for o in OUTCOMES)
+            lines.append(f"| {c} | {g} | {cell['n']} | {total} | {split} |")
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the table; exit 2 on a missing run folder or an unknown condition."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", help="a study run folder (its episodes.csv or parts/)")
     ap.add_argument("--against", help="another run folder, shown in brackets")
     ap.add_argument("--conditions", help="comma-separated conditions (default: every one in RUN)")
+    ap.add_argument(
+        "--timeouts", action="store_true", help="also the timeouts by the baseline's outcome in the scenario"
+    )
     args = ap.parse_args(argv)
     for name in (args.run, args.against):
         if name is not None and not Path(name).is_dir():
@@ -117,6 +160,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     print(table(new, old, conditions))
+    if args.timeouts:
+        if "baseline" not in known:
+            print(f"family_table: --timeouts needs the baseline's rows, not in {args.run}", file=sys.stderr)
+            return 2
+        print()
+        print(timeout_table(Path(args.run), [c for c in conditions if c != "baseline"]))
     return 0
 
 

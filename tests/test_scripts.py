@@ -1,5 +1,6 @@
 """Tiny subprocess smoke runs of every script in scripts/."""
 
+import csv
 import importlib.util
 import os
 
@@ -253,3 +254,24 @@ def test_family_table():
     assert bad.returncode == 2 and "no/such/run" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
     bad = run_python("scripts/family_table.py", "results/full", "--conditions", "nope")
     assert bad.returncode == 2 and "'nope'" in bad.stderr
+
+
+def test_family_table_timeouts_split_by_the_baselines_outcome():
+    out = run_ok(
+        "scripts/family_table.py", "results/prediction", "--conditions", "baseline,cri_paper", "--timeouts"
+    )
+    with open(ROOT / "results" / "prediction" / "episodes.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["family"] == "intersection"]
+    base = {r["scenario_id"]: r for r in rows if r["condition"] == "baseline"}
+    timed_out = [r for r in rows if r["condition"] == "cri_paper" and float(r["rt"]) > 0]
+    after_crash = sum(float(base[r["scenario_id"]]["collision"]) > 0 for r in timed_out)
+    timeouts = out.split("\n\n")[-1].splitlines()  # the second table
+    assert timeouts[0].startswith("| condition | family | n | timed out |"), timeouts[0]
+    line = next(ln for ln in timeouts if ln.startswith("| cri_paper | intersection | 36 | "))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[3] == str(len(timed_out)) and cells[4].split(" / ")[0] == str(after_crash), (
+        line,
+        after_crash,
+    )
+    assert sum(int(x) for x in cells[4].split(" / ")) == len(timed_out)
+    assert not any(ln.startswith("| baseline |") for ln in timeouts)
