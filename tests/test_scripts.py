@@ -275,3 +275,34 @@ def test_family_table_timeouts_split_by_the_baselines_outcome():
     )
     assert sum(int(x) for x in cells[4].split(" / ")) == len(timed_out)
     assert not any(ln.startswith("| baseline |") for ln in timeouts)
+
+
+def test_policy_actions_finds_the_constant_policy():
+    out = run_ok("scripts/policy_actions.py", "models/competent/l10", "--families", "highway", "--seeds", "1")
+    lines = out.splitlines()
+    assert lines[0].split("|")[4:9] == [" LANE_LEFT ", " IDLE ", " LANE_RIGHT ", " FASTER ", " SLOWER "]
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    shares = [float(c) for c in cells[3:8]]
+    assert cells[:2] == ["models/competent/l10", "highway"] and int(cells[2]) > 0
+    assert abs(sum(shares) - 1) <= 0.03 and float(cells[8]) == max(shares)
+    # the gamma-0.95 highway policy at 10 % of its budget holds SLOWER (the lowest target speed)
+    assert shares[4] >= 0.95, lines[2]
+    bad = run_python("scripts/policy_actions.py", "models", "--families", "moon")
+    assert bad.returncode == 2 and "'moon'" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_policy_actions_table_known_values():
+    from collections import Counter
+
+    table = _script("policy_actions").action_table(
+        [("m", "highway", Counter({"L": 1, "S": 3}), ["L", "I", "R", "F", "S"])]
+    )
+    assert table.splitlines()[2] == "| m | highway | 4 | 0.25 | 0.00 | 0.00 | 0.00 | 0.75 | 0.75 |"
+    two = _script("policy_actions").action_table(
+        [
+            ("m", "highway", Counter({"L": 2}), ["L", "S"]),
+            ("m", "intersection", Counter({"S": 1}), ["S", "F"]),
+        ]
+    )
+    assert two.splitlines()[0] == "| model | family | decisions | L | S | F | modal share |"
+    assert two.splitlines()[3] == "| m | intersection | 1 | - | 1.00 | 0.00 | 1.00 |"
