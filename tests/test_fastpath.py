@@ -164,6 +164,20 @@ def test_known_scene_values_through_the_kernel():
     assert a.in_envelope[0] and a.sector[0] == 0 and a.dominant_sector == 0
 
 
+def test_lateral_rounding_noise_scores_no_lateral_risk_on_both_paths():
+    # a lead 4 mm off the ego's lane centre, its lateral speed the rounding noise of a heading of
+    # 4e-17 rad (highway-env on an AVX-512 CPU): f_lat is 0 whatever the noise's sign
+    for vy in (-7.8e-16, 0.0, 7.8e-16):
+        s = Scene(
+            Ego(0.0, 0.0, 0.0, 20.0),
+            Road(30.0, 3, 4.0),
+            Objects.from_records([dict(x=10.9, y=0.004, heading=0, vx=18.7, vy=vy)]),
+        )
+        for a in (fast.kernel_single(s, CRIParams()), numpy_assess(s, CRIParams())):
+            assert a.f_lat[0] == 0.0, vy
+            assert a.f_lon[0] == pytest.approx(math.exp(-10.9 / (1.3 + 1e-3)))
+
+
 def test_empty_scene_and_empty_batch():
     s = Scene(Ego(0.0, 0.0, 0.0, 10.0), Road(30.0, 3))
     assert_same(fast.kernel_single(s, CRIParams()), numpy_assess(s, CRIParams()))

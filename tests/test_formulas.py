@@ -65,6 +65,18 @@ def test_f_dir_approach_and_receding():
     assert risk.f_dir(30.0, 0.0, 1e-3) == 0.0  # parallel
 
 
+def test_f_dir_rounding_noise_is_no_approach():
+    # a car in the ego's lane 4 mm off its centre line, lateral speed -7.8e-16 m/s: the rounding
+    # noise of a heading of 4e-17 rad (measured, highway-env on an AVX-512 CPU); before V_STILL it
+    # scored exp(-0.004 / 0.001) = 0.0183 or 0 by the noise's sign
+    assert risk.f_dir(0.004, -7.8e-16, 1e-3) == 0.0
+    assert risk.f_dir(-0.004, 7.8e-16, 1e-3) == 0.0
+    assert risk.f_dir(0.004, -risk.V_STILL, 1e-3) == 0.0  # at the threshold: still
+    # just above it the paper's value: TTC = 0.004 / (1e-6 + 1e-3) = 3.996004; exp(-3.996004) = 0.0183890
+    assert risk.f_dir(0.004, -1e-6, 1e-3) == pytest.approx(0.018388975, rel=1e-6)
+    assert risk.V_STILL == 1e-9
+
+
 def test_f_speed():
     # z = 5 * (25 - 30) / 30 + 1.5 * 3 - 2 = -0.833333 + 2.5 = 1.666667; 1/(1+e^-z) = 0.8411309
     assert risk.f_speed(25.0, 30.0, 3) == pytest.approx(0.8411308951190849)

@@ -117,7 +117,7 @@ def _ttc_of(f: np.ndarray) -> np.ndarray:
 
 def contact_interval(dp, v, s):
     """Time interval during which |dp + v t| < s (constant velocity); (enter, exit) [s]."""
-    moving = np.abs(v) > 1e-9
+    moving = np.abs(v) > risk.V_STILL
     safe_v = np.where(moving, v, 1.0)
     t1 = (-s - dp) / safe_v
     t2 = (s - dp) / safe_v

@@ -68,6 +68,7 @@ _LAT_LANES = 17
 _TABLES = 18
 _MODES: dict[str, float] = {TTCMode.PAPER: 0.0, TTCMode.EXTENT: 1.0, TTCMode.CONFLICT: 2.0}
 _BIG = 1e12  # +infinity in interval arithmetic, as in shield.cri.assess
+_V_STILL = risk.V_STILL  # [m/s] no motion below it (a global: numba freezes it as a constant)
 _ORIENT_SCALE_RAD = 180.0 / 101.25
 _ORIENT_SHIFT = np.pi / 10.0
 _HALF_PI = 0.5 * np.pi
@@ -93,14 +94,14 @@ _ROW_NAMES = (
 
 
 def _f_dir(dp, v, eps):
-    """risk.f_dir for one value: exp(-|dp| / (|v| + eps)) if dp * v < 0, else 0."""
+    """risk.f_dir for one value: exp(-|dp| / (|v| + eps)) if dp * v < 0 and |v| > V_STILL, else 0."""
     f = math.exp(-(abs(dp) / (abs(v) + eps)))  # computed either way: a select, not a branch
-    return f if dp * v < 0.0 else 0.0
+    return f if (dp * v < 0.0) & (abs(v) > _V_STILL) else 0.0
 
 
 def _interval(dp, v, s):
     """shield.cri.assess.contact_interval for one value: (enter, exit) of |dp + v t| < s [s]."""
-    if abs(v) > 1e-9:
+    if abs(v) > _V_STILL:
         t1 = (-s - dp) / v
         t2 = (s - dp) / v
         return min(t1, t2), max(t1, t2)

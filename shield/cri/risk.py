@@ -16,6 +16,16 @@ _ORIENT_SCALE = np.pi / 101.25
 _ORIENT_SHIFT = np.pi / 10.0
 _ORIENT_SCALE_RAD = 180.0 / 101.25  # the same scale for theta in radians
 
+#: A relative speed along an axis below this [m/s] is no motion: float noise, not an approach.
+#: The paper's f_dir switches on the sign of p_dir = dp_dir * v_dir, and with its stability
+#: constant epsilon an approach at 1e-16 m/s already scores exp(-|dp| / epsilon): a car holding
+#: its lane, whose lateral speed is rounding noise of its heading (a few 1e-16 m/s, its sign set
+#: by how the CPU rounds a sine), flipped the lateral factor between 0 and that value from one
+#: machine to another. No sensor resolves 1e-9 m/s, so below it the object counts as parallel
+#: (f_dir = 0, the paper's value at v_dir = 0); the same threshold tells moving from standing in
+#: the conflict mode's contact intervals.
+V_STILL = 1e-9
+
 
 def d_rss(v_rear, v_front, t_reaction: float, a_max: float, a_min: float):
     """RSS safe longitudinal distance, exactly as written in the paper.
@@ -110,6 +120,9 @@ def f_dir(dp, v, epsilon: float):
     f_dir = 0                   if p_dir = dp_dir * v_dir >= 0 (receding or parallel)
             exp(-TTC_dir)       if p_dir < 0 (approaching)
 
+    A relative speed ``|v_dir| <= V_STILL`` (1e-9 m/s) counts as parallel (see
+    :data:`V_STILL`: rounding noise must not switch the factor on).
+
     Args:
         dp: Relative position along the axis (lon or lat), object minus ego [m].
         v: Relative velocity along the axis, object minus ego [m/s].
@@ -120,7 +133,8 @@ def f_dir(dp, v, epsilon: float):
     """
     dp = np.asarray(dp, dtype=float)
     # exp(-TTC) is finite for every finite input (epsilon > 0); the boolean zeroes receding ones
-    return np.exp(-ttc_dir(dp, v, epsilon)) * (approach_check(dp, v) < 0.0)
+    approaching = (approach_check(dp, v) < 0.0) & (np.abs(v) > V_STILL)
+    return np.exp(-ttc_dir(dp, v, epsilon)) * approaching
 
 
 def f_speed(v_ego, v_limit, lanes):
