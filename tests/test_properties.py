@@ -80,6 +80,29 @@ def test_f_dir_faster_approach_never_lower(d, v1, v2):
     assert risk.f_dir(d, -fast, 1e-3) >= risk.f_dir(d, -slow, 1e-3)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-300, 300), st.floats(-1e-9, 1e-9), st.floats(1e-6, 1))
+def test_f_dir_no_approach_below_v_still(dp, v, eps):
+    # rounding noise of a velocity, either sign, never switches the factor on
+    assert risk.f_dir(dp, v, eps) == 0.0
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-0.05, 0.05), st.floats(-1e-12, 1e-12), st.floats(5, 80), st.floats(0, 30))
+def test_scene_risk_blind_to_lateral_rounding_noise(lat, vy, gap, v_lead):
+    # a car ahead in the ego's lane: its risk is the same whatever the sign of a 1e-12 m/s lateral
+    # speed (the machine-dependent rounding of a heading), through whichever path assess takes
+    def cri(vy_):
+        s = Scene(
+            Ego(0, 0, 0, 20.0),
+            Road(30, 3, 4),
+            Objects.from_records([dict(x=gap, y=lat, heading=0, vx=v_lead, vy=vy_)]),
+        )
+        return assess(s, CRIParams()).cri
+
+    assert cri(vy) == cri(-vy) == cri(0.0)
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.floats(6, 150), st.floats(6, 150), st.floats(0, 40), st.floats(0, 40), st.floats(-1.5, 1.5))
 def test_scene_risk_monotone_in_gap_and_closing_speed(g1, g2, ego_v, lead_v, lat):
