@@ -22,6 +22,7 @@ import sys
 import warnings
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,35 +32,51 @@ os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 warnings.filterwarnings("ignore")
 
 
+class _Counting:
+    """A policy that counts each meta-action it takes, by the name the bound episode's env gives it.
+
+    :func:`~agents.study.episode.run_episode` binds it to each episode's env after ``reset``
+    (it is an :class:`~agents.study.ego_driver.EnvBound`), so the episode is the study's own.
+    """
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+        self.counts: Counter = Counter()
+        self.names: list[str] = []
+
+    def bind(self, env: Any) -> None:
+        """Read the env's meta-action names (families differ: the intersection's are SLOWER, IDLE, FASTER)."""
+        self.names = [str(a) for a in env.unwrapped.action_type.actions.values()]
+
+    def predict(self, observation: Any, deterministic: bool = True) -> tuple[Any, Any]:
+        """The policy's action, counted."""
+        action, state = self.policy.predict(observation, deterministic=deterministic)
+        self.counts[self.names[int(np.asarray(action).reshape(-1)[0])]] += 1
+        return action, state
+
+
 def count_actions(models: Path, family: str, split: str, seeds: int) -> tuple[Counter, list[str]]:
     """The meta-actions of ``models``' policy for ``family`` over the split's scenarios.
 
+    Each scenario is the study's unshielded episode, run as a study worker runs it (highway-env's
+    vehicle class constants restored first, so the counts do not depend on the families before).
+
     Returns:
-        The count of each action by name and the env's action names in index order (families
-        differ: the intersection's are SLOWER, IDLE, FASTER).
+        The count of each action by name and the env's action names in index order.
     """
     from agents.study.conditions import Condition
-    from agents.study.episode import scenario_env
+    from agents.study.episode import run_episode
     from agents.train.ppo import load_policy
+    from envs.highway.patches import restore_vehicle_classes
     from envs.suite import build_suite
     from shield.wrappers.config import ShieldConfig
 
     cond = Condition("baseline")
-    policy = load_policy(cond.policy_dir(models, family))
-    counts: Counter = Counter()
-    names: list[str] = []
+    counting = _Counting(load_policy(cond.policy_dir(models, family)))
     for scn in build_suite(seeds_per_cell=seeds, families=(family,), split=split):
-        env = scenario_env(scn, cond, ShieldConfig())
-        obs, _ = env.reset(seed=scn.seed)
-        names = [str(a) for a in env.unwrapped.action_type.actions.values()]
-        done = False
-        while not done:
-            action = int(np.asarray(policy.predict(np.asarray(obs), deterministic=True)[0]).reshape(-1)[0])
-            counts[names[action]] += 1
-            obs, _, term, trunc, _ = env.step(action)
-            done = term or trunc
-        env.close()
-    return counts, names
+        restore_vehicle_classes()
+        run_episode(scn, cond, counting, ShieldConfig())
+    return counting.counts, counting.names
 
 
 def action_table(rows: list[tuple[str, str, Counter, list[str]]]) -> str:

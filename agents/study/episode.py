@@ -72,7 +72,7 @@ def _collision_kind(env: Any) -> tuple[int, int]:
     return (1, 0) if isinstance(near, Vehicle) else (0, 1)
 
 
-def scenario_env(scn: Scenario, cond: Condition, cfg: ShieldConfig) -> Any:
+def _make_env(scn: Scenario, cond: Condition, cfg: ShieldConfig) -> Any:
     """The condition's stack on the scenario's family, under the scenario's perception."""
     from envs.factory import StackSpec, make_env
     from envs.perception import DegradedPerception, perceived_scene
@@ -242,7 +242,7 @@ def run_episode(
 
     cfg = condition_config(shield_cfg, cond)
     t0 = time.time()
-    env = scenario_env(scn, cond, cfg)
+    env = _make_env(scn, cond, cfg)
     recorder = find_wrapper(env, SimRecorder)
     obs, _ = env.reset(seed=scn.seed)
     if isinstance(policy, EnvBound):  # a driver that decides on the env itself (IDM/MOBIL)
