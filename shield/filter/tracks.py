@@ -87,7 +87,9 @@ def _slopes(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[np.ndarray, n
     return b, np.copysign(np.maximum(np.abs(b) - noise_k * se, 0.0), b)
 
 
-def _rates(samples: deque[tuple[float, float, float, float]], noise_k: float) -> tuple[float, float, float]:
+def _rates(
+    samples: deque[tuple[float, float, float, float, float, float]], noise_k: float
+) -> tuple[float, float, float]:
     """(acceleration, its unshrunk slope [m/s^2], yaw rate [rad/s]) of the samples.
 
     The samples are (t, speed, heading, along, x, y) tuples; see the module docstring.
@@ -123,13 +125,13 @@ def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float
 
 
 class _Track:
-    __slots__ = ("state", "seen", "speeds", "coast", "v_along")
+    __slots__ = ("state", "seen", "samples", "coast", "v_along")
 
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
         self.seen = t
         # (t, speed, heading, along, x, y) of the sightings in the window
-        self.speeds: deque[tuple[float, float, float, float, float, float]] = deque()
+        self.samples: deque[tuple[float, float, float, float, float, float]] = deque()
         self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
         self.v_along = 0.0  # [m/s] speed along the heading to coast with (module docstring)
 
@@ -138,11 +140,11 @@ class _Track:
         s = self.state.copy()
         ux, uy = math.cos(s[2]), math.sin(s[2])
         v0 = self.v_along
-        if smooth and len(self.speeds) > 1:
-            n = len(self.speeds)
-            lag = sum(self.seen - q[0] for q in self.speeds) / n
-            s[0] = sum(q[4] for q in self.speeds) / n + ux * v0 * lag
-            s[1] = sum(q[5] for q in self.speeds) / n + uy * v0 * lag
+        if smooth and len(self.samples) > 1:
+            n = len(self.samples)
+            lag = sum(self.seen - q[0] for q in self.samples) / n
+            s[0] = sum(q[4] for q in self.samples) / n + ux * v0 * lag
+            s[1] = sum(q[5] for q in self.samples) / n + uy * v0 * lag
         a = min(self.coast, 0.0) if coast_accel else 0.0
         v = v0 + a * age
         if v > 0.0:
@@ -204,18 +206,18 @@ class TrackMemory:
             tr.state, tr.seen = col, t
             speed = math.hypot(col[3], col[4])
             along = col[3] * math.cos(col[2]) + col[4] * math.sin(col[2])
-            tr.speeds.append((t, speed, float(col[2]), float(along), float(col[0]), float(col[1])))
-            while len(tr.speeds) > 1 and t - tr.speeds[1][0] >= p.window:
-                tr.speeds.popleft()
-            mean_along = sum(q[3] for q in tr.speeds) / len(tr.speeds)
+            tr.samples.append((t, speed, float(col[2]), float(along), float(col[0]), float(col[1])))
+            while len(tr.samples) > 1 and t - tr.samples[1][0] >= p.window:
+                tr.samples.popleft()
+            mean_along = sum(q[3] for q in tr.samples) / len(tr.samples)
             tr.v_along = max(min(float(along), mean_along), 0.0)
-            if t - tr.speeds[0][0] >= p.window * 0.999:
+            if t - tr.samples[0][0] >= p.window * 0.999:
                 fitted.append(tr)
                 fitted_ids.append(oid)
             else:
                 accel[oid], tr.coast, yaw[oid] = 0.0, 0.0, 0.0
         for oid, tr, (a, raw, w) in zip(
-            fitted_ids, fitted, batch_rates([tr.speeds for tr in fitted], p.noise_k), strict=True
+            fitted_ids, fitted, batch_rates([tr.samples for tr in fitted], p.noise_k), strict=True
         ):
             accel[oid], tr.coast, yaw[oid] = a, raw, w
         kept, kept_ids = [], []
