@@ -33,8 +33,13 @@ sys.path.insert(0, str(ROOT))
 
 from agents.report.stats import mcnemar_exact_p  # noqa: E402
 from agents.study.rows import EpisodeRow, read_rows  # noqa: E402
+from envs.suite import LEVELS  # noqa: E402
 
 DEFAULT_RUN_DIR = "results/sumo"
+
+
+def _mean(rows: Sequence[EpisodeRow], key: str) -> float:
+    return float(np.mean([getattr(r, key) for r in rows]))
 
 
 def family_table(out: Path, conditions: Sequence[str]) -> str:
@@ -63,28 +68,17 @@ def family_table(out: Path, conditions: Sequence[str]) -> str:
                 )
                 p = f"{pv:.3g} ({b01} vs {b10})"
             vals = list(got.values())
-
-            def mean(k: str, vs: list[EpisodeRow] = vals) -> float:
-                return float(np.mean([getattr(v, k) for v in vs]))
-
             lines.append(
-                f"| {fam} | {c} | {len(vals)} | {mean('collision'):.3f} | {p} | {mean('rt'):.3f} | "
-                f"{mean('completion'):.3f} | {mean('distance_m'):.0f} | {mean('mean_speed'):.1f} "
-                f"| {mean('cs'):.1f} |"
+                f"| {fam} | {c} | {len(vals)} | {_mean(vals, 'collision'):.3f} | {p} "
+                f"| {_mean(vals, 'rt'):.3f} | {_mean(vals, 'completion'):.3f} "
+                f"| {_mean(vals, 'distance_m'):.0f} | {_mean(vals, 'mean_speed'):.1f} "
+                f"| {_mean(vals, 'cs'):.1f} |"
             )
     return "\n".join(lines) + "\n"
 
 
-#: The visibility levels in the order of ``envs.perception`` (best first).
-LEVEL_ORDER = ("good", "moderate", "poor", "very_poor")
-
-
 def _by_scenario(rows: Sequence[EpisodeRow], condition: str) -> dict[str, EpisodeRow]:
     return {r.scenario_id: r for r in rows if r.condition == condition}
-
-
-def _mean(rows: Sequence[EpisodeRow], key: str) -> float:
-    return float(np.mean([getattr(r, key) for r in rows]))
 
 
 def level_table(out: Path, conditions: Sequence[str], shield: str = "cri_paper") -> str:
@@ -96,7 +90,7 @@ def level_table(out: Path, conditions: Sequence[str], shield: str = "cri_paper")
     """
     rows = [r for r in read_rows(out) if r.ok]
     present = {r.visibility for r in rows}
-    levels = [lv for lv in LEVEL_ORDER if lv in present] + sorted(present - set(LEVEL_ORDER))
+    levels = [lv for lv in LEVELS if lv in present] + sorted(present - set(LEVELS))
     others = [c for c in conditions if c not in ("baseline", shield)]
     head = ["level", "baseline collided", f"{shield} collided (p)", *others]
     head += [f"RT baseline / {shield}", f"dist [m] baseline / {shield}", f"speed [m/s] baseline / {shield}"]
