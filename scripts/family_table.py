@@ -40,14 +40,18 @@ def _groups(row: EpisodeRow) -> list[str]:
     return out
 
 
-def cells(run: Path) -> dict[tuple[str, str], dict[str, float]]:
-    """``{(condition, group): {column: value}}`` of a run folder's rows (failed rows left out)."""
+def ok_rows(run: Path) -> list[EpisodeRow]:
+    """A run folder's rows, failed ones left out."""
+    return [r for r in read_rows(run) if r.ok]
+
+
+def cells(rows: Sequence[EpisodeRow]) -> dict[tuple[str, str], dict[str, float]]:
+    """``{(condition, group): {column: value}}`` of a run's rows (:func:`ok_rows`)."""
     by: dict[tuple[str, str], list[EpisodeRow]] = defaultdict(list)
-    for r in read_rows(run):
-        if r.ok:
-            for g in _groups(r):
-                by[(r.condition, g)].append(r)
-    return {key: _cell(rows) for key, rows in by.items()}
+    for r in rows:
+        for g in _groups(r):
+            by[(r.condition, g)].append(r)
+    return {key: _cell(group) for key, group in by.items()}
 
 
 def _mean(rows: list[EpisodeRow], name: str) -> float:
@@ -108,9 +112,8 @@ def _outcome(row: EpisodeRow) -> str:
     return "timed out" if row.value("rt") > 0 else "completed"
 
 
-def timeout_table(run: Path, conditions: Sequence[str]) -> str:
+def timeout_table(rows: Sequence[EpisodeRow], conditions: Sequence[str]) -> str:
     """Route timeouts of each shielded condition per group, by the baseline's outcome there."""
-    rows = [r for r in read_rows(run) if r.ok]
     base = {r.scenario_id: r for r in rows if r.condition == "baseline"}
     count: dict[tuple[str, str], dict[str, int]] = defaultdict(lambda: dict.fromkeys(("n", *OUTCOMES), 0))
     for r in rows:
@@ -148,8 +151,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if name is not None and not Path(name).is_dir():
             print(f"family_table: run folder {name!r} does not exist", file=sys.stderr)
             return 2
-    new = cells(Path(args.run))
-    old = cells(Path(args.against)) if args.against else None
+    rows = ok_rows(Path(args.run))
+    new = cells(rows)
+    old = cells(ok_rows(Path(args.against))) if args.against else None
     known = sorted({c for c, _ in new})
     conditions = args.conditions.split(",") if args.conditions else known
     unknown = [c for c in conditions if c not in known]
@@ -165,7 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"family_table: --timeouts needs the baseline's rows, not in {args.run}", file=sys.stderr)
             return 2
         print()
-        print(timeout_table(Path(args.run), [c for c in conditions if c != "baseline"]))
+        print(timeout_table(rows, [c for c in conditions if c != "baseline"]))
     return 0
 
 
