@@ -42,9 +42,11 @@ def _mean(rows: Sequence[EpisodeRow], key: str) -> float:
     return float(np.mean([getattr(r, key) for r in rows]))
 
 
-def family_table(out: Path, conditions: Sequence[str]) -> str:
-    """Per family and condition: collided share, exact McNemar p against baseline, RT, distance, speed."""
-    rows = [r for r in read_rows(out) if r.ok]
+def family_table(rows: Sequence[EpisodeRow], conditions: Sequence[str]) -> str:
+    """Per family and condition: collided share, exact McNemar p against baseline, RT, distance, speed.
+
+    ``rows``: the run's rows that did not fail.
+    """
     by: dict[tuple[str, str], dict[str, EpisodeRow]] = {}
     for r in rows:
         by.setdefault((r.family, r.condition), {})[r.scenario_id] = r
@@ -81,14 +83,13 @@ def _by_scenario(rows: Sequence[EpisodeRow], condition: str) -> dict[str, Episod
     return {r.scenario_id: r for r in rows if r.condition == condition}
 
 
-def level_table(out: Path, conditions: Sequence[str], shield: str = "cri_paper") -> str:
+def level_table(rows: Sequence[EpisodeRow], conditions: Sequence[str], shield: str = "cri_paper") -> str:
     """Per visibility level over all families: collided shares; RT, distance, speed of two conditions.
 
     Columns: the baseline's collided share, ``shield``'s with the exact McNemar p against the
     baseline on the same scenarios, the other conditions' collided shares, then route-timeout
     rate, distance [m] and speed [m/s] as ``baseline / shield``. A last row ``all`` pools the levels.
     """
-    rows = [r for r in read_rows(out) if r.ok]
     present = {r.visibility for r in rows}
     levels = [lv for lv in LEVELS if lv in present] + sorted(present - set(LEVELS))
     others = [c for c in conditions if c not in ("baseline", shield)]
@@ -135,14 +136,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return status
     out = Path(args.run_dir)
     conditions = args.conditions.split(",") if args.conditions else list(DEFAULT_CONDITIONS)
-    table = family_table(out, conditions)
+    rows = [r for r in read_rows(out) if r.ok]
+    table = family_table(rows, conditions)
     cmd = "python scripts/study_sumo.py " + " ".join(given)
     (out / "families.md").write_text(f"Per family ({cmd}):\n\n" + table)
     print(table)
-    if len({r.visibility for r in read_rows(out)}) > 1 and "baseline" in conditions and len(conditions) > 1:
+    if len({r.visibility for r in rows}) > 1 and "baseline" in conditions and len(conditions) > 1:
         shielded = [c for c in conditions if c != "baseline"]
         shield = "cri_paper" if "cri_paper" in shielded else shielded[0]
-        by_level = level_table(out, conditions, shield)
+        by_level = level_table(rows, conditions, shield)
         (out / "levels.md").write_text(f"Per visibility level ({cmd}):\n\n" + by_level)
         print(by_level)
     return 0
