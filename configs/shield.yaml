@@ -52,6 +52,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   conflict_margin: 1.0     # [s] time margin between the two occupancies of a conflict zone
   conflict_horizon: 6.0    # [s] conflicts further away in time are ignored
   yield_gap: 2.0           # [m] stop this far before the zone when yielding
+  creep_speed: 3.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
   clear_accel: 1.0         # [m/s^2] to clear a zone; the least kept inside another car's path
   stay_behind: true        # a crossing reached only after the other car left caps the acceleration
   # --- lane changes (kinematic gap check) ---

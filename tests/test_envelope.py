@@ -438,6 +438,29 @@ def test_too_late_to_yield_to_a_car_that_arrives_first_brakes_fully():
     assert RuleCode.CLEAR not in e.codes
 
 
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_a_slow_ego_that_lost_its_yield_gap_brakes_fully(decider):
+    # ego 2 m/s (< creep_speed 3); crossing car 5 m ahead, 10 m to the left, at 5 m/s: the
+    # zone's front is 5 - 3.5 = 1.5 m ahead, inside yield_gap 2 m (the gap is lost); the car is
+    # in the path from (10 - 3.8) / 5 = 1.24 s to (10 + 3.8) / 5 = 2.76 s. Accelerating with
+    # clear_accel 1 m/s^2 leaves the zone (back 5 + 3.5 = 8.5 m) only at -2 + sqrt(4 + 17)
+    # = 2.58 s > 1.24 s; full braking stops in 4 / 18 = 0.22 m < 1.5 m: brake fully
+    objs = [crosser(5.0, -10.0, 5.0)]
+    e = decide(objs, v=2.0, decider=decider)
+    assert e.code == RuleCode.YIELD and e.a_high == -9.0
+    # creep_speed 0 (off): the least deceleration to the zone's edge, 2^2 / (2 * 1.5) = 1.333
+    # m/s^2 (letting the car pass would need arriving at 2.76 + 1 s, still moving: impossible)
+    off = decide(objs, v=2.0, decider=decider, params=ShieldParams(creep_speed=0.0))
+    assert off.code == RuleCode.YIELD and off.a_high == pytest.approx(-4.0 / 3.0)
+
+
+def test_a_slow_ego_keeping_its_yield_gap_yields_as_before():
+    # the car 9 m ahead: the zone's front 5.5 m, stopping 2 m before it needs 4 / 7 = 0.571
+    # m/s^2: the gap is kept, the least deceleration stands (creep_speed changes nothing)
+    e = decide([crosser(9.0, -10.0, 5.0)], v=2.0, decider=FloorDecider)
+    assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-4.0 / 7.0)
+
+
 def test_the_modes_caps_stand_aside_while_the_ego_clears_a_zone():
     # always conservative (acceleration cap 1 m/s^2, speed cap 95 % of the speed the mode began
     # at): on an empty road the caps bind (the speed cap: -1 m/s^2 above 19 m/s); clearing the

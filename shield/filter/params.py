@@ -64,6 +64,7 @@ _NON_NEGATIVE = (
     "conflict_margin",
     "conflict_horizon",
     "yield_gap",
+    "creep_speed",
     "clear_accel",
     "lane_gap_time",
     "lane_ttc",
@@ -150,6 +151,11 @@ class ShieldParams:
         conflict_margin: Time margin between the two occupancies of the conflict zone [s].
         conflict_horizon: Conflicts further away in time are ignored [s].
         yield_gap: Distance kept before the conflict zone when yielding [m].
+        creep_speed: Below this speed a yield whose gap is lost (the ego within ``yield_gap``
+            of the zone, or stopping there needing more than full braking) brakes fully when
+            that still stops the ego short of the zone and clearing it before the other car
+            arrives is not possible, instead of planning the least deceleration to the zone's
+            edge (which creeps into the other car's path under noisy perception) [m/s]; 0 off.
         clear_accel: Acceleration used to clear a conflict zone (and the least the ego keeps
             while inside another car's path) [m/s^2].
 
@@ -232,6 +238,7 @@ class ShieldParams:
     conflict_margin: float = 1.0
     conflict_horizon: float = 6.0
     yield_gap: float = 2.0
+    creep_speed: float = 3.0
     clear_accel: float = 1.0
     lane_gap_time: float = 0.5
     lane_ttc: float = 3.0

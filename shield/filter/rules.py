@@ -227,6 +227,9 @@ class CrossingRule:
         if yielding.any():
             worst = int(np.argmax(np.where(yielding, cf.a_yield, -np.inf)))
             a_y, who = float(cf.a_yield[worst]), describe(k, c.tick.scene, worst)
+            if self._gap_lost_brake(c, worst, a_y, cap):
+                b.cap(-c.max_brake, RuleCode.YIELD, f"yield to {who}: gap lost, brake")
+                return
             too_late = not math.isfinite(a_y) or a_y > c.max_brake
             if too_late and cf.t_object[worst] < cf.t_ego[worst]:
                 # too close to yield, and the other car gets to the zone first: accelerating would
@@ -242,6 +245,27 @@ class CrossingRule:
             return
         if cf.clear.any():
             b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
+
+    @staticmethod
+    def _gap_lost_brake(c: RuleContext, i: int, a_y: float, cap: float) -> bool:
+        """Whether a slow ego that lost its yield gap to object ``i`` should brake fully.
+
+        The gap is lost when the ego is within ``yield_gap`` of the zone or stopping there needs
+        more than full braking (noise, a late sighting). Below ``creep_speed``, if full braking
+        still stops the ego short of the zone and accelerating with ``cap`` would not leave it
+        before the object arrives, stopping as far from the zone as the brakes allow is the
+        safe choice: the least deceleration to the zone's edge would creep into its path.
+        """
+        p, k = c.params, c.kin
+        if k.v >= p.creep_speed:
+            return False
+        front, back = float(k.zone[i, 0]), float(k.zone[i, 1])
+        if front - p.yield_gap > 0.05 and math.isfinite(a_y) and a_y <= c.max_brake:
+            return False  # the gap is kept
+        if front - k.v * k.v / (2.0 * c.max_brake) <= 0.05:
+            return False  # too late to stop short of the zone
+        e_out = (-k.v + math.sqrt(k.v * k.v + 2.0 * cap * max(back, 0.0))) / cap if cap > 0 else math.inf
+        return e_out > float(c.conflicts.t_object[i])
 
 
 class SightRule:
