@@ -60,7 +60,7 @@ def test_missing_object_keeps_braking_and_stops():
     # 10 m/s braking at 4 m/s^2 (exact samples 10, 9, 8 at 0, 0.25, 0.5 s), then missing:
     # at age 0.5 s v = 8 - 4 * 0.5 = 6, s = 8 * 0.5 - 2 * 0.25 = 3.5 m; it stops after 2 s,
     # 8^2 / (2 * 4) = 8 m on, and stays there (never reverses)
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=False))
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=False, smooth_seen=False))
     for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     assert m.accel["a"] == pytest.approx(-4.0)
@@ -73,7 +73,7 @@ def test_missing_object_keeps_braking_and_stops():
 def test_missing_object_that_sped_up_coasts_at_constant_speed():
     # accelerating at +4 m/s^2 when it vanished: it is not assumed to speed away; it coasts at
     # the lower of its last speed (10) and its window's mean (9 m/s): x = 30 + 9 * 0.5
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=False))
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=False, smooth_seen=False))
     for t, v in ((0.0, 8.0), (0.25, 9.0), (0.5, 10.0)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     got = by_id(m.update(scene([], 1.0)))["a"]
@@ -83,7 +83,7 @@ def test_missing_object_that_sped_up_coasts_at_constant_speed():
 def test_a_stopped_car_seen_with_noise_does_not_creep_on():
     # stopped, its speed along the heading seen as +0.8, -0.6, +0.4 m/s: the mean (0.2) is lower
     # than the last sample, so it coasts at 0.2 m/s (without the mean it would creep at 0.4)
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, noise_k=0.0, smooth_coast=False))
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, noise_k=0.0, smooth_coast=False, smooth_seen=False))
     for t, v in ((0.0, 0.8), (0.25, -0.6), (0.5, 0.4)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     got = by_id(m.update(scene([], 1.5)))["a"]
@@ -92,7 +92,9 @@ def test_a_stopped_car_seen_with_noise_does_not_creep_on():
 
 
 def test_constant_velocity_coasting_when_switched_off():
-    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, coast_accel=False, smooth_coast=False))
+    m = TrackMemory(
+        TrackParams(horizon=3.0, window=0.5, coast_accel=False, smooth_coast=False, smooth_seen=False)
+    )
     for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
         m.update(scene([obj("a", 30.0, vx=v)], t))
     assert by_id(m.update(scene([], 1.0)))["a"][0] == pytest.approx(34.0)
@@ -107,7 +109,7 @@ def test_a_vanished_object_coasts_from_its_windows_mean_position():
     # then 8 * 0.5 = 4 m on: (38, 0.6); from the last sighting it would be (38, 1.5)
     seen = ((0.0, 30.0, 0.0), (0.25, 32.0, 0.3), (0.5, 34.0, 1.5))
     for smooth, y_end in ((True, 0.6), (False, 1.5)):
-        m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=smooth))
+        m = TrackMemory(TrackParams(horizon=3.0, window=0.5, smooth_coast=smooth, smooth_seen=False))
         for t, x, y in seen:
             m.update(scene([obj("a", x, y, vx=8.0)], t))
         got = by_id(m.update(scene([], 1.0)))["a"]
@@ -124,9 +126,43 @@ def test_a_stopped_lead_seen_with_noise_coasts_from_its_mean_position():
     assert got[[0, 1, 3, 4]].tolist() == pytest.approx([(30.4 + 29.8 + 30.9) / 3, 0.6, 0.0, 0.0])
 
 
-def test_smooth_coast_is_validated():
-    with pytest.raises(TypeError, match="TrackParams.smooth_coast must be true or false, got 1"):
-        TrackParams(smooth_coast=1)  # type: ignore[arg-type]
+@pytest.mark.parametrize("name", ["smooth_coast", "smooth_seen"])
+def test_smoothing_switches_are_validated(name):
+    with pytest.raises(TypeError, match=f"TrackParams.{name} must be true or false, got 1"):
+        TrackParams(**{name: 1})
+
+
+def test_smooth_seen_is_exact_for_a_constant_acceleration():
+    # x(t) = 30 + 10 t - t^2 (a = -2 m/s^2), vx = 10 - 2 t, seen at 0, 0.25, 0.5 s (a full
+    # 0.5 s window): the fitted velocity line is exact (no residual, so no shrinkage) and the
+    # positions carried to 0.5 s are too: (x, vx) = (34.75, 9), as seen
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5, smooth_seen=True))
+    for t in (0.0, 0.25, 0.5):
+        out = m.update(scene([obj("a", 30.0 + 10.0 * t - t * t, 1.0, vx=10.0 - 2.0 * t)], t))
+    assert by_id(out)["a"].tolist() == pytest.approx([34.75, 1.0, 0.0, 9.0, 0.0, 5.0, 2.0], abs=1e-12)
+
+
+def test_smooth_seen_averages_noisy_velocities():
+    # a car at 10 m/s along x (x = 30 + 10 t exactly), its velocity seen with noise at 0 ... 1 s:
+    # vx = 10.5, 9.5, 10.5, 9.5, 10.0 and vy = 0.6, -0.6, 0.6, -0.6, 0.6 (window 1 s).
+    # vx: slope -0.25 / 0.625 = -0.4 with standard error sqrt(0.9 / 3 / 0.625) = 0.693, shrunk
+    # by 2 of them to 0: vx = the mean 10.0; vy: slope 0: vy = the mean 0.12. Positions carried
+    # to 1 s: x = mean(30 + 10 t_i + 10 (1 - t_i)) = 40, y = 0.12 * mean(1 - t_i) = 0.06
+    vx = (10.5, 9.5, 10.5, 9.5, 10.0)
+    vy = (0.6, -0.6, 0.6, -0.6, 0.6)
+    for smooth, want in ((True, [40.0, 0.06, 10.0, 0.12]), (False, [40.0, 0.0, 10.0, 0.6])):
+        m = TrackMemory(TrackParams(horizon=1.0, window=1.0, smooth_seen=smooth))
+        for i, t in enumerate((0.0, 0.25, 0.5, 0.75, 1.0)):
+            out = m.update(scene([obj("a", 30.0 + 10.0 * t, 0.0, vx=vx[i], vy=vy[i])], t))
+        assert by_id(out)["a"][[0, 1, 3, 4]].tolist() == pytest.approx(want, abs=1e-12)
+
+
+def test_smooth_seen_waits_for_a_full_window():
+    # seen twice within a 0.5 s window: as seen (the fit needs the window's time base)
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5, smooth_seen=True))
+    m.update(scene([obj("a", 30.0, vx=9.0)], 0.0))
+    s = scene([obj("a", 32.0, vx=11.0)], 0.25)
+    assert m.update(s) is s
 
 
 def test_dropped_after_the_horizon():
@@ -146,7 +182,7 @@ def test_horizon_zero_is_no_permanence():
 
 
 def test_reappearing_object_takes_its_new_observation():
-    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5, smooth_seen=False))
     m.update(scene([obj("a", 30.0, vx=4.0)], 0.0))
     m.update(scene([], 0.25))
     out = m.update(scene([obj("a", 29.0, vx=0.0)], 0.5))
@@ -272,3 +308,25 @@ def test_batched_rates_equal_the_per_object_fit_to_the_bit(windows, noise_k):
         heading = np.cumsum(rng.normal(0.0, 1.0, n))  # wraps past pi: unwrapped in the fit
         made.append(deque((float(a), float(b), float(c), float(b)) for a, b, c in zip(t, speed, heading)))
     assert batch_rates(made, noise_k) == [_rates(w, noise_k) for w in made]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.tuples(*[st.floats(-50.0, 50.0)] * 2),
+    st.tuples(*[st.floats(-20.0, 20.0)] * 2),
+    st.tuples(*[st.floats(-8.0, 8.0)] * 2),
+    st.sampled_from([(0.1, 0.4), (0.25, 0.5), (1 / 15, 0.4)]),
+)
+def test_smooth_seen_reproduces_any_noise_free_constant_acceleration(p0, v0, a, timing):
+    # per axis p(t) = p0 + v0 t + a t^2 / 2, v(t) = v0 + a t, sampled every dt over the window
+    dt, window = timing
+    m = TrackMemory(TrackParams(horizon=1.0, window=window, smooth_seen=True))
+    ts = [k * dt for k in range(int(round(window / dt)) + 3)]
+    for t in ts:
+        pos = [p0[i] + v0[i] * t + 0.5 * a[i] * t * t for i in (0, 1)]
+        vel = [v0[i] + a[i] * t for i in (0, 1)]
+        out = m.update(scene([obj("a", pos[0], pos[1], vx=vel[0], vy=vel[1])], t))
+    t = ts[-1]
+    want = [p0[0] + v0[0] * t + 0.5 * a[0] * t * t, p0[1] + v0[1] * t + 0.5 * a[1] * t * t]
+    want += [v0[0] + a[0] * t, v0[1] + a[1] * t]
+    assert by_id(out)["a"][[0, 1, 3, 4]].tolist() == pytest.approx(want, abs=1e-6)

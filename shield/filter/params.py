@@ -204,6 +204,8 @@ class ShieldParams:
             slope toward 0 [-] (0: the plain least-squares slope).
         track_smooth_coast: Whether a vanished object coasts from the mean of its window's
             sighted positions carried to its last sighting; False: from its last sighted position.
+        track_smooth_seen: Whether a sighted object's position and velocity are fitted over
+            ``track_window`` (:mod:`shield.filter.tracks`); False: taken as seen.
         control_dt: Time between ticks when scenes carry no time [s].
     """
 
@@ -264,6 +266,7 @@ class ShieldParams:
     track_coast_accel: bool = True
     track_noise_k: float = 2.0
     track_smooth_coast: bool = True
+    track_smooth_seen: bool = True
     control_dt: float = 0.1
 
     def __post_init__(self) -> None:
@@ -294,6 +297,7 @@ class ShieldParams:
             "stay_behind",
             "track_coast_accel",
             "track_smooth_coast",
+            "track_smooth_seen",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"ShieldParams.{name} must be true or false, got {getattr(self, name)!r}")
@@ -347,6 +351,8 @@ class TrackParams:
             shrunk toward 0 [-], >= 0 (0: the plain least-squares slope).
         smooth_coast: Whether a vanished object coasts from the mean of its window's sighted
             positions carried to its last sighting (True) or from its last sighted position.
+        smooth_seen: Whether a sighted object's position and velocity are fitted over the
+            window (True) or taken as seen.
     """
 
     horizon: float = 2.0
@@ -355,10 +361,11 @@ class TrackParams:
     coast_accel: bool = True
     noise_k: float = 2.0
     smooth_coast: bool = True
+    smooth_seen: bool = True
 
     def __post_init__(self) -> None:
         for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False), ("noise_k", True)):
             finite_number(f"TrackParams.{name}", getattr(self, name), low=0, low_open=not lo_ok)
-        for name in ("coast_accel", "smooth_coast"):
+        for name in ("coast_accel", "smooth_coast", "smooth_seen"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"TrackParams.{name} must be true or false, got {getattr(self, name)!r}")

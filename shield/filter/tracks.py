@@ -35,6 +35,19 @@ would hide it):
 
 Noise-free samples of a constant acceleration have ``se = 0`` and give the exact value; with two
 samples this is the plain finite difference.
+
+A sighted object's own state is smoothed over the same window (``smooth_seen``) once its
+sightings span it: per axis, the velocity is the least-squares line through the window's
+velocity samples, its slope ``a`` shrunk by ``noise_k`` standard errors as above, evaluated at
+the tick; the position is the mean of the sighted positions carried to the tick with that
+velocity and acceleration (lag ``d_i = t - t_i``):
+
+    v = mean_i(v_i) + a * (t - t_bar)                                          [m/s]
+    p = mean_i(p_i + v * d_i - a * d_i^2 / 2)                                  [m]
+
+Noise-free samples of a constant acceleration (per axis) are reproduced exactly; independent
+noise on the positions and velocities shrinks by about ``1 / sqrt(n)`` while the velocity's
+slope is not significant. Heading and size stay as seen.
 """
 
 from __future__ import annotations
@@ -124,14 +137,38 @@ def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float
     return out
 
 
+def batch_smoothed(windows: list[deque], t: float, noise_k: float) -> np.ndarray:
+    """Each window's (x, y, vx, vy) at ``t`` fitted to its sightings: rows (M, 4).
+
+    Per axis the velocity samples' least-squares line, its slope ``a`` shrunk by ``noise_k``
+    standard errors as the acceleration estimate is, evaluated at ``t``; the position the mean
+    of the sighted positions carried to ``t`` at that velocity and acceleration (module
+    docstring). Windows of equal length are fitted together.
+    """
+    out = np.empty((len(windows), 4))
+    groups: dict[int, list[int]] = {}
+    for i, w in enumerate(windows):
+        groups.setdefault(len(w), []).append(i)
+    for idx in groups.values():
+        arr = np.array([windows[i] for i in idx], dtype=float)  # (M, n, 8)
+        ts = arr[:, :, 0]
+        lag = t - ts
+        for axis, (pc, vc) in enumerate(((4, 6), (5, 7))):
+            a = _slopes(ts, arr[:, :, vc], noise_k)[1]
+            v = arr[:, :, vc].mean(axis=1) + a * (t - ts.mean(axis=1))
+            pos = (arr[:, :, pc] + v[:, None] * lag - 0.5 * a[:, None] * lag * lag).mean(axis=1)
+            out[idx, axis], out[idx, 2 + axis] = pos, v
+    return out
+
+
 class _Track:
     __slots__ = ("state", "seen", "samples", "coast", "v_along")
 
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
         self.seen = t
-        # (t, speed, heading, along, x, y) of the sightings in the window
-        self.samples: deque[tuple[float, float, float, float, float, float]] = deque()
+        # (t, speed, heading, along, x, y, vx, vy) of the sightings in the window
+        self.samples: deque[tuple[float, float, float, float, float, float, float, float]] = deque()
         self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
         self.v_along = 0.0  # [m/s] speed along the heading to coast with (module docstring)
 
@@ -206,7 +243,18 @@ class TrackMemory:
             tr.state, tr.seen = col, t
             speed = math.hypot(col[3], col[4])
             along = col[3] * math.cos(col[2]) + col[4] * math.sin(col[2])
-            tr.samples.append((t, speed, float(col[2]), float(along), float(col[0]), float(col[1])))
+            tr.samples.append(
+                (
+                    t,
+                    speed,
+                    float(col[2]),
+                    float(along),
+                    float(col[0]),
+                    float(col[1]),
+                    float(col[3]),
+                    float(col[4]),
+                )
+            )
             while len(tr.samples) > 1 and t - tr.samples[1][0] >= p.window:
                 tr.samples.popleft()
             mean_along = sum(q[3] for q in tr.samples) / len(tr.samples)
@@ -220,6 +268,15 @@ class TrackMemory:
             fitted_ids, fitted, batch_rates([tr.samples for tr in fitted], p.noise_k), strict=True
         ):
             accel[oid], tr.coast, yaw[oid] = a, raw, w
+        smoothed = p.smooth_seen and bool(fitted)
+        if smoothed:
+            state = state.copy()
+            index = {oid: i for i, oid in enumerate(o.ids)}
+            fit = batch_smoothed([tr.samples for tr in fitted], t, p.noise_k)
+            for oid, tr, row in zip(fitted_ids, fitted, fit, strict=True):
+                col = state[:, index[oid]]
+                col[[0, 1, 3, 4]] = row
+                tr.state = col.copy()
         kept, kept_ids = [], []
         for oid in list(self._tracks):
             if oid in seen:
@@ -235,10 +292,9 @@ class TrackMemory:
             accel[oid] = a
             yaw[oid] = 0.0  # it coasts straight
         self.accel, self.yaw_rate = accel, yaw
-        if not kept:
+        if not kept and not smoothed:
             return scene
-        extra = np.stack(kept, axis=1)
-        full = np.concatenate([state, extra], axis=1)
+        full = np.concatenate([state, np.stack(kept, axis=1)], axis=1) if kept else state
         x, y, heading, vx, vy, length, width = full
         objects = Objects(x, y, heading, vx, vy, length, width, ids=tuple(o.ids) + tuple(kept_ids))
         return scene.replace_objects(objects)

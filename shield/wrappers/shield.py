@@ -128,6 +128,7 @@ class CRIShield(_CRIWrapper):
                 sp.track_coast_accel,
                 sp.track_noise_k,
                 sp.track_smooth_coast,
+                sp.track_smooth_seen,
             )
         )
         self.cri_state.attach_shield(self.tracker, self.actions.frame_key)  # step 1 (module docstring)
