@@ -230,3 +230,50 @@ def test_campaign_runs_resumes_and_reports(tmp_path):
     evaluations = out / "runs/rear/cri/random-s0/evaluations.csv"
     assert again.returncode == 0 and evaluations.read_text().count("\n") == 4
     one_error_line(run_python(*args[:6], "--shields", "magic", timeout=60), "--shields", "magic")
+
+
+def test_replay_table_totals_the_searches():
+    from agents.falsify.replay import Tally, table
+
+    got = table([Tally("a", 100, 4, 1, 3, 0), Tally("b", 50, 0, 2, 0, 2)]).splitlines()
+    assert got[2:] == [
+        "| a | 100 | 4 | 1 | 3 | 0 |",
+        "| b | 50 | 0 | 2 | 0 | 2 |",
+        "| all | 150 | 4 | 3 | 3 | 2 |",
+    ]
+
+
+def test_replay_reruns_a_recorded_search(tmp_path):
+    # two searches of one evaluation each: a fixed CRI crossing counterexample recorded as a
+    # failure (the replay calls it fixed) and the rule shield's known crossing failure recorded
+    # as none (new); python -m agents.falsify.replay prints both and their total
+    import csv
+    import json
+
+    from agents.falsify.replay import read_points
+
+    names = [q.name for q in SPACES[Target.CROSSING]]
+    folders = []
+    for shield, cx, recorded in (
+        ("cri", "fixed/crossing-cri-v3", True),
+        ("rule", "known/crossing-rule", False),
+    ):
+        c = load(CORPUS / f"{cx}.yaml")
+        folder = tmp_path / "runs" / "crossing" / shield / "tpe-s0"
+        folder.mkdir(parents=True)
+        (folder / "falsify.json").write_text(json.dumps({"target": "crossing", "shield": shield}))
+        with open(folder / "evaluations.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, ["number", "crashed", "feasible", "seed", *names])
+            w.writeheader()
+            w.writerow({"number": 0, "crashed": recorded, "feasible": recorded, "seed": c.seed, **c.params})
+        assert [p.failed for p in read_points(folder)] == [recorded]
+        folders.append(folder)
+    r = run_python("-m", "agents.falsify.replay", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert f"| {folders[0]} | 1 | 1 | 0 | 1 | 0 |" in r.stdout
+    assert f"| {folders[1]} | 1 | 0 | 1 | 0 | 1 |" in r.stdout
+    assert "| all | 2 | 1 | 1 | 1 | 1 |" in r.stdout
+
+
+def test_replay_refuses_a_folder_without_searches(tmp_path):
+    one_error_line(run_python("-m", "agents.falsify.replay", str(tmp_path)), str(tmp_path), "runs/")
