@@ -234,7 +234,12 @@ def test_every_wrapper_writes_post_step_cost_and_collision(wrap):
     costs, collisions = [], []
     for _ in range(60):
         *_, te, tr, info = env.step(3)  # always FASTER in dense traffic: it crashes
-        post = assess(highway_scene(env), env.cri_state.params).cri
+        scene = highway_scene(env)
+        if wrap is CRIShield:  # the shield's CRI reads its tracks (sightings smoothed over 0.4 s)
+            tracked, _ = env.cri_state.get(env)
+            assert tracked.time == scene.time and set(scene.objects.ids) <= set(tracked.objects.ids)
+            scene = tracked
+        post = assess(scene, env.cri_state.params).cri
         assert info["cost"] == pytest.approx(post, abs=1e-12)  # the state reached, not the one left
         assert info["cost_collision"] == float(env.unwrapped.vehicle.crashed)
         costs.append(info["cost"])
