@@ -100,12 +100,10 @@ def _slopes(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[np.ndarray, n
     return b, np.copysign(np.maximum(np.abs(b) - noise_k * se, 0.0), b)
 
 
-def _rates(
-    samples: deque[tuple[float, float, float, float, float, float]], noise_k: float
-) -> tuple[float, float, float]:
+def _rates(samples: deque[tuple[float, ...]] | np.ndarray, noise_k: float) -> tuple[float, float, float]:
     """(acceleration, its unshrunk slope [m/s^2], yaw rate [rad/s]) of the samples.
 
-    The samples are (t, speed, heading, along, x, y) tuples; see the module docstring.
+    The samples are (t, speed, heading, along, x, y, vx, vy) rows; see the module docstring.
     """
     arr = np.asarray(samples, dtype=float)
     t = arr[:, 0]
@@ -113,52 +111,69 @@ def _rates(
     return accel, raw, _slope(t, np.unwrap(arr[:, 2]), 0.0)[0]
 
 
-def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float, float]]:
-    """:func:`_rates` of many objects' sample windows at once (the same values, to the bit).
-
-    Windows of equal length are stacked and fitted together; windows of
-    ``_SEQUENTIAL_DOT`` samples or more go one by one (BLAS sums those in blocks).
-    """
-    out: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * len(windows)
+def _stacked(windows: list[deque]) -> list[tuple[list[int], np.ndarray]]:
+    """The windows of equal length stacked: (their indices, their samples (M, n, columns))."""
     groups: dict[int, list[int]] = {}
     for i, w in enumerate(windows):
         groups.setdefault(len(w), []).append(i)
-    for n, idx in groups.items():
-        if n >= _SEQUENTIAL_DOT or len(idx) == 1:
-            for i in idx:
-                out[i] = _rates(windows[i], noise_k)
-            continue
-        arr = np.array([windows[i] for i in idx], dtype=float)  # (M, n, 6)
-        t = arr[:, :, 0]
-        raw, accel = _slopes(t, arr[:, :, 1], noise_k)
-        yaw = _slopes(t, np.unwrap(arr[:, :, 2], axis=1), 0.0)[0]
-        for j, i in enumerate(idx):
-            out[i] = (float(accel[j]), float(raw[j]), float(yaw[j]))
-    return out
+    return [(idx, np.array([windows[i] for i in idx], dtype=float)) for idx in groups.values()]
 
 
-def batch_smoothed(windows: list[deque], t: float, noise_k: float) -> np.ndarray:
-    """Each window's (x, y, vx, vy) at ``t`` fitted to its sightings: rows (M, 4).
+def _group_rates(arr: np.ndarray, noise_k: float) -> list[tuple[float, float, float]]:
+    """:func:`_rates` of each window of a stack (M, n, columns), to the bit.
+
+    A stack of one window or of ``_SEQUENTIAL_DOT`` samples or more goes window by window
+    (BLAS sums those in blocks).
+    """
+    if arr.shape[1] >= _SEQUENTIAL_DOT or arr.shape[0] == 1:
+        return [_rates(w, noise_k) for w in arr]
+    t = arr[:, :, 0]
+    raw, accel = _slopes(t, arr[:, :, 1], noise_k)
+    yaw = _slopes(t, np.unwrap(arr[:, :, 2], axis=1), 0.0)[0]
+    return [(float(accel[j]), float(raw[j]), float(yaw[j])) for j in range(arr.shape[0])]
+
+
+def _group_smoothed(arr: np.ndarray, t: float, noise_k: float) -> np.ndarray:
+    """Each window's (x, y, vx, vy) at ``t`` fitted to its sightings, of a stack (M, n, 8): (M, 4).
 
     Per axis the velocity samples' least-squares line, its slope ``a`` shrunk by ``noise_k``
     standard errors as the acceleration estimate is, evaluated at ``t``; the position the mean
     of the sighted positions carried to ``t`` at that velocity and acceleration (module
-    docstring). Windows of equal length are fitted together.
+    docstring).
     """
-    out = np.empty((len(windows), 4))
-    groups: dict[int, list[int]] = {}
-    for i, w in enumerate(windows):
-        groups.setdefault(len(w), []).append(i)
-    for idx in groups.values():
-        arr = np.array([windows[i] for i in idx], dtype=float)  # (M, n, 8)
-        ts = arr[:, :, 0]
-        lag = t - ts
-        for axis, (pc, vc) in enumerate(((4, 6), (5, 7))):
-            a = _slopes(ts, arr[:, :, vc], noise_k)[1]
-            v = arr[:, :, vc].mean(axis=1) + a * (t - ts.mean(axis=1))
-            pos = (arr[:, :, pc] + v[:, None] * lag - 0.5 * a[:, None] * lag * lag).mean(axis=1)
-            out[idx, axis], out[idx, 2 + axis] = pos, v
+    out = np.empty((arr.shape[0], 4))
+    ts = arr[:, :, 0]
+    lag = t - ts
+    for axis, (pc, vc) in enumerate(((4, 6), (5, 7))):
+        a = _slopes(ts, arr[:, :, vc], noise_k)[1]
+        v = arr[:, :, vc].mean(axis=1) + a * (t - ts.mean(axis=1))
+        out[:, axis] = (arr[:, :, pc] + v[:, None] * lag - 0.5 * a[:, None] * lag * lag).mean(axis=1)
+        out[:, 2 + axis] = v
     return out
+
+
+def batch_fits(
+    windows: list[deque], t: float, noise_k: float, smooth: bool
+) -> tuple[list[tuple[float, float, float]], np.ndarray | None]:
+    """The rates of many objects' windows and, with ``smooth``, their smoothed states at ``t``.
+
+    Returns :func:`_rates` of each window (the same values, to the bit) and the (x, y, vx, vy)
+    rows (M, 4) of :func:`_group_smoothed` (None without ``smooth``); each window is turned into
+    an array once, for both fits.
+    """
+    rates: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * len(windows)
+    fit = np.empty((len(windows), 4)) if smooth else None
+    for idx, arr in _stacked(windows):
+        for i, r in zip(idx, _group_rates(arr, noise_k), strict=True):
+            rates[i] = r
+        if fit is not None:
+            fit[idx] = _group_smoothed(arr, t, noise_k)
+    return rates, fit
+
+
+def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float, float]]:
+    """:func:`_rates` of many objects' sample windows at once (the same values, to the bit)."""
+    return batch_fits(windows, 0.0, noise_k, smooth=False)[0]
 
 
 class _Track:
@@ -264,15 +279,13 @@ class TrackMemory:
                 fitted_ids.append(oid)
             else:
                 accel[oid], tr.coast, yaw[oid] = 0.0, 0.0, 0.0
-        for oid, tr, (a, raw, w) in zip(
-            fitted_ids, fitted, batch_rates([tr.samples for tr in fitted], p.noise_k), strict=True
-        ):
-            accel[oid], tr.coast, yaw[oid] = a, raw, w
         smoothed = p.smooth_seen and bool(fitted)
-        if smoothed:
+        rates, fit = batch_fits([tr.samples for tr in fitted], t, p.noise_k, smoothed)
+        for oid, tr, (a, raw, w) in zip(fitted_ids, fitted, rates, strict=True):
+            accel[oid], tr.coast, yaw[oid] = a, raw, w
+        if fit is not None:
             state = state.copy()
             index = {oid: i for i, oid in enumerate(o.ids)}
-            fit = batch_smoothed([tr.samples for tr in fitted], t, p.noise_k)
             for oid, tr, row in zip(fitted_ids, fitted, fit, strict=True):
                 col = state[:, index[oid]]
                 col[[0, 1, 3, 4]] = row
