@@ -66,6 +66,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   track_noise_k: 2.0       # [-] the acceleration slope is shrunk by this many standard errors
   track_smooth_coast: true # coast from the window's mean sighted position (carried to the last sighting); false: the last one
   track_smooth_seen: true  # fit a sighted object's position and velocity over track_window; false: as seen
+  track_coast_brake: 6.0   # [m/s^2] a lead that vanished ahead coasts braking at least this (0: its own estimate)
   control_dt: 0.1          # [s] tick period assumed when scenes carry no time
 
 reward:                    # shield.wrappers.config.RewardParams (CRIReward)

@@ -5,6 +5,7 @@ Times are multiples of 1/4 s so that every difference is exact in binary floatin
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -124,6 +125,76 @@ def test_a_stopped_lead_seen_with_noise_coasts_from_its_mean_position():
         m.update(scene([obj("a", x, y)], t))
     got = by_id(m.update(scene([], 1.5)))["a"]
     assert got[[0, 1, 3, 4]].tolist() == pytest.approx([(30.4 + 29.8 + 30.9) / 3, 0.6, 0.0, 0.0])
+
+
+def test_a_lead_that_vanished_coasts_braking_at_coast_brake():
+    # a lead 30 m ahead of the ego (at the origin, heading 0) at a steady 10 m/s, then missing:
+    # with coast_brake 6 m/s^2, at age 0.5 s v = 10 - 6 * 0.5 = 7 m/s, s = 10 * 0.5 - 3 * 0.25 =
+    # 4.25 m; it stops 10^2 / 12 = 8.333 m on, after 1.667 s, and the floor's assumed stop point
+    # (x + v^2 / 12) stays at 38.333 m: 34.25 + 49 / 12 = 38.333
+    m = TrackMemory(TrackParams(horizon=3.0, window=0.5, coast_brake=6.0))
+    for t, x in ((0.0, 25.0), (0.25, 27.5), (0.5, 30.0)):
+        m.update(scene([obj("a", x, vx=10.0)], t))
+    got = by_id(m.update(scene([], 1.0)))["a"]
+    assert got[[0, 3]].tolist() == pytest.approx([34.25, 7.0]) and m.accel["a"] == pytest.approx(-6.0)
+    assert got[0] + got[3] ** 2 / 12.0 == pytest.approx(30.0 + 100.0 / 12.0)
+    got = by_id(m.update(scene([], 2.5)))["a"]
+    assert got[[0, 3]].tolist() == pytest.approx([30.0 + 100.0 / 12.0, 0.0]) and m.accel["a"] == 0.0
+
+
+def _raw(**kw) -> TrackParams:
+    """Coasting from the last sighting, sightings as seen (hand-computable), 3 s horizon."""
+    return TrackParams(horizon=3.0, window=0.5, smooth_coast=False, smooth_seen=False, **kw)
+
+
+def test_a_lead_seen_braking_harder_than_coast_brake_keeps_its_own_deceleration():
+    # exact samples 10, 9, 8 m/s at 0, 0.25, 0.5 s (-4 m/s^2) and coast_brake 2: it coasts at -4
+    m = TrackMemory(_raw(coast_brake=2.0))
+    for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
+        m.update(scene([obj("a", 30.0, vx=v)], t))
+    got = by_id(m.update(scene([], 1.0)))["a"]
+    assert got[[0, 3]].tolist() == pytest.approx([33.5, 6.0]) and m.accel["a"] == pytest.approx(-4.0)
+
+
+@pytest.mark.parametrize(
+    ("x", "heading", "why"),
+    [
+        (-30.0, 0.0, "behind the ego"),
+        (30.0, math.pi, "oncoming"),
+        (30.0, math.pi / 2, "crossing"),
+        (30.0, math.radians(31.0), "heading just outside lead_angle 30 deg"),
+    ],
+)
+def test_only_a_lead_ahead_moving_the_egos_way_coasts_braking(x, heading, why):
+    # the same object at 10 m/s along its heading, then missing 0.5 s: at constant speed it is
+    # 5 m on along its heading; braking is the worst case only for a follower
+    ux, uy = math.cos(heading), math.sin(heading)
+    m = TrackMemory(_raw(coast_brake=6.0))
+    for t in (0.0, 0.25, 0.5):
+        m.update(scene([obj("a", x, 0.0, vx=10.0 * ux, vy=10.0 * uy, heading=heading)], t))
+    got = by_id(m.update(scene([], 1.0)))["a"]
+    assert got[[0, 1]].tolist() == pytest.approx([x + 5.0 * ux, 5.0 * uy]), why
+    assert m.accel["a"] == 0.0, why
+
+
+def test_the_lead_decision_is_kept_while_the_object_is_missing():
+    # decided at its first missing tick (ahead of the ego then); the ego passing its coasted
+    # position later does not switch it back to constant speed
+    m = TrackMemory(_raw(coast_brake=6.0))
+    for t in (0.0, 0.25, 0.5):
+        m.update(scene([obj("a", 1.0, vx=10.0)], t))
+    m.update(scene([], 0.6))
+    ego_ahead = Scene(Ego(20.0, 0.0, 0.0, 20.0), Road(30.0, 3, 4.0), Objects.from_records([]), time=1.0)
+    got = by_id(m.update(ego_ahead))["a"]
+    assert got[[0, 3]].tolist() == pytest.approx([1.0 + 10.0 * 0.5 - 3.0 * 0.25, 7.0])
+
+
+@pytest.mark.parametrize(
+    ("field", "value"), [("coast_brake", -1.0), ("lead_angle", 0.0), ("lead_angle", 90.0)]
+)
+def test_coast_brake_settings_are_validated(field, value):
+    with pytest.raises(ValueError, match=f"TrackParams.{field}"):
+        TrackParams(**{field: value})
 
 
 @pytest.mark.parametrize("name", ["smooth_coast", "smooth_seen"])

@@ -501,6 +501,16 @@ def _stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndar
     return np.minimum(slow, stop)
 
 
+def leave_time(v: float, accel: float, dist):
+    """Time [s] to cover ``dist`` [m] (>= 0) from speed ``v`` [m/s] accelerating at ``accel`` > 0.
+
+        t = (-v + sqrt(v^2 + 2 a d)) / a        [s]
+
+    Scalars or arrays (``dist``); how the ego leaves a conflict zone when it clears it.
+    """
+    return (-v + np.sqrt(v * v + 2.0 * accel * np.maximum(dist, 0.0))) / accel
+
+
 def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflicts:
     """Conflicts with crossing hypotheses (see the module docstring).
 
@@ -526,10 +536,7 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     overlap = (e_in < t_out + m) & (t_in < e_out + m)
     conflict = sel & (back > 0.0) & overlap
     inside = conflict & (front <= 0.0)
-    if accel > 0:
-        e_out_acc = (-k.v + np.sqrt(k.v**2 + 2.0 * accel * np.maximum(back, 0.0))) / accel
-    else:
-        e_out_acc = e_out
+    e_out_acc = leave_time(k.v, accel, back) if accel > 0 else e_out
     clear = conflict & ~inside & (e_out_acc + m <= t_in)
     a_yield = _stop_or_let_pass(k.v, front - p.yield_gap, t_out + m)
     a_yield = np.where(np.isfinite(a_yield), a_yield, _stop_or_let_pass(k.v, front, t_out + m))

@@ -70,6 +70,7 @@ _NON_NEGATIVE = (
     "lane_ttc",
     "track_horizon",
     "track_noise_k",
+    "track_coast_brake",
     "min_yaw_rate",
     "lane_margin",
     "pass_time",
@@ -206,6 +207,10 @@ class ShieldParams:
             sighted positions carried to its last sighting; False: from its last sighted position.
         track_smooth_seen: Whether a sighted object's position and velocity are fitted over
             ``track_window`` (:mod:`shield.filter.tracks`); False: taken as seen.
+        track_coast_brake: Least deceleration with which an object that vanished ahead of the
+            ego, heading its way (within ``crossing_angle``), coasts [m/s^2] (0: its own
+            estimate only); at ``lead_brake`` the floor's assumed stop point of a lead it can
+            no longer see stays put.
         control_dt: Time between ticks when scenes carry no time [s].
     """
 
@@ -267,6 +272,7 @@ class ShieldParams:
     track_noise_k: float = 2.0
     track_smooth_coast: bool = True
     track_smooth_seen: bool = True
+    track_coast_brake: float = 6.0
     control_dt: float = 0.1
 
     def __post_init__(self) -> None:
@@ -353,6 +359,10 @@ class TrackParams:
             positions carried to its last sighting (True) or from its last sighted position.
         smooth_seen: Whether a sighted object's position and velocity are fitted over the
             window (True) or taken as seen.
+        coast_brake: Least deceleration with which an object that vanished ahead of the ego,
+            moving its way, coasts [m/s^2], >= 0 (0: its own estimate only).
+        lead_angle: Heading difference to the ego's within which such an object moves the
+            ego's way [deg], in (0, 90).
     """
 
     horizon: float = 2.0
@@ -362,10 +372,21 @@ class TrackParams:
     noise_k: float = 2.0
     smooth_coast: bool = True
     smooth_seen: bool = True
+    coast_brake: float = 0.0
+    lead_angle: float = 30.0
 
     def __post_init__(self) -> None:
-        for name, lo_ok in (("horizon", True), ("window", False), ("fallback_dt", False), ("noise_k", True)):
+        for name, lo_ok in (
+            ("horizon", True),
+            ("window", False),
+            ("fallback_dt", False),
+            ("noise_k", True),
+            ("coast_brake", True),
+        ):
             finite_number(f"TrackParams.{name}", getattr(self, name), low=0, low_open=not lo_ok)
+        angle = finite_number("TrackParams.lead_angle", self.lead_angle, low=0, high=90, low_open=True)
+        if angle == 90.0:
+            raise ValueError(f"TrackParams.lead_angle must be < 90, got {self.lead_angle!r}")
         for name in ("coast_accel", "smooth_coast", "smooth_seen"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"TrackParams.{name} must be true or false, got {getattr(self, name)!r}")

@@ -47,7 +47,14 @@ from shield.cri.params import CRIParams
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Objects, Scene
 from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
-from shield.filter.kinematics import Conflicts, Kinematics, crossing_conflicts, describe, required_decel
+from shield.filter.kinematics import (
+    Conflicts,
+    Kinematics,
+    crossing_conflicts,
+    describe,
+    leave_time,
+    required_decel,
+)
 from shield.filter.modes import Directions
 from shield.filter.params import ShieldParams
 from shield.filter.prediction import map_geometry, project
@@ -264,7 +271,7 @@ class CrossingRule:
             return False  # the gap is kept
         if front - k.v * k.v / (2.0 * c.max_brake) <= 0.05:
             return False  # too late to stop short of the zone
-        e_out = (-k.v + math.sqrt(k.v * k.v + 2.0 * cap * max(back, 0.0))) / cap if cap > 0 else math.inf
+        e_out = float(leave_time(k.v, cap, back)) if cap > 0 else math.inf
         return e_out > float(c.conflicts.t_object[i])
 
 

@@ -18,9 +18,17 @@ the mean's error is ``1 / sqrt(n)`` of the position noise. With age ``tau = t - 
     s(tau) = v_seen * tau + a * tau^2 / 2   if v(tau) > 0,  else v_seen^2 / (2 |a|)   [m]
     (x, y)(t) = p_seen + s(tau) * u,   (vx, vy)(t) = v(tau) * u
 
-A lead seen braking before it vanished is thus kept braking, not cruising into the gap. A
-coasting object reports the deceleration it coasts with and no yaw rate (it coasts straight), and
-an object seen again within the horizon keeps its history, so its estimates span the gap.
+A lead seen braking before it vanished is thus kept braking, not cruising into the gap. An
+object that vanished *ahead of the ego, moving its way* (its centre ahead of the ego's along the
+ego's heading, its heading within ``lead_angle`` of the ego's, both at its first missing tick)
+coasts braking at least ``coast_brake``: ``a = min(b, 0, -coast_brake)``. That is the worst case
+for a follower (the car it can no longer see may have begun to brake as it vanished), and with
+``coast_brake`` equal to the floor's ``lead_brake`` the stop point the floor assumes,
+``p_seen + v_seen^2 / (2 coast_brake)``, stays where it was when the car was last seen, instead
+of moving on at its last speed. Other objects (crossing, oncoming, behind) coast as above: for
+them braking is not the worst case. A coasting object reports the deceleration it coasts with
+and no yaw rate (it coasts straight), and an object seen again within the horizon keeps its
+history, so its estimates span the gap.
 
 It also estimates each tracked object's acceleration along its own velocity and its yaw rate
 from the samples of its speed and heading over the last ``window`` seconds (the headings
@@ -177,7 +185,7 @@ def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float
 
 
 class _Track:
-    __slots__ = ("state", "seen", "samples", "coast", "v_along")
+    __slots__ = ("state", "seen", "samples", "coast", "v_along", "lead")
 
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
@@ -186,9 +194,15 @@ class _Track:
         self.samples: deque[tuple[float, float, float, float, float, float, float, float]] = deque()
         self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
         self.v_along = 0.0  # [m/s] speed along the heading to coast with (module docstring)
+        self.lead: bool | None = None  # vanished ahead of the ego, its way (set when first missed)
 
-    def coasted(self, age: float, coast_accel: bool, smooth: bool) -> tuple[np.ndarray, float]:
-        """The state ``age`` s after the last sighting, and the acceleration it still has."""
+    def coasted(
+        self, age: float, coast_accel: bool, smooth: bool, brake: float = 0.0
+    ) -> tuple[np.ndarray, float]:
+        """The state ``age`` s after the last sighting, and the acceleration it still has.
+
+        ``brake`` [m/s^2]: the least deceleration it coasts with (0: its own estimate only).
+        """
         s = self.state.copy()
         ux, uy = math.cos(s[2]), math.sin(s[2])
         v0 = self.v_along
@@ -197,7 +211,7 @@ class _Track:
             lag = sum(self.seen - q[0] for q in self.samples) / n
             s[0] = sum(q[4] for q in self.samples) / n + ux * v0 * lag
             s[1] = sum(q[5] for q in self.samples) / n + uy * v0 * lag
-        a = min(self.coast, 0.0) if coast_accel else 0.0
+        a = min(min(self.coast, 0.0) if coast_accel else 0.0, -brake)
         v = v0 + a * age
         if v > 0.0:
             dist = v0 * age + 0.5 * a * age * age
@@ -207,6 +221,18 @@ class _Track:
         s[1] += uy * dist
         s[3], s[4] = ux * v, uy * v
         return s, a
+
+
+def _ahead_its_way(state: np.ndarray, scene: Scene, lead_angle: float) -> bool:
+    """Whether an object (its last sighted state) is ahead of the ego, heading its way.
+
+    Ahead: its centre ahead of the ego's along the ego's heading; its way: its heading within
+    ``lead_angle`` [deg] of the ego's.
+    """
+    e = scene.ego
+    ux, uy = math.cos(e.heading), math.sin(e.heading)
+    ahead = (state[0] - e.x) * ux + (state[1] - e.y) * uy > 0.0
+    return bool(ahead and math.cos(state[2] - e.heading) >= math.cos(math.radians(lead_angle)))
 
 
 class TrackMemory:
@@ -255,7 +281,7 @@ class TrackMemory:
             tr = self._tracks.get(oid)
             if tr is None:
                 tr = self._tracks[oid] = _Track(col, t)
-            tr.state, tr.seen = col, t
+            tr.state, tr.seen, tr.lead = col, t, None
             speed = math.hypot(col[3], col[4])
             along = col[3] * math.cos(col[2]) + col[4] * math.sin(col[2])
             tr.samples.append(
@@ -299,7 +325,9 @@ class TrackMemory:
             if age > p.horizon or age < 0:
                 del self._tracks[oid]
                 continue
-            s, a = tr.coasted(age, p.coast_accel, p.smooth_coast)
+            if tr.lead is None:
+                tr.lead = _ahead_its_way(tr.state, scene, p.lead_angle)
+            s, a = tr.coasted(age, p.coast_accel, p.smooth_coast, p.coast_brake if tr.lead else 0.0)
             kept.append(s)
             kept_ids.append(oid)
             accel[oid] = a

@@ -122,13 +122,15 @@ class CRIShield(_CRIWrapper):
         self.decider: Decider = decider or CRIDecider(sp, self.cri_state.params.n_sectors)
         self.tracker = TrackMemory(
             TrackParams(
-                sp.track_horizon,
-                sp.track_window,
-                sp.control_dt,
-                sp.track_coast_accel,
-                sp.track_noise_k,
-                sp.track_smooth_coast,
-                sp.track_smooth_seen,
+                horizon=sp.track_horizon,
+                window=sp.track_window,
+                fallback_dt=sp.control_dt,
+                coast_accel=sp.track_coast_accel,
+                noise_k=sp.track_noise_k,
+                smooth_coast=sp.track_smooth_coast,
+                smooth_seen=sp.track_smooth_seen,
+                coast_brake=sp.track_coast_brake,
+                lead_angle=sp.crossing_angle,
             )
         )
         self.cri_state.attach_shield(self.tracker, self.actions.frame_key)  # step 1 (module docstring)

@@ -11,7 +11,7 @@ params:
   noise_pos: 0.22150907017686078
   noise_vel: 0.13869374066497311
 seed: 11
-robustness: -2.883861135047637
+robustness: -0.6568441526181332
 feasible: true
 oracle_plan: u=-1@3.1s
 commit: eb2be59ef75c54fddf514fa46a236778b8c098cd
