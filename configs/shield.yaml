@@ -52,9 +52,10 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   conflict_margin: 1.0     # [s] time margin between the two occupancies of a conflict zone
   conflict_horizon: 6.0    # [s] conflicts further away in time are ignored
   yield_gap: 2.0           # [m] stop this far before the zone when yielding
-  creep_speed: 3.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
+  creep_speed: 5.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
   clear_accel: 1.0         # [m/s^2] to clear a zone; the least kept inside another car's path
   stay_behind: true        # a crossing reached only after the other car left caps the acceleration
+  exit_beyond_horizon: true # a crossing car still in the path at the horizon's end: no known exit (yield = stop)
   # --- lane changes (kinematic gap check) ---
   lane_gap_time: 0.5       # [s] gap to keep in the target lane, in seconds of ego speed
   lane_ttc: 3.0            # [s] time to contact in the target lane that refuses a lane change

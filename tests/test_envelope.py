@@ -440,7 +440,7 @@ def test_too_late_to_yield_to_a_car_that_arrives_first_brakes_fully():
 
 @pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
 def test_a_slow_ego_that_lost_its_yield_gap_brakes_fully(decider):
-    # ego 2 m/s (< creep_speed 3); crossing car 5 m ahead, 10 m to the left, at 5 m/s: the
+    # ego 2 m/s (< creep_speed 5); crossing car 5 m ahead, 10 m to the left, at 5 m/s: the
     # zone's front is 5 - 3.5 = 1.5 m ahead, inside yield_gap 2 m (the gap is lost); the car is
     # in the path from (10 - 3.8) / 5 = 1.24 s to (10 + 3.8) / 5 = 2.76 s. Accelerating with
     # clear_accel 1 m/s^2 leaves the zone (back 5 + 3.5 = 8.5 m) only at -2 + sqrt(4 + 17)
@@ -452,6 +452,34 @@ def test_a_slow_ego_that_lost_its_yield_gap_brakes_fully(decider):
     # m/s^2 (letting the car pass would need arriving at 2.76 + 1 s, still moving: impossible)
     off = decide(objs, v=2.0, decider=decider, params=ShieldParams(creep_speed=0.0))
     assert off.code == RuleCode.YIELD and off.a_high == pytest.approx(-4.0 / 3.0)
+
+
+def test_below_creep_speed_5_a_lost_gap_brakes_instead_of_clearing():
+    # ego 4.5 m/s (< creep_speed 5); the car 6 m ahead, 10 m to the left, at 5 m/s: the zone's
+    # front 6 - 3.5 = 2.5 m; stopping 2 m before it needs 4.5^2 / 1 = 20.25 > 9 m/s^2 (lost);
+    # the ego gets there first (2.5 / 4.5 = 0.56 s < 1.24 s), but accelerating with 1 m/s^2
+    # leaves the zone (back 9.5 m) only at -4.5 + sqrt(20.25 + 19) = 1.765 s > 1.24 s, while full
+    # braking stops it in 4.5^2 / 18 = 1.125 m < 2.5 m: brake fully. With the bound at 3 m/s (the
+    # value before falsify v4) it accelerated into the car's path: "too late to yield, clear"
+    objs = [crosser(6.0, -10.0, 5.0)]
+    e = decide(objs, v=4.5, decider=FloorDecider)
+    assert e.code == RuleCode.YIELD and e.a_high == -9.0
+    old = decide(objs, v=4.5, decider=FloorDecider, params=ShieldParams(creep_speed=3.0))
+    assert old.code == RuleCode.CLEAR and old.a_low == 1.0
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_a_car_still_in_the_path_at_the_horizon_is_yielded_to_by_stopping(decider):
+    # a slow car 40 m ahead, 6 m to the left, crossing at 2 m/s: in the path from
+    # (6 - 3.8) / 2 = 1.1 s until (6 + 3.8) / 2 = 4.9 s, past the 4 s horizon, so its exit is
+    # unknown: stop 2 m before the zone's front (40 - 3.5 = 36.5 m), 10^2 / (2 * 34.5) = 1.449
+    # m/s^2. Taking the horizon's end as its exit (t_out = 4 s, off) the yield would time the
+    # ego's arrival for 4 + 1 = 5 s, still moving: 2 (10 * 5 - 34.5) / 5^2 = 1.24 m/s^2
+    objs = [crosser(40.0, -6.0, 2.0)]
+    e = decide(objs, v=10.0, decider=decider)
+    assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-100.0 / 69.0)
+    off = decide(objs, v=10.0, decider=decider, params=ShieldParams(exit_beyond_horizon=False))
+    assert off.code == RuleCode.YIELD and off.a_high == pytest.approx(-1.24)
 
 
 def test_a_slow_ego_keeping_its_yield_gap_yields_as_before():

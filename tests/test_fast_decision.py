@@ -304,3 +304,17 @@ def test_python_plausibility_equals_assemble(n, seed):
     sigmas = (P.yaw_rate_sigma, P.accel_sigma)
     got = np.exp(fast.relative_log_q(log_m, obj, w, a_obs, w_hyp, a_hyp, sigmas, n, kernels=PY))
     assert_same(ref.plausibility, got, "plausibility")
+
+
+def test_an_unknown_exit_is_handled_alike_in_both_paths():
+    # a car crossing 40 m ahead at 2 m/s, still in the ego's path at the 4 s horizon: its exit
+    # is unknown (exit_times: inf); the kernels and numpy give the same conflicts, a stop
+    # before the zone (front 36.5 m, yield_gap 2 m: 10^2 / (2 * 34.5) m/s^2)
+    rec = {"x": 40.0, "y": -6.0, "heading": math.pi / 2, "vx": 0.0, "vy": 2.0, "length": 5.0, "width": 2.0}
+    scene = Scene(Ego(0.0, 0.0, 0.0, 10.0), Road(15.0, 2, 4.0), Objects.from_records([rec]))
+    _, ref = _reference(scene, np.zeros(1), np.zeros(1), 0.0)
+    assert ref.t_out[0] == pytest.approx(4.0) and kin.exit_times(ref, P)[0] == math.inf
+    with cri_fast.use_backend("numpy"):
+        want = kin.crossing_conflicts(ref, P, 1.0)
+    assert want.a_yield[0] == pytest.approx(100.0 / 69.0, rel=1e-3)
+    assert_same_fields(want, kin.compiled_crossing_conflicts(ref, P, 1.0, kernels=PY))

@@ -39,7 +39,9 @@ Crossing conflicts. The ego occupies the zone ``[front, back]`` during ``[front 
 If that overlaps the object's ``[t_in, t_out]`` within ``conflict_margin``: *clear* if the ego,
 accelerating with ``clear_accel``, leaves the zone ``conflict_margin`` before the object
 arrives; else *yield*: the least deceleration that either lets the object pass first or stops
-the ego ``yield_gap`` before the zone; *inside* when the ego is already in the zone. A crossing
+the ego ``yield_gap`` before the zone; *inside* when the ego is already in the zone. An object
+still in the path at the horizon's last sample has no known exit (``exit_beyond_horizon``:
+``t_out = inf``, so a yield to it stops the ego before the zone; :func:`exit_times`). A crossing
 the ego reaches only after the object has left it (no conflict at the ego's current speed) caps
 its acceleration at the highest constant value that keeps it so, ``a_behind = 2 (front - v T)
 / T^2`` with ``T = t_out + conflict_margin``: the conflict test assumes the current speed, so
@@ -492,13 +494,30 @@ class Conflicts:
 
 
 def _stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndarray:
-    """The least deceleration that keeps the ego out of a zone ``dist`` ahead until ``t_pass``."""
+    """The least deceleration that keeps the ego out of a zone ``dist`` ahead until ``t_pass``.
+
+    ``t_pass`` inf (the zone's exit unknown): stopping before it (0 for a stopped ego).
+    """
     stop = np.where(dist > 0.05, v**2 / (2.0 * np.maximum(dist, 0.05)), np.inf)
-    t = np.maximum(t_pass, _EPS)
+    known = np.isfinite(t_pass)
+    t = np.where(known, np.maximum(t_pass, _EPS), 1.0)
     late = 2.0 * (v * t - dist) / t**2  # arrive exactly at t_pass, still moving
     moving_at_t = v - late * t >= 0.0
     slow = np.where(v * t <= dist, 0.0, np.where(moving_at_t & (dist > 0), late, stop))
+    slow = np.where(known, slow, 0.0 if v <= 0.0 else stop)
     return np.minimum(slow, stop)
+
+
+def exit_times(k: Kinematics, p: ShieldParams) -> np.ndarray:
+    """When each hypothesis leaves the ego's path [s]: ``k.t_out``, or inf where it is unknown.
+
+    With ``exit_beyond_horizon`` an occupancy that lasts to the prediction's last sample has no
+    known end (the object may occupy the path long after the horizon: a slow crossing car), so
+    a yield to it means stopping before the zone, not arriving as the horizon ends.
+    """
+    if not p.exit_beyond_horizon or not k.t_out.size:
+        return k.t_out
+    return np.where(k.t_out >= k.t[-1] - 1e-9, np.inf, k.t_out)
 
 
 def leave_time(v: float, accel: float, dist):
@@ -527,7 +546,7 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     if not sel.any():
         inf = np.full(n, np.inf)
         return Conflicts(none, none, none, np.zeros(n), inf, inf, inf)
-    t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, k.t_out, 0.0)
+    t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, exit_times(k, p), 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
     v = max(k.v, 0.1)
     e_in = np.maximum(front, 0.0) / v
@@ -550,12 +569,12 @@ def _a_behind(k: Kinematics, p: ShieldParams) -> np.ndarray:
     sel = k.crossing
     if not sel.any():
         return np.full(k.u_lon.shape[0], np.inf)
-    t_out = np.where(sel, k.t_out, 0.0)
+    t_out = np.where(sel, exit_times(k, p), 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
     e_in = np.maximum(front, 0.0) / max(k.v, 0.1)
     m = p.conflict_margin
-    t_pass = np.maximum(t_out + m, _EPS)
     behind = sel & (back > 0.0) & (front > 0.0) & (e_in >= t_out + m)
+    t_pass = np.where(behind, np.maximum(t_out + m, _EPS), 1.0)
     a_behind = np.where(behind, 2.0 * (front - k.v * t_pass) / t_pass**2, np.inf)
     return np.maximum(a_behind, 0.0)
 
@@ -564,5 +583,6 @@ def compiled_crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float, ke
     """:func:`crossing_conflicts` through the kernel of :mod:`shield.filter.fast` (identical values)."""
     zone = np.ascontiguousarray(k.zone)
     q = (p.conflict_margin, p.yield_gap)
-    bo, fo = fast.crossing(k.crossing, k.t_in, k.t_out, zone, k.v, accel, q, kernels)
+    t_out = np.ascontiguousarray(exit_times(k, p), dtype=float)
+    bo, fo = fast.crossing(k.crossing, k.t_in, t_out, zone, k.v, accel, q, kernels)
     return Conflicts(bo[0], bo[1], bo[2], fo[0], fo[1], fo[2], _a_behind(k, p))

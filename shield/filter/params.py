@@ -157,6 +157,8 @@ class ShieldParams:
             that still stops the ego short of the zone and clearing it before the other car
             arrives is not possible, instead of planning the least deceleration to the zone's
             edge (which creeps into the other car's path under noisy perception) [m/s]; 0 off.
+            5 chosen with the falsifier's crossing searches and checked on the calibration
+            split (``docs/filter.md``).
         clear_accel: Acceleration used to clear a conflict zone (and the least the ego keeps
             while inside another car's path) [m/s^2].
 
@@ -195,6 +197,10 @@ class ShieldParams:
         stay_behind: Whether a crossing the ego reaches only after the other car has left it
             caps the ego's acceleration at the highest value that keeps it so (the crossing
             rule's ``a_behind``; False: no cap without a conflict at the current speed).
+
+        exit_beyond_horizon: Whether a crossing hypothesis still in the ego's path at the end
+            of the prediction horizon has no known exit (True: a yield to it stops the ego
+            before the zone); False: it leaves as the horizon ends.
 
     Object permanence and time:
         track_horizon: How long a vanished object is kept, coasted from its last sighting [s].
@@ -245,7 +251,7 @@ class ShieldParams:
     conflict_margin: float = 1.0
     conflict_horizon: float = 6.0
     yield_gap: float = 2.0
-    creep_speed: float = 3.0
+    creep_speed: float = 5.0
     clear_accel: float = 1.0
     lane_gap_time: float = 0.5
     lane_ttc: float = 3.0
@@ -266,6 +272,7 @@ class ShieldParams:
     pass_time: float = 8.0
     unseen_speed: float = 1.0
     stay_behind: bool = True
+    exit_beyond_horizon: bool = True
     track_horizon: float = 2.0
     track_window: float = 0.4
     track_coast_accel: bool = True
@@ -301,6 +308,7 @@ class ShieldParams:
             "use_map",
             "caps_need_conflict",
             "stay_behind",
+            "exit_beyond_horizon",
             "track_coast_accel",
             "track_smooth_coast",
             "track_smooth_seen",
