@@ -15,8 +15,8 @@ seed: 0
 robustness: -13.944158292035016
 feasible: true
 oracle_plan: u=-1@0.0s
-commit: eb2be59ef75c54fddf514fa46a236778b8c098cd
+commit: 24d5045efd7a969e43b3450bd3fce3b3270c9348
 found_by:
-  search: results/falsify-v4-floor-rule/runs/crossing/rule/tpe-s0
+  search: results/falsify-v5-floor-rule/runs/crossing/rule/tpe-s0
   trial: 0
 note: feasible failure of the rule shield on crossing; avoided by the oracle's u=-1@0.0s

@@ -14,8 +14,8 @@ seed: 3088
 robustness: -0.04340212668427029
 feasible: true
 oracle_plan: u=-1@0.6s
-commit: eb2be59ef75c54fddf514fa46a236778b8c098cd
+commit: 24d5045efd7a969e43b3450bd3fce3b3270c9348
 found_by:
-  search: results/falsify-v4-floor-rule/runs/rear/floor/random-s3
+  search: results/falsify-v5-floor-rule/runs/rear/floor/random-s3
   trial: 88
 note: feasible failure of the floor shield on rear; avoided by the oracle's u=-1@0.6s

@@ -14,8 +14,8 @@ seed: 11
 robustness: -0.6568441526181332
 feasible: true
 oracle_plan: u=-1@3.1s
-commit: eb2be59ef75c54fddf514fa46a236778b8c098cd
+commit: 24d5045efd7a969e43b3450bd3fce3b3270c9348
 found_by:
-  search: results/falsify-v4-floor-rule/runs/rear/rule/tpe-s0
+  search: results/falsify-v5-floor-rule/runs/rear/rule/tpe-s0
   trial: 11
 note: feasible failure of the rule shield on rear; avoided by the oracle's u=-1@3.1s
