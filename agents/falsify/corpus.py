@@ -11,27 +11,24 @@ in their ``note``).
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from agents.falsify.counterexample import Counterexample, replay
-from agents.falsify.search import SETTINGS_FILE, Sampler
+from agents.falsify.search import SETTINGS_FILE, EvaluationRow, Sampler, read_rows
 from agents.falsify.space import SPACES, Target
 from agents.fsutil import atomic_write_text
 from agents.train.ppo import git_commit
 from shield.filter.contracts import ShieldKind
 
 
-def first_failure(folder: Path) -> dict[str, str] | None:
+def first_failure(folder: Path) -> EvaluationRow | None:
     """The first feasible failure's row of a search folder's ``evaluations.csv`` (None: none)."""
-    with open(folder / "evaluations.csv", encoding="utf-8", newline="") as f:
-        table = sorted(csv.DictReader(f), key=lambda r: int(r["number"]))
-    return next((r for r in table if r["crashed"] == "True" and r["feasible"] == "True"), None)
+    return next((r for r in read_rows(folder) if r.failure), None)
 
 
-def pick(campaign: Path, target: Target, shield: ShieldKind) -> tuple[Path, dict[str, str]] | None:
+def pick(campaign: Path, target: Target, shield: ShieldKind) -> tuple[Path, EvaluationRow] | None:
     """The search folder and row of ``target`` x ``shield``'s corpus entry (module docstring)."""
     base = campaign / "runs" / target.value / shield.value
     for sampler in Sampler:
@@ -42,11 +39,11 @@ def pick(campaign: Path, target: Target, shield: ShieldKind) -> tuple[Path, dict
     return None
 
 
-def entry(folder: Path, row: dict[str, str], target: Target, shield: ShieldKind) -> Counterexample | None:
+def entry(folder: Path, row: EvaluationRow, target: Target, shield: ShieldKind) -> Counterexample | None:
     """The row as a counterexample, re-recorded by a replay now (None: it no longer collides)."""
-    params = {p.name: float(row[p.name]) for p in SPACES[target]}
-    found = {"search": str(folder), "trial": int(row["number"])}
-    cx = Counterexample(target, shield, params, int(row["seed"]), float(row["robustness"]), found_by=found)
+    params = {p.name: row.params[p.name] for p in SPACES[target]}
+    found = {"search": str(folder), "trial": row.number}
+    cx = Counterexample(target, shield, params, row.seed, float(row.robustness or 0.0), found_by=found)
     ev = replay(cx)
     if not (ev.crashed and ev.feasible):
         return None

@@ -13,7 +13,6 @@ hard points, the fresh search says how hard failures are to find.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from collections.abc import Sequence
@@ -22,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from agents.falsify.episode import evaluate
-from agents.falsify.search import SETTINGS_FILE
+from agents.falsify.search import SETTINGS_FILE, read_rows
 from agents.falsify.space import SPACES, Target
 from shield.filter.contracts import ShieldKind
 
@@ -70,17 +69,9 @@ def read_points(folder: Path) -> list[Point]:
     settings = json.loads((folder / SETTINGS_FILE).read_text(encoding="utf-8"))
     target, shield = Target(settings["target"]), ShieldKind(settings["shield"])
     names = [p.name for p in SPACES[target]]
-    with open(folder / "evaluations.csv", encoding="utf-8", newline="") as f:
-        table = sorted(csv.DictReader(f), key=lambda r: int(r["number"]))
     return [
-        Point(
-            target,
-            shield,
-            tuple((n, float(r[n])) for n in names),
-            int(r["seed"]),
-            r["crashed"] == "True" and r["feasible"] == "True",
-        )
-        for r in table
+        Point(target, shield, tuple((n, r.params[n]) for n in names), r.seed, r.failure)
+        for r in read_rows(folder)
     ]
 
 

@@ -50,10 +50,10 @@ def read_search(folder: Path) -> SearchRows:
     """A search folder's ``evaluations.csv`` and ``falsify.json``."""
     import json
 
-    settings = json.loads((folder / "falsify.json").read_text(encoding="utf-8"))
-    with open(folder / "evaluations.csv", encoding="utf-8", newline="") as f:
-        table = sorted(csv.DictReader(f), key=lambda r: int(r["number"]))
-    outcomes = tuple((r["crashed"] == "True", r["feasible"] == "True") for r in table)
+    from agents.falsify.search import SETTINGS_FILE, read_rows
+
+    settings = json.loads((folder / SETTINGS_FILE).read_text(encoding="utf-8"))
+    outcomes = tuple((r.crashed, r.feasible) for r in read_rows(folder))
     return SearchRows(
         settings["target"], settings["shield"], settings["sampler"], int(settings["seed"]), outcomes
     )

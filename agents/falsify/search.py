@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     import optuna
 
 SETTINGS_FILE = "falsify.json"
+EVALUATIONS_FILE = "evaluations.csv"
 STUDY_NAME = "falsify"
 ROBUSTNESS_VERSION = 2  # bump when the robustness or the oracle changes (2: the oracle reacts at the threat)
 MAX_FAILED_IN_A_ROW = 3
@@ -272,4 +273,47 @@ def write_rows(run: Path, study: optuna.Study) -> Path:
     w = csv.DictWriter(buf, fieldnames=names, lineterminator="\n")
     w.writeheader()
     w.writerows(table)
-    return atomic_write_text(run / "evaluations.csv", buf.getvalue())
+    return atomic_write_text(run / EVALUATIONS_FILE, buf.getvalue())
+
+
+@dataclass(frozen=True)
+class EvaluationRow:
+    """One finished evaluation as ``evaluations.csv`` records it.
+
+    Attributes:
+        number: The trial number (the evaluation's order in the search).
+        seed: The episode seed.
+        crashed: Whether the shielded episode collided.
+        feasible: Whether that collision was one the oracle avoids (False without one).
+        robustness: Its robustness [m] (None where the file has no such column).
+        params: The point: each parameter of the target's space by name.
+    """
+
+    number: int
+    seed: int
+    crashed: bool
+    feasible: bool
+    robustness: float | None
+    params: dict[str, float]
+
+    @property
+    def failure(self) -> bool:
+        """A feasible collision: the shield's failure."""
+        return self.crashed and self.feasible
+
+
+def read_rows(run: Path) -> list[EvaluationRow]:
+    """``run/evaluations.csv`` in trial order (every column not in ``ROW_FIELDS`` a parameter)."""
+    with open(run / EVALUATIONS_FILE, encoding="utf-8", newline="") as f:
+        table = sorted(csv.DictReader(f), key=lambda r: int(r["number"]))
+    return [
+        EvaluationRow(
+            number=int(r["number"]),
+            seed=int(r["seed"]),
+            crashed=r["crashed"] == "True",
+            feasible=r["feasible"] == "True",
+            robustness=float(r["robustness"]) if r.get("robustness") else None,
+            params={k: float(v) for k, v in r.items() if k not in ROW_FIELDS},
+        )
+        for r in table
+    ]
