@@ -277,3 +277,18 @@ def test_replay_reruns_a_recorded_search(tmp_path):
 
 def test_replay_refuses_a_folder_without_searches(tmp_path):
     one_error_line(run_python("-m", "agents.falsify.replay", str(tmp_path)), str(tmp_path), "runs/")
+
+
+def test_read_rows_types_and_orders_the_evaluations(tmp_path):
+    from agents.falsify.search import read_rows
+
+    (tmp_path / "evaluations.csv").write_text(
+        "number,robustness,crashed,feasible,oracle_plan,crash_time,min_gap,seed,v_kmh,gap\n"
+        "1,-0.5,True,True,u=-1@0.0s,3.2,0.0,11,40.0,12.5\n"
+        "0,2.25,False,,,,2.25,10,30.0,20.0\n"
+    )
+    first, second = read_rows(tmp_path)
+    assert (first.number, first.seed, first.crashed, first.feasible) == (0, 10, False, False)
+    assert not first.failure
+    assert first.robustness == 2.25 and first.params == {"v_kmh": 30.0, "gap": 20.0}
+    assert (second.number, second.failure, second.robustness) == (1, True, -0.5)
