@@ -41,9 +41,11 @@ def pick(campaign: Path, target: Target, shield: ShieldKind) -> tuple[Path, Eval
 
 def entry(folder: Path, row: EvaluationRow, target: Target, shield: ShieldKind) -> Counterexample | None:
     """The row as a counterexample, re-recorded by a replay now (None: it no longer collides)."""
+    if row.robustness is None:
+        raise ValueError(f"{folder}: evaluations.csv has no robustness column")
     params = {p.name: row.params[p.name] for p in SPACES[target]}
     found = {"search": str(folder), "trial": row.number}
-    cx = Counterexample(target, shield, params, row.seed, float(row.robustness or 0.0), found_by=found)
+    cx = Counterexample(target, shield, params, row.seed, row.robustness, found_by=found)
     ev = replay(cx)
     if not (ev.crashed and ev.feasible):
         return None

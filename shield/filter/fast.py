@@ -264,9 +264,8 @@ def _required(in_path, entering, gap, half_lon, u, obj, acc, has_acc, v, q, out)
 def _stop_or_let_pass(v, dist, t_pass):
     """kinematics._stop_or_let_pass of one zone."""
     stop = v**2 / (2.0 * max(dist, 0.05)) if dist > 0.05 else math.inf
-    if not math.isfinite(t_pass):
-        slow = 0.0 if v <= 0.0 else stop
-        return slow if slow < stop else stop
+    if not math.isfinite(t_pass):  # the zone's exit unknown: stop before it
+        return 0.0 if v <= 0.0 else stop
     t = max(t_pass, _EPS)
     late = 2.0 * (v * t - dist) / (t * t)
     moving_at_t = v - late * t >= 0.0

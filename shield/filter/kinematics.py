@@ -546,7 +546,8 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     if not sel.any():
         inf = np.full(n, np.inf)
         return Conflicts(none, none, none, np.zeros(n), inf, inf, inf)
-    t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, exit_times(k, p), 0.0)
+    exits = exit_times(k, p)
+    t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, exits, 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
     v = max(k.v, 0.1)
     e_in = np.maximum(front, 0.0) / v
@@ -561,15 +562,18 @@ def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflict
     a_yield = np.where(np.isfinite(a_yield), a_yield, _stop_or_let_pass(k.v, front, t_out + m))
     a_yield = np.where(conflict & ~inside & ~clear, a_yield, 0.0)
     t_object, t_ego = np.where(sel, t_in, np.inf), np.where(sel, e_in, np.inf)
-    return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego, _a_behind(k, p))
+    return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego, _a_behind(k, p, exits))
 
 
-def _a_behind(k: Kinematics, p: ShieldParams) -> np.ndarray:
-    """``Conflicts.a_behind`` [m/s^2] (numpy in both paths: the kernels do not compute it)."""
+def _a_behind(k: Kinematics, p: ShieldParams, exits: np.ndarray) -> np.ndarray:
+    """``Conflicts.a_behind`` [m/s^2] (numpy in both paths: the kernels do not compute it).
+
+    ``exits``: :func:`exit_times` of the tick.
+    """
     sel = k.crossing
     if not sel.any():
         return np.full(k.u_lon.shape[0], np.inf)
-    t_out = np.where(sel, exit_times(k, p), 0.0)
+    t_out = np.where(sel, exits, 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
     e_in = np.maximum(front, 0.0) / max(k.v, 0.1)
     m = p.conflict_margin
@@ -583,6 +587,6 @@ def compiled_crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float, ke
     """:func:`crossing_conflicts` through the kernel of :mod:`shield.filter.fast` (identical values)."""
     zone = np.ascontiguousarray(k.zone)
     q = (p.conflict_margin, p.yield_gap)
-    t_out = np.ascontiguousarray(exit_times(k, p), dtype=float)
-    bo, fo = fast.crossing(k.crossing, k.t_in, t_out, zone, k.v, accel, q, kernels)
-    return Conflicts(bo[0], bo[1], bo[2], fo[0], fo[1], fo[2], _a_behind(k, p))
+    exits = np.ascontiguousarray(exit_times(k, p), dtype=float)
+    bo, fo = fast.crossing(k.crossing, k.t_in, exits, zone, k.v, accel, q, kernels)
+    return Conflicts(bo[0], bo[1], bo[2], fo[0], fo[1], fo[2], _a_behind(k, p, exits))

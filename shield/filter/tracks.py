@@ -65,6 +65,7 @@ from collections import deque
 
 import numpy as np
 
+from shield.cri.risk import relative_heading_deg
 from shield.cri.scene import Objects, Scene
 from shield.filter.params import TrackParams
 
@@ -230,9 +231,8 @@ def _ahead_its_way(state: np.ndarray, scene: Scene, lead_angle: float) -> bool:
     ``lead_angle`` [deg] of the ego's.
     """
     e = scene.ego
-    ux, uy = math.cos(e.heading), math.sin(e.heading)
-    ahead = (state[0] - e.x) * ux + (state[1] - e.y) * uy > 0.0
-    return bool(ahead and math.cos(state[2] - e.heading) >= math.cos(math.radians(lead_angle)))
+    ahead = (state[0] - e.x) * math.cos(e.heading) + (state[1] - e.y) * math.sin(e.heading) > 0.0
+    return bool(ahead and relative_heading_deg(state[2], e.heading) <= lead_angle)
 
 
 class TrackMemory:
