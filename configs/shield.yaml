@@ -50,6 +50,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   # --- crossing conflicts: yield or clear ---
   crossing_angle: 30.0     # [deg] headings between this and 180 minus this are crossing traffic
   conflict_margin: 1.0     # [s] time margin between the two occupancies of a conflict zone
+  conflict_std_k: 1.0      # [-] standard errors of an object's velocity estimate that widen its occupancy window
   conflict_horizon: 6.0    # [s] conflicts further away in time are ignored
   yield_gap: 2.0           # [m] stop this far before the zone when yielding
   creep_speed: 5.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
@@ -68,6 +69,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   track_smooth_coast: true # coast from the window's mean sighted position (carried to the last sighting); false: the last one
   track_smooth_seen: true  # fit a sighted object's position and velocity over track_window; false: as seen
   track_coast_brake: 6.0   # [m/s^2] a lead that vanished ahead coasts braking at least this (0: its own estimate)
+  track_coast_others: false # other vanished objects (crossing, oncoming) coast at constant speed; true: with their fitted deceleration
   control_dt: 0.1          # [s] tick period assumed when scenes carry no time
 
 reward:                    # shield.wrappers.config.RewardParams (CRIReward)

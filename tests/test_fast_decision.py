@@ -133,13 +133,15 @@ def test_python_kernels_kinematics_equal_numpy(case):
     hyp, ref = _reference(scene, yaw, acc, curvature)
     got = kin.compiled_kinematics(scene, hyp, P, ref.v, ref.path, kernels=PY)
     assert_same_fields(ref, got)
+    spread = np.linspace(0.0, 0.5, len(scene.objects))  # occupancy windows widened per object
     with cri_fast.use_backend("numpy"):  # the floor's and the crossing rule's arithmetic
         need = [kin.required_decel(ref, P, 8.0, a) for a in (acc, None)]
-        conflicts = [kin.crossing_conflicts(ref, P, a) for a in (0.0, 2.5)]
+        conflicts = [kin.crossing_conflicts(ref, P, a, r) for a in (0.0, 2.5) for r in (None, spread)]
     for a, want in zip((acc, None), need, strict=True):
         assert_same(want, kin.compiled_required_decel(ref, P, 8.0, a, kernels=PY), "a_req")
-    for a, want in zip((0.0, 2.5), conflicts, strict=True):
-        assert_same_fields(want, kin.compiled_crossing_conflicts(ref, P, a, kernels=PY))
+    cases = [(a, r) for a in (0.0, 2.5) for r in (None, spread)]
+    for (a, r), want in zip(cases, conflicts, strict=True):
+        assert_same_fields(want, kin.compiled_crossing_conflicts(ref, P, a, kernels=PY, spread=r))
 
 
 @settings(max_examples=40, deadline=None)

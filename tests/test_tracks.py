@@ -401,3 +401,39 @@ def test_smooth_seen_reproduces_any_noise_free_constant_acceleration(p0, v0, a, 
     want = [p0[0] + v0[0] * t + 0.5 * a[0] * t * t, p0[1] + v0[1] * t + 0.5 * a[1] * t * t]
     want += [v0[0] + a[0] * t, v0[1] + a[1] * t]
     assert by_id(out)["a"][[0, 1, 3, 4]].tolist() == pytest.approx(want, abs=1e-6)
+
+
+def test_velocity_uncertainty_from_the_fit_residuals_by_hand():
+    # five sightings 0.25 s apart, vx = 10 + (0, 1, 0, -1, 0) m/s, vy = 0: the line through vx
+    # has slope -0.8 m/s^2 (sum tc q / S = -0.5 / 0.625), residuals (-0.4, 0.8, 0, -0.8, 0.4),
+    # s_r^2 = 1.6 / 3; vy's residuals are 0, so the RMS over both axes is sqrt(1.6 / 6); at the
+    # last sighting (t - t_bar = 0.5 s) the line's standard error is s_r sqrt(1/5 + 0.25 / 0.625):
+    # sqrt(1.6 / 6) * sqrt(0.6) = 0.4 m/s
+    m = TrackMemory(TrackParams(horizon=1.0, window=1.0))
+    for k, dv in enumerate((0.0, 1.0, 0.0, -1.0, 0.0)):
+        m.update(scene([obj("a", 30.0 + 2.5 * k, vx=10.0 + dv)], 0.25 * k))
+    assert m.velocity_std["a"] == pytest.approx(0.4)
+    # missing, it keeps the last value; a new object has none until its window is full
+    m.update(scene([obj("b", 60.0)], 1.25))
+    assert m.velocity_std == pytest.approx({"a": 0.4, "b": 0.0})
+
+
+def test_velocity_uncertainty_is_zero_for_exact_samples_of_a_constant_acceleration():
+    m = TrackMemory(TrackParams(horizon=1.0, window=1.0))
+    for k in range(5):
+        t = 0.25 * k
+        m.update(scene([obj("a", 30.0 + 10.0 * t - t * t, vx=10.0 - 2.0 * t, vy=0.5 * t)], t))
+    assert m.velocity_std["a"] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(("coast_others", "want_y", "want_v"), [(False, 34.0, 8.0), (True, 33.5, 6.0)])
+def test_a_vanished_crossing_car_coasts_at_constant_speed_unless_told(coast_others, want_y, want_v):
+    # a car crossing at 30 m (heading +90 deg), exact samples 10, 9, 8 m/s (-4 m/s^2), missing
+    # 0.5 s: braking is its best case for the ego, so by default it coasts at 8 m/s (y = 30 + 4);
+    # with coast_others it slows as it did: 8 * 0.5 - 2 * 0.25 = 3.5 m on, at 6 m/s
+    m = TrackMemory(_raw(coast_brake=6.0, coast_others=coast_others))
+    for t, v in ((0.0, 10.0), (0.25, 9.0), (0.5, 8.0)):
+        m.update(scene([obj("a", 30.0, 30.0, vy=v, heading=math.pi / 2)], t))
+    got = by_id(m.update(scene([], 1.0)))["a"]
+    assert got[[1, 4]].tolist() == pytest.approx([want_y, want_v])
+    assert m.accel["a"] == pytest.approx(0.0 if not coast_others else -4.0)

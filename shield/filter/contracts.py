@@ -338,6 +338,9 @@ class Tick:
             nothing else reads them there); unchecked sides report allowed.
         object_yaw_rate: Observed yaw rate of each object [rad/s] (the track's estimate), or
             None; the prediction's constant-turn hypotheses use it.
+        object_velocity_std: Uncertainty of each object's velocity estimate [m/s] (the
+            track's fit residuals, :mod:`shield.filter.tracks`), or None; it widens the
+            crossing conflicts' occupancy windows (:func:`shield.filter.kinematics.arrival_window`).
     """
 
     scene: Scene
@@ -349,6 +352,7 @@ class Tick:
     object_accel: np.ndarray | None = None
     lane_sides: tuple[int, ...] = (1, -1)
     object_yaw_rate: np.ndarray | None = None
+    object_velocity_std: np.ndarray | None = None
 
 
 @runtime_checkable

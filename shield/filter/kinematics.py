@@ -530,24 +530,63 @@ def leave_time(v: float, accel: float, dist):
     return (-v + np.sqrt(v * v + 2.0 * accel * np.maximum(dist, 0.0))) / accel
 
 
-def crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float) -> Conflicts:
+def arrival_spread(speed: np.ndarray, velocity_std: np.ndarray | None, p: ShieldParams) -> np.ndarray | None:
+    """Relative widening of each object's occupancy window from its velocity's uncertainty [-].
+
+        r = min(conflict_std_k * sigma_v / max(|v_o|, 1 m/s), 1)        [-]
+
+    ``sigma_v`` [m/s] the track's velocity uncertainty, ``|v_o|`` [m/s] the object's speed: an
+    error of ``sigma_v`` in the velocity moves where the object is at time ``t`` by
+    ``sigma_v t``, its arrival anywhere by about ``r t / conflict_std_k`` per standard error.
+    None (no widening) without uncertainties or with ``conflict_std_k`` 0.
+    """
+    if velocity_std is None or p.conflict_std_k == 0.0 or len(velocity_std) != len(speed):
+        return None
+    return np.minimum(p.conflict_std_k * np.asarray(velocity_std, float) / np.maximum(speed, 1.0), 1.0)
+
+
+def arrival_window(
+    k: Kinematics, p: ShieldParams, spread: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each hypothesis' occupancy window ``[t_in, t_out]`` [s] widened by ``spread`` (per object).
+
+        t_in' = t_in (1 - r),   t_out' = t_out (1 + r)        [s]
+
+    (``r`` of :func:`arrival_spread`; ``t_out`` from :func:`exit_times`): the object may arrive
+    as early, and leave as late, as ``conflict_std_k`` standard errors of its velocity allow.
+    """
+    exits = exit_times(k, p)
+    if spread is None or not k.t_in.size:
+        return k.t_in, exits
+    r = spread[k.obj]
+    arrive = k.t_in.copy()
+    known = np.isfinite(arrive)
+    arrive[known] *= 1.0 - r[known]
+    return arrive, exits * (1.0 + r)
+
+
+def crossing_conflicts(
+    k: Kinematics, p: ShieldParams, accel: float, spread: np.ndarray | None = None
+) -> Conflicts:
     """Conflicts with crossing hypotheses (see the module docstring).
 
     Args:
         k: The tick's kinematics.
         p: Parameters.
         accel: Acceleration available to clear a zone [m/s^2].
+        spread: Relative widening of each object's occupancy window (:func:`arrival_spread`),
+            or None.
     """
     if fast.active():
-        return compiled_crossing_conflicts(k, p, accel)
+        return compiled_crossing_conflicts(k, p, accel, spread=spread)
     n = k.u_lon.shape[0]
     none = np.zeros(n, dtype=bool)
     sel = k.crossing
     if not sel.any():
         inf = np.full(n, np.inf)
         return Conflicts(none, none, none, np.zeros(n), inf, inf, inf)
-    exits = exit_times(k, p)
-    t_in, t_out = np.where(sel, k.t_in, 0.0), np.where(sel, exits, 0.0)
+    arrive, exits = arrival_window(k, p, spread)
+    t_in, t_out = np.where(sel, arrive, 0.0), np.where(sel, exits, 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
     v = max(k.v, 0.1)
     e_in = np.maximum(front, 0.0) / v
@@ -583,10 +622,14 @@ def _a_behind(k: Kinematics, p: ShieldParams, exits: np.ndarray) -> np.ndarray:
     return np.maximum(a_behind, 0.0)
 
 
-def compiled_crossing_conflicts(k: Kinematics, p: ShieldParams, accel: float, kernels=None) -> Conflicts:
+def compiled_crossing_conflicts(
+    k: Kinematics, p: ShieldParams, accel: float, kernels=None, spread: np.ndarray | None = None
+) -> Conflicts:
     """:func:`crossing_conflicts` through the kernel of :mod:`shield.filter.fast` (identical values)."""
     zone = np.ascontiguousarray(k.zone)
     q = (p.conflict_margin, p.yield_gap)
-    exits = np.ascontiguousarray(exit_times(k, p), dtype=float)
-    bo, fo = fast.crossing(k.crossing, k.t_in, exits, zone, k.v, accel, q, kernels)
+    arrive, exits = arrival_window(k, p, spread)
+    arrive = np.ascontiguousarray(arrive, dtype=float)
+    exits = np.ascontiguousarray(exits, dtype=float)
+    bo, fo = fast.crossing(k.crossing, arrive, exits, zone, k.v, accel, q, kernels)
     return Conflicts(bo[0], bo[1], bo[2], fo[0], fo[1], fo[2], _a_behind(k, p, exits))

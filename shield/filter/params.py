@@ -62,6 +62,7 @@ _NON_NEGATIVE = (
     "speed_cap_decel",
     "speed_cap_memory",
     "conflict_margin",
+    "conflict_std_k",
     "conflict_horizon",
     "yield_gap",
     "creep_speed",
@@ -150,6 +151,9 @@ class ShieldParams:
         crossing_angle: Objects whose heading differs from the ego's by more than this and
             less than 180 minus this are crossing traffic [deg], in (0, 90).
         conflict_margin: Time margin between the two occupancies of the conflict zone [s].
+        conflict_std_k: Standard errors of an object's velocity estimate (the tracks' fit
+            residuals) by which its occupancy window is widened, as it may arrive sooner and
+            leave later (:func:`shield.filter.kinematics.arrival_spread`) [-]; 0 off.
         conflict_horizon: Conflicts further away in time are ignored [s].
         yield_gap: Distance kept before the conflict zone when yielding [m].
         creep_speed: Below this speed a yield whose gap is lost (the ego within ``yield_gap``
@@ -217,6 +221,10 @@ class ShieldParams:
             ego, heading its way (within ``crossing_angle``), coasts [m/s^2] (0: its own
             estimate only); at ``lead_brake`` the floor's assumed stop point of a lead it can
             no longer see stays put.
+        track_coast_others: Whether every other vanished object (crossing, oncoming, behind)
+            coasts with its fitted deceleration like a lead (True) or at constant speed (False):
+            for those braking is the best case, and a noisy slope would have a crossing car
+            stop short of the ego's path while unseen.
         control_dt: Time between ticks when scenes carry no time [s].
     """
 
@@ -249,6 +257,7 @@ class ShieldParams:
     jerk_release: float = 5.0
     crossing_angle: float = 30.0
     conflict_margin: float = 1.0
+    conflict_std_k: float = 1.0
     conflict_horizon: float = 6.0
     yield_gap: float = 2.0
     creep_speed: float = 5.0
@@ -280,6 +289,7 @@ class ShieldParams:
     track_smooth_coast: bool = True
     track_smooth_seen: bool = True
     track_coast_brake: float = 6.0
+    track_coast_others: bool = False
     control_dt: float = 0.1
 
     def __post_init__(self) -> None:
@@ -312,6 +322,7 @@ class ShieldParams:
             "track_coast_accel",
             "track_smooth_coast",
             "track_smooth_seen",
+            "track_coast_others",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"ShieldParams.{name} must be true or false, got {getattr(self, name)!r}")
@@ -371,6 +382,9 @@ class TrackParams:
             moving its way, coasts [m/s^2], >= 0 (0: its own estimate only).
         lead_angle: Heading difference to the ego's within which such an object moves the
             ego's way [deg], in (0, 90).
+        coast_others: Whether the other vanished objects (not leads) coast with their fitted
+            deceleration too (with ``coast_accel``; True) or at constant speed (False): for a
+            crossing or oncoming car braking is the best case, not the worst.
     """
 
     horizon: float = 2.0
@@ -382,6 +396,7 @@ class TrackParams:
     smooth_seen: bool = True
     coast_brake: float = 0.0
     lead_angle: float = 30.0
+    coast_others: bool = True
 
     def __post_init__(self) -> None:
         for name, lo_ok in (

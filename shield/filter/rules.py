@@ -50,6 +50,7 @@ from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
 from shield.filter.kinematics import (
     Conflicts,
     Kinematics,
+    arrival_spread,
     crossing_conflicts,
     describe,
     leave_time,
@@ -168,7 +169,9 @@ class RuleContext:
         self.lane_width = float(self.tick.scene.road.lane_width)
         p, k = self.params, self.kin
         cap = min(p.clear_accel, self.tick.spec.max_accel)
-        self.conflicts = crossing_conflicts(k, p, cap)
+        o = self.tick.scene.objects
+        spread = arrival_spread(np.hypot(o.vx, o.vy), self.tick.object_velocity_std, p)
+        self.conflicts = crossing_conflicts(k, p, cap, spread)
         reach = k.v * p.predict_horizon + p.standstill_gap + 5.0
         # a lead already in the path is the floor's and the headway rule's; the caps are for what
         # may come into the path: an object entering it, or a crossing conflict

@@ -161,32 +161,60 @@ def _group_smoothed(arr: np.ndarray, t: float, noise_k: float) -> np.ndarray:
     return out
 
 
-def batch_fits(
-    windows: list[deque], t: float, noise_k: float, smooth: bool
-) -> tuple[list[tuple[float, float, float]], np.ndarray | None]:
-    """The rates of many objects' windows and, with ``smooth``, their smoothed states at ``t``.
+def _group_velocity_std(arr: np.ndarray, t: float) -> np.ndarray:
+    """Each window's velocity uncertainty at ``t`` [m/s] of a stack (M, n, 8): (M,).
 
-    Returns :func:`_rates` of each window (the same values, to the bit) and the (x, y, vx, vy)
-    rows (M, 4) of :func:`_group_smoothed` (None without ``smooth``); each window is turned into
-    an array once, for both fits.
+    Per axis the standard error at ``t`` of the least-squares line through the velocity
+    samples, ``se = s_r sqrt(1/n + (t - t_bar)^2 / S)`` (``s_r`` the residuals' standard
+    deviation with ``n - 2`` degrees of freedom), their root mean square over both axes; 0 for
+    ``n <= 2`` (no residual to go by).
+    """
+    n = arr.shape[1]
+    if n <= 2:
+        return np.zeros(arr.shape[0])
+    ts = arr[:, :, 0]
+    tc = ts - ts.mean(axis=1, keepdims=True)
+    sxx = _rowdot(tc, tc)
+    lever = np.sqrt(1.0 / n + (t - ts.mean(axis=1)) ** 2 / sxx)
+    var = np.zeros(arr.shape[0])
+    for vc in (6, 7):
+        qc = arr[:, :, vc] - arr[:, :, vc].mean(axis=1, keepdims=True)
+        b = _rowdot(tc, qc) / sxx
+        r = qc - b[:, None] * tc
+        var += _rowdot(r, r) / (n - 2)
+    return np.sqrt(0.5 * var) * lever
+
+
+def batch_fits(
+    windows: list[deque], t: float, noise_k: float, smooth: bool, std: bool = True
+) -> tuple[list[tuple[float, float, float]], np.ndarray | None, np.ndarray]:
+    """The rates of many objects' windows, their smoothed states and velocity uncertainties at ``t``.
+
+    Returns :func:`_rates` of each window (the same values, to the bit), the (x, y, vx, vy)
+    rows (M, 4) of :func:`_group_smoothed` (None without ``smooth``) and
+    :func:`_group_velocity_std` (M,; zeros without ``std``); each window is turned into an
+    array once, for all fits.
     """
     rates: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * len(windows)
     fit = np.empty((len(windows), 4)) if smooth else None
+    sd, std_out = np.zeros(len(windows)), std
     for idx, arr in _stacked(windows):
         for i, r in zip(idx, _group_rates(arr, noise_k), strict=True):
             rates[i] = r
         if fit is not None:
             fit[idx] = _group_smoothed(arr, t, noise_k)
-    return rates, fit
+        if std_out:
+            sd[idx] = _group_velocity_std(arr, t)
+    return rates, fit, sd
 
 
 def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float, float]]:
     """:func:`_rates` of many objects' sample windows at once (the same values, to the bit)."""
-    return batch_fits(windows, 0.0, noise_k, smooth=False)[0]
+    return batch_fits(windows, 0.0, noise_k, smooth=False, std=False)[0]
 
 
 class _Track:
-    __slots__ = ("state", "seen", "samples", "coast", "v_along", "lead")
+    __slots__ = ("state", "seen", "samples", "coast", "v_along", "lead", "v_std")
 
     def __init__(self, state: np.ndarray, t: float) -> None:
         self.state = state  # x, y, heading, vx, vy, length, width
@@ -196,6 +224,7 @@ class _Track:
         self.coast = 0.0  # [m/s^2] the unshrunk slope, the best guess of the motion while missing
         self.v_along = 0.0  # [m/s] speed along the heading to coast with (module docstring)
         self.lead: bool | None = None  # vanished ahead of the ego, its way (set when first missed)
+        self.v_std = 0.0  # [m/s] the velocity's uncertainty at the last fit (kept while missing)
 
     def coasted(
         self, age: float, coast_accel: bool, smooth: bool, brake: float = 0.0
@@ -249,12 +278,14 @@ class TrackMemory:
         self.time: float | None = None
         self.accel: dict = {}
         self.yaw_rate: dict = {}
+        self.velocity_std: dict = {}
 
     def reset(self) -> None:
         """Forget every track (a new episode)."""
         self._tracks.clear()
         self.accel = {}
         self.yaw_rate = {}
+        self.velocity_std = {}
         self._ticks = 0
         self.time = None
 
@@ -272,7 +303,7 @@ class TrackMemory:
         o = scene.objects
         state = o.state  # (7, N)
         seen = set()
-        accel, yaw = {}, {}
+        accel, yaw, vstd = {}, {}, {}
         fitted: list[_Track] = []
         fitted_ids: list = []
         for i, oid in enumerate(o.ids):
@@ -305,10 +336,12 @@ class TrackMemory:
                 fitted_ids.append(oid)
             else:
                 accel[oid], tr.coast, yaw[oid] = 0.0, 0.0, 0.0
+                vstd[oid] = tr.v_std = 0.0
         smoothed = p.smooth_seen and bool(fitted)
-        rates, fit = batch_fits([tr.samples for tr in fitted], t, p.noise_k, smoothed)
-        for oid, tr, (a, raw, w) in zip(fitted_ids, fitted, rates, strict=True):
+        rates, fit, std = batch_fits([tr.samples for tr in fitted], t, p.noise_k, smoothed)
+        for oid, tr, (a, raw, w), sd in zip(fitted_ids, fitted, rates, std, strict=True):
             accel[oid], tr.coast, yaw[oid] = a, raw, w
+            vstd[oid] = tr.v_std = float(sd)
         if fit is not None:
             state = state.copy()
             index = {oid: i for i, oid in enumerate(o.ids)}
@@ -327,12 +360,16 @@ class TrackMemory:
                 continue
             if tr.lead is None:
                 tr.lead = _ahead_its_way(tr.state, scene, p.lead_angle)
-            s, a = tr.coasted(age, p.coast_accel, p.smooth_coast, p.coast_brake if tr.lead else 0.0)
+            if tr.lead:
+                s, a = tr.coasted(age, p.coast_accel, p.smooth_coast, p.coast_brake)
+            else:
+                s, a = tr.coasted(age, p.coast_accel and p.coast_others, p.smooth_coast)
             kept.append(s)
             kept_ids.append(oid)
             accel[oid] = a
             yaw[oid] = 0.0  # it coasts straight
-        self.accel, self.yaw_rate = accel, yaw
+            vstd[oid] = tr.v_std
+        self.accel, self.yaw_rate, self.velocity_std = accel, yaw, vstd
         if not kept and not smoothed:
             return scene
         full = np.concatenate([state, np.stack(kept, axis=1)], axis=1) if kept else state

@@ -131,6 +131,7 @@ class CRIShield(_CRIWrapper):
                 smooth_seen=sp.track_smooth_seen,
                 coast_brake=sp.track_coast_brake,
                 lead_angle=sp.crossing_angle,
+                coast_others=sp.track_coast_others,
             )
         )
         self.cri_state.attach_shield(self.tracker, self.actions.frame_key)  # step 1 (module docstring)
@@ -159,8 +160,10 @@ class CRIShield(_CRIWrapper):
         accel = self.cri_state.object_accel()
         if self._spec is None:
             raise RuntimeError("CRIShield: no action spec before reset")
-        yaw = self.cri_state.object_yaw_rate()
-        tick = Tick(scene, a, self._spec, dt, lane_change, self.cri_state.params, accel, lane_sides, yaw)
+        yaw, vstd = self.cri_state.object_yaw_rate(), self.cri_state.object_velocity_std()
+        tick = Tick(
+            scene, a, self._spec, dt, lane_change, self.cri_state.params, accel, lane_sides, yaw, vstd
+        )
         env = self.decider.decide(tick)
         self._last = (t, env)
         self._step_codes.update(env.codes)

@@ -40,6 +40,7 @@ class CRIState:
         self._scene: Scene | None = None
         self._accel: np.ndarray | None = None
         self._yaw_rate: np.ndarray | None = None
+        self._velocity_std: np.ndarray | None = None
         self._frame_key: Callable[[Any], Any] | None = None
         self._key: Any = None
 
@@ -71,6 +72,7 @@ class CRIState:
         self._scene = None
         self._accel = None
         self._yaw_rate = None
+        self._velocity_std = None
         self._key = None
 
     def get(self, env: Any) -> tuple[Scene, Assessment]:
@@ -91,6 +93,8 @@ class CRIState:
                 acc, yaw = self.tracker.accel, self.tracker.yaw_rate
                 self._accel = np.array([acc.get(i, 0.0) for i in scene.objects.ids], dtype=float)
                 self._yaw_rate = np.array([yaw.get(i, 0.0) for i in scene.objects.ids], dtype=float)
+                std = self.tracker.velocity_std
+                self._velocity_std = np.array([std.get(i, 0.0) for i in scene.objects.ids], dtype=float)
             a = assess(scene, self.params)
             self._scene, self._assessment = scene, a
         return scene, a
@@ -102,6 +106,10 @@ class CRIState:
     def object_yaw_rate(self) -> np.ndarray | None:
         """Observed yaw rates of the current tick's objects [rad/s], or None (no tracker)."""
         return self._yaw_rate
+
+    def object_velocity_std(self) -> np.ndarray | None:
+        """Velocity uncertainties of the current tick's objects [m/s], or None (no tracker)."""
+        return self._velocity_std
 
     @property
     def time(self) -> float | None:
