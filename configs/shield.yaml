@@ -50,7 +50,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   # --- crossing conflicts: yield or clear ---
   crossing_angle: 30.0     # [deg] headings between this and 180 minus this are crossing traffic
   conflict_margin: 1.0     # [s] time margin between the two occupancies of a conflict zone
-  conflict_std_k: 1.0      # [-] standard errors of an object's velocity estimate that widen its occupancy window
+  conflict_std_k: 2.0      # [-] standard errors of an object's velocity estimate that widen its occupancy window
   conflict_horizon: 6.0    # [s] conflicts further away in time are ignored
   yield_gap: 2.0           # [m] stop this far before the zone when yielding
   creep_speed: 5.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)

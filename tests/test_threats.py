@@ -242,11 +242,11 @@ def test_no_crossing_traffic():
 
 
 def test_arrival_spread_by_hand():
-    # r = k sigma / max(|v|, 1 m/s), at most 1; conflict_std_k 1 by default
+    # r = k sigma / max(|v|, 1 m/s), at most 1; conflict_std_k 2 by default
     speed, sigma = np.array([5.0, 0.5, 10.0]), np.array([0.5, 0.5, 20.0])
-    assert arrival_spread(speed, sigma, P).tolist() == pytest.approx([0.1, 0.5, 1.0])
-    p2 = dataclasses.replace(P, conflict_std_k=2.0)
-    assert arrival_spread(speed, sigma, p2).tolist() == pytest.approx([0.2, 1.0, 1.0])
+    assert arrival_spread(speed, sigma, P).tolist() == pytest.approx([0.2, 1.0, 1.0])
+    p1 = dataclasses.replace(P, conflict_std_k=1.0)
+    assert arrival_spread(speed, sigma, p1).tolist() == pytest.approx([0.1, 0.5, 1.0])
     assert arrival_spread(speed, None, P) is None
     assert arrival_spread(speed, sigma, dataclasses.replace(P, conflict_std_k=0.0)) is None
 
@@ -263,12 +263,12 @@ def test_an_uncertain_arrival_turns_a_pass_ahead_into_a_clear_or_a_yield():
     # ego at 15 m/s; a car 38.8 m to the right crossing at 10 m/s, 30 m ahead. The ego occupies
     # the zone (26.5 .. 33.5 m) 1.767 .. 2.233 s; the car enters the path at (38.8 - 3.8) / 10 =
     # 3.5 s, later than 2.233 + 1 s: no conflict. Accelerating at 1 m/s^2 the ego leaves the zone
-    # after (-15 + sqrt(225 + 67)) / 1 = 2.088 s. A velocity uncertainty of 1 m/s (r = 0.1 at
-    # k = 1): the car may enter at 3.15 s, within the margin, and 2.088 + 1 <= 3.15: clear it.
-    # 2 m/s (r = 0.2): at 2.8 s, too soon to clear: a yield
+    # after (-15 + sqrt(225 + 67)) / 1 = 2.088 s. A velocity uncertainty of 0.5 m/s (r = 0.1 at
+    # k = 2): the car may enter at 3.15 s, within the margin, and 2.088 + 1 <= 3.15: clear it.
+    # 1 m/s (r = 0.2): at 2.8 s, too soon to clear: a yield
     k = kin([car(30.0, -38.8, vy=10.0, heading=math.pi / 2)], 15.0)
     assert not crossing_conflicts(k, P, 1.0).conflict[0]
-    c = crossing_conflicts(k, P, 1.0, arrival_spread(np.array([10.0]), np.array([1.0]), P))
+    c = crossing_conflicts(k, P, 1.0, arrival_spread(np.array([10.0]), np.array([0.5]), P))
     assert c.conflict[0] and c.clear[0] and c.t_object[0] == pytest.approx(3.15)
-    c = crossing_conflicts(k, P, 1.0, arrival_spread(np.array([10.0]), np.array([2.0]), P))
+    c = crossing_conflicts(k, P, 1.0, arrival_spread(np.array([10.0]), np.array([1.0]), P))
     assert c.conflict[0] and not c.clear[0] and c.a_yield[0] > 0.0

@@ -257,7 +257,7 @@ class ShieldParams:
     jerk_release: float = 5.0
     crossing_angle: float = 30.0
     conflict_margin: float = 1.0
-    conflict_std_k: float = 1.0
+    conflict_std_k: float = 2.0
     conflict_horizon: float = 6.0
     yield_gap: float = 2.0
     creep_speed: float = 5.0
