@@ -249,8 +249,10 @@ def test_replay_reruns_a_recorded_search(tmp_path):
     # as none (new); python -m agents.falsify.replay prints both and their total
     import csv
     import json
+    from dataclasses import asdict
 
     from agents.falsify.replay import read_points
+    from agents.falsify.search import Sampler, settings_for
 
     names = [q.name for q in SPACES[Target.CROSSING]]
     folders = []
@@ -261,7 +263,8 @@ def test_replay_reruns_a_recorded_search(tmp_path):
         c = load(CORPUS / f"{cx}.yaml")
         folder = tmp_path / "runs" / "crossing" / shield / "tpe-s0"
         folder.mkdir(parents=True)
-        (folder / "falsify.json").write_text(json.dumps({"target": "crossing", "shield": shield}))
+        made = settings_for(Target.CROSSING, ShieldKind(shield), Sampler.TPE, 0)
+        (folder / "falsify.json").write_text(json.dumps(asdict(made)))
         with open(folder / "evaluations.csv", "w", newline="") as f:
             w = csv.DictWriter(f, ["number", "crashed", "feasible", "seed", *names])
             w.writeheader()
@@ -273,6 +276,23 @@ def test_replay_reruns_a_recorded_search(tmp_path):
     assert f"| {folders[0]} | 1 | 1 | 0 | 1 | 0 |" in r.stdout
     assert f"| {folders[1]} | 1 | 0 | 1 | 0 | 1 |" in r.stdout
     assert "| all | 2 | 1 | 1 | 1 | 1 |" in r.stdout
+
+
+def test_read_settings_and_search_folders(tmp_path):
+    import json
+    from dataclasses import asdict
+
+    from agents.falsify.search import Sampler, read_settings, search_folders, settings_for
+
+    made = settings_for(Target.REAR, ShieldKind.CRI, Sampler.RANDOM, 3)
+    folder = tmp_path / "runs" / "rear" / "cri" / "random-s3"
+    folder.mkdir(parents=True)
+    (folder / "falsify.json").write_text(json.dumps(asdict(made)))
+    (tmp_path / "runs" / "rear" / "cri" / "notes").mkdir()  # no falsify.json: not a search
+    assert read_settings(folder) == made and search_folders(tmp_path) == [folder]
+    (folder / "falsify.json").write_text(json.dumps({"target": "rear", "shield": "cri"}))
+    with pytest.raises(ValueError, match=r"falsify\.json: not a search's settings \(missing 'action_set'\)"):
+        read_settings(folder)
 
 
 def test_replay_refuses_a_folder_without_searches(tmp_path):

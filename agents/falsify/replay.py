@@ -13,7 +13,6 @@ hard points, the fresh search says how hard failures are to find.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -21,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from agents.falsify.episode import evaluate
-from agents.falsify.search import SETTINGS_FILE, read_rows
+from agents.falsify.search import SETTINGS_FILE, read_rows, read_settings, search_folders
 from agents.falsify.space import SPACES, Target
 from shield.filter.contracts import ShieldKind
 
@@ -54,11 +53,11 @@ class Tally:
         return f"| {self.search} | " + " | ".join(str(c) for c in cells) + " |"
 
 
-def search_folders(folder: Path) -> list[Path]:
+def searches_in(folder: Path) -> list[Path]:
     """``folder`` itself if it is a search, else every search under its ``runs/``."""
     if (folder / SETTINGS_FILE).is_file():
         return [folder]
-    found = sorted(p.parent for p in folder.glob(f"runs/*/*/*/{SETTINGS_FILE}"))
+    found = search_folders(folder)
     if not found:
         raise ValueError(f"{folder}: neither a search folder nor a campaign with runs/")
     return found
@@ -66,8 +65,8 @@ def search_folders(folder: Path) -> list[Path]:
 
 def read_points(folder: Path) -> list[Point]:
     """A search folder's recorded evaluations, in order."""
-    settings = json.loads((folder / SETTINGS_FILE).read_text(encoding="utf-8"))
-    target, shield = Target(settings["target"]), ShieldKind(settings["shield"])
+    settings = read_settings(folder)
+    target, shield = Target(settings.target), ShieldKind(settings.shield)
     names = [p.name for p in SPACES[target]]
     return [
         Point(target, shield, tuple((n, r.params[n]) for n in names), r.seed, r.failure)
@@ -126,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: --jobs {args.jobs}: must be >= 1", file=sys.stderr)
         return 2
     try:
-        folders = [s for f in args.folders for s in search_folders(Path(f))]
+        folders = [s for f in args.folders for s in searches_in(Path(f))]
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

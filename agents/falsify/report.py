@@ -48,15 +48,11 @@ class SearchRows:
 
 def read_search(folder: Path) -> SearchRows:
     """A search folder's ``evaluations.csv`` and ``falsify.json``."""
-    import json
+    from agents.falsify.search import read_rows, read_settings
 
-    from agents.falsify.search import SETTINGS_FILE, read_rows
-
-    settings = json.loads((folder / SETTINGS_FILE).read_text(encoding="utf-8"))
+    s = read_settings(folder)
     outcomes = tuple((r.crashed, r.feasible) for r in read_rows(folder))
-    return SearchRows(
-        settings["target"], settings["shield"], settings["sampler"], int(settings["seed"]), outcomes
-    )
+    return SearchRows(s.target, s.shield, s.sampler, int(s.seed), outcomes)
 
 
 @dataclass(frozen=True)
@@ -168,7 +164,9 @@ def _figure(searches: list[SearchRows], budget: int, path: Path) -> None:
 def write_report(out: str | Path, budget: int = 100, long: int | None = None) -> Path:
     """Write ``summary.csv``, ``report.md`` and ``falsify.png`` of campaign folder ``out``; the report."""
     out = Path(out)
-    searches = [read_search(f.parent) for f in sorted((out / "runs").glob("*/*/*/evaluations.csv"))]
+    from agents.falsify.search import EVALUATIONS_FILE, search_folders
+
+    searches = [read_search(f) for f in search_folders(out) if (f / EVALUATIONS_FILE).is_file()]
     if not searches:
         raise ValueError(f"{out}: no search folder with evaluations.csv under runs/")
     rows = summarise(searches, budget)

@@ -27,7 +27,7 @@ import json
 import os
 import socket
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -78,6 +78,26 @@ def settings_for(target: Target, shield: ShieldKind, sampler: Sampler, seed: int
     return FalsifySettings(target.value, shield.value, sampler.value, seed, space)
 
 
+def _settings_json(run: Path) -> dict:
+    """``run/falsify.json`` as written (no check of its fields)."""
+    return json.loads((run / SETTINGS_FILE).read_text(encoding="utf-8"))
+
+
+def read_settings(run: Path) -> FalsifySettings:
+    """A search folder's settings (``falsify.json``); a file that is not one: one-line ValueError."""
+    raw = _settings_json(run)
+    names = {f.name for f in fields(FalsifySettings)}
+    if not isinstance(raw, dict) or not names <= set(raw):
+        missing = sorted(names - set(raw)) if isinstance(raw, dict) else sorted(names)
+        raise ValueError(f"{run / SETTINGS_FILE}: not a search's settings (missing {missing[0]!r})")
+    return FalsifySettings(**{k: raw[k] for k in names})
+
+
+def search_folders(campaign: Path) -> list[Path]:
+    """Every search folder of a campaign (``runs/<target>/<shield>/<sampler>-s<seed>/``), sorted."""
+    return sorted(p.parent for p in campaign.glob(f"runs/*/*/*/{SETTINGS_FILE}"))
+
+
 def check_folder(run: Path, settings: FalsifySettings, new: bool) -> str:
     """``"fresh"``, ``"resume"`` or ``"replace"``; a folder of other settings: one-line ValueError."""
     path = run / SETTINGS_FILE
@@ -89,7 +109,7 @@ def check_folder(run: Path, settings: FalsifySettings, new: bool) -> str:
         raise ValueError(
             f"{run}: not a falsification folder (no {SETTINGS_FILE}); use another --run-dir or --new"
         )
-    old = json.loads(path.read_text(encoding="utf-8"))
+    old = _settings_json(run)
     for k, v in asdict(settings).items():
         if old.get(k) != v:
             raise ValueError(
