@@ -167,22 +167,20 @@ def _group_velocity_std(arr: np.ndarray, t: float) -> np.ndarray:
     Per axis the standard error at ``t`` of the least-squares line through the velocity
     samples, ``se = s_r sqrt(1/n + (t - t_bar)^2 / S)`` (``s_r`` the residuals' standard
     deviation with ``n - 2`` degrees of freedom), their root mean square over both axes; 0 for
-    ``n <= 2`` (no residual to go by).
+    ``n <= 2`` (no residual to go by). Both axes in one pass: (M, n, 2) arrays.
     """
     n = arr.shape[1]
     if n <= 2:
         return np.zeros(arr.shape[0])
     ts = arr[:, :, 0]
-    tc = ts - ts.mean(axis=1, keepdims=True)
-    sxx = _rowdot(tc, tc)
-    lever = np.sqrt(1.0 / n + (t - ts.mean(axis=1)) ** 2 / sxx)
-    var = np.zeros(arr.shape[0])
-    for vc in (6, 7):
-        qc = arr[:, :, vc] - arr[:, :, vc].mean(axis=1, keepdims=True)
-        b = _rowdot(tc, qc) / sxx
-        r = qc - b[:, None] * tc
-        var += _rowdot(r, r) / (n - 2)
-    return np.sqrt(0.5 * var) * lever
+    t_bar = ts.mean(axis=1)
+    tc = (ts - t_bar[:, None])[:, :, None]
+    sxx = (tc * tc).sum(axis=1)  # (M, 1)
+    q = arr[:, :, 6:8]
+    qc = q - q.mean(axis=1, keepdims=True)
+    r = qc - ((tc * qc).sum(axis=1) / sxx)[:, None, :] * tc
+    var = (r * r).sum(axis=(1, 2)) / (n - 2)
+    return np.sqrt(0.5 * var * (1.0 / n + (t - t_bar) ** 2 / sxx[:, 0]))
 
 
 def batch_fits(
