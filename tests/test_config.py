@@ -48,6 +48,8 @@ def test_overrides():
         ({"cri_params": {"alpha": -1}}, r"^cri_params: .*alpha"),
         ({"shield_params": {"decey": 0.1}}, r"^shield_params: unknown key\(s\) decey"),
         ({"shield_params": [1]}, r"^shield_params: must be ShieldParams or a mapping"),
+        ({"shield_params": {"conflict_std_k": -1.0}}, r"^shield_params: .*conflict_std_k"),
+        ({"shield_params": {"track_coast_others": "no"}}, r"^shield_params: .*track_coast_others"),
         ({"reward_params": {"form": "negative"}}, r"^reward_params: .*form"),
         ({"reward_params": CRIParams()}, r"^reward_params: must be RewardParams"),
     ],

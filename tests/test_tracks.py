@@ -197,8 +197,8 @@ def test_coast_brake_settings_are_validated(field, value):
         TrackParams(**{field: value})
 
 
-@pytest.mark.parametrize("name", ["smooth_coast", "smooth_seen"])
-def test_smoothing_switches_are_validated(name):
+@pytest.mark.parametrize("name", ["smooth_coast", "smooth_seen", "coast_others"])
+def test_boolean_switches_are_validated(name):
     with pytest.raises(TypeError, match=f"TrackParams.{name} must be true or false, got 1"):
         TrackParams(**{name: 1})
 

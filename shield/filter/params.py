@@ -410,6 +410,6 @@ class TrackParams:
         angle = finite_number("TrackParams.lead_angle", self.lead_angle, low=0, high=90, low_open=True)
         if angle == 90.0:
             raise ValueError(f"TrackParams.lead_angle must be < 90, got {self.lead_angle!r}")
-        for name in ("coast_accel", "smooth_coast", "smooth_seen"):
+        for name in ("coast_accel", "smooth_coast", "smooth_seen", "coast_others"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"TrackParams.{name} must be true or false, got {getattr(self, name)!r}")
