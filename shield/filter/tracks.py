@@ -195,13 +195,13 @@ def batch_fits(
     """
     rates: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * len(windows)
     fit = np.empty((len(windows), 4)) if smooth else None
-    sd, std_out = np.zeros(len(windows)), std
+    sd = np.zeros(len(windows))
     for idx, arr in _stacked(windows):
         for i, r in zip(idx, _group_rates(arr, noise_k), strict=True):
             rates[i] = r
         if fit is not None:
             fit[idx] = _group_smoothed(arr, t, noise_k)
-        if std_out:
+        if std:
             sd[idx] = _group_velocity_std(arr, t)
     return rates, fit, sd
 

@@ -24,6 +24,11 @@ from shield.filter.contracts import SceneProvider
 from shield.filter.tracks import TrackMemory
 
 
+def _per_object(by_id: dict, ids) -> np.ndarray:
+    """A track memory estimate (a dict by object id) as an array in ``ids``' order (0 where absent)."""
+    return np.array([by_id.get(i, 0.0) for i in ids], dtype=float)
+
+
 class CRIState:
     """One scene and assessment per tick, shared by the CRI wrappers of one env.
 
@@ -90,11 +95,10 @@ class CRIState:
             scene = self.provider(env)
             if self.tracker is not None:
                 scene = self.tracker.update(scene)
-                acc, yaw = self.tracker.accel, self.tracker.yaw_rate
-                self._accel = np.array([acc.get(i, 0.0) for i in scene.objects.ids], dtype=float)
-                self._yaw_rate = np.array([yaw.get(i, 0.0) for i in scene.objects.ids], dtype=float)
-                std = self.tracker.velocity_std
-                self._velocity_std = np.array([std.get(i, 0.0) for i in scene.objects.ids], dtype=float)
+                ids, tr = scene.objects.ids, self.tracker
+                self._accel = _per_object(tr.accel, ids)
+                self._yaw_rate = _per_object(tr.yaw_rate, ids)
+                self._velocity_std = _per_object(tr.velocity_std, ids)
             a = assess(scene, self.params)
             self._scene, self._assessment = scene, a
         return scene, a
