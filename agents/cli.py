@@ -347,16 +347,22 @@ def _add_falsify(sub: argparse._SubParsersAction) -> None:
     """The ``falsify`` subcommand (agents.falsify)."""
     from agents.falsify.commands import cmd_falsify
     from agents.falsify.search import Sampler
-    from agents.falsify.space import Target
+    from agents.falsify.space import BATTERY_TARGETS, FAMILY_TARGETS
 
     f = sub.add_parser(
         "falsify",
-        help="search a battery target's scenario space for the shield's failures (resumable)",
+        help="search a battery target's or a highway-env family's scenario space for the shield's "
+        "failures (resumable)",
         description="Optuna minimises the episode's robustness (negative exactly on a collision) over "
         "the target's declared space; collisions an oracle avoids are failures. Resumes RUN_DIR "
         "(same settings only); docs/falsify.md.",
     )
-    f.add_argument("--target", required=True, help=f"battery target: {', '.join(t.value for t in Target)}")
+    f.add_argument(
+        "--target",
+        required=True,
+        help=f"battery target ({', '.join(t.value for t in BATTERY_TARGETS)}) or highway-env family "
+        f"({', '.join(t.value for t in FAMILY_TARGETS)})",
+    )
     f.add_argument("--shield", default="cri", help="shield under test: cri (default), floor, rule")
     f.add_argument("--budget", type=int, default=100, help="finished evaluations the search should have")
     f.add_argument("--run-dir", required=True, help="search folder (resumed with the same settings)")

@@ -282,7 +282,8 @@ class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
     highway-env runs ``simulation_frequency / policy_frequency`` simulation steps per env step;
     the recorder hooks the road's ``step`` (``envs.highway.patches.install_road_recorder``,
     re-hooked after every reset, which rebuilds the road). ``speeds``, ``positions`` and
-    ``dt`` [s] hold the episode so far.
+    ``dt`` [s] hold the episode so far. Callables appended to ``observers`` are called (no
+    argument) after every simulation step's record, the first reset's included.
     """
 
     def __init__(self, env: gym.Env) -> None:
@@ -290,6 +291,7 @@ class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
         super().__init__(env)
         self.speeds: list[float] = []
         self.positions: list[tuple[float, float]] = []
+        self.observers: list[Callable[[], None]] = []
         u: Any = env.unwrapped  # highway-env (untyped)
         self.dt = 1.0 / float(u.config.get("simulation_frequency", 15))
 
@@ -302,7 +304,9 @@ class SimRecorder(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.positions.clear()
         self.speeds.append(float(u.vehicle.speed))
         self.positions.append((float(u.vehicle.position[0]), float(u.vehicle.position[1])))
-        install_road_recorder(u.road, u.vehicle, self.speeds, self.positions)
+        install_road_recorder(u.road, u.vehicle, self.speeds, self.positions, self.observers)
+        for observe in self.observers:
+            observe()
         return out
 
     def close(self):

@@ -1,6 +1,7 @@
 """The falsification campaign: every target x shield x sampler x search seed, then the report.
 
-``python -m agents.falsify.campaign --out results/falsify`` runs, for every battery target,
+``python -m agents.falsify.campaign --out results/falsify`` runs, for every battery target
+(``--targets``: any targets, the highway-env families too),
 shield (``--shields``, default cri, floor and rule), sampler (``--samplers``, default tpe and
 random) and search seed (``--seeds``, default 0..4), one search of ``--budget`` evaluations (default 100) in
 ``OUT/runs/<target>/<shield>/<sampler>-s<seed>/``; then it extends each target's CRI search of
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from agents.falsify.search import Sampler, run_search
-from agents.falsify.space import Target
+from agents.falsify.space import BATTERY_TARGETS, Target
 from shield.filter.contracts import ShieldKind
 
 SHIELDS = (ShieldKind.CRI, ShieldKind.FLOOR, ShieldKind.RULE)
@@ -106,7 +107,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.falsify.campaign", description=__doc__.splitlines()[0])
     p.add_argument("--out", default="results/falsify", help="campaign folder (default results/falsify)")
     p.add_argument(
-        "--targets", default=",".join(t.value for t in Target), help="comma-separated battery targets"
+        "--targets",
+        default=",".join(t.value for t in BATTERY_TARGETS),
+        help="comma-separated targets (default the battery's: rear,cut_in,crossing; the highway-env "
+        "families too)",
     )
     p.add_argument(
         "--shields",

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from agents.falsify.episode import Evaluation, Trace, evaluate, robustness, rollout
-from agents.falsify.space import Target, build, check_params
+from agents.falsify.space import Target, build, check_params, family_point
 from agents.fsutil import atomic_path, atomic_write_text
 from shield.cri.checks import integer_at_least
 from shield.filter.contracts import ShieldKind
@@ -135,30 +135,72 @@ def save_collision(
 
 
 def trace(cx: Counterexample) -> Trace:
-    """The counterexample's episode trace (for the figure)."""
+    """A battery counterexample's episode trace (for the figure)."""
     case, faults = build(cx.target, dict(cx.params))
     return rollout(case, cx.shield, faults, cx.seed)
 
 
+@dataclass(frozen=True)
+class Drawn:
+    """What the figure draws of a replayed episode (either kind of target).
+
+    Attributes:
+        ego: The ego's path [m] (n x 2).
+        others: Each other road user's path [m] (k x 2 each).
+        times: Time of each ego record [s].
+        speeds: The ego's speed [m/s] at each.
+        crash: Where and when the ego collided ((x, y, t); None without a collision).
+        robustness: The episode's robustness [m].
+    """
+
+    ego: list[tuple[float, float]]
+    others: list[list[tuple[float, float]]]
+    times: list[float]
+    speeds: list[float]
+    crash: tuple[float, float, float] | None
+    robustness: float
+
+
+def drawn(cx: Counterexample) -> Drawn:
+    """Replay the counterexample and keep what its figure draws."""
+    if cx.target.is_family:
+        from agents.falsify import family
+
+        ft = family.rollout(family_point(cx.target, dict(cx.params)), cx.shield, cx.seed)
+        ego = [(e[0], e[1]) for e in ft.ego]
+        crash = (*ego[ft.times.index(ft.crash_time)], ft.crash_time) if ft.crash_time is not None else None
+        others = [[(r[1], r[2]) for r in recs] for recs in ft.others.values()]
+        return Drawn(ego, others, ft.times, [e[2] for e in ft.ego], crash, family.robustness(ft))
+    tr = trace(cx)
+    ego = [(e[0], e[1]) for e in tr.ego]
+    others = [[a[i] for a in tr.actors] for i in range(len(tr.actors[0]))]
+    crash = (*ego[-1], tr.crash_time) if tr.crashed and tr.crash_time is not None else None
+    return Drawn(ego, others, tr.times, [e[2] for e in tr.ego], crash, robustness(tr))
+
+
 def figure(cx: Counterexample, out: str | Path) -> Path:
-    """Draw the replayed episode: paths in the road plane, and ego speed and gap over time (PNG)."""
+    """Draw the replayed episode: paths in the road plane, and ego speed over time (PNG)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tr = trace(cx)
+    d = drawn(cx)
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax.plot([e[0] for e in tr.ego], [e[1] for e in tr.ego], "b-", label="ego")
-    for i in range(len(tr.actors[0])):
-        ax.plot([a[i][0] for a in tr.actors], [a[i][1] for a in tr.actors], "r--", label=f"road user {i}")
-    if tr.crashed:
-        ax.plot([tr.ego[-1][0]], [tr.ego[-1][1]], "kx", ms=10, label=f"collision at {tr.crash_time:.1f} s")
+    ax.plot([p[0] for p in d.ego], [p[1] for p in d.ego], "b-", label="ego")
+    for i, path in enumerate(d.others):
+        ax.plot(
+            [p[0] for p in path], [p[1] for p in path], "r--", lw=0.8, label="road users" if i == 0 else None
+        )
+    if d.crash is not None:
+        ax.plot([d.crash[0]], [d.crash[1]], "kx", ms=10, label=f"collision at {d.crash[2]:.1f} s")
+    if cx.target.is_family:  # junctions and rings: keep the road's shape
+        ax.set_aspect("equal", adjustable="datalim")
     ax.invert_yaxis()  # y is positive to the ego's right
     ax.set(xlabel="x [m]", ylabel="y [m] (right +)", title=f"{cx.target} / {cx.shield}")
     ax.legend(fontsize=7)
-    bx.plot(tr.times, [e[2] for e in tr.ego], "b-", label="ego speed [m/s]")
-    bx.set(xlabel="t [s]", title=f"robustness {robustness(tr):.3f} m")
+    bx.plot(d.times, d.speeds, "b-", label="ego speed [m/s]")
+    bx.set(xlabel="t [s]", title=f"robustness {d.robustness:.3f} m")
     bx.legend(fontsize=7)
     fig.tight_layout()
     out = Path(out)

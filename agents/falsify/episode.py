@@ -1,5 +1,7 @@
 """One falsification episode: a battery point run under a shield, its robustness and its oracle.
 
+(A highway-env family target's episode: :mod:`agents.falsify.family`.)
+
 **Robustness** (what the search minimises), in metres, from the episode's measured boxes:
 
 * no collision: ``rho = min_t d(t)``, the smallest distance between the ego's box and any road
@@ -189,7 +191,14 @@ class Evaluation:
 
 
 def evaluate(target: Target, kind: ShieldKind, params: dict[str, float], seed: int) -> Evaluation:
-    """Run one point of ``target``'s space under shield ``kind``; the oracle only on a collision."""
+    """Run one point of ``target``'s space under shield ``kind``; the oracle only on a collision.
+
+    A highway-env family target runs as :func:`agents.falsify.family.evaluate` says.
+    """
+    if target.is_family:
+        from agents.falsify import family
+
+        return family.evaluate(target, kind, params, seed)
     case, faults = build(target, params)
     tr = rollout(case, kind, faults, seed)
     plan = oracle(case) if tr.crashed else None

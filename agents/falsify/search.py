@@ -73,8 +73,20 @@ class FalsifySettings:
 
 
 def settings_for(target: Target, shield: ShieldKind, sampler: Sampler, seed: int) -> FalsifySettings:
-    """The settings of a search (the space's hash from :data:`~agents.falsify.space.SPACES`)."""
-    space = config_hash([asdict(p) for p in SPACES[target]])
+    """The settings of a search.
+
+    ``space`` is the hash of the target's parameter space (:data:`~agents.falsify.space.SPACES`)
+    and, for a highway-env family, of what its episodes depend on besides the code
+    (:func:`agents.falsify.family.context`: the policy's weights, the shield config); ``dt``
+    and ``action_set`` are the battery episode's.
+    """
+    params = [asdict(p) for p in SPACES[target]]
+    if target.is_family:
+        from agents.falsify.family import context
+
+        space = config_hash({"params": params, **context(target)})
+    else:
+        space = config_hash(params)
     return FalsifySettings(target.value, shield.value, sampler.value, seed, space)
 
 

@@ -1,6 +1,6 @@
-"""The declared parameter spaces of the falsifier and the battery case each point builds.
+"""The declared parameter spaces of the falsifier and what each point builds.
 
-A battery target is a family of testbed cases (:mod:`envs.testbed`) built from a point of its
+A **battery target** is a family of testbed cases (:mod:`envs.testbed`) built from a point of its
 space with the battery's own builders and constructors:
 
 =============  ===================================================================================
@@ -19,6 +19,20 @@ Every battery space also holds the perception's faults (:class:`Faults`): a drop
 in the shield's scene) of ``dropout_len`` s from ``dropout_start`` s, and Gaussian noise of
 standard deviation ``noise_pos`` [m] on the objects' x, y and ``noise_vel`` [m/s] on their
 velocity. The physics and the driver see the truth; only the shield's scene is degraded.
+
+A **highway-env family target** (``highway``, ``merge``, ``roundabout``, ``intersection``,
+``exit``, ``two_way``: the study's families, :mod:`envs.suite`) is one episode of the family's
+env with the family's shipped policy driving, built from a point (:class:`FamilyPoint`):
+
+* ``visibility``: the perception level's index in ``good, moderate, poor, very_poor``
+  (:data:`envs.perception.VISIBILITY`);
+* ``scenario``: the env's seed is ``FALSIFY_SEED_OFFSET + scenario``, so a search never
+  revisits a scenario of the evaluation or the calibration split (seeds below 200000);
+* the traffic settings the env has, each around the suite's value: ``vehicles_density`` and
+  ``vehicles_count`` on highway (suite: 1.25 and highway-fast's 20) and exit (1.5 and 20);
+  ``initial_vehicle_count`` and ``spawn_probability`` at the intersection (10 and 0.6).
+  merge-v0, roundabout-v0 and two-way-v0 place their traffic with no setting, so their space
+  is the visibility and the seed.
 """
 
 from __future__ import annotations
@@ -27,6 +41,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+from envs.perception import VISIBILITY
 from envs.testbed.cases import KMH, Actor, BatteryCase, Group
 from envs.testbed.catalogue import ccrb, crossing
 from envs.testbed.geometry import EGO_LENGTH
@@ -37,11 +52,28 @@ from shield.cri.enums import StrEnum
 
 
 class Target(StrEnum):
-    """The battery targets the falsifier searches."""
+    """The targets the falsifier searches: three battery targets, then the highway-env families."""
 
     REAR = "rear"
     CUT_IN = "cut_in"
     CROSSING = "crossing"
+    HIGHWAY = "highway"
+    MERGE = "merge"
+    ROUNDABOUT = "roundabout"
+    INTERSECTION = "intersection"
+    EXIT = "exit"
+    TWO_WAY = "two_way"
+
+    @property
+    def is_family(self) -> bool:
+        """Whether the target is a highway-env family (else a battery target)."""
+        return self not in BATTERY_TARGETS
+
+
+BATTERY_TARGETS = (Target.REAR, Target.CUT_IN, Target.CROSSING)
+FAMILY_TARGETS = tuple(t for t in Target if t not in BATTERY_TARGETS)
+#: A family target's env seed is this plus its ``scenario`` (above both suite splits' seeds).
+FALSIFY_SEED_OFFSET = 200000
 
 
 @dataclass(frozen=True)
@@ -77,6 +109,27 @@ FAULTS: tuple[Param, ...] = (
     Param("noise_vel", 0.0, 1.0, "m/s"),
 )
 
+LEVELS = tuple(VISIBILITY)
+SCENE: tuple[Param, ...] = (
+    Param("visibility", 0.0, len(LEVELS) - 1.0, "-", integer=True),
+    Param("scenario", 0.0, 99999.0, "-", integer=True),
+)
+#: The traffic settings of each family target (highway-env config keys), beside ``SCENE``.
+TRAFFIC: dict[Target, tuple[Param, ...]] = {
+    Target.HIGHWAY: (
+        Param("vehicles_density", 0.75, 2.0, "-"),
+        Param("vehicles_count", 10, 40, "-", integer=True),
+    ),
+    Target.EXIT: (
+        Param("vehicles_density", 1.0, 2.5, "-"),
+        Param("vehicles_count", 10, 40, "-", integer=True),
+    ),
+    Target.INTERSECTION: (
+        Param("initial_vehicle_count", 5, 15, "-", integer=True),
+        Param("spawn_probability", 0.3, 0.9, "-"),
+    ),
+}
+
 SPACES: dict[Target, tuple[Param, ...]] = {
     Target.REAR: (
         Param("v_kmh", 20.0, 80.0, "km/h"),
@@ -102,6 +155,7 @@ SPACES: dict[Target, tuple[Param, ...]] = {
         Param("from_right", 0.0, 1.0, "-", integer=True),
         *FAULTS,
     ),
+    **{t: (*SCENE, *TRAFFIC.get(t, ())) for t in FAMILY_TARGETS},
 }
 
 
@@ -213,6 +267,36 @@ BUILDERS: dict[Target, Callable[[Mapping[str, float]], BatteryCase]] = {
 
 def build(target: Target, params: Mapping[str, object]) -> tuple[BatteryCase, Faults]:
     """The battery case and the perception's faults of one (checked) point of ``target``'s space."""
+    if target.is_family:
+        raise ValueError(f"target {target} is a highway-env family, not a battery target")
     p = check_params(target, params)
     faults = Faults(p["dropout_start"], p["dropout_len"], p["noise_pos"], p["noise_vel"])
     return BUILDERS[target](p), faults
+
+
+@dataclass(frozen=True)
+class FamilyPoint:
+    """One point of a family target: the scenario it runs.
+
+    Attributes:
+        family: The suite's family (:data:`envs.suite.FAMILIES`).
+        visibility: The perception level's name.
+        env_seed: The env's seed (``FALSIFY_SEED_OFFSET + scenario``).
+        env_config: highway-env config overrides (the traffic settings), over the family's own.
+    """
+
+    family: str
+    visibility: str
+    env_seed: int
+    env_config: Mapping[str, float | int]
+
+
+def family_point(target: Target, params: Mapping[str, object]) -> FamilyPoint:
+    """The scenario of one (checked) point of a family target's space."""
+    if not target.is_family:
+        raise ValueError(f"target {target} is a battery target, not a highway-env family")
+    p = check_params(target, params)
+    traffic = {q.name: (int(p[q.name]) if q.integer else p[q.name]) for q in TRAFFIC.get(target, ())}
+    return FamilyPoint(
+        target.value, LEVELS[int(p["visibility"])], FALSIFY_SEED_OFFSET + int(p["scenario"]), traffic
+    )

@@ -9,7 +9,7 @@ the degraded perception sees. Metrics: :mod:`agents.study.metrics`.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -72,21 +72,37 @@ def _collision_kind(env: Any) -> tuple[int, int]:
     return (1, 0) if isinstance(near, Vehicle) else (0, 1)
 
 
-def _make_env(scn: Scenario, cond: Condition, cfg: ShieldConfig) -> Any:
-    """The condition's stack on the scenario's family, under the scenario's perception."""
+def scenario_env(
+    scn: Scenario,
+    cond: Condition,
+    cfg: ShieldConfig,
+    env_config: Mapping[str, Any] | None = None,
+    perception_seed: int | None = None,
+) -> Any:
+    """The condition's stack on the scenario's family, under the scenario's perception.
+
+    Args:
+        scn: The scenario (family, visibility, seed).
+        cond: The condition.
+        cfg: The episode's shield config.
+        env_config: highway-env config overrides over the family's own (the falsifier's
+            traffic settings; the study uses none).
+        perception_seed: The perception noise's seed (default: the scenario's seed).
+    """
     from envs.factory import StackSpec, make_env
     from envs.perception import DegradedPerception, perceived_scene
     from envs.suite import FAMILIES
 
     fam = FAMILIES[scn.family]
+    noise_seed = scn.seed if perception_seed is None else perception_seed
     return make_env(
         fam.env_id,
         StackSpec.from_condition(cond),
         config=cfg,
-        env_config=fam.env_config or None,
+        env_config={**fam.env_config, **(env_config or {})} or None,
         max_episode_steps=fam.max_episode_steps,
         scene_provider=perceived_scene,
-        wrappers=[lambda e: DegradedPerception(e, scn.visibility, seed=scn.seed)],
+        wrappers=[lambda e: DegradedPerception(e, scn.visibility, seed=noise_seed)],
     )
 
 
@@ -242,7 +258,7 @@ def run_episode(
 
     cfg = condition_config(shield_cfg, cond)
     t0 = time.time()
-    env = _make_env(scn, cond, cfg)
+    env = scenario_env(scn, cond, cfg)
     recorder = find_wrapper(env, SimRecorder)
     obs, _ = env.reset(seed=scn.seed)
     if isinstance(policy, EnvBound):  # a driver that decides on the env itself (IDM/MOBIL)

@@ -56,22 +56,33 @@ def remove_ego_act(vehicle: Any, hook: Any) -> None:
 class RecordingStep:
     """Replaces ``road.step``: the road's own step, then the ego's speed and position.
 
-    A plain class (not a closure), so a recording env pickles.
+    After each record it calls every callable of ``observers`` (no argument), in order. A plain
+    class (not a closure), so a recording env pickles.
     """
 
-    def __init__(self, road: Any, ego: Any, speeds: list, positions: list) -> None:
+    def __init__(
+        self, road: Any, ego: Any, speeds: list, positions: list, observers: list | None = None
+    ) -> None:
         self.road, self.ego, self.speeds, self.positions = road, ego, speeds, positions
+        self.observers = [] if observers is None else observers
 
     def __call__(self, dt: float) -> None:
-        """One simulation step of the road, then one record."""
+        """One simulation step of the road, then one record, then the observers."""
         type(self.road).step(self.road, dt)
         self.speeds.append(float(self.ego.speed))
         self.positions.append((float(self.ego.position[0]), float(self.ego.position[1])))
+        for observe in self.observers:
+            observe()
 
 
-def install_road_recorder(road: Any, ego: Any, speeds: list, positions: list) -> RecordingStep:
-    """Record ``ego``'s speed [m/s] and position [m] into the lists after every ``road.step``."""
-    step = RecordingStep(road, ego, speeds, positions)
+def install_road_recorder(
+    road: Any, ego: Any, speeds: list, positions: list, observers: list | None = None
+) -> RecordingStep:
+    """Record ``ego``'s speed [m/s] and position [m] into the lists after every ``road.step``.
+
+    ``observers`` (a list the caller may fill later) are called after every record.
+    """
+    step = RecordingStep(road, ego, speeds, positions, observers)
     road.step = step
     return step
 

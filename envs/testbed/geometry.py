@@ -44,3 +44,33 @@ def box_distance(a: Sequence[float], b: Sequence[float]) -> float:
     dx = max(abs(bx - ax) - ahx - bhx, 0.0)
     dy = max(abs(by - ay) - ahy - bhy, 0.0)
     return math.hypot(dx, dy)
+
+
+def corners(box: Sequence[float]) -> np.ndarray:
+    """The four corners [m] of a box ``(x, y, heading, length, width)``, in order around it (4 x 2)."""
+    x, y, h, length, width = box
+    c, s = math.cos(h), math.sin(h)
+    local = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=float) * [0.5 * length, 0.5 * width]
+    return local @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+def _points_to_edges(p: np.ndarray, q: np.ndarray) -> float:
+    """Smallest distance [m] from the points ``p`` (n x 2) to the closed polygon ``q``'s edges."""
+    a, b = q, np.roll(q, -1, axis=0)
+    ab = b - a  # (m, 2)
+    ap = p[:, None, :] - a[None, :, :]  # (n, m, 2)
+    t = np.clip((ap * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
+    d = ap - t[..., None] * ab
+    return float(np.sqrt((d * d).sum(-1).min()))
+
+
+def box_gap(a: Sequence[float], b: Sequence[float]) -> float:
+    """Exact distance [m] between two oriented boxes ``(x, y, heading, length, width)``; 0 if they overlap.
+
+    Two convex polygons that do not overlap are nearest at a corner of one and an edge of the
+    other, so the gap is the smallest corner-to-edge distance both ways.
+    """
+    if boxes_overlap(a, b):
+        return 0.0
+    ca, cb = corners(a), corners(b)
+    return min(_points_to_edges(ca, cb), _points_to_edges(cb, ca))
