@@ -203,6 +203,8 @@ def rollout(point: FamilyPoint, kind: ShieldKind, seed: int, driver: str = "poli
     cfg = condition_config(shield_config(), cond)
     env = scenario_env(scn, cond, cfg, env_config=point.env_config, perception_seed=seed)
     recorder = find_wrapper(env, SimRecorder)
+    if recorder is None:  # make_env always records highway-env's simulation steps
+        raise RuntimeError(f"{point.family}: the episode's env has no SimRecorder")
     tr = FamilyTrace()
     recorder.observers.append(GapProbe(env, tr, recorder.dt))
     obs, _ = env.reset(seed=point.env_seed)

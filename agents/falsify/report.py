@@ -9,7 +9,8 @@ only those in the comparison). Per target x shield x sampler:
   avoids;
 * ``first_failure``: the 1-based evaluation of a search's first feasible collision, its median
   over the seeds; a search without one counts as ``budget + 1`` (censored: "> budget");
-* ``speedup``: random's median first failure over the sampler's (the target: >= 3).
+* ``speedup``: random's median first failure over the sampler's (the target: >= 3); empty where
+  neither found a failure within the budget.
 
 Writes ``summary.csv``, ``report.md`` and ``falsify.png`` (cumulative feasible failures over the
 evaluations, mean over the seeds) into the campaign folder.
@@ -93,10 +94,17 @@ def summarise(searches: list[SearchRows], budget: int) -> list[SummaryRow]:
                 round(100 * statistics.mean(b for _, b in feas) / budget, 2),
                 medians[(t, k, sm)],
                 " ".join(_first(s.first_failure(budget), budget) for s in sorted(v, key=lambda s: s.seed)),
-                None if rnd is None or sm == "random" else round(rnd / medians[(t, k, sm)], 2),
+                _speedup(rnd, medians[(t, k, sm)], budget) if sm != "random" else None,
             )
         )
     return out
+
+
+def _speedup(random_median: float | None, median: float, budget: int) -> float | None:
+    """Random's median first failure over the sampler's; None where neither found one (or no random)."""
+    if random_median is None or random_median == median == budget + 1:
+        return None
+    return round(random_median / median, 2)
 
 
 def _first(i: int, budget: int) -> str:
@@ -111,7 +119,7 @@ def _markdown(rows: list[SummaryRow], long: list[SearchRows], long_budget: int |
         "collisions (an oracle plan avoids them), infeasible collisions are counted apart. "
         "First failure: the 1-based evaluation of a search's first failure, per search seed "
         "(`>N`: none within the budget, counted as N + 1 in the median). Speedup: random "
-        "sampling's median first failure over the sampler's.",
+        "sampling's median first failure over the sampler's (blank where neither found a failure).",
         "",
         "| target | shield | sampler | searches | failures / 100 | infeasible / 100 | first failure "
         "(median) | first failure per seed | speedup vs random |",
