@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from agents.falsify import family
 from agents.falsify.counterexample import Counterexample, load, replay, reproduces
-from agents.falsify.episode import evaluate
+from agents.falsify.episode import EPS, evaluate
 from agents.falsify.search import Sampler, settings_for
 from agents.falsify.space import (
     BATTERY_TARGETS,
@@ -96,7 +96,7 @@ def test_a_family_searchs_settings_depend_on_its_policy_and_config():
 def test_family_robustness_is_negative_exactly_on_a_collision():
     assert family.robustness(family.FamilyTrace(min_gap=2.0)) == 2.0
     hit = family.FamilyTrace(min_gap=0.0, crashed=True, impact_relative_speed=4.0)
-    assert family.robustness(hit) == pytest.approx(-(16 / 16 + family.EPS))  # v^2 / (2 * 8 m/s^2) + EPS
+    assert family.robustness(hit) == pytest.approx(-(16 / 16 + EPS))  # v^2 / (2 * 8 m/s^2) + EPS
 
 
 def test_a_family_episode_is_recorded_every_simulation_step_and_repeats_exactly():

@@ -134,12 +134,20 @@ def rollout(case: BatteryCase, kind: ShieldKind, faults: Faults, seed: int) -> T
     return tr
 
 
+def margin(crashed: bool, min_gap: float, impact_speed: float | None, a_ref: float) -> float:
+    """Robustness [m]: ``min_gap`` without a collision, ``-(v_rel^2 / (2 a_ref) + EPS)`` with one.
+
+    ``impact_speed`` is ``v_rel`` [m/s] (None: 0), ``a_ref`` [m/s^2] the braking it is judged with.
+    """
+    if crashed:
+        v = impact_speed or 0.0
+        return -(v * v / (2 * a_ref) + EPS)
+    return float(min_gap)
+
+
 def robustness(tr: Trace) -> float:
     """The episode's robustness [m] (module docstring): > 0 without a collision, < 0 with one."""
-    if tr.crashed:
-        v = tr.impact_relative_speed or 0.0
-        return -(v * v / (2 * A_REF) + EPS)
-    return float(tr.min_gap)
+    return margin(tr.crashed, tr.min_gap, tr.impact_relative_speed, A_REF)
 
 
 def _plan_crashes(case: BatteryCase, t0: float, u: float) -> bool:
@@ -189,6 +197,27 @@ class Evaluation:
         """A feasible collision: the shield's failure."""
         return bool(self.crashed and self.feasible)
 
+    @classmethod
+    def judged(
+        cls,
+        robustness: float,
+        crashed: bool,
+        plan: str | None,
+        crash_time: float | None,
+        min_gap: float,
+        interventions: int,
+    ) -> Evaluation:
+        """An episode's evaluation with the oracle's ``plan`` (None: none avoids it, or no collision)."""
+        return cls(
+            robustness=robustness,
+            crashed=crashed,
+            feasible=(plan is not None) if crashed else None,
+            oracle_plan=plan,
+            crash_time=crash_time,
+            min_gap=float(min_gap),
+            interventions=interventions,
+        )
+
 
 def evaluate(target: Target, kind: ShieldKind, params: dict[str, float], seed: int) -> Evaluation:
     """Run one point of ``target``'s space under shield ``kind``; the oracle only on a collision.
@@ -202,12 +231,4 @@ def evaluate(target: Target, kind: ShieldKind, params: dict[str, float], seed: i
     case, faults = build(target, params)
     tr = rollout(case, kind, faults, seed)
     plan = oracle(case) if tr.crashed else None
-    return Evaluation(
-        robustness=robustness(tr),
-        crashed=tr.crashed,
-        feasible=(plan is not None) if tr.crashed else None,
-        oracle_plan=plan,
-        crash_time=tr.crash_time,
-        min_gap=float(tr.min_gap),
-        interventions=tr.interventions,
-    )
+    return Evaluation.judged(robustness(tr), tr.crashed, plan, tr.crash_time, tr.min_gap, tr.interventions)

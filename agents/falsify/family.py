@@ -35,12 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from agents.falsify.episode import Evaluation
+from agents.falsify.episode import Evaluation, margin
 from agents.falsify.space import FamilyPoint, Target, family_point
 from shield.filter.contracts import ShieldKind
 
 A_REF = 8.0  # [m/s^2] the shield's braking on highway-env (HighwayActions' accel_limits[0])
-EPS = 0.01  # [m] a collision's robustness is at most -EPS
 #: The study's condition that runs each shield.
 CONDITION_OF = {
     ShieldKind.NONE: "baseline",
@@ -221,10 +220,7 @@ def rollout(point: FamilyPoint, kind: ShieldKind, seed: int, driver: str = "poli
 
 def robustness(tr: FamilyTrace) -> float:
     """The episode's robustness [m] (module docstring): > 0 without a collision, < 0 with one."""
-    if tr.crashed:
-        v = tr.impact_relative_speed or 0.0
-        return -(v * v / (2 * A_REF) + EPS)
-    return float(tr.min_gap)
+    return margin(tr.crashed, tr.min_gap, tr.impact_relative_speed, A_REF)
 
 
 def oracle(point: FamilyPoint, seed: int) -> str | None:
@@ -240,12 +236,4 @@ def evaluate(target: Target, kind: ShieldKind, params: dict[str, float], seed: i
     point = family_point(target, params)
     tr = rollout(point, kind, seed)
     plan = oracle(point, seed) if tr.crashed else None
-    return Evaluation(
-        robustness=robustness(tr),
-        crashed=tr.crashed,
-        feasible=(plan is not None) if tr.crashed else None,
-        oracle_plan=plan,
-        crash_time=tr.crash_time,
-        min_gap=float(tr.min_gap),
-        interventions=tr.interventions,
-    )
+    return Evaluation.judged(robustness(tr), tr.crashed, plan, tr.crash_time, tr.min_gap, tr.interventions)
