@@ -146,7 +146,7 @@ def test_report_first_failure_and_speedup():
     assert by["tpe"].speedup == 2.0 and by["random"].speedup is None
     assert by["tpe"].failures_per_100 == pytest.approx(200 / 3, abs=0.01)
     assert by["random"].first_failures == ">3" and by["random"].infeasible_per_100 == pytest.approx(33.33)
-    # neither sampler found a failure: no speedup to report (not 1x)
+    # both medians censored (no failure within the budget): no speedup to report (not 1x)
     none = [SearchRows("merge", "cri", sm, 0, (miss, miss, miss)) for sm in ("tpe", "random")]
     assert [r.speedup for r in summarise(none, 3)] == [None, None]
 

@@ -10,7 +10,7 @@ only those in the comparison). Per target x shield x sampler:
 * ``first_failure``: the 1-based evaluation of a search's first feasible collision, its median
   over the seeds; a search without one counts as ``budget + 1`` (censored: "> budget");
 * ``speedup``: random's median first failure over the sampler's (the target: >= 3); empty where
-  neither found a failure within the budget.
+  both medians are censored (> budget): no speedup can be measured.
 
 Writes ``summary.csv``, ``report.md`` and ``falsify.png`` (cumulative feasible failures over the
 evaluations, mean over the seeds) into the campaign folder.
@@ -101,7 +101,7 @@ def summarise(searches: list[SearchRows], budget: int) -> list[SummaryRow]:
 
 
 def _speedup(random_median: float | None, median: float, budget: int) -> float | None:
-    """Random's median first failure over the sampler's; None where neither found one (or no random)."""
+    """Random's median first failure over the sampler's; None where both are censored (or no random)."""
     if random_median is None or random_median == median == budget + 1:
         return None
     return round(random_median / median, 2)
@@ -119,7 +119,8 @@ def _markdown(rows: list[SummaryRow], long: list[SearchRows], long_budget: int |
         "collisions (an oracle plan avoids them), infeasible collisions are counted apart. "
         "First failure: the 1-based evaluation of a search's first failure, per search seed "
         "(`>N`: none within the budget, counted as N + 1 in the median). Speedup: random "
-        "sampling's median first failure over the sampler's (blank where neither found a failure).",
+        "sampling's median first failure over the sampler's (blank where both medians are > N: not "
+        "measurable).",
         "",
         "| target | shield | sampler | searches | failures / 100 | infeasible / 100 | first failure "
         "(median) | first failure per seed | speedup vs random |",
