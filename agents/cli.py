@@ -339,7 +339,11 @@ def _add_rollout(sub: argparse._SubParsersAction) -> None:
         help="replay a counterexample YAML of cri-shield falsify instead (exit 1 if it does not "
         "reproduce its robustness)",
     )
-    ro.add_argument("--record", action="store_true", help="with --scenario: draw it to FILE.png")
+    ro.add_argument(
+        "--record",
+        action="store_true",
+        help="with --scenario: draw it to FILE.png and animate it to FILE.gif",
+    )
     ro.set_defaults(func=_cmd_rollout)
 
 

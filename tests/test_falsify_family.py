@@ -156,3 +156,16 @@ def test_cli_falsifies_a_family_and_replays_its_collision_with_a_figure(tmp_path
     assert (
         "collision" in r.stdout and "reproduced" in r.stdout and path.with_suffix(".png").stat().st_size > 0
     )
+    from PIL import Image
+
+    with Image.open(path.with_suffix(".gif")) as gif:  # the animation: one frame per moment shown
+        assert gif.n_frames > 10
+
+
+def test_a_road_users_position_at_a_time_is_its_last_record_if_recent():
+    from agents.falsify.counterexample import position_at
+
+    path = [(0.0, 1.0, 2.0), (0.5, 3.0, 4.0), (1.0, 5.0, 6.0)]
+    assert position_at(path, 0.7) == (3.0, 4.0) and position_at(path, 1.0) == (5.0, 6.0)
+    assert position_at(path, -0.1) is None  # not on the road yet
+    assert position_at(path, 2.0) is None and position_at(path, 1.4) == (5.0, 6.0)  # gone after tol 0.5 s

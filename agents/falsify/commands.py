@@ -69,7 +69,7 @@ def _parse_enums(args: argparse.Namespace) -> None:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """Replay a counterexample file; exit 0 when it reproduces its robustness, else 1."""
-    from agents.falsify.counterexample import figure, load, replay, reproduces
+    from agents.falsify.counterexample import animation, drawn, figure, load, replay, reproduces
 
     cx = load(args.scenario)
     ev = replay(cx)
@@ -81,6 +81,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         f"robustness {ev.robustness:.6f} m, {verdict}"
     )
     if args.record:
-        out = figure(cx, Path(args.scenario).with_suffix(".png"))
-        print(f"# figure: {out}")
+        d = drawn(cx)
+        png = figure(cx, Path(args.scenario).with_suffix(".png"), d)
+        gif = animation(cx, Path(args.scenario).with_suffix(".gif"), d)
+        print(f"# figure: {png}; animation: {gif}")
     return 0 if ok else 1

@@ -10,6 +10,7 @@ one (:func:`replay`) and, with ``--record``, draws it (:func:`figure`).
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -146,7 +147,7 @@ class Drawn:
 
     Attributes:
         ego: The ego's path [m] (n x 2).
-        others: Each other road user's path [m] (k x 2 each).
+        others: Each other road user's records (time [s], x [m], y [m]), k of each.
         times: Time of each ego record [s].
         speeds: The ego's speed [m/s] at each.
         crash: Where and when the ego collided ((x, y, t); None without a collision).
@@ -154,7 +155,7 @@ class Drawn:
     """
 
     ego: list[tuple[float, float]]
-    others: list[list[tuple[float, float]]]
+    others: list[list[tuple[float, float, float]]]
     times: list[float]
     speeds: list[float]
     crash: tuple[float, float, float] | None
@@ -169,35 +170,44 @@ def drawn(cx: Counterexample) -> Drawn:
         ft = family.rollout(family_point(cx.target, dict(cx.params)), cx.shield, cx.seed)
         ego = [(e[0], e[1]) for e in ft.ego]
         crash = (*ego[ft.times.index(ft.crash_time)], ft.crash_time) if ft.crash_time is not None else None
-        others = [[(r[1], r[2]) for r in recs] for recs in ft.others.values()]
+        others = list(ft.others.values())
         return Drawn(ego, others, ft.times, [e[2] for e in ft.ego], crash, family.robustness(ft))
     tr = trace(cx)
     ego = [(e[0], e[1]) for e in tr.ego]
-    others = [[a[i] for a in tr.actors] for i in range(len(tr.actors[0]))]
+    others = [
+        [(t, *a[i]) for t, a in zip(tr.times, tr.actors, strict=True)] for i in range(len(tr.actors[0]))
+    ]
     crash = (*ego[-1], tr.crash_time) if tr.crashed and tr.crash_time is not None else None
     return Drawn(ego, others, tr.times, [e[2] for e in tr.ego], crash, robustness(tr))
 
 
-def figure(cx: Counterexample, out: str | Path) -> Path:
-    """Draw the replayed episode: paths in the road plane, and ego speed over time (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    d = drawn(cx)
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax.plot([p[0] for p in d.ego], [p[1] for p in d.ego], "b-", label="ego")
+def _plane(ax: Any, cx: Counterexample, d: Drawn, style: str = "r--", alpha: float = 1.0) -> None:
+    """The paths of the ego and the road users in the road plane, on ``ax``."""
+    ax.plot([p[0] for p in d.ego], [p[1] for p in d.ego], "b-", alpha=alpha, label="ego")
     for i, path in enumerate(d.others):
-        ax.plot(
-            [p[0] for p in path], [p[1] for p in path], "r--", lw=0.8, label="road users" if i == 0 else None
-        )
+        label = "road users" if i == 0 else None
+        ax.plot([p[1] for p in path], [p[2] for p in path], style, lw=0.8, alpha=alpha, label=label)
     if d.crash is not None:
         ax.plot([d.crash[0]], [d.crash[1]], "kx", ms=10, label=f"collision at {d.crash[2]:.1f} s")
     if cx.target.is_family:  # junctions and rings: keep the road's shape
         ax.set_aspect("equal", adjustable="datalim")
     ax.invert_yaxis()  # y is positive to the ego's right
     ax.set(xlabel="x [m]", ylabel="y [m] (right +)", title=f"{cx.target} / {cx.shield}")
+
+
+def figure(cx: Counterexample, out: str | Path, d: Drawn | None = None) -> Path:
+    """Draw the replayed episode: paths in the road plane, and ego speed over time (PNG).
+
+    ``d``: the replay to draw (default: replay it now).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = drawn(cx) if d is None else d
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.6))
+    _plane(ax, cx, d)
     ax.legend(fontsize=7)
     bx.plot(d.times, d.speeds, "b-", label="ego speed [m/s]")
     bx.set(xlabel="t [s]", title=f"robustness {d.robustness:.3f} m")
@@ -207,4 +217,57 @@ def figure(cx: Counterexample, out: str | Path) -> Path:
     with atomic_path(out) as tmp:
         fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)
+    return out
+
+
+def position_at(
+    path: list[tuple[float, float, float]], t: float, tol: float = 0.5
+) -> tuple[float, float] | None:
+    """A road user's position [m] at ``t`` [s]: its last record at or before ``t``, if within ``tol`` [s].
+
+    None where it has no such record (not on the road then).
+    """
+    i = bisect.bisect_right([r[0] for r in path], t + 1e-9) - 1
+    if i < 0 or t - path[i][0] > tol:
+        return None
+    return path[i][1], path[i][2]
+
+
+def animation(cx: Counterexample, out: str | Path, d: Drawn | None = None, frames: int = 60) -> Path:
+    """Animate the replayed episode in the road plane at real speed (GIF, at most ``frames`` frames).
+
+    Every road user is a dot over its faint path; the title counts the time and marks the
+    collision. ``d``: the replay to draw (default: replay it now).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from PIL import Image
+
+    d = drawn(cx) if d is None else d
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    _plane(ax, cx, d, style="r-", alpha=0.25)
+    (ego_dot,) = ax.plot([], [], "bo", ms=7)
+    (others_dot,) = ax.plot([], [], "ro", ms=5)
+    ax.legend(fontsize=7, loc="upper right")
+    idx = sorted({round(x) for x in np.linspace(0, len(d.times) - 1, max(min(frames, len(d.times)), 1))})
+    images = []
+    for k in idx:
+        t = d.times[k]
+        ego_dot.set_data([d.ego[k][0]], [d.ego[k][1]])
+        seen = [p for p in (position_at(path, t) for path in d.others) if p is not None]
+        others_dot.set_data([p[0] for p in seen], [p[1] for p in seen])
+        hit = d.crash is not None and t >= d.crash[2] - 1e-9
+        ax.set_title(f"{cx.target} / {cx.shield}: t = {t:.1f} s" + (" (collision)" if hit else ""))
+        fig.canvas.draw()
+        rgba = np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
+        images.append(Image.fromarray(rgba).convert("RGB").quantize(64))
+    plt.close(fig)
+    span = d.times[idx[-1]] - d.times[idx[0]]
+    ms = max(int(1000 * span / max(len(idx) - 1, 1)), 20)
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=ms, loop=0)
     return out
