@@ -1,8 +1,8 @@
 """The falsification campaign: every target x shield x sampler x search seed, then the report.
 
-``python -m agents.falsify.campaign --out results/falsify`` runs, for every battery target
-(``--targets``: any targets, the highway-env families too),
-shield (``--shields``, default cri, floor and rule), sampler (``--samplers``, default tpe and
+``python -m agents.falsify.campaign --out results/falsify`` runs, for every target
+(``--targets``, default the battery's three; the highway-env families too), shield
+(``--shields``, default cri, floor and rule), sampler (``--samplers``, default tpe and
 random) and search seed (``--seeds``, default 0..4), one search of ``--budget`` evaluations (default 100) in
 ``OUT/runs/<target>/<shield>/<sampler>-s<seed>/``; then it extends each target's CRI search of
 the first sampler and seed 0 to ``--long`` evaluations (default 500; 0: none) and writes the

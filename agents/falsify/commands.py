@@ -13,22 +13,21 @@ from agents.falsify.search import run_search
 
 def cmd_falsify(args: argparse.Namespace) -> int:
     """Run or resume one search; print each collision and a closing summary line."""
+    from agents.falsify.search import _settings
+
     t0 = time.time()
-    found: list[int] = []
+    # the search's settings once (one-line errors before anything), for every collision's file
+    settings = _settings(args.target, args.shield, args.sampler, args.seed)
 
     def on_eval(number: int, params: dict[str, float], seed: int, ev: Evaluation) -> None:
         from agents.falsify.counterexample import save_collision
-        from agents.falsify.search import settings_for
 
         if not ev.crashed:
             return
-        settings = settings_for(args.target_enum, args.shield_enum, args.sampler_enum, args.seed)
         path = save_collision(Path(args.run_dir), settings, number, params, seed, ev)
         kind = "failure (feasible)" if ev.feasible else "collision (infeasible)"
-        found.append(number)
         print(f"# evaluation {number}: {kind}, robustness {ev.robustness:.3f} m -> {path}", flush=True)
 
-    _parse_enums(args)
     try:
         study = run_search(
             args.run_dir,
@@ -50,21 +49,6 @@ def cmd_falsify(args: argparse.Namespace) -> int:
         f"{study.best_value:.3f} m, {time.time() - t0:.0f} s; rows: {args.run_dir}/evaluations.csv"
     )
     return 0
-
-
-def _parse_enums(args: argparse.Namespace) -> None:
-    from agents.falsify.search import _settings
-
-    s = _settings(args.target, args.shield, args.sampler, args.seed)  # one-line errors before anything
-    from agents.falsify.search import Sampler
-    from agents.falsify.space import Target
-    from shield.filter.contracts import ShieldKind
-
-    args.target_enum, args.shield_enum, args.sampler_enum = (
-        Target(s.target),
-        ShieldKind(s.shield),
-        Sampler(s.sampler),
-    )
 
 
 def cmd_replay(args: argparse.Namespace) -> int:

@@ -37,6 +37,8 @@ import numpy as np
 
 from agents.falsify.episode import Evaluation, margin
 from agents.falsify.space import FamilyPoint, Target, family_point
+from envs.highway.patches import track_id
+from envs.testbed.geometry import box_gap
 from shield.filter.contracts import ShieldKind
 
 A_REF = 8.0  # [m/s^2] the shield's braking on highway-env (HighwayActions' accel_limits[0])
@@ -84,7 +86,7 @@ def _box(v: Any) -> tuple[float, float, float, float, float]:
 
 
 class GapProbe:
-    """Called after every simulation step: records the ego, the others, the gap and the crash.
+    """Called after every simulation step: records the others, the gap and the crash.
 
     Args:
         env: The episode's env (its ``unwrapped`` is highway-env's).
@@ -96,16 +98,11 @@ class GapProbe:
         self.env, self.trace, self.dt, self.k = env, trace, dt, 0
 
     def __call__(self) -> None:
-        """Record one simulation step."""
-        from envs.highway.patches import track_id
-        from envs.testbed.geometry import box_gap
-
+        """Record one simulation step (the ego's own record is the SimRecorder's)."""
         u, tr = self.env.unwrapped, self.trace
         ego = u.vehicle
         t = round(self.k * self.dt, 6)
         self.k += 1
-        tr.times.append(t)
-        tr.ego.append((float(ego.position[0]), float(ego.position[1]), float(ego.speed)))
         others = [v for v in u.road.vehicles if v is not ego]
         for v in others:
             tr.others.setdefault(track_id(v), []).append((t, float(v.position[0]), float(v.position[1])))
@@ -115,10 +112,10 @@ class GapProbe:
             tr.crashed, tr.crash_time, tr.min_gap = True, t, 0.0
             tr.impact_relative_speed = _impact_speed(ego, list(others) + list(u.road.objects))
             return
-        tr.min_gap = min(tr.min_gap, _nearest_gap(_box(ego), [_box(v) for v in others], tr.min_gap, box_gap))
+        tr.min_gap = min(tr.min_gap, _nearest_gap(_box(ego), [_box(v) for v in others], tr.min_gap))
 
 
-def _nearest_gap(ego: tuple, boxes: list[tuple], best: float, box_gap: Any) -> float:
+def _nearest_gap(ego: tuple, boxes: list[tuple], best: float) -> float:
     """The smallest exact gap [m] from ``ego`` to ``boxes`` below ``best`` (else ``best``).
 
     A box whose centre distance less both half-diagonals (a lower bound of the gap) is not
@@ -150,10 +147,10 @@ def _impact_speed(ego: Any, partners: list[Any]) -> float:
 @cache
 def shield_config() -> Any:
     """The study's default shield config (``configs/shield.yaml``)."""
-    from agents.study.conditions import ROOT
+    from agents.study.conditions import DEFAULT_SHIELD_CONFIG
     from shield.wrappers.config import load_shield_config
 
-    return load_shield_config(ROOT / "configs" / "shield.yaml")
+    return load_shield_config(DEFAULT_SHIELD_CONFIG)
 
 
 def _policy_path(family: str) -> Any:
@@ -212,6 +209,9 @@ def rollout(point: FamilyPoint, kind: ShieldKind, seed: int, driver: str = "poli
         ego_driver.bind(env)
     stats = EpisodeStats()
     d = drive(env, obs, ego_driver, cfg, stats)
+    # the ego's records are the recorder's (after every simulation step, as the probe's)
+    tr.times = [round(k * recorder.dt, 6) for k in range(len(recorder.speeds))]
+    tr.ego = [(x, y, v) for (x, y), v in zip(recorder.positions, recorder.speeds, strict=True)]
     tr.steps = d.steps
     tr.interventions = int(stats.interventions or 0)
     env.close()

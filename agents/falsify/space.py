@@ -25,7 +25,7 @@ A **highway-env family target** (``highway``, ``merge``, ``roundabout``, ``inter
 env with the family's shipped policy driving, built from a point (:class:`FamilyPoint`):
 
 * ``visibility``: the perception level's index in ``good, moderate, poor, very_poor``
-  (:data:`envs.perception.VISIBILITY`);
+  (:data:`envs.suite.LEVELS`);
 * ``scenario``: the env's seed is ``FALSIFY_SEED_OFFSET + scenario``, so a search never
   revisits a scenario of the evaluation or the calibration split (seeds below 200000);
 * the traffic settings the env has, each around the suite's value: ``vehicles_density`` and
@@ -41,7 +41,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from envs.perception import VISIBILITY
+from envs.suite import LEVELS
 from envs.testbed.cases import KMH, Actor, BatteryCase, Group
 from envs.testbed.catalogue import ccrb, crossing
 from envs.testbed.geometry import EGO_LENGTH
@@ -109,7 +109,6 @@ FAULTS: tuple[Param, ...] = (
     Param("noise_vel", 0.0, 1.0, "m/s"),
 )
 
-LEVELS = tuple(VISIBILITY)
 SCENE: tuple[Param, ...] = (
     Param("visibility", 0.0, len(LEVELS) - 1.0, "-", integer=True),
     Param("scenario", 0.0, 99999.0, "-", integer=True),

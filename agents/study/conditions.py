@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_MODELS = ROOT / "models"
+DEFAULT_SHIELD_CONFIG = ROOT / "configs" / "shield.yaml"  # a run's shield config unless told
 TUNED_CONFIG = "results/tune/chosen.yaml"  # written by ``cri-shield tune`` (its chosen point)
 
 

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from agents.study.conditions import (
     CONDITIONS,
     DEFAULT_MODELS,
-    ROOT,
+    DEFAULT_SHIELD_CONFIG,
     check_conditions,
     condition_configs,
     condition_hash,
@@ -215,7 +215,7 @@ def plan_run(
         raise ValueError("no scenario to run")
     check_sumo(scenarios, conditions)
     models = Path(models) if models else DEFAULT_MODELS
-    shield_config = Path(shield_config) if shield_config else ROOT / "configs" / "shield.yaml"
+    shield_config = Path(shield_config) if shield_config else DEFAULT_SHIELD_CONFIG
     cfg = load_shield_config(shield_config)
     if not models.is_dir():
         raise ValueError(f"models folder {models}: no such directory")
