@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -377,6 +377,27 @@ def compile_kernels(kernels: dict[str, Any], inline: tuple[str, ...] = ()) -> di
         how: Literal["never", "always"] = "always" if name in inline else "never"
         out[name] = numba.njit(cache=True, nogil=True, inline=how)(fn)
     return out
+
+
+def compile_module(
+    namespace: dict[str, Any], kernels: dict[str, Any], inline: tuple[str, ...], warm_up: Callable[[], None]
+) -> tuple[bool, str]:
+    """Compile a module's plain-Python kernels into its namespace and warm them up.
+
+    For the kernels of ``shield.filter`` (the decision's, the track memory's): callees are
+    looked up in the module's globals when numba types a caller, so the compiled kernels
+    replace the plain ones there (``namespace``: the module's ``globals()``). On any failure
+    the plain ones are put back and a RuntimeWarning says why. Returns (compiled, reason).
+    """
+    try:
+        namespace.update(compile_kernels(kernels, inline=inline))
+        warm_up()
+    except Exception as exc:  # a numba that imports but cannot compile: keep working
+        namespace.update(kernels)
+        reason = f"{namespace['__name__']}: kernels failed to compile ({exc!r})"
+        warnings.warn(f"{reason}; using numpy", RuntimeWarning, stacklevel=3)
+        return False, reason
+    return True, "numba kernels"
 
 
 def _default_params() -> CRIParams:

@@ -139,6 +139,26 @@ class Objects:
             state = np.empty((len(OBJECT_FIELDS), n))
             for k, name in enumerate(OBJECT_FIELDS):
                 state[k] = _as_column(name, getattr(self, name), n)
+        self._adopt(state, self.ids)
+
+    @classmethod
+    def from_state(cls, state: np.ndarray, ids: Sequence[Any] = ()) -> Objects:
+        """Build from one (7, N) array whose rows are :data:`OBJECT_FIELDS` (copied, validated).
+
+        The same objects as ``Objects(*state, ids=ids)``, without stacking the rows again.
+        """
+        arr = np.array(state, dtype=float)
+        if arr.ndim != 2 or arr.shape[0] != len(OBJECT_FIELDS):
+            raise SceneError("objects.state", f"must have shape (7, N), got {arr.shape}")
+        if not np.isfinite(arr).all():
+            return cls(*arr, ids=tuple(ids))  # the constructor names the bad field
+        obj = object.__new__(cls)
+        obj._adopt(arr, ids)
+        return obj
+
+    def _adopt(self, state: np.ndarray, ids: Sequence[Any]) -> None:
+        """Take a finite (7, N) array as the objects' state: views, sizes and ids checked."""
+        n = state.shape[1]
         state.setflags(write=False)
         # one (7, N) array; the named fields are read-only views of its rows
         object.__setattr__(self, "state", state)
@@ -151,7 +171,7 @@ class Objects:
                 if bad.any():
                     i = int(np.flatnonzero(bad)[0])
                     raise SceneError(f"objects[{i}].{name}", f"must be > 0, got {arr[i]!r}")
-        ids = tuple(self.ids) if len(self.ids) else tuple(range(n))
+        ids = tuple(ids) if len(ids) else tuple(range(n))
         if len(ids) != n:
             raise SceneError("objects.id", f"has {len(ids)} ids for {n} objects")
         object.__setattr__(self, "ids", ids)

@@ -39,7 +39,6 @@ scalar Python, is then the path that runs.
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any
 
 import numpy as np
@@ -465,25 +464,14 @@ class _State:
     reason: str = "not loaded yet"
 
 
-def _compile() -> None:
-    """Compile every kernel (callees first), or load it from numba's cache."""
-    globals().update(cri_fast.compile_kernels(PYTHON_KERNELS, inline=_HELPERS))
-
-
 def active() -> bool:
     """Whether the compiled kernels run now (the assessment's backend choice; compiles once)."""
     if not cri_fast.compiled():
         return False
     if _State.compiled is None:
-        try:
-            _compile()
-            _warm_up()
-            _State.compiled, _State.reason = True, "numba kernels"
-        except Exception as exc:  # a numba that imports but cannot compile: keep working
-            globals().update(PYTHON_KERNELS)
-            _State.compiled, _State.reason = False, f"decision kernels failed to compile ({exc!r})"
-            warnings.warn(f"shield.filter.fast: {_State.reason}; using numpy", RuntimeWarning, stacklevel=2)
-    return _State.compiled
+        compiled = cri_fast.compile_module(globals(), PYTHON_KERNELS, _HELPERS, _warm_up)
+        _State.compiled, _State.reason = compiled
+    return bool(_State.compiled)
 
 
 def _warm_up() -> None:

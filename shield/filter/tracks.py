@@ -62,11 +62,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from shield.cri.risk import relative_heading_deg
-from shield.cri.scene import Objects, Scene
+from shield.cri.scene import Objects, Scene, SceneError
 from shield.filter.params import TrackParams
 
 #: Below this many samples a dot product is summed in order (as BLAS's ``ddot`` sums short
@@ -235,10 +237,9 @@ class _Track:
         ux, uy = math.cos(s[2]), math.sin(s[2])
         v0 = self.v_along
         if smooth and len(self.samples) > 1:
-            n = len(self.samples)
-            lag = sum(self.seen - q[0] for q in self.samples) / n
-            s[0] = sum(q[4] for q in self.samples) / n + ux * v0 * lag
-            s[1] = sum(q[5] for q in self.samples) / n + uy * v0 * lag
+            lag = _mean(self.seen - q[0] for q in self.samples)
+            s[0] = _mean(q[4] for q in self.samples) + ux * v0 * lag
+            s[1] = _mean(q[5] for q in self.samples) + uy * v0 * lag
         a = min(min(self.coast, 0.0) if coast_accel else 0.0, -brake)
         v = v0 + a * age
         if v > 0.0:
@@ -251,7 +252,7 @@ class _Track:
         return s, a
 
 
-def _ahead_its_way(state: np.ndarray, scene: Scene, lead_angle: float) -> bool:
+def ahead_its_way(state: np.ndarray, scene: Scene, lead_angle: float) -> bool:
     """Whether an object (its last sighted state) is ahead of the ego, heading its way.
 
     Ahead: its centre ahead of the ego's along the ego's heading; its way: its heading within
@@ -262,42 +263,63 @@ def _ahead_its_way(state: np.ndarray, scene: Scene, lead_angle: float) -> bool:
     return bool(ahead and relative_heading_deg(state[2], e.heading) <= lead_angle)
 
 
-class TrackMemory:
-    """Follows objects by id across ticks; see the module docstring.
+def _mean(values) -> float:
+    """The mean of floats summed in order (as ``sum`` did before Python 3.12's compensated sum)."""
+    total, n = 0.0, 0
+    for v in values:
+        total += v
+        n += 1
+    return total / n
+
+
+@dataclass(frozen=True)
+class TrackEstimates:
+    """What the tracks estimate of one tick's objects, each (N,) in the order of its scene's.
+
+    Attributes:
+        accel: Acceleration along each object's velocity [m/s^2] (0 until its window fills;
+            the one it coasts with while vanished).
+        yaw_rate: Yaw rate [rad/s] (0 while vanished: it coasts straight).
+        velocity_std: Uncertainty of its velocity [m/s] (0 until its window has 3 samples).
+    """
+
+    accel: np.ndarray
+    yaw_rate: np.ndarray
+    velocity_std: np.ndarray
+
+    @classmethod
+    def none(cls) -> TrackEstimates:
+        """No objects."""
+        z = np.zeros(0)
+        return cls(z, z, z)
+
+
+#: What a store returns for one tick: the scene with the kept objects, and its estimates.
+Folded = tuple[Scene, TrackEstimates]
+
+
+class Store(Protocol):
+    """Where a :class:`TrackMemory` keeps its tracks: the reference or the compiled one."""
+
+    def update(self, scene: Scene, t: float) -> Folded:
+        """Fold in one scene observed at ``t`` [s]."""
+        ...
+
+
+class DequeStore:
+    """The reference store: a Python object and a deque of samples per track.
 
     Args:
         params: Permanence settings.
     """
 
-    def __init__(self, params: TrackParams | None = None) -> None:
-        self.params = params or TrackParams()
+    def __init__(self, params: TrackParams) -> None:
+        self.params = params
         self._tracks: dict = {}
-        self._ticks = 0
-        self.time: float | None = None
-        self.accel: dict = {}
-        self.yaw_rate: dict = {}
-        self.velocity_std: dict = {}
 
-    def reset(self) -> None:
-        """Forget every track (a new episode)."""
-        self._tracks.clear()
-        self.accel = {}
-        self.yaw_rate = {}
-        self.velocity_std = {}
-        self._ticks = 0
-        self.time = None
-
-    def _clock(self, scene: Scene) -> float:
-        self._ticks += 1
-        if scene.time is not None:
-            return float(scene.time)
-        return self._ticks * self.params.fallback_dt
-
-    def update(self, scene: Scene) -> Scene:
-        """Fold in one scene; return it with the remembered objects added (predicted)."""
+    def update(self, scene: Scene, t: float) -> Folded:
+        """Fold in one scene observed at ``t`` [s] (module docstring)."""
         p = self.params
-        t = self._clock(scene)
-        self.time = t
         o = scene.objects
         state = o.state  # (7, N)
         seen = set()
@@ -327,8 +349,7 @@ class TrackMemory:
             )
             while len(tr.samples) > 1 and t - tr.samples[1][0] >= p.window:
                 tr.samples.popleft()
-            mean_along = sum(q[3] for q in tr.samples) / len(tr.samples)
-            tr.v_along = max(min(float(along), mean_along), 0.0)
+            tr.v_along = max(min(float(along), _mean(q[3] for q in tr.samples)), 0.0)
             if t - tr.samples[0][0] >= p.window * 0.999:
                 fitted.append(tr)
                 fitted_ids.append(oid)
@@ -357,7 +378,7 @@ class TrackMemory:
                 del self._tracks[oid]
                 continue
             if tr.lead is None:
-                tr.lead = _ahead_its_way(tr.state, scene, p.lead_angle)
+                tr.lead = ahead_its_way(tr.state, scene, p.lead_angle)
             if tr.lead:
                 s, a = tr.coasted(age, p.coast_accel, p.smooth_coast, p.coast_brake)
             else:
@@ -367,10 +388,91 @@ class TrackMemory:
             accel[oid] = a
             yaw[oid] = 0.0  # it coasts straight
             vstd[oid] = tr.v_std
-        self.accel, self.yaw_rate, self.velocity_std = accel, yaw, vstd
+        ids = tuple(o.ids) + tuple(kept_ids)
+        est = TrackEstimates(*(np.array([d[i] for i in ids], dtype=float) for d in (accel, yaw, vstd)))
         if not kept and not smoothed:
-            return scene
+            return scene, est
         full = np.concatenate([state, np.stack(kept, axis=1)], axis=1) if kept else state
-        x, y, heading, vx, vy, length, width = full
-        objects = Objects(x, y, heading, vx, vy, length, width, ids=tuple(o.ids) + tuple(kept_ids))
-        return scene.replace_objects(objects)
+        return scene.replace_objects(Objects.from_state(full, ids)), est
+
+
+class TrackMemory:
+    """Follows objects by id across ticks; see the module docstring.
+
+    With the ``[fast]`` extra (:func:`shield.filter.fast_tracks.active`) an episode's tracks
+    live in :class:`~shield.filter.fast_tracks.SlotStore`'s arrays, updated by compiled
+    kernels, else in the reference :class:`DequeStore`; the two give the same values to the
+    bit. The store is chosen at the first scene after a reset, so a backend switched during an
+    episode applies from the next one.
+
+    Args:
+        params: Permanence settings.
+
+    Attributes:
+        estimates: The last tick's :class:`TrackEstimates`, in the order of the scene
+            :meth:`update` returned.
+        time: The last tick's time [s] (None before the first).
+    """
+
+    def __init__(self, params: TrackParams | None = None) -> None:
+        self.params = params or TrackParams()
+        self._store: Store | None = None
+        self._ticks = 0
+        self._ids: tuple = ()
+        self.time: float | None = None
+        self.estimates = TrackEstimates.none()
+
+    def reset(self) -> None:
+        """Forget every track (a new episode)."""
+        self._store = None
+        self._ids = ()
+        self.estimates = TrackEstimates.none()
+        self._ticks = 0
+        self.time = None
+
+    def _by_id(self, values: np.ndarray) -> dict:
+        return dict(zip(self._ids, values.tolist(), strict=True))
+
+    @property
+    def accel(self) -> dict:
+        """The last tick's accelerations by object id [m/s^2] (:attr:`estimates`)."""
+        return self._by_id(self.estimates.accel)
+
+    @property
+    def yaw_rate(self) -> dict:
+        """The last tick's yaw rates by object id [rad/s]."""
+        return self._by_id(self.estimates.yaw_rate)
+
+    @property
+    def velocity_std(self) -> dict:
+        """The last tick's velocity uncertainties by object id [m/s]."""
+        return self._by_id(self.estimates.velocity_std)
+
+    def _clock(self, scene: Scene) -> float:
+        self._ticks += 1
+        if scene.time is not None:
+            return float(scene.time)
+        return self._ticks * self.params.fallback_dt
+
+    def _new_store(self) -> Store:
+        from shield.filter import fast_tracks
+
+        return fast_tracks.SlotStore(self.params) if fast_tracks.active() else DequeStore(self.params)
+
+    def update(self, scene: Scene) -> Scene:
+        """Fold in one scene; return it with the remembered objects added (predicted).
+
+        Raises:
+            SceneError: If two of the scene's objects have the same id.
+        """
+        ids = scene.objects.ids
+        if len(set(ids)) != len(ids):
+            dup = next(i for k, i in enumerate(ids) if i in ids[:k])
+            raise SceneError("objects.id", f"has the id {dup!r} twice (tracks follow objects by id)")
+        if self._store is None:
+            self._store = self._new_store()
+        t = self._clock(scene)
+        self.time = t
+        out, self.estimates = self._store.update(scene, t)
+        self._ids = out.objects.ids
+        return out

@@ -24,11 +24,6 @@ from shield.filter.contracts import SceneProvider
 from shield.filter.tracks import TrackMemory
 
 
-def _per_object(by_id: dict, ids) -> np.ndarray:
-    """A track memory estimate (a dict by object id) as an array in ``ids``' order (0 where absent)."""
-    return np.array([by_id.get(i, 0.0) for i in ids], dtype=float)
-
-
 class CRIState:
     """One scene and assessment per tick, shared by the CRI wrappers of one env.
 
@@ -95,10 +90,8 @@ class CRIState:
             scene = self.provider(env)
             if self.tracker is not None:
                 scene = self.tracker.update(scene)
-                ids, tr = scene.objects.ids, self.tracker
-                self._accel = _per_object(tr.accel, ids)
-                self._yaw_rate = _per_object(tr.yaw_rate, ids)
-                self._velocity_std = _per_object(tr.velocity_std, ids)
+                est = self.tracker.estimates
+                self._accel, self._yaw_rate, self._velocity_std = est.accel, est.yaw_rate, est.velocity_std
             a = assess(scene, self.params)
             self._scene, self._assessment = scene, a
         return scene, a
