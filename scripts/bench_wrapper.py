@@ -7,9 +7,10 @@ seeds ``--seed`` ...): the same calls the shield makes, timed one by one with
 
 * scene extraction: ``envs.highway.provider.highway_scene(env)`` on the live env in every frame
   (median of ``--calls`` calls a tick);
-* track memory update: ``TrackMemory.update`` plus the observed-acceleration array
-  (``shield.wrappers.state.CRIState.get``), the captured provider scenes replayed in order through a
-  fresh track memory (``--calls`` replays);
+* track memory update: ``TrackMemory.update`` (with its estimates' arrays, as
+  ``shield.wrappers.state.CRIState.get`` reads them), the captured provider scenes replayed in
+  order through a fresh track memory (``--calls`` replays), on both backends (the compiled
+  ``shield.filter.fast_tracks.SlotStore`` and the reference ``DequeStore``);
 * assessment: ``shield.cri.assess`` of every tick's scene (median of ``--calls`` calls a tick), with
   the compiled kernel (numba) and with the numpy path (``shield.cri.fast.use_backend``); also on the
   captured scenes cut to their 10 nearest objects (the 10-object target);
@@ -209,24 +210,28 @@ def time_scene(cap: Capture) -> list[float]:
     return [t for ep in cap.episodes for t in ep.scene_us]
 
 
-def time_tracks(cap: Capture, calls: int) -> list[float]:
-    """Per provider call: median over ``calls`` replays of TrackMemory.update + the accel array."""
+def time_tracks(cap: Capture, calls: int, backend: str) -> list[float]:
+    """Per provider call: median over ``calls`` replays of TrackMemory.update on ``backend``.
+
+    The store follows the backend (``shield.filter.fast_tracks.SlotStore`` with the kernels,
+    the reference ``DequeStore`` with numpy); the estimates' arrays come with the update.
+    """
+    from shield.cri import fast
     from shield.filter.tracks import TrackMemory
 
     per_call: list[list[float]] = []
-    for ep in cap.episodes:
-        runs = []
-        for _ in range(calls):
-            tm = TrackMemory(cap.track_params)
-            ts = []
-            for scene in ep.raw:
-                t0 = perf()
-                s = tm.update(scene)
-                acc = tm.accel
-                np.array([acc.get(i, 0.0) for i in s.objects.ids], dtype=float)
-                ts.append(perf() - t0)
-            runs.append(ts)
-        per_call += [list(x) for x in zip(*runs)]
+    with fast.use_backend(backend):
+        for ep in cap.episodes:
+            runs = []
+            for _ in range(calls):
+                tm = TrackMemory(cap.track_params)
+                ts = []
+                for scene in ep.raw:
+                    t0 = perf()
+                    tm.update(scene)
+                    ts.append(perf() - t0)
+                runs.append(ts)
+            per_call += [list(x) for x in zip(*runs)]
     return [statistics.median(x) * 1e6 for x in per_call]
 
 
@@ -553,10 +558,14 @@ def _print_capture_summary(cap: Capture) -> None:
 
 
 def _time_backend_components(cap: Capture, calls: int) -> dict[str, dict[str, list[float]]]:
-    """Per backend, the assessment (all objects and the 10 nearest) and the decision [us]."""
+    """Per backend: the track memory, the assessment (all objects, the 10 nearest), the decision [us]."""
     rows: dict[str, dict[str, list[float]]] = {}
     for b in BACKENDS:
-        rows[b] = {"assess": time_assess(cap, calls, b), "assess10": time_assess(cap, calls, b, nearest=10)}
+        rows[b] = {
+            "tracks": time_tracks(cap, calls, b),
+            "assess": time_assess(cap, calls, b),
+            "assess10": time_assess(cap, calls, b, nearest=10),
+        }
     for b, times in time_decide(cap, calls).items():
         rows[b].update(times)
     return rows
@@ -575,12 +584,12 @@ def _row(label: str, a: list[float], b: list[float], target: str = "") -> None:
 
 
 def _print_tick_total(
-    scene: list[float], tracks: list[float], adapt: list[float], rows: dict[str, dict[str, list[float]]]
+    scene: list[float], adapt: list[float], rows: dict[str, dict[str, list[float]]]
 ) -> None:
     """The per-tick sum of the components' medians, per backend, against the target."""
     tot = {
         b: statistics.median(scene)
-        + statistics.median(tracks)
+        + statistics.median(rows[b]["tracks"])
         + statistics.median(rows[b]["assess"])
         + statistics.median(rows[b]["decide"])
         + statistics.median(adapt)
@@ -608,12 +617,12 @@ def report_components(
 ) -> None:
     """The per-tick rows: each component on the captured ticks, then in situ."""
     _print_capture_summary(cap)
-    scene, tracks, adapt = time_scene(cap), time_tracks(cap, calls), time_adapt(cap, calls)
+    scene, adapt = time_scene(cap), time_adapt(cap, calls)
     rows = _time_backend_components(cap, calls)
     head = f"{'numba':>7} {'(p90)':>7}   {'numpy':>7} {'(p90)':>7}   {'ratio':>6}"
     print(f"  {'per tick [us]':44s} {head}   target (issue 18)")
     _row("scene extraction (highway_scene)", scene, scene)
-    _row("track memory update (+ accel array)", tracks, tracks)
+    _row("track memory update (TrackMemory.update)", rows["numba"]["tracks"], rows["numpy"]["tracks"])
     _row("assessment (shield.cri.assess)", rows["numba"]["assess"], rows["numpy"]["assess"])
     _row(
         "assessment, 10 nearest objects",
@@ -625,7 +634,7 @@ def report_components(
     for key, label in (*DECISION_PARTS.items(), ("rules", "rules and the rest (less both)")):
         _row(f"  decision: {label}", rows["numba"][key], rows["numpy"][key])
     _row("adaptation (frame hook's clip work)", adapt, adapt)
-    _print_tick_total(scene, tracks, adapt, rows)
+    _print_tick_total(scene, adapt, rows)
     if runs:
         ticks = {b: [x for r in runs[b] for x in r.tick_us] for b in BACKENDS}
         _row(

@@ -151,7 +151,8 @@ class Objects:
         if arr.ndim != 2 or arr.shape[0] != len(OBJECT_FIELDS):
             raise SceneError("objects.state", f"must have shape (7, N), got {arr.shape}")
         if not np.isfinite(arr).all():
-            return cls(*arr, ids=tuple(ids))  # the constructor names the bad field
+            x, y, heading, vx, vy, length, width = arr
+            return cls(x, y, heading, vx, vy, length, width, tuple(ids))  # it names the bad field
         obj = object.__new__(cls)
         obj._adopt(arr, ids)
         return obj

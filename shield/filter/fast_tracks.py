@@ -191,8 +191,26 @@ def _velocity_std(w, n, t, tc, buf):
 # ---- kernels -----------------------------------------------------------------------------------
 
 
-def _fold(samples, count, kept, seen, coast, v_along, v_std, lead, slots, state, speed, t, q,
-          out, accel, yaw, std, deferred):  # fmt: skip
+def _fold(
+    samples,
+    count,
+    kept,
+    seen,
+    coast,
+    v_along,
+    v_std,
+    lead,
+    slots,
+    state,
+    speed,
+    t,
+    q,
+    out,
+    accel,
+    yaw,
+    std,
+    deferred,
+):
     """Fold one tick's sighted objects into their slots (tracks.TrackMemory.update's first loop).
 
     ``state`` (7, N) as seen, ``speed`` (N,) their ``math.hypot`` speeds; ``out`` (7, N) their
@@ -339,6 +357,13 @@ def _warm_up_scene() -> Scene:
 # ---- the store ---------------------------------------------------------------------------------
 
 
+def _widened(a: np.ndarray, shape: tuple[int, ...], fill: float) -> np.ndarray:
+    """``a`` in a larger array of ``shape`` (its dtype), the new entries ``fill``."""
+    out = np.full(shape, fill, a.dtype)
+    out[tuple(slice(0, k) for k in a.shape)] = a
+    return out
+
+
 class SlotStore:
     """The track memory's state in slot arrays, updated by the kernels.
 
@@ -351,7 +376,15 @@ class SlotStore:
         self.params = params
         self._kernels = kernels
         self._slot: dict[Any, int] = {}  # id -> slot, in the order the tracks began
-        self._free: list[int] = []
+        self._free: list[int] = []  # free slots, the next one last
+        self._samples = np.zeros((0, 0, 8))  # (t, speed, heading, along, x, y, vx, vy) per sample
+        self._count = np.zeros(0, np.int64)  # samples in each slot's window
+        self._seen = np.zeros(0)  # [s] last sighting
+        self._coast = np.zeros(0)  # [m/s^2] the unshrunk slope to coast with
+        self._v_along = np.zeros(0)  # [m/s] the speed to coast with
+        self._v_std = np.zeros(0)  # [m/s] the velocity's uncertainty at the last fit
+        self._kept = np.zeros((0, 7))  # the last state (smoothed where fitted)
+        self._lead = np.zeros(0, np.int64)  # 1: vanished ahead of the ego, its way; 0: not
         self._grow(16, 16)
         p = params
         self._fold_q = np.array([p.window, p.noise_k, float(p.smooth_seen)])
@@ -359,32 +392,17 @@ class SlotStore:
         self._coast_q = np.array([*map(float, flags), p.coast_brake])
 
     def _grow(self, slots: int, samples: int) -> None:
-        """Room for ``slots`` tracks of ``samples`` samples each (keeping what is stored)."""
-        old = getattr(self, "_samples", None)
-        new = np.zeros((slots, samples, 8))
-        arrays = {"_count": np.int64, "_seen": float, "_coast": float, "_v_along": float, "_v_std": float}
-        if old is None:
-            self._samples = new
-            for name, dtype in arrays.items():
-                setattr(self, name, np.zeros(slots, dtype))
-            self._kept = np.zeros((slots, 7))
-            self._lead = np.full(slots, -1, np.int64)
-            self._free = list(range(slots - 1, -1, -1))
-            return
-        n_old, w_old = old.shape[0], old.shape[1]
-        new[:n_old, :w_old] = old
-        self._samples = new
-        for name, dtype in arrays.items():
-            grown = np.zeros(slots, dtype)
-            grown[:n_old] = getattr(self, name)
-            setattr(self, name, grown)
-        kept = np.zeros((slots, 7))
-        kept[:n_old] = self._kept
-        self._kept = kept
-        lead = np.full(slots, -1, np.int64)
-        lead[:n_old] = self._lead
-        self._lead = lead
-        self._free = list(range(slots - 1, n_old - 1, -1)) + self._free
+        """Room for ``slots`` tracks of ``samples`` samples each, keeping what is stored."""
+        have = self._samples.shape[0]
+        self._samples = _widened(self._samples, (slots, samples, 8), 0.0)
+        self._count = _widened(self._count, (slots,), 0)
+        self._seen = _widened(self._seen, (slots,), 0.0)
+        self._coast = _widened(self._coast, (slots,), 0.0)
+        self._v_along = _widened(self._v_along, (slots,), 0.0)
+        self._v_std = _widened(self._v_std, (slots,), 0.0)
+        self._kept = _widened(self._kept, (slots, 7), 0.0)
+        self._lead = _widened(self._lead, (slots,), -1)  # -1: not decided yet (tracks._Track.lead None)
+        self._free = list(range(slots - 1, have - 1, -1)) + self._free
 
     def _k(self, name: str) -> Any:
         return globals()[name] if self._kernels is None else self._kernels[name]
@@ -438,9 +456,25 @@ class SlotStore:
         out, accel, yaw, std = np.empty((7, n)), np.empty(n), np.empty(n), np.empty(n)
         deferred = np.zeros(n, np.bool_)
         fitted = self._k("_fold")(
-            self._samples, self._count, self._kept, self._seen, self._coast, self._v_along, self._v_std,
-            self._lead, slots, state, speed, float(t), self._fold_q, out, accel, yaw, std, deferred,
-        )  # fmt: skip
+            self._samples,
+            self._count,
+            self._kept,
+            self._seen,
+            self._coast,
+            self._v_along,
+            self._v_std,
+            self._lead,
+            slots,
+            state,
+            speed,
+            float(t),
+            self._fold_q,
+            out,
+            accel,
+            yaw,
+            std,
+            deferred,
+        )
         if deferred.any():
             self._fit_long(np.flatnonzero(deferred), slots, float(t), out, accel, yaw, std)
         kept_ids, kept_slots = self._vanished(seen, float(t), scene)
@@ -448,16 +482,27 @@ class SlotStore:
         kept, kept_accel = np.empty((7, k)), np.empty(k)
         if k:
             self._k("_coast")(
-                self._samples, self._count, self._kept, self._seen, self._coast, self._v_along,
-                self._lead, kept_slots, float(t), self._coast_q, kept, kept_accel,
-            )  # fmt: skip
+                self._samples,
+                self._count,
+                self._kept,
+                self._seen,
+                self._coast,
+                self._v_along,
+                self._lead,
+                kept_slots,
+                float(t),
+                self._coast_q,
+                kept,
+                kept_accel,
+            )
         all_ids = tuple(ids) + tuple(kept_ids)
         est = TrackEstimates(accel, yaw, std)
         if k:
             est = TrackEstimates(
-                np.concatenate([accel, kept_accel]), np.concatenate([yaw, np.zeros(k)]),
+                np.concatenate([accel, kept_accel]),
+                np.concatenate([yaw, np.zeros(k)]),
                 np.concatenate([std, self._v_std[kept_slots]]),
-            )  # fmt: skip
+            )
         elif not (self.params.smooth_seen and fitted):
             return scene, est
         full = np.concatenate([out, kept], axis=1) if k else out
@@ -466,7 +511,7 @@ class SlotStore:
     def _fit_long(self, rows: np.ndarray, slots: np.ndarray, t: float, out, accel, yaw, std) -> None:
         """The reference's fits of the windows of LONG_WINDOW samples or more."""
         p = self.params
-        windows = [self._samples[slots[i], : self._count[slots[i]]] for i in rows]
+        windows = [self._samples[int(slots[i]), : int(self._count[slots[i]])] for i in rows]
         rates, fit, sd = batch_fits(windows, t, p.noise_k, p.smooth_seen)  # type: ignore[arg-type]
         for j, i in enumerate(rows):
             s = slots[i]
