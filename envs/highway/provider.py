@@ -239,10 +239,14 @@ def _objects_near(others: list, centre: Any, reach_m: float | None) -> Objects:
         dtype=float,
     ).reshape(len(others), 4)
     heading, speed = rest[:, 0], rest[:, 1]
+    state = np.empty((7, len(others)))  # the rows of shield.cri.scene.OBJECT_FIELDS
+    state[0], state[1], state[2] = pos[:, 0], pos[:, 1], heading
     # highway-env's Vehicle.velocity is speed * (cos h, sin h) (no slip); computed here at once
-    vx, vy = speed * np.cos(heading), speed * np.sin(heading)
+    np.multiply(speed, np.cos(heading), out=state[3])
+    np.multiply(speed, np.sin(heading), out=state[4])
+    state[5], state[6] = rest[:, 2], rest[:, 3]
     ids = tuple([track_id(getattr(o, "_real", o)) for o in others])
-    return Objects(pos[:, 0], pos[:, 1], heading, vx, vy, rest[:, 2], rest[:, 3], ids)
+    return Objects.from_state(state, ids)
 
 
 def highway_collision(env: Any, info: Mapping[str, Any]) -> bool:

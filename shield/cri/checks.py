@@ -13,6 +13,8 @@ from typing import Any, TypeGuard
 
 def is_finite_number(value: Any) -> TypeGuard[float]:
     """Whether ``value`` is a real, finite number (a bool is not; numpy scalars are)."""
+    if type(value) is float:  # the common case, without the ABC's isinstance (a scene's fields)
+        return math.isfinite(value)
     return isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
