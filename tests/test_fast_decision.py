@@ -228,7 +228,7 @@ def test_compiled_prediction_and_kinematics_equal_numpy(case):
     scene, yaw, acc, curvature = case
     hyp_ref, ref = _reference(scene, yaw, acc, curvature)
     with cri_fast.use_backend("numba"):
-        assert fast.active(), fast._State.reason
+        assert fast.active(), fast.KERNELS.reason
         hyp = pred.predict(scene, yaw, P, acc)
         hyp = hyp.select(hyp.plausibility >= P.plausibility_min)
         got = kin.kinematics(scene, hyp, P, curvature)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -379,25 +379,45 @@ def compile_kernels(kernels: dict[str, Any], inline: tuple[str, ...] = ()) -> di
     return out
 
 
-def compile_module(
-    namespace: dict[str, Any], kernels: dict[str, Any], inline: tuple[str, ...], warm_up: Callable[[], None]
-) -> tuple[bool, str]:
-    """Compile a module's plain-Python kernels into its namespace and warm them up.
+class KernelModule:
+    """The kernels of a ``shield.filter`` module, compiled on the first need, once a process.
 
-    For the kernels of ``shield.filter`` (the decision's, the track memory's): callees are
-    looked up in the module's globals when numba types a caller, so the compiled kernels
-    replace the plain ones there (``namespace``: the module's ``globals()``). On any failure
-    the plain ones are put back and a RuntimeWarning says why. Returns (compiled, reason).
+    For the decision's and the track memory's kernels, which follow this module's switch
+    (:func:`compiled`). Callees are looked up in the module's globals when numba types a
+    caller, so the compiled kernels replace the plain ones there (``namespace``: the module's
+    ``globals()``, the plain kernels in order, callees first). On any failure the plain ones are
+    put back, a RuntimeWarning says why, and the module's numpy path runs.
+
+    Args:
+        namespace: The module's ``globals()``.
+        kernels: Its plain-Python kernels by name, callees first.
+        inline: The names compiled with ``inline="always"`` (small callees).
+        warm_up: Name of the module's function that calls every entry point once (compiling
+            them, or loading them from numba's cache, with the argument types it uses).
     """
-    try:
-        namespace.update(compile_kernels(kernels, inline=inline))
-        warm_up()
-    except Exception as exc:  # a numba that imports but cannot compile: keep working
-        namespace.update(kernels)
-        reason = f"{namespace['__name__']}: kernels failed to compile ({exc!r})"
-        warnings.warn(f"{reason}; using numpy", RuntimeWarning, stacklevel=3)
-        return False, reason
-    return True, "numba kernels"
+
+    def __init__(
+        self, namespace: dict[str, Any], kernels: dict[str, Any], inline: tuple[str, ...], warm_up: str
+    ) -> None:
+        self.namespace, self.kernels, self.inline, self.warm_up = namespace, kernels, inline, warm_up
+        self.compiled: bool | None = None  # None: not tried yet
+        self.reason = "not loaded yet"
+
+    def active(self) -> bool:
+        """Whether the compiled kernels run now (the assessment's backend; compiles once)."""
+        if not compiled():
+            return False
+        if self.compiled is None:
+            try:
+                self.namespace.update(compile_kernels(self.kernels, inline=self.inline))
+                self.namespace[self.warm_up]()
+                self.compiled, self.reason = True, "numba kernels"
+            except Exception as exc:  # a numba that imports but cannot compile: keep working
+                self.namespace.update(self.kernels)
+                self.compiled = False
+                self.reason = f"{self.namespace['__name__']}: kernels failed to compile ({exc!r})"
+                warnings.warn(f"{self.reason}; using numpy", RuntimeWarning, stacklevel=3)
+        return self.compiled
 
 
 def _default_params() -> CRIParams:

@@ -459,19 +459,12 @@ PYTHON_KERNELS: dict[str, Any] = {name: globals()[name] for name in (*_HELPERS, 
 # ---- compilation and the switch --------------------------------------------------------------
 
 
-class _State:
-    compiled: bool | None = None  # None: not tried yet
-    reason: str = "not loaded yet"
+KERNELS = cri_fast.KernelModule(globals(), PYTHON_KERNELS, _HELPERS, "_warm_up")
 
 
 def active() -> bool:
     """Whether the compiled kernels run now (the assessment's backend choice; compiles once)."""
-    if not cri_fast.compiled():
-        return False
-    if _State.compiled is None:
-        compiled = cri_fast.compile_module(globals(), PYTHON_KERNELS, _HELPERS, _warm_up)
-        _State.compiled, _State.reason = compiled
-    return bool(_State.compiled)
+    return KERNELS.active()
 
 
 def _warm_up() -> None:

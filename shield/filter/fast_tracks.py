@@ -124,14 +124,22 @@ def _unwrapped(w, n, out):
         out[j] = w[j, C_HEAD] + cum
 
 
-def _rates(w, n, noise_k, tc, buf, head):
-    """tracks._rates of a window (n < LONG_WINDOW): (acceleration, its plain slope, yaw rate)."""
+def _centred(w, n, tc, buf):
+    """The window's centred times into ``tc[:n]``: (their mean, their sum of squares in order)."""
     tm = _col_mean(w, n, C_T, buf)
     for j in range(n):
         tc[j] = w[j, C_T] - tm
     sxx = tc[0] * tc[0]
     for j in range(1, n):
         sxx = sxx + tc[j] * tc[j]
+    return tm, sxx
+
+
+def _rates(w, n, noise_k, tc, sxx, buf, head):
+    """tracks._rates of a window (n < LONG_WINDOW): (acceleration, its plain slope, yaw rate).
+
+    ``tc``, ``sxx``: :func:`_centred`'s.
+    """
     raw, accel = _slope(tc, w, n, C_SPEED, sxx, noise_k, buf)
     _unwrapped(w, n, head)
     um = _pairwise(head, n) / n
@@ -141,14 +149,11 @@ def _rates(w, n, noise_k, tc, buf, head):
     return accel, raw, acc / sxx
 
 
-def _smoothed(w, n, t, noise_k, tc, buf, out, i):
-    """tracks._group_smoothed of one window: x, y, vx, vy at ``t`` into ``out[[0, 1, 3, 4], i]``."""
-    tm = _col_mean(w, n, C_T, buf)
-    for j in range(n):
-        tc[j] = w[j, C_T] - tm
-    sxx = tc[0] * tc[0]
-    for j in range(1, n):
-        sxx = sxx + tc[j] * tc[j]
+def _smoothed(w, n, t, noise_k, tm, tc, sxx, buf, out, i):
+    """tracks._group_smoothed of one window: x, y, vx, vy at ``t`` into ``out[[0, 1, 3, 4], i]``.
+
+    ``tm``, ``tc``, ``sxx``: :func:`_centred`'s.
+    """
     for axis in range(2):
         pc = C_X + axis
         vc = C_VX + axis
@@ -161,13 +166,14 @@ def _smoothed(w, n, t, noise_k, tc, buf, out, i):
         out[3 + axis, i] = v
 
 
-def _velocity_std(w, n, t, tc, buf):
-    """tracks._group_velocity_std of one window [m/s] (0 for n <= 2)."""
+def _velocity_std(w, n, t, tm, tc, buf):
+    """tracks._group_velocity_std of one window [m/s] (0 for n <= 2).
+
+    ``tm``, ``tc``: :func:`_centred`'s; the sum of squares is numpy's pairwise one here.
+    """
     if n <= 2:
         return 0.0
-    tm = _col_mean(w, n, C_T, buf)
     for j in range(n):
-        tc[j] = w[j, C_T] - tm
         buf[j] = tc[j] * tc[j]
     sxx = _pairwise(buf, n)
     for axis in range(2):
@@ -192,14 +198,7 @@ def _velocity_std(w, n, t, tc, buf):
 
 
 def _fold(
-    samples,
-    count,
-    kept,
-    seen,
-    coast,
-    v_along,
-    v_std,
-    lead,
+    table,
     slots,
     state,
     speed,
@@ -213,11 +212,13 @@ def _fold(
 ):
     """Fold one tick's sighted objects into their slots (tracks.TrackMemory.update's first loop).
 
-    ``state`` (7, N) as seen, ``speed`` (N,) their ``math.hypot`` speeds; ``out`` (7, N) their
-    states (smoothed where fitted), ``accel``, ``yaw``, ``std`` (N,) their estimates; ``deferred``
-    (N,) marks the fitted windows of LONG_WINDOW samples or more, left to the reference.
+    ``table``: the store's slot arrays (``SlotStore._table``); ``state`` (7, N) as seen,
+    ``speed`` (N,) their ``math.hypot`` speeds; ``out`` (7, N) their states (smoothed where
+    fitted), ``accel``, ``yaw``, ``std`` (N,) their estimates; ``deferred`` (N,) marks the
+    fitted windows of LONG_WINDOW samples or more, left to the reference.
     Returns the number of fitted windows.
     """
+    samples, count, kept, seen, coast, v_along, v_std, lead = table
     window, noise_k, smooth = q[P_WINDOW], q[P_NOISE_K], q[P_SMOOTH] != 0.0
     cap = samples.shape[1]
     tc = np.empty(cap)
@@ -265,18 +266,20 @@ def _fold(
             if n >= LONG_WINDOW:
                 deferred[i] = True
             else:
-                accel[i], coast[s], yaw[i] = _rates(w, n, noise_k, tc, buf, head)
-                std[i] = _velocity_std(w, n, t, tc, buf)
-                v_std[s] = std[i]
+                tm, sxx = _centred(w, n, tc, buf)
+                accel[i], coast[s], yaw[i] = _rates(w, n, noise_k, tc, sxx, buf, head)
                 if smooth:
-                    _smoothed(w, n, t, noise_k, tc, buf, out, i)
+                    _smoothed(w, n, t, noise_k, tm, tc, sxx, buf, out, i)
+                std[i] = _velocity_std(w, n, t, tm, tc, buf)
+                v_std[s] = std[i]
         for k in range(7):
             kept[s, k] = out[k, i]
     return fitted
 
 
-def _coast(samples, count, kept, seen, coast, v_along, lead, slots, t, q, out, accel):
+def _coast(table, slots, t, q, out, accel):
     """The vanished objects' coasted states (tracks._Track.coasted), (7, K) and (K,)."""
+    samples, count, kept, seen, coast, v_along, _, lead = table
     coast_accel, others = q[P_COAST_ACCEL] != 0.0, q[P_COAST_OTHERS] != 0.0
     smooth, brake = q[P_SMOOTH_COAST] != 0.0, q[P_COAST_BRAKE]
     for i in range(slots.shape[0]):
@@ -317,25 +320,27 @@ def _coast(samples, count, kept, seen, coast, v_along, lead, slots, t, q, out, a
         accel[i] = a
 
 
-_HELPERS = ("_pairwise", "_col_mean", "_slope", "_unwrapped", "_rates", "_smoothed", "_velocity_std")
+_HELPERS = (
+    "_pairwise",
+    "_col_mean",
+    "_slope",
+    "_unwrapped",
+    "_centred",
+    "_rates",
+    "_smoothed",
+    "_velocity_std",
+)
 _ENTRY_POINTS = ("_fold", "_coast")
 #: The plain-Python kernels, kept before compilation replaces the module's names.
 PYTHON_KERNELS: dict[str, Any] = {name: globals()[name] for name in (*_HELPERS, *_ENTRY_POINTS)}
 
 
-class _State:
-    compiled: bool | None = None  # None: not tried yet
-    reason: str = "not loaded yet"
+KERNELS = cri_fast.KernelModule(globals(), PYTHON_KERNELS, _HELPERS, "_warm_up")
 
 
 def active() -> bool:
-    """Whether the compiled track kernels run now (the assessment's backend; compiles once)."""
-    if not cri_fast.compiled():
-        return False
-    if _State.compiled is None:
-        compiled = cri_fast.compile_module(globals(), PYTHON_KERNELS, _HELPERS, _warm_up)
-        _State.compiled, _State.reason = compiled
-    return bool(_State.compiled)
+    """Whether the compiled track kernels run now (the assessment's backend choice; compiles once)."""
+    return KERNELS.active()
 
 
 def _warm_up() -> None:
@@ -404,6 +409,19 @@ class SlotStore:
         self._lead = _widened(self._lead, (slots,), -1)  # -1: not decided yet (tracks._Track.lead None)
         self._free = list(range(slots - 1, have - 1, -1)) + self._free
 
+    def _table(self) -> tuple[np.ndarray, ...]:
+        """The slot arrays, as the kernels unpack them."""
+        return (
+            self._samples,
+            self._count,
+            self._kept,
+            self._seen,
+            self._coast,
+            self._v_along,
+            self._v_std,
+            self._lead,
+        )
+
     def _k(self, name: str) -> Any:
         return globals()[name] if self._kernels is None else self._kernels[name]
 
@@ -456,14 +474,7 @@ class SlotStore:
         out, accel, yaw, std = np.empty((7, n)), np.empty(n), np.empty(n), np.empty(n)
         deferred = np.zeros(n, np.bool_)
         fitted = self._k("_fold")(
-            self._samples,
-            self._count,
-            self._kept,
-            self._seen,
-            self._coast,
-            self._v_along,
-            self._v_std,
-            self._lead,
+            self._table(),
             slots,
             state,
             speed,
@@ -482,13 +493,7 @@ class SlotStore:
         kept, kept_accel = np.empty((7, k)), np.empty(k)
         if k:
             self._k("_coast")(
-                self._samples,
-                self._count,
-                self._kept,
-                self._seen,
-                self._coast,
-                self._v_along,
-                self._lead,
+                self._table(),
                 kept_slots,
                 float(t),
                 self._coast_q,
