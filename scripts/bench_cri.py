@@ -7,15 +7,16 @@ of an already validated scene on each path: the compiled kernel of ``shield.cri.
 size) and the numpy reference (``CRI_SHIELD_NO_NUMBA=1``). Each figure is min / median / max over
 ``--runs`` runs, each run the median over blocks of 50 calls; the runs interleave the paths so
 that machine load hits both. Then the batched throughput (objects per second) of
-``shield.assess_batch`` for B scenes of 16 objects on both paths, the start-up cost in a fresh
+``shield.assess_batch`` for B scenes of 16 objects on both paths (and the kernel on ``--threads``
+threads, ``assess_batch(..., threads=k)``, where numba runs), the start-up cost in a fresh
 process (``import shield``, and the first assessment, which imports numba and loads the cached
 kernel), with ``--python`` the same kernel run as plain Python (the "scalar path"), and with
 ``--scene`` the scene extraction from highway-v0 with 20, 50 and 200 vehicles, with the
 provider's spatial cut and without.
 
 Usage:
-    python scripts/bench_cri.py [--repeats 2000] [--runs 3] [--batch 1024] [--ttc-mode paper] [--python]
-        [--scene]
+    python scripts/bench_cri.py [--repeats 2000] [--runs 3] [--batch 1024] [--threads 2]
+        [--ttc-mode paper] [--python] [--scene]
 """
 
 from __future__ import annotations
@@ -140,13 +141,13 @@ def scene_rows(runs: int) -> list[str]:
     return rows
 
 
-def batch_throughput(batch: SceneBatch, params: CRIParams, reps: int) -> float:
-    """Median time of one ``assess_batch`` call [s]."""
-    assess_batch(batch, params)
+def batch_throughput(batch: SceneBatch, params: CRIParams, reps: int, threads: int = 1) -> float:
+    """Median time of one ``assess_batch`` call [s] (on ``threads`` threads)."""
+    assess_batch(batch, params, threads=threads)
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
-        assess_batch(batch, params)
+        assess_batch(batch, params, threads=threads)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
@@ -156,6 +157,7 @@ def parse_args() -> argparse.Namespace:
     ap.add_argument("--repeats", type=int, default=2000, help="calls per latency figure")
     ap.add_argument("--runs", type=int, default=3, help="runs; each figure is min/median/max over them")
     ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--threads", type=int, default=2, help="threads of the threaded batch row (>= 2)")
     ap.add_argument("--objects-per-scene", type=int, default=16)
     ap.add_argument("--ttc-mode", default="paper", choices=("paper", "extent", "conflict"))
     ap.add_argument("--python", action="store_true", help="also time the kernel as plain Python")
@@ -221,22 +223,29 @@ def print_batch_throughput(
     ]
     batch = SceneBatch.from_scenes(batch_scenes)
     reps = max(5, args.repeats // 100)
-    thr: dict[str, list[float]] = {name: [] for name in paths}
-    for _ in range(args.runs):
-        for name in paths:
+    rows = {name: (name, 1) for name in paths}
+    if "fast" in paths:
+        threaded = f"fast, {args.threads} threads"
+        rows = {"fast": ("fast", 1), threaded: ("fast", args.threads), "numpy": ("numpy", 1)}
+    thr: dict[str, list[float]] = {label: [] for label in rows}
+    for _ in range(args.runs):  # the rows interleaved
+        for label, (name, threads) in rows.items():
             with fast.use_backend("numpy" if name == "numpy" else "auto"):
-                thr[name].append(batch_throughput(batch, params, reps))
+                thr[label].append(batch_throughput(batch, params, reps, threads))
     print(f"\nbatched: B={b} scenes x N={m} objects, min / median / max over {args.runs} runs")
     for name, times in thr.items():
         rates = [b * m / t for t in times]
         print(
-            f"  {name:>5}: {spread(times, 1e3, '{:.2f}')} ms per batch, "
+            f"  {name:>16}: {spread(times, 1e3, '{:.2f}')} ms per batch, "
             f"{spread(rates, 1e-6, '{:.2f}')} M objects/s"
         )
 
 
 def main() -> None:
     args = parse_args()
+    if args.threads < 2:
+        print(f"error: --threads must be >= 2, got {args.threads}", file=sys.stderr)
+        sys.exit(2)
     params = CRIParams(ttc_mode=args.ttc_mode)
     rng = np.random.default_rng(0)
     ego, road = Ego(0.0, 0.0, 0.0, 25.0), Road(30.0, 4, 4.0)

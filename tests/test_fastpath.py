@@ -284,6 +284,25 @@ def test_numba_backend_dispatches_to_the_kernel():
         assert_same(assess(s), numpy_assess(s, CRIParams()))
 
 
+@settings(max_examples=20, deadline=None)
+@given(st.lists(scenes(max_objects=12), min_size=1, max_size=40), params, st.integers(2, 4))
+def test_threaded_batch_equals_the_serial_batch_exactly(scene_list, p, threads):
+    pytest.importorskip("numba")
+    batch = SceneBatch.from_scenes(scene_list)
+    with fast.use_backend("numba"):
+        serial, threaded = assess_batch(batch, p), assess_batch(batch, p, threads=threads)
+    for f in dataclasses.fields(serial):
+        x, y = getattr(serial, f.name), getattr(threaded, f.name)
+        assert (x is None and y is None) or np.array_equal(x, y), f.name
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])
+def test_batch_threads_must_be_a_positive_integer(threads):
+    batch = SceneBatch.from_scenes([Scene(Ego(0, 0, 0, 25), Road(30, 3), Objects.empty())])
+    with pytest.raises(ValueError, match=f"threads must be an integer >= 1, got {threads!r}"):
+        assess_batch(batch, threads=threads)
+
+
 def test_compiled_kernel_is_cached_for_new_processes():
     pytest.importorskip("numba")
     code = """
@@ -304,5 +323,7 @@ def test_bench_cri_prints_both_paths_the_scalar_path_and_the_scene_cut():
         "scripts/bench_cri.py", "--repeats", "20", "--batch", "8", "--runs", "1", "--python", "--scene"
     )
     assert "numpy highway" in out and "M objects/s" in out and "start-up (fresh process)" in out
+    if fast.active_backend() is fast.Backend.NUMBA:
+        assert "fast, 2 threads:" in out
     assert "python kernel,   10 objects" in out
     assert "200 vehicles" in out and "with the cut" in out

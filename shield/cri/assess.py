@@ -354,13 +354,24 @@ def assess(scene: Scene, params: CRIParams = _DEFAULT) -> Assessment:
     )
 
 
-def assess_batch(batch: SceneBatch, params: CRIParams = _DEFAULT) -> Assessment:
+def assess_batch(batch: SceneBatch, params: CRIParams = _DEFAULT, threads: int = 1) -> Assessment:
     """Assess B scenes at once; per-object arrays have shape (B, N), scene values (B,).
 
     With numba installed the compiled kernel of :mod:`shield.cri.fast` computes it (the same values
     to 1e-12; ``CRI_SHIELD_NO_NUMBA=1`` forces this numpy code).
+
+    Args:
+        batch: The padded scenes.
+        params: CRI parameters.
+        threads: Threads among which the compiled kernel shares the scenes (the same values);
+            1, the default, for one (the study runs one process per core already). The numpy
+            path runs on one.
+
+    Raises:
+        ValueError: If ``threads`` is not an integer >= 1.
     """
-    fast = _fast.batch(batch, params)
+    threads = _fast.check_threads(threads)
+    fast = _fast.batch(batch, params, threads)
     if fast is not None:
         return fast
     b = batch

@@ -264,7 +264,12 @@ def _single(ex, ey, eh, ev, el, ew, limit, lanes, lane_w, state, pk):
 
 
 def _batch(ego, lat_reach, mod, state, mask, pk):
-    """B scenes of N objects: ego (6, B), state (7, B * N), mask (B * N,)."""
+    """B scenes of N objects: ego (6, B), state (7, B * N), mask (B * N,).
+
+    Its loop over the scenes is ``prange``: plain ``range`` here and in :func:`_compile`'s
+    serial kernel; :func:`_batch_threads` compiles it again with ``parallel=True``, the scenes
+    then shared among threads (each writes only its own slices, so the values are the same).
+    """
     b = ego.shape[1]
     m = state.shape[1]
     per = m // b if b > 0 else 0
@@ -276,7 +281,7 @@ def _batch(ego, lat_reach, mod, state, mask, pk):
     scal = np.empty((4, b))
     dom = np.empty(b, dtype=np.int64)
     q = _scalars(pk)
-    for j in range(b):
+    for j in prange(b):
         e = (ego[0, j], ego[1, j], ego[2, j], ego[3, j], ego[4, j], ego[5, j])
         lo = j * per
         rv, rm, final, d, angle = _scene(
@@ -286,6 +291,7 @@ def _batch(ego, lat_reach, mod, state, mask, pk):
     return out, in_env, sec, sectors, scal, dom
 
 
+prange = range  # numba.prange in the threaded kernel (_batch_threads)
 _ENTRY_POINTS = ("_single", "_batch")
 _HELPERS = ("_f_dir", "_interval", "_d_rss", "_inside", "_factors", "_fuse", "_scene", "_scalars")
 _KERNELS = (*_HELPERS, *_ENTRY_POINTS)  # callees first
@@ -575,16 +581,49 @@ def kernel_single(scene: Scene, params: CRIParams) -> Assessment:
     )
 
 
-def batch(scenes: SceneBatch, params: CRIParams) -> Assessment | None:
-    """The kernel's assessment of a batch, or None when the numpy path should run."""
+def batch(scenes: SceneBatch, params: CRIParams, threads: int = 1) -> Assessment | None:
+    """The kernel's assessment of a batch (on ``threads`` threads), or None for the numpy path."""
     on = _State.active
     if on is None:
         on = _resolve()
-    return kernel_batch(scenes, params) if on else None
+    return kernel_batch(scenes, params, threads) if on else None
 
 
-def kernel_batch(scenes: SceneBatch, params: CRIParams) -> Assessment:
-    """Assess a batch with the kernel (compiled, or plain Python without numba)."""
+class _Threads:
+    kernel: Any = None  # the parallel batch kernel once compiled
+
+
+def _batch_threads(threads: int) -> Any:
+    """The batch kernel compiled with ``parallel=True`` (once a process), numba set to ``threads``.
+
+    A separate compilation of :func:`_batch`'s plain-Python source with ``prange`` bound to
+    ``numba.prange`` (not cached on disk: numba's cache keys a function by its source, which
+    the serial kernel shares); its callees are the compiled helpers.
+    """
+    import numba
+
+    if _Threads.kernel is None:
+        fn = PYTHON_KERNELS["_batch"]
+        namespace = dict(globals(), prange=numba.prange)
+        copy = type(fn)(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+        _Threads.kernel = numba.njit(parallel=True, nogil=True)(copy)
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
+    return _Threads.kernel
+
+
+def check_threads(threads: Any) -> int:
+    """``threads`` as an int >= 1, or ValueError naming it."""
+    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+        raise ValueError(f"assess_batch: threads must be an integer >= 1, got {threads!r}")
+    return int(threads)
+
+
+def kernel_batch(scenes: SceneBatch, params: CRIParams, threads: int = 1) -> Assessment:
+    """Assess a batch with the kernel (compiled, or plain Python without numba).
+
+    ``threads`` > 1 runs the compiled kernel's scenes on that many threads (numba's threading
+    layer; at most ``numba.config.NUMBA_NUM_THREADS``), with the same values.
+    """
     b = scenes
     nb, n = b.mask.shape
     ego = np.stack([b.ego_x, b.ego_y, b.ego_heading, b.ego_speed, b.ego_length, b.ego_width])
@@ -594,7 +633,8 @@ def kernel_batch(scenes: SceneBatch, params: CRIParams) -> Assessment:
     mod = risk.speed_modulation(fs, params.speed_ref)
     state = b.state.reshape(7, nb * n)
     mask = np.ascontiguousarray(b.mask).reshape(nb * n)
-    out, in_env, sec, sectors, scal, dom = _batch(ego, lat_reach, mod, state, mask, _packed(params))
+    kernel = _batch_threads(threads) if threads > 1 and _ASSESSMENT is not None else _batch
+    out, in_env, sec, sectors, scal, dom = kernel(ego, lat_reach, mod, state, mask, _packed(params))
     rows = out.reshape(_N_ROWS, nb, n)
     fields = dict(zip(_ROW_NAMES, rows))
     return _assessment_class()(
