@@ -500,18 +500,18 @@ class SlotStore:
                 kept,
                 kept_accel,
             )
-        all_ids = tuple(ids) + tuple(kept_ids)
-        est = TrackEstimates(accel, yaw, std)
-        if k:
-            est = TrackEstimates(
-                np.concatenate([accel, kept_accel]),
-                np.concatenate([yaw, np.zeros(k)]),
-                np.concatenate([std, self._v_std[kept_slots]]),
-            )
-        elif not (self.params.smooth_seen and fitted):
-            return scene, est
-        full = np.concatenate([out, kept], axis=1) if k else out
-        return scene.replace_objects(Objects.from_state(full, all_ids)), est
+        if not k:
+            est = TrackEstimates(accel, yaw, std)
+            if not (self.params.smooth_seen and fitted):
+                return scene, est
+            return scene.replace_objects(Objects.from_state(out, ids)), est
+        est = TrackEstimates(
+            np.concatenate([accel, kept_accel]),
+            np.concatenate([yaw, np.zeros(k)]),
+            np.concatenate([std, self._v_std[kept_slots]]),
+        )
+        full = np.concatenate([out, kept], axis=1)
+        return scene.replace_objects(Objects.from_state(full, tuple(ids) + tuple(kept_ids))), est
 
     def _fit_long(self, rows: np.ndarray, slots: np.ndarray, t: float, out, accel, yaw, std) -> None:
         """The reference's fits of the windows of LONG_WINDOW samples or more."""

@@ -287,6 +287,10 @@ class TrackEstimates:
     yaw_rate: np.ndarray
     velocity_std: np.ndarray
 
+    def __post_init__(self) -> None:
+        for a in (self.accel, self.yaw_rate, self.velocity_std):
+            a.setflags(write=False)  # read by every wrapper of the stack: nobody writes them
+
     @classmethod
     def none(cls) -> TrackEstimates:
         """No objects."""
