@@ -1,10 +1,14 @@
 """shield.filter.tracks.TrackMemory: object permanence and the acceleration estimate, by hand.
 
-Times are multiples of 1/4 s so that every difference is exact in binary floating point.
+Times are multiples of 1/4 s so that every difference is exact in binary floating point. Every
+test runs on each store: the reference ``DequeStore``, and the slot arrays of
+``shield.filter.fast_tracks.SlotStore`` with its kernels as plain Python and, where numba is
+installed (the ``[fast]`` CI stage), compiled.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections import deque
 
@@ -14,8 +18,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shield import Ego, Objects, Road, Scene
+from shield.filter import fast_tracks
 from shield.filter.params import TrackParams
-from shield.filter.tracks import TrackMemory, _rates, batch_rates
+from shield.filter.tracks import DequeStore, TrackMemory, _rates, batch_rates
+
+
+@pytest.fixture(autouse=True, params=["reference", "slots", "compiled"])
+def store(request, monkeypatch):
+    """Each test on every store (TrackMemory's choice replaced); "compiled" where numba runs."""
+    kernels = fast_tracks.PYTHON_KERNELS
+    if request.param == "compiled":
+        if importlib.util.find_spec("numba") is None or not fast_tracks.active():
+            pytest.skip("needs the [fast] extra (numba)")
+        kernels = None
+    if request.param == "reference":
+        monkeypatch.setattr(TrackMemory, "_new_store", lambda self: DequeStore(self.params))
+    else:
+        make = fast_tracks.SlotStore
+        monkeypatch.setattr(TrackMemory, "_new_store", lambda self: make(self.params, kernels))
+    return request.param
 
 
 def obj(oid, x, y=0.0, vx=0.0, vy=0.0, heading=0.0, length=5.0, width=2.0):
