@@ -607,7 +607,7 @@ def _batch_threads(threads: int) -> Any:
         namespace = dict(globals(), prange=numba.prange)
         copy = type(fn)(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
         _Threads.kernel = numba.njit(parallel=True, nogil=True)(copy)
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined, unused-ignore]
     return _Threads.kernel
 
 
