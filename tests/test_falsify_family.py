@@ -20,6 +20,7 @@ from agents.falsify.space import (
     FAMILY_TARGETS,
     SPACES,
     Target,
+    ThreatCar,
     build,
     check_params,
     family_point,
@@ -56,7 +57,8 @@ def test_box_gap_is_symmetric_and_at_least_the_hulls_distance(a, b):
 
 
 def test_family_targets_are_the_suites_families():
-    assert [t.value for t in FAMILY_TARGETS] == list(FAMILIES)
+    assert [t.value for t in FAMILY_TARGETS if t is not Target.INTERSECTION_THREAT] == list(FAMILIES)
+    assert [t.family for t in FAMILY_TARGETS] == [*FAMILIES, "intersection"]
     assert all(t.is_family for t in FAMILY_TARGETS) and not any(t.is_family for t in BATTERY_TARGETS)
     assert [p.name for p in SPACES[Target.MERGE]] == ["visibility", "scenario"]
     assert [p.name for p in SPACES[Target.INTERSECTION]][2:] == ["initial_vehicle_count", "spawn_probability"]
@@ -83,6 +85,61 @@ def test_a_family_point_is_its_scenario():
         build(Target.MERGE, {"visibility": 0, "scenario": 0})
     with pytest.raises(ValueError, match="battery target, not a highway-env family"):
         family_point(Target.REAR, {})
+
+
+THREAT_POINT = {
+    "visibility": 1,
+    "scenario": 7,
+    "initial_vehicle_count": 10,
+    "spawn_probability": 0.6,
+    "threat_from": 3,
+    "threat_exit": 2,
+    "threat_speed": 10.0,
+    "threat_arrival": 1.5,
+}
+
+
+def test_a_threat_point_is_the_intersection_with_its_scripted_car():
+    point = family_point(Target.INTERSECTION_THREAT, THREAT_POINT)
+    want = ("intersection", "moderate", FALSIFY_SEED_OFFSET + 7)
+    assert (point.family, point.visibility, point.env_seed) == want
+    assert point.env_config == {"initial_vehicle_count": 10, "spawn_probability": 0.6}
+    # from the east (3), straight on (3 + 2 = 5 -> 1, the west), 10 m/s, 1.5 s out: 100 - 15 = 85 m
+    assert point.threat == ThreatCar(approach=3, exit=1, start=85.0, speed=10.0)
+    plain = {k: THREAT_POINT[k] for k in list(THREAT_POINT)[:4]}
+    assert family_point(Target.INTERSECTION, plain).threat is None
+    with pytest.raises(ValueError, match=r"params\.threat_from must be .*got 0"):
+        family_point(Target.INTERSECTION_THREAT, {**THREAT_POINT, "threat_from": 0})
+
+
+def test_the_threat_is_placed_at_every_reset_with_room_around_it():
+    import gymnasium as gym
+    import highway_env  # noqa: F401
+    import numpy as np
+
+    from envs.highway.patches import restore_vehicle_classes
+
+    restore_vehicle_classes()
+    car = ThreatCar(approach=1, exit=3, start=40.0, speed=7.0)
+    env = family.place_threat(gym.make("intersection-v0"), car)
+    for seed in (5, 6):
+        env.reset(seed=seed)
+        u = env.unwrapped
+        lane = u.road.network.get_lane(("o1", "ir1", 0))
+        found = [v for v in u.road.vehicles if np.allclose(v.position, lane.position(40.0, 0.0))]
+        assert len(found) == 1 and found[0].speed == 7.0 and found[0].lane_index == ("o1", "ir1", 0)
+        assert found[0].route[-1][1] == "o3"
+        others = [v for v in u.road.vehicles if v is not found[0] and v is not u.vehicle]
+        assert all(np.linalg.norm(v.position - found[0].position) >= family.THREAT_ROOM for v in others)
+    env.close()
+
+
+def test_a_threat_episode_repeats_exactly():
+    a = evaluate(Target.INTERSECTION_THREAT, ShieldKind.CRI, THREAT_POINT, 3)
+    assert a == evaluate(Target.INTERSECTION_THREAT, ShieldKind.CRI, THREAT_POINT, 3)
+    # the same point without its car is another scenario
+    plain = {k: THREAT_POINT[k] for k in list(THREAT_POINT)[:4]}
+    assert evaluate(Target.INTERSECTION, ShieldKind.CRI, plain, 3).robustness != a.robustness
 
 
 def test_a_family_searchs_settings_depend_on_its_policy_and_config():

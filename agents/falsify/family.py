@@ -23,6 +23,11 @@ driver avoids it in the same seeded scenario (same env seed, traffic settings an
 highway-env's IDM/MOBIL driver (:class:`agents.study.ego_driver.IDMDriver`, unshielded), then
 the family's policy unshielded (the shield made a collision the driver alone avoids). A
 collision no reference driver avoids is *infeasible*, reported apart.
+
+An ``intersection_threat`` point's scripted car (:class:`agents.falsify.space.ThreatCar`) is
+placed by :func:`place_threat` while the env resets, after highway-env's own traffic and the
+ego, so the first observation already has it; every driver (the shielded policy, the oracle's)
+meets the same car.
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from agents.falsify.episode import Evaluation, margin
-from agents.falsify.space import FamilyPoint, Target, family_point
+from agents.falsify.space import FamilyPoint, Target, ThreatCar, family_point
 from envs.highway.patches import track_id
 from envs.testbed.geometry import box_gap
 from shield.filter.contracts import ShieldKind
@@ -171,8 +176,44 @@ def context(target: Target) -> dict[str, str]:
     """What a family target's episodes depend on besides the code: the policy's weights, the config."""
     from agents.study.runs import config_hash
 
-    weights = hashlib.sha256(_policy_path(target.value).read_bytes()).hexdigest()
+    weights = hashlib.sha256(_policy_path(target.family).read_bytes()).hexdigest()
     return {"policy_sha256": weights, "shield_config": config_hash(shield_config())}
+
+
+#: highway-env's own spawns keep this far from every vehicle [m] (IntersectionEnv._spawn_vehicle).
+THREAT_ROOM = 15.0
+
+
+def place_threat(env: Any, car: ThreatCar) -> Any:
+    """Make ``env`` (intersection-v0, wrapped or not) place ``car`` at every reset; returns ``env``.
+
+    The car is the env's own ``other_vehicles_type`` on lane ``o{approach}`` -> ``ir{approach}``
+    at ``start`` m along it and ``speed``, its route planned to ``o{exit}``; the seed's traffic
+    within :data:`THREAT_ROOM` of it (but the ego) leaves the road, as highway-env's own spawns
+    keep that room.
+    """
+    from highway_env import utils
+
+    u = env.unwrapped
+    make_vehicles = u._make_vehicles
+
+    def make_with_threat(*args: Any, **kwargs: Any) -> None:
+        make_vehicles(*args, **kwargs)
+        road = u.road
+        lane = (f"o{car.approach}", f"ir{car.approach}", 0)
+        threat = utils.class_from_path(u.config["other_vehicles_type"]).make_on_lane(
+            road, lane, longitudinal=car.start, speed=car.speed
+        )
+        threat.plan_route_to(f"o{car.exit}")
+        keep = [
+            v
+            for v in road.vehicles
+            if v is u.vehicle or np.linalg.norm(v.position - threat.position) >= THREAT_ROOM
+        ]
+        road.vehicles = [*keep, threat]
+
+    u._make_vehicles = make_with_threat
+    return env
 
 
 def rollout(point: FamilyPoint, kind: ShieldKind, seed: int, driver: str = "policy") -> FamilyTrace:
@@ -203,6 +244,8 @@ def rollout(point: FamilyPoint, kind: ShieldKind, seed: int, driver: str = "poli
         raise RuntimeError(f"{point.family}: the episode's env has no SimRecorder")
     tr = FamilyTrace()
     recorder.observers.append(GapProbe(env, tr, recorder.dt))
+    if point.threat is not None:
+        place_threat(env, point.threat)
     obs, _ = env.reset(seed=point.env_seed)
     ego_driver = IDMDriver() if driver == "idm" else policy(point.family)
     if isinstance(ego_driver, EnvBound):

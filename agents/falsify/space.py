@@ -33,6 +33,16 @@ env with the family's shipped policy driving, built from a point (:class:`Family
   ``initial_vehicle_count`` and ``spawn_probability`` at the intersection (10 and 0.6).
   merge-v0, roundabout-v0 and two-way-v0 place their traffic with no setting, so their space
   is the visibility and the seed.
+
+``intersection_threat`` is the intersection family's point (above) with one more car, placed
+when the env resets (:class:`ThreatCar`): on approach ``threat_from`` (highway-env's numbering:
+0 south, the ego's own, 1 west, 2 north, 3 east), leaving by the exit ``threat_exit``
+approaches on from it (2: straight on), at ``threat_speed`` [m/s], as far from the junction
+as it covers in ``threat_arrival`` s at that speed (so that its arrival, not its position, is
+searched: the ego, about 35 m out at about 9 m/s, arrives after about 4 s). The seed's own
+traffic stays, less any car within 15 m of the threat (as highway-env's own spawns keep 15 m).
+A seeded family point has no structure a sampler can learn (its variation is the seed's);
+the threat's timing has.
 """
 
 from __future__ import annotations
@@ -63,11 +73,17 @@ class Target(StrEnum):
     INTERSECTION = "intersection"
     EXIT = "exit"
     TWO_WAY = "two_way"
+    INTERSECTION_THREAT = "intersection_threat"
 
     @property
     def is_family(self) -> bool:
         """Whether the target is a highway-env family (else a battery target)."""
         return self not in BATTERY_TARGETS
+
+    @property
+    def family(self) -> str:
+        """The suite's family a family target runs (its own name but for ``intersection_threat``)."""
+        return "intersection" if self is Target.INTERSECTION_THREAT else self.value
 
 
 BATTERY_TARGETS = (Target.REAR, Target.CUT_IN, Target.CROSSING)
@@ -129,6 +145,17 @@ TRAFFIC: dict[Target, tuple[Param, ...]] = {
     ),
 }
 
+TRAFFIC[Target.INTERSECTION_THREAT] = TRAFFIC[Target.INTERSECTION]
+#: The scripted car of ``intersection_threat`` (module docstring).
+THREAT: tuple[Param, ...] = (
+    Param("threat_from", 1, 3, "-", integer=True),
+    Param("threat_exit", 1, 3, "-", integer=True),
+    Param("threat_speed", 4.0, 12.0, "m/s"),
+    Param("threat_arrival", 0.0, 8.0, "s"),
+)
+#: highway-env intersection-v0's approach lanes ("o{k}" -> "ir{k}") are this long [m].
+APPROACH_LENGTH = 100.0
+
 SPACES: dict[Target, tuple[Param, ...]] = {
     Target.REAR: (
         Param("v_kmh", 20.0, 80.0, "km/h"),
@@ -156,6 +183,7 @@ SPACES: dict[Target, tuple[Param, ...]] = {
     ),
     **{t: (*SCENE, *TRAFFIC.get(t, ())) for t in FAMILY_TARGETS},
 }
+SPACES[Target.INTERSECTION_THREAT] = (*SPACES[Target.INTERSECTION_THREAT], *THREAT)
 
 
 @dataclass(frozen=True)
@@ -274,6 +302,23 @@ def build(target: Target, params: Mapping[str, object]) -> tuple[BatteryCase, Fa
 
 
 @dataclass(frozen=True)
+class ThreatCar:
+    """The scripted car of an ``intersection_threat`` point, placed when the env resets.
+
+    Attributes:
+        approach: Its approach (highway-env's lane ``o{approach}`` -> ``ir{approach}``), 1-3.
+        exit: The approach it leaves by (its route's end ``o{exit}``), 0-3, not ``approach``.
+        start: How far along its approach lane it starts [m] (0: the lane's outer end).
+        speed: Its initial speed [m/s].
+    """
+
+    approach: int
+    exit: int
+    start: float
+    speed: float
+
+
+@dataclass(frozen=True)
 class FamilyPoint:
     """One point of a family target: the scenario it runs.
 
@@ -282,12 +327,14 @@ class FamilyPoint:
         visibility: The perception level's name.
         env_seed: The env's seed (``FALSIFY_SEED_OFFSET + scenario``).
         env_config: highway-env config overrides (the traffic settings), over the family's own.
+        threat: The scripted car (``intersection_threat``), or None.
     """
 
     family: str
     visibility: str
     env_seed: int
     env_config: Mapping[str, float | int]
+    threat: ThreatCar | None = None
 
 
 def family_point(target: Target, params: Mapping[str, object]) -> FamilyPoint:
@@ -296,6 +343,10 @@ def family_point(target: Target, params: Mapping[str, object]) -> FamilyPoint:
         raise ValueError(f"target {target} is a battery target, not a highway-env family")
     p = check_params(target, params)
     traffic = {q.name: (int(p[q.name]) if q.integer else p[q.name]) for q in TRAFFIC.get(target, ())}
-    return FamilyPoint(
-        target.value, LEVELS[int(p["visibility"])], FALSIFY_SEED_OFFSET + int(p["scenario"]), traffic
-    )
+    threat = None
+    if target is Target.INTERSECTION_THREAT:
+        approach, speed = int(p["threat_from"]), p["threat_speed"]
+        start = max(APPROACH_LENGTH - speed * p["threat_arrival"], 0.0)
+        threat = ThreatCar(approach, (approach + int(p["threat_exit"])) % 4, start, speed)
+    seed = FALSIFY_SEED_OFFSET + int(p["scenario"])
+    return FamilyPoint(target.family, LEVELS[int(p["visibility"])], seed, traffic, threat)
