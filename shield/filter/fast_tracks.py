@@ -17,7 +17,7 @@ same values to the bit:
 * ``numpy.unwrap``'s remainder is Python's (``%``), as numpy's ``mod`` is;
 * ``cos`` and ``sin`` are the C library's in both (``math.cos`` in the reference); the speeds'
   ``math.hypot`` (CPython's own algorithm, not the C library's) is computed in Python and passed in;
-* a window of ``tracks._SEQUENTIAL_DOT`` samples or more (a tick rate above about 40 Hz with
+* a window of ``tracks.SEQUENTIAL_DOT`` samples or more (a tick rate above about 40 Hz with
   the 0.4 s window) is fitted by the reference's own functions (BLAS sums those in blocks).
 
 Without numba the kernels are plain Python (:data:`PYTHON_KERNELS`, run by the tests in every
@@ -33,16 +33,16 @@ from typing import Any
 import numpy as np
 
 from shield.cri import fast as cri_fast
-from shield.cri.scene import Objects, Scene
+from shield.cri.scene import Ego, Objects, Road, Scene
 from shield.filter.params import TrackParams
-from shield.filter.tracks import Folded, TrackEstimates, ahead_its_way, batch_fits
+from shield.filter.tracks import SEQUENTIAL_DOT, Folded, TrackEstimates, ahead_its_way, batch_fits
 
 __all__ = ["PYTHON_KERNELS", "SlotStore", "active"]
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
-#: Windows of at least this many samples are fitted by the reference (tracks._SEQUENTIAL_DOT).
-LONG_WINDOW = 16
+#: Windows of at least this many samples are fitted by the reference (BLAS sums those in blocks).
+LONG_WINDOW = SEQUENTIAL_DOT
 
 # the sample columns (tracks._Track.samples): t, speed, heading, along, x, y, vx, vy
 C_T, C_SPEED, C_HEAD, C_ALONG, C_X, C_Y, C_VX, C_VY = range(8)
@@ -293,13 +293,11 @@ def _coast(table, slots, t, q, out, accel):
         if smooth and n > 1:
             w = samples[s]
             lag, px, py = 0.0, 0.0, 0.0
-            for j in range(n):
+            for j in range(n):  # three sums in order, as tracks._mean takes each
                 lag += seen[s] - w[j, C_T]
-            lag = lag / n
-            for j in range(n):
                 px += w[j, C_X]
-            for j in range(n):
                 py += w[j, C_Y]
+            lag = lag / n
             out[0, i] = px / n + ux * v0 * lag
             out[1, i] = py / n + uy * v0 * lag
         is_lead = lead[s] == 1
@@ -353,8 +351,6 @@ def _warm_up() -> None:
 
 
 def _warm_up_scene() -> Scene:
-    from shield.cri.scene import Ego, Road
-
     one = np.ones(1)
     return Scene(Ego(0.0, 0.0, 0.0, 1.0), Road(30.0, 1), Objects(one, one, one * 0, one, one, one, one, (1,)))
 
@@ -490,21 +486,13 @@ class SlotStore:
             self._fit_long(np.flatnonzero(deferred), slots, float(t), out, accel, yaw, std)
         kept_ids, kept_slots = self._vanished(seen, float(t), scene)
         k = len(kept_ids)
-        kept, kept_accel = np.empty((7, k)), np.empty(k)
-        if k:
-            self._k("_coast")(
-                self._table(),
-                kept_slots,
-                float(t),
-                self._coast_q,
-                kept,
-                kept_accel,
-            )
         if not k:
             est = TrackEstimates(accel, yaw, std)
             if not (self.params.smooth_seen and fitted):
                 return scene, est
             return scene.replace_objects(Objects.from_state(out, ids)), est
+        kept, kept_accel = np.empty((7, k)), np.empty(k)
+        self._k("_coast")(self._table(), kept_slots, float(t), self._coast_q, kept, kept_accel)
         est = TrackEstimates(
             np.concatenate([accel, kept_accel]),
             np.concatenate([yaw, np.zeros(k)]),
@@ -517,7 +505,7 @@ class SlotStore:
         """The reference's fits of the windows of LONG_WINDOW samples or more."""
         p = self.params
         windows = [self._samples[int(slots[i]), : int(self._count[slots[i]])] for i in rows]
-        rates, fit, sd = batch_fits(windows, t, p.noise_k, p.smooth_seen)  # type: ignore[arg-type]
+        rates, fit, sd = batch_fits(windows, t, p.noise_k, p.smooth_seen)
         for j, i in enumerate(rows):
             s = slots[i]
             accel[i], self._coast[s], yaw[i] = rates[j]

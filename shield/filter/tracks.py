@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -73,7 +74,9 @@ from shield.filter.params import TrackParams
 
 #: Below this many samples a dot product is summed in order (as BLAS's ``ddot`` sums short
 #: vectors), so the batched slopes equal the per-object ones to the last bit.
-_SEQUENTIAL_DOT = 16
+SEQUENTIAL_DOT = 16
+#: One object's window of samples: a deque of rows, or their (n, 8) array.
+Window = deque | np.ndarray
 
 
 def _slope(t: np.ndarray, q: np.ndarray, noise_k: float) -> tuple[float, float]:
@@ -122,7 +125,7 @@ def _rates(samples: deque[tuple[float, ...]] | np.ndarray, noise_k: float) -> tu
     return accel, raw, _slope(t, np.unwrap(arr[:, 2]), 0.0)[0]
 
 
-def _stacked(windows: list[deque]) -> list[tuple[list[int], np.ndarray]]:
+def _stacked(windows: Sequence[Window]) -> list[tuple[list[int], np.ndarray]]:
     """The windows of equal length stacked: (their indices, their samples (M, n, columns))."""
     groups: dict[int, list[int]] = {}
     for i, w in enumerate(windows):
@@ -133,10 +136,10 @@ def _stacked(windows: list[deque]) -> list[tuple[list[int], np.ndarray]]:
 def _group_rates(arr: np.ndarray, noise_k: float) -> list[tuple[float, float, float]]:
     """:func:`_rates` of each window of a stack (M, n, columns), to the bit.
 
-    A stack of one window or of ``_SEQUENTIAL_DOT`` samples or more goes window by window
+    A stack of one window or of ``SEQUENTIAL_DOT`` samples or more goes window by window
     (BLAS sums those in blocks).
     """
-    if arr.shape[1] >= _SEQUENTIAL_DOT or arr.shape[0] == 1:
+    if arr.shape[1] >= SEQUENTIAL_DOT or arr.shape[0] == 1:
         return [_rates(w, noise_k) for w in arr]
     t = arr[:, :, 0]
     raw, accel = _slopes(t, arr[:, :, 1], noise_k)
@@ -186,7 +189,7 @@ def _group_velocity_std(arr: np.ndarray, t: float) -> np.ndarray:
 
 
 def batch_fits(
-    windows: list[deque], t: float, noise_k: float, smooth: bool, std: bool = True
+    windows: Sequence[Window], t: float, noise_k: float, smooth: bool, std: bool = True
 ) -> tuple[list[tuple[float, float, float]], np.ndarray | None, np.ndarray]:
     """The rates of many objects' windows, their smoothed states and velocity uncertainties at ``t``.
 
@@ -208,7 +211,7 @@ def batch_fits(
     return rates, fit, sd
 
 
-def batch_rates(windows: list[deque], noise_k: float) -> list[tuple[float, float, float]]:
+def batch_rates(windows: Sequence[Window], noise_k: float) -> list[tuple[float, float, float]]:
     """:func:`_rates` of many objects' sample windows at once (the same values, to the bit)."""
     return batch_fits(windows, 0.0, noise_k, smooth=False, std=False)[0]
 
