@@ -45,6 +45,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   path_margin: 0.3         # [m] lateral gap to the ego's path that counts as in it
   entering_horizon: 1.5    # [s] an object reaching the path within this time is entering it
   entering_speed: 0.3      # [m/s] lateral closing speed below which nothing is entering
+  opening_std_k: 2.0       # [-] a lead pulls away only when faster by 0.5 m/s + this many standard errors of its velocity
   jerk_brake: 10.0         # [m/s^3] how fast the upper bound may fall (not in an emergency)
   jerk_release: 5.0        # [m/s^3] how fast it may rise again
   # --- crossing conflicts: yield or clear ---

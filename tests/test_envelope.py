@@ -126,6 +126,23 @@ def test_lead_pulling_away_only_stops_acceleration():
     assert (e.code, e.a_high) == (RuleCode.COMFORT, 2.0)
 
 
+def test_a_lead_pulls_away_only_beyond_its_velocity_uncertainty():
+    # the lead at 21 m/s, gap 3 m (above): 5.30 m/s^2 if it braked. Seen with 0.35 m/s of
+    # velocity uncertainty it must be faster by 0.5 + 2 * 0.35 = 1.2 m/s to pull away: 1 m/s is
+    # not enough, so the floor brakes (1.1 * 400 / (2 (1 + 441 / 12)) = 5.83 m/s^2)
+    s = scene([car(8.0, 0.0, vx=21.0)])
+    need = 400.0 / (2.0 * (1.0 + 441.0 / 12.0))
+    e = FloorDecider(FLOOR_ONLY).decide(replace(tick(s), object_velocity_std=np.array([0.35])))
+    assert e.code == RuleCode.FOLLOW and e.a_high == pytest.approx(-1.1 * need, rel=1e-12)
+    # 0.2 m/s of uncertainty: 0.5 + 0.4 = 0.9 < 1 m/s, it pulls away (no acceleration only)
+    e = FloorDecider(FLOOR_ONLY).decide(replace(tick(s), object_velocity_std=np.array([0.2])))
+    assert (e.code, e.a_high) == (RuleCode.FOLLOW, 0.0)
+    # opening_std_k 0: the uncertainty is not read
+    p = replace(FLOOR_ONLY, opening_std_k=0.0)
+    e = FloorDecider(p).decide(replace(tick(s), object_velocity_std=np.array([0.35])))
+    assert (e.code, e.a_high) == (RuleCode.FOLLOW, 0.0)
+
+
 def test_stopped_ego_behind_stopped_car_holds():
     # "A stopped ego behind a stopped object holds (no creeping)" (envelope_rules docstring):
     # ego at 0 m/s, a stopped car 2.5 m ahead (0.5 m more than standstill_gap): no acceleration

@@ -63,6 +63,7 @@ _NON_NEGATIVE = (
     "speed_cap_memory",
     "conflict_margin",
     "conflict_std_k",
+    "opening_std_k",
     "conflict_horizon",
     "yield_gap",
     "creep_speed",
@@ -154,6 +155,10 @@ class ShieldParams:
         conflict_std_k: Standard errors of an object's velocity estimate (the tracks' fit
             residuals) by which its occupancy window is widened, as it may arrive sooner and
             leave later (:func:`shield.filter.kinematics.arrival_spread`) [-]; 0 off.
+        opening_std_k: A lead (heading within ``crossing_angle`` of the ego's) counts as
+            pulling away (the floor then only stops acceleration) when it is faster than the
+            ego by 0.5 m/s plus this many standard errors of its velocity estimate [-]; other
+            objects, and 0: by 0.5 m/s alone.
         conflict_horizon: Conflicts further away in time are ignored [s].
         yield_gap: Distance kept before the conflict zone when yielding [m].
         creep_speed: Below this speed a yield whose gap is lost (the ego within ``yield_gap``
@@ -258,6 +263,7 @@ class ShieldParams:
     crossing_angle: float = 30.0
     conflict_margin: float = 1.0
     conflict_std_k: float = 2.0
+    opening_std_k: float = 2.0
     conflict_horizon: float = 6.0
     yield_gap: float = 2.0
     creep_speed: float = 5.0

@@ -197,7 +197,7 @@ class KinematicFloor:
         need = np.where(c.conflicts.inside, 0.0, need)
         # an object pulling away (faster than the ego) only stops acceleration: the room grows
         # every tick, and if it brakes it stops pulling away and the floor brakes for it then
-        opening = k.u_lon > k.v + 0.5
+        opening = k.u_lon > k.v + _opening_margin(c)
         worst_open = float(need[opening].max(initial=0.0))
         need = np.where(opening, 0.0, need)
         i = int(np.argmax(need))
@@ -215,6 +215,26 @@ class KinematicFloor:
         stopped_close &= k.gap_lon <= p.standstill_gap + 1.0
         if stopped_close.any():
             b.cap(0.0, RuleCode.FOLLOW, "hold behind a stopped object")
+
+
+def _opening_margin(c: RuleContext) -> float | np.ndarray:
+    """How much faster than the ego a hypothesis must be to count as pulling away [m/s].
+
+        0.5 + opening_std_k * sigma_v        [m/s]   (a lead: heading within crossing_angle)
+        0.5                                   [m/s]   (any other object)
+
+    ``sigma_v`` [m/s] the object's velocity uncertainty (the tracks' fit residuals): a lead
+    seen 0.5 m/s faster under 0.35 m/s of velocity noise may be no faster at all, and at a short
+    headway the braking it would then need must not wait for its track to show it. Objects
+    moving across the ego's heading are the crossing rule's, whose occupancy windows carry
+    their own uncertainty (``conflict_std_k``).
+    """
+    std, p, o = c.tick.object_velocity_std, c.params, c.tick.scene.objects
+    if std is None or p.opening_std_k == 0.0 or len(std) != len(o):
+        return 0.5
+    lim = math.radians(p.crossing_angle)
+    lead = np.abs(wrap_angle(np.asarray(o.heading, dtype=float) - c.tick.scene.ego.heading)) < lim
+    return 0.5 + p.opening_std_k * np.where(lead, np.asarray(std, dtype=float), 0.0)[c.kin.obj]
 
 
 class CrossingRule:
