@@ -226,3 +226,12 @@ def test_evaluate_ego_driver_idm_refuses_a_trained_policy_in_one_line(tmp_path):
     r = run_cli(*args, "--run-dir", str(tmp_path / "r"), "--no-progress", timeout=120)
     one_error_line(r, "--ego-driver idm", "trained_obs")
     assert not (tmp_path / "r").exists()
+
+
+def test_a_runs_summary_does_not_depend_on_the_order_of_its_rows():
+    rows = cp.run_rows(ROOT / "results" / "competence" / "l10")
+    shuffled = list(rows)
+    np.random.default_rng(1).shuffle(shuffled)
+    a, b = cp.summarize("l10", rows), cp.summarize("l10", shuffled)
+    assert a.base_collided_ci == b.base_collided_ci and a.effects == b.effects
+    assert a.base_collided_ci[0] < a.base_collided < a.base_collided_ci[1]

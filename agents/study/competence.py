@@ -273,7 +273,9 @@ def summarize(name: str, rows: Sequence[EpisodeRow], steps: str = "") -> LevelSu
     base = by.get("baseline", {})
     if not base:
         raise ValueError(f"run {name}: no baseline rows")
-    col = np.array([_num(r, "collision") for r in base.values()])
+    # in scenario order: a percentile bootstrap depends on the order of its sample, and a run
+    # folder's part files hold their rows in the order the episodes finished
+    col = np.array([_num(base[i], "collision") for i in sorted(base)])
     return LevelSummary(
         name=name,
         steps=steps,
