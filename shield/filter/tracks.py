@@ -62,7 +62,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -326,56 +326,73 @@ class DequeStore:
 
     def update(self, scene: Scene, t: float) -> Folded:
         """Fold in one scene observed at ``t`` [s] (module docstring)."""
-        p = self.params
-        o = scene.objects
+        p, o = self.params, scene.objects
         state = o.state  # (7, N)
-        seen = set()
-        accel, yaw, vstd = {}, {}, {}
-        fitted: list[_Track] = []
-        fitted_ids: list = []
+        est = _Estimates()
+        fitted: list[tuple[Hashable, _Track]] = []
         for i, oid in enumerate(o.ids):
-            seen.add(oid)
-            col = state[:, i].copy()
-            tr = self._tracks.get(oid)
-            if tr is None:
-                tr = self._tracks[oid] = _Track(col, t)
-            tr.state, tr.seen, tr.lead = col, t, None
-            speed = math.hypot(col[3], col[4])
-            along = col[3] * math.cos(col[2]) + col[4] * math.sin(col[2])
-            tr.samples.append(
-                (
-                    t,
-                    speed,
-                    float(col[2]),
-                    float(along),
-                    float(col[0]),
-                    float(col[1]),
-                    float(col[3]),
-                    float(col[4]),
-                )
-            )
-            while len(tr.samples) > 1 and t - tr.samples[1][0] >= p.window:
-                tr.samples.popleft()
-            tr.v_along = max(min(float(along), _mean(q[3] for q in tr.samples)), 0.0)
+            tr = self._sight(oid, state[:, i].copy(), t)
             if t - tr.samples[0][0] >= p.window * 0.999:
-                fitted.append(tr)
-                fitted_ids.append(oid)
+                fitted.append((oid, tr))
             else:
-                accel[oid], tr.coast, yaw[oid] = 0.0, 0.0, 0.0
-                vstd[oid] = tr.v_std = 0.0
+                tr.coast = tr.v_std = 0.0
+                est.put(oid, 0.0, 0.0, 0.0)
         smoothed = p.smooth_seen and bool(fitted)
-        rates, fit, std = batch_fits([tr.samples for tr in fitted], t, p.noise_k, smoothed)
-        for oid, tr, (a, raw, w), sd in zip(fitted_ids, fitted, rates, std, strict=True):
-            accel[oid], tr.coast, yaw[oid] = a, raw, w
-            vstd[oid] = tr.v_std = float(sd)
-        if fit is not None:
-            state = state.copy()
-            index = {oid: i for i, oid in enumerate(o.ids)}
-            for oid, tr, row in zip(fitted_ids, fitted, fit, strict=True):
-                col = state[:, index[oid]]
-                col[[0, 1, 3, 4]] = row
-                tr.state = col.copy()
-        kept, kept_ids = [], []
+        state = self._fit(fitted, o.ids, state, t, smoothed, est)
+        kept_ids, kept = self._coast_vanished(scene, t, set(o.ids), est)
+        ids = tuple(o.ids) + tuple(kept_ids)
+        estimates = est.arrays(ids)
+        if not kept and not smoothed:
+            return scene, estimates
+        full = np.concatenate([state, np.stack(kept, axis=1)], axis=1) if kept else state
+        return scene.replace_objects(Objects.from_state(full, ids)), estimates
+
+    def _sight(self, oid: Hashable, col: np.ndarray, t: float) -> _Track:
+        """Record ``oid`` seen at ``t`` with state column ``col``: its samples and coasting speed."""
+        tr = self._tracks.get(oid)
+        if tr is None:
+            tr = self._tracks[oid] = _Track(col, t)
+        tr.state, tr.seen, tr.lead = col, t, None
+        speed = math.hypot(col[3], col[4])
+        along = col[3] * math.cos(col[2]) + col[4] * math.sin(col[2])
+        x, y, h, vx, vy = (float(col[j]) for j in range(5))
+        tr.samples.append((t, speed, h, float(along), x, y, vx, vy))
+        while len(tr.samples) > 1 and t - tr.samples[1][0] >= self.params.window:
+            tr.samples.popleft()
+        tr.v_along = max(min(float(along), _mean(q[3] for q in tr.samples)), 0.0)
+        return tr
+
+    def _fit(
+        self,
+        fitted: list[tuple[Hashable, _Track]],
+        ids: Sequence[Hashable],
+        state: np.ndarray,
+        t: float,
+        smoothed: bool,
+        est: _Estimates,
+    ) -> np.ndarray:
+        """The windows' fits of the tracks ``fitted``; the state with their smoothed columns."""
+        rates, fit, std = batch_fits([tr.samples for _, tr in fitted], t, self.params.noise_k, smoothed)
+        for (oid, tr), (a, raw, w), sd in zip(fitted, rates, std, strict=True):
+            tr.coast, tr.v_std = raw, float(sd)
+            est.put(oid, a, w, tr.v_std)
+        if fit is None:
+            return state
+        state = state.copy()
+        index = {oid: i for i, oid in enumerate(ids)}
+        for (oid, tr), row in zip(fitted, fit, strict=True):
+            col = state[:, index[oid]]
+            col[[0, 1, 3, 4]] = row
+            tr.state = col.copy()
+        return state
+
+    def _coast_vanished(
+        self, scene: Scene, t: float, seen: set[Hashable], est: _Estimates
+    ) -> tuple[list[Hashable], list[np.ndarray]]:
+        """The tracks not seen at ``t`` and within the horizon, coasted: their ids and states."""
+        p = self.params
+        kept_ids: list[Hashable] = []
+        kept: list[np.ndarray] = []
         for oid in list(self._tracks):
             if oid in seen:
                 continue
@@ -392,15 +409,27 @@ class DequeStore:
                 s, a = tr.coasted(age, p.coast_accel and p.coast_others, p.smooth_coast)
             kept.append(s)
             kept_ids.append(oid)
-            accel[oid] = a
-            yaw[oid] = 0.0  # it coasts straight
-            vstd[oid] = tr.v_std
-        ids = tuple(o.ids) + tuple(kept_ids)
-        est = TrackEstimates(*(np.array([d[i] for i in ids], dtype=float) for d in (accel, yaw, vstd)))
-        if not kept and not smoothed:
-            return scene, est
-        full = np.concatenate([state, np.stack(kept, axis=1)], axis=1) if kept else state
-        return scene.replace_objects(Objects.from_state(full, ids)), est
+            est.put(oid, a, 0.0, tr.v_std)  # it coasts straight: no yaw rate
+        return kept_ids, kept
+
+
+class _Estimates:
+    """Per-id accelerations, yaw rates and velocity uncertainties gathered over one update."""
+
+    def __init__(self) -> None:
+        self.accel: dict[Hashable, float] = {}
+        self.yaw: dict[Hashable, float] = {}
+        self.vstd: dict[Hashable, float] = {}
+
+    def put(self, oid: Hashable, accel: float, yaw: float, vstd: float) -> None:
+        """Record one object's estimates."""
+        self.accel[oid], self.yaw[oid], self.vstd[oid] = accel, yaw, vstd
+
+    def arrays(self, ids: Sequence[Hashable]) -> TrackEstimates:
+        """The estimates in the order of ``ids``."""
+        return TrackEstimates(
+            *(np.array([d[i] for i in ids], dtype=float) for d in (self.accel, self.yaw, self.vstd))
+        )
 
 
 class TrackMemory:
