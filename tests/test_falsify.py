@@ -315,3 +315,60 @@ def test_read_rows_types_and_orders_the_evaluations(tmp_path):
     assert not first.failure
     assert first.robustness == 2.25 and first.params == {"v_kmh": 30.0, "gap": 20.0}
     assert (second.number, second.failure, second.robustness) == (1, True, -0.5)
+
+
+def _write_search(folder: Path, rows: list[dict]) -> None:
+    import csv
+    import json
+    from dataclasses import asdict
+
+    from agents.falsify.search import Sampler, settings_for
+
+    folder.mkdir(parents=True)
+    made = settings_for(Target.REAR, ShieldKind.CRI, Sampler.RANDOM, 0)
+    (folder / "falsify.json").write_text(json.dumps(asdict(made)))
+    with open(folder / "evaluations.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, ["number", "crashed", "feasible", "oracle_plan", "seed", "v_kmh", "gap"])
+        w.writeheader()
+        w.writerows(rows)
+
+
+def test_breakdown_counts_feasible_failures_per_value_and_bin(tmp_path):
+    # five recorded evaluations in two searches: feasible failures at 35 and 61 km/h (avoided by
+    # braking at 0.6 s and 1.2 s), an infeasible collision at 62 km/h, two successes
+    row = lambda n, crashed, feasible, plan, v, gap: {  # noqa: E731
+        "number": n,
+        "crashed": crashed,
+        "feasible": feasible,
+        "oracle_plan": plan,
+        "seed": n,
+        "v_kmh": v,
+        "gap": gap,
+    }
+    _write_search(
+        tmp_path / "runs" / "rear" / "cri" / "random-s0",
+        [
+            row(0, True, True, "u=-1@0.6s", 35.0, 10.0),
+            row(1, False, False, "", 45.0, 12.0),
+        ],
+    )
+    _write_search(
+        tmp_path / "runs" / "rear" / "cri" / "random-s1",
+        [
+            row(0, True, True, "u=-1@1.2s", 61.0, 10.0),
+            row(1, True, False, "", 62.0, 20.0),
+            row(2, False, False, "", 20.0, 10.0),
+        ],
+    )
+    r = run_python("-m", "agents.falsify.breakdown", str(tmp_path), "--by", "v_kmh:20", "--by", "gap")
+    assert r.returncode == 0, r.stderr
+    assert "5 evaluations, 2 feasible failures" in r.stdout
+    for line in ("| 20-40 | 1 | 2 |", "| 40-60 | 0 | 1 |", "| 60-80 | 1 | 2 |"):  # v_kmh bins
+        assert line in r.stdout
+    for line in ("| 10 | 2 | 3 |", "| 12 | 0 | 1 |", "| 20 | 0 | 1 |"):  # gap values
+        assert line in r.stdout
+    assert "| u=-1 | 2 |" in r.stdout  # both avoided by full braking
+    bad = run_python("-m", "agents.falsify.breakdown", str(tmp_path), "--by", "speed")
+    assert bad.returncode == 2 and "--by speed: the searches have no such parameter" in one_error_line(bad)
+    bad = run_python("-m", "agents.falsify.breakdown", str(tmp_path), "--by", "gap:0")
+    assert bad.returncode == 2 and "width must be a positive number" in one_error_line(bad)

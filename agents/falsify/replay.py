@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from agents.falsify.episode import evaluate
-from agents.falsify.search import SETTINGS_FILE, read_rows, read_settings, search_folders
+from agents.falsify.search import read_rows, read_settings, searches_in
 from agents.falsify.space import SPACES, Target
 from shield.filter.contracts import ShieldKind
 
@@ -51,16 +51,6 @@ class Tally:
         """The Markdown row."""
         cells = (self.evaluations, self.then, self.now, self.fixed, self.new)
         return f"| {self.search} | " + " | ".join(str(c) for c in cells) + " |"
-
-
-def searches_in(folder: Path) -> list[Path]:
-    """``folder`` itself if it is a search, else every search under its ``runs/``."""
-    if (folder / SETTINGS_FILE).is_file():
-        return [folder]
-    found = search_folders(folder)
-    if not found:
-        raise ValueError(f"{folder}: neither a search folder nor a campaign with runs/")
-    return found
 
 
 def read_points(folder: Path) -> list[Point]:

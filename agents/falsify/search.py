@@ -110,6 +110,16 @@ def search_folders(campaign: Path) -> list[Path]:
     return sorted(p.parent for p in campaign.glob(f"runs/*/*/*/{SETTINGS_FILE}"))
 
 
+def searches_in(folder: Path) -> list[Path]:
+    """``folder`` itself if it is a search, else every search under its ``runs/``."""
+    if (folder / SETTINGS_FILE).is_file():
+        return [folder]
+    found = search_folders(folder)
+    if not found:
+        raise ValueError(f"{folder}: neither a search folder nor a campaign with runs/")
+    return found
+
+
 def check_folder(run: Path, settings: FalsifySettings, new: bool) -> str:
     """``"fresh"``, ``"resume"`` or ``"replace"``; a folder of other settings: one-line ValueError."""
     path = run / SETTINGS_FILE
