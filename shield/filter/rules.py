@@ -44,7 +44,7 @@ import numpy as np
 
 from shield.cri.assess import assess
 from shield.cri.params import CRIParams
-from shield.cri.risk import wrap_angle
+from shield.cri.risk import relative_heading, wrap_angle
 from shield.cri.scene import Objects, Scene
 from shield.filter.contracts import Envelope, Mode, RuleCode, Tick
 from shield.filter.kinematics import (
@@ -232,8 +232,8 @@ def _opening_margin(c: RuleContext) -> float | np.ndarray:
     std, p, o = c.tick.object_velocity_std, c.params, c.tick.scene.objects
     if std is None or p.opening_std_k == 0.0 or len(std) != len(o):
         return 0.5
-    lim = math.radians(p.crossing_angle)
-    lead = np.abs(wrap_angle(np.asarray(o.heading, dtype=float) - c.tick.scene.ego.heading)) < lim
+    theta = relative_heading(np.asarray(o.heading, dtype=float), c.tick.scene.ego.heading)
+    lead = theta < math.radians(p.crossing_angle)
     return 0.5 + p.opening_std_k * np.where(lead, np.asarray(std, dtype=float), 0.0)[c.kin.obj]
 
 
