@@ -14,7 +14,6 @@ have, or a width that is not a positive number, is refused in one line (exit 2).
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from collections import Counter
@@ -22,7 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from agents.falsify.search import EVALUATIONS_FILE, ROW_FIELDS, searches_in
+from agents.falsify.search import EvaluationRow, read_rows, searches_in
 
 
 @dataclass(frozen=True)
@@ -56,39 +55,30 @@ class Split:
         return lo, f"{lo:g}-{lo + self.width:g}"
 
 
-def read_evaluations(folders: Sequence[Path]) -> list[dict[str, str]]:
-    """Every recorded evaluation of the searches in ``folders``, as ``evaluations.csv`` has it."""
-    rows: list[dict[str, str]] = []
-    for folder in folders:
-        for search in searches_in(folder):
-            with open(search / EVALUATIONS_FILE, encoding="utf-8", newline="") as f:
-                rows.extend(csv.DictReader(f))
-    return rows
+def read_evaluations(folders: Sequence[Path]) -> list[EvaluationRow]:
+    """Every recorded evaluation of the searches in ``folders``."""
+    return [r for folder in folders for search in searches_in(folder) for r in read_rows(search)]
 
 
-def _failure(row: dict[str, str]) -> bool:
-    return row["crashed"] == "True" and row["feasible"] == "True"
-
-
-def table(rows: Sequence[dict[str, str]], split: Split) -> str:
+def table(rows: Sequence[EvaluationRow], split: Split) -> str:
     """The Markdown table of feasible failures / evaluations per value of ``split``."""
-    if rows and split.name not in rows[0]:
-        known = ", ".join(k for k in rows[0] if k not in ROW_FIELDS)
+    if rows and split.name not in rows[0].params:
+        known = ", ".join(rows[0].params)
         raise ValueError(f"--by {split.name}: the searches have no such parameter; they have {known}")
     count: Counter[tuple[float, str]] = Counter()
     failed: Counter[tuple[float, str]] = Counter()
     for r in rows:
-        key = split.label(float(r[split.name]))
+        key = split.label(r.params[split.name])
         count[key] += 1
-        failed[key] += _failure(r)
+        failed[key] += r.failure
     lines = [f"| {split.name} | feasible failures | evaluations |", "| --- | ---: | ---: |"]
     lines += [f"| {label} | {failed[(k, label)]} | {n} |" for (k, label), n in sorted(count.items())]
     return "\n".join(lines)
 
 
-def oracles(rows: Sequence[dict[str, str]]) -> str:
+def oracles(rows: Sequence[EvaluationRow]) -> str:
     """The Markdown table of the oracle plans that avoided the feasible failures."""
-    plans = Counter(r["oracle_plan"].split("@")[0] for r in rows if _failure(r))
+    plans = Counter(r.oracle_plan.split("@")[0] for r in rows if r.failure)
     lines = ["| avoided by | feasible failures |", "| --- | ---: |"]
     lines += [f"| {plan} | {n} |" for plan, n in sorted(plans.items())]
     return "\n".join(lines)
@@ -109,7 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    failures = sum(_failure(r) for r in rows)
+    failures = sum(r.failure for r in rows)
     print(f"{len(rows)} evaluations, {failures} feasible failures\n")
     for t in tables:
         print(t + "\n")

@@ -329,6 +329,7 @@ class EvaluationRow:
         feasible: Whether that collision was one the oracle avoids (False without one).
         robustness: Its robustness [m] (None where the file has no such column).
         params: The point: each parameter of the target's space by name.
+        oracle_plan: The oracle plan that avoided the collision ("" without one).
     """
 
     number: int
@@ -337,6 +338,7 @@ class EvaluationRow:
     feasible: bool
     robustness: float | None
     params: dict[str, float]
+    oracle_plan: str = ""
 
     @property
     def failure(self) -> bool:
@@ -356,6 +358,7 @@ def read_rows(run: Path) -> list[EvaluationRow]:
             feasible=r["feasible"] == "True",
             robustness=float(r["robustness"]) if r.get("robustness") else None,
             params={k: float(v) for k, v in r.items() if k not in ROW_FIELDS},
+            oracle_plan=r.get("oracle_plan") or "",
         )
         for r in table
     ]
