@@ -56,6 +56,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   yield_gap: 2.0           # [m] stop this far before the zone when yielding
   creep_speed: 5.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
   clear_accel: 1.0         # [m/s^2] to clear a zone; the least kept inside another car's path
+  yield_emergency: true    # a yield needing emergency_fraction of the braking brakes fully, without the jerk bound
   stay_behind: true        # a crossing reached only after the other car left caps the acceleration
   exit_beyond_horizon: true # a crossing car still in the path at the horizon's end: no known exit (yield = stop)
   # --- lane changes (kinematic gap check) ---

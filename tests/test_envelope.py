@@ -499,6 +499,25 @@ def test_a_car_still_in_the_path_at_the_horizon_is_yielded_to_by_stopping(decide
     assert off.code == RuleCode.YIELD and off.a_high == pytest.approx(-1.24)
 
 
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_a_yield_needing_emergency_braking_brakes_fully_at_once(decider):
+    # a car 10 m to the left, crossing at 4 m/s: in the path from (10 - 3.8) / 4 = 1.55 s; the
+    # ego (10 m/s) reaches the zone's front (11.75 - 3.5 = 8.25 m) first, and letting the car
+    # pass would need arriving after 3.45 + 1 s, still moving: impossible; stopping 2 m before
+    # the zone needs 10^2 / (2 * 6.25) = 8.0 m/s^2 >= emergency_fraction 0.85 * 9 = 7.65:
+    # full braking (9), no jerk bound
+    objs = [crosser(11.75, -10.0, 4.0)]
+    e = decide(objs, v=10.0, decider=decider)
+    assert e.code == RuleCode.YIELD and e.a_high == -9.0 and e.jerk_limit is None
+    # yield_emergency off: the deceleration it needs, with the jerk bound
+    off = decide(objs, v=10.0, decider=decider, params=ShieldParams(yield_emergency=False))
+    assert off.code == RuleCode.YIELD and off.a_high == pytest.approx(-8.0)
+    assert off.jerk_limit is not None
+    # below the fraction (the car 13 m ahead: 100 / 15 = 6.67 m/s^2): the need, as before
+    e = decide([crosser(13.0, -10.0, 4.0)], v=10.0, decider=decider)
+    assert e.code == RuleCode.YIELD and e.a_high == pytest.approx(-100.0 / 15.0)
+
+
 def test_a_slow_ego_keeping_its_yield_gap_yields_as_before():
     # the car 9 m ahead: the zone's front 5.5 m, stopping 2 m before it needs 4 / 7 = 0.571
     # m/s^2: the gap is kept, the least deceleration stands (creep_speed changes nothing)

@@ -170,6 +170,10 @@ class ShieldParams:
             split (``docs/filter.md``).
         clear_accel: Acceleration used to clear a conflict zone (and the least the ego keeps
             while inside another car's path) [m/s^2].
+        yield_emergency: Whether a yield that needs at least ``emergency_fraction`` of the
+            braking capability brakes fully at once, as the floor's emergency (no jerk bound);
+            False: it brakes with the deceleration it needs, ramped in at ``jerk_brake``
+            (``docs/filter.md``).
 
     Lane changes (kinematic):
         lane_gap_time: Gap to keep in the target lane, in seconds of the ego's speed [s].
@@ -268,6 +272,7 @@ class ShieldParams:
     yield_gap: float = 2.0
     creep_speed: float = 5.0
     clear_accel: float = 1.0
+    yield_emergency: bool = True
     lane_gap_time: float = 0.5
     lane_ttc: float = 3.0
     predict_horizon: float = 4.0
@@ -325,6 +330,7 @@ class ShieldParams:
             "caps_need_conflict",
             "stay_behind",
             "exit_beyond_horizon",
+            "yield_emergency",
             "track_coast_accel",
             "track_smooth_coast",
             "track_smooth_seen",

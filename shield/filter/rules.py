@@ -15,8 +15,10 @@ above the upper one), so the order is the priority:
    away from standstill); a conflict that cannot be cleared: yield, the least deceleration
    that lets the other car pass first or stops ``yield_gap`` before the zone (when even full
    braking cannot, clear it: braking would stop the ego inside the other car's path; unless
-   the other car reaches the zone first, then brake fully); one that can be cleared by
-   accelerating: accelerate with ``clear_accel``.
+   the other car reaches the zone first, then brake fully; a yield needing
+   ``emergency_fraction`` of the braking capability brakes fully at once, as the floor's
+   emergency, with ``yield_emergency``); one that can be cleared by accelerating: accelerate
+   with ``clear_accel``.
 3. :class:`HeadwayRule` (comfort, per mode): approach an object in the path so as to match its
    speed at the mode's headway, braking at most ``comfort_decel``; no acceleration while the
    gap is below ``standstill_gap + headway * v``.
@@ -270,6 +272,10 @@ class CrossingRule:
                 # stopping before the zone is no longer possible: braking would stop the ego in the
                 # other car's path; commit and clear it instead
                 b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
+            elif p.yield_emergency and a_y >= p.emergency_fraction * c.max_brake:
+                # as the floor's emergency: a yield this hard cannot wait for the jerk bound's ramp
+                b.cap(-c.max_brake, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2, brake fully")
+                b.emergency = True
             elif a_y >= 0.3:
                 b.cap(-a_y, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2")
             return
