@@ -16,7 +16,7 @@ from helpers import one_error_line, run_cli, run_python
 from agents.falsify.counterexample import Counterexample, load, replay, reproduces
 from agents.falsify.episode import EPS, Trace, evaluate, oracle, robustness
 from agents.falsify.report import SearchRows, summarise
-from agents.falsify.search import Sampler, open_study, rows, run_search, settings_for
+from agents.falsify.search import Sampler, make_sampler, open_study, rows, run_search, settings_for
 from agents.falsify.space import SPACES, CutInActor, Faults, Target, build, check_params
 from envs.testbed.cases import Actor, BatteryCase, Group
 from envs.testbed.catalogue import ccrb
@@ -102,6 +102,16 @@ def test_search_resumes_and_refuses_other_settings(tmp_path):
         run_search(run, "crossing", "rule", "bogus", 9, seed=1)
     moved = run_search(run, "crossing", "cri", "random", 2, seed=1, new=True)
     assert len(rows(moved)) == 2 and len(list(tmp_path.glob("s.old-*"))) == 1
+
+
+def test_the_gp_sampler_searches_after_its_start_up_trials_with_the_same_seed_the_same_points(tmp_path):
+    import optuna
+
+    assert isinstance(make_sampler(Sampler.GP, 0), optuna.samplers.GPSampler)
+    a = run_search(tmp_path / "a", "rear", "rule", "gp", 11)
+    b = run_search(tmp_path / "b", "rear", "rule", "gp", 11)
+    assert [t.state.name for t in a.trials] == ["COMPLETE"] * 11
+    assert [t.params for t in a.trials] == [t.params for t in b.trials]  # the GP's 11th too
 
 
 def test_a_trial_left_running_by_a_dead_process_is_run_again(tmp_path):

@@ -14,7 +14,8 @@ A search folder ``DIR`` holds:
 * ``run.json``: the commands that made the folder, with the git commit.
 
 The sampler is Optuna's: ``tpe`` (multivariate TPE, 10 random start-up trials), ``cmaes``
-(CMA-ES, 10 random start-up trials; the ``cmaes`` package) or ``random``; each seeded with the
+(CMA-ES, 10 random start-up trials; the ``cmaes`` package), ``gp`` (Gaussian-process Bayesian
+optimisation, ``GPSampler``, 10 random start-up trials; torch) or ``random``; each seeded with the
 search seed plus the number of trials already in the study, so that a resumed search draws new
 points. The episode seed of trial ``n`` is ``1000 * seed + n`` (the noise's seed).
 """
@@ -55,6 +56,7 @@ class Sampler(StrEnum):
 
     TPE = "tpe"
     CMAES = "cmaes"
+    GP = "gp"
     RANDOM = "random"
 
 
@@ -153,6 +155,9 @@ def make_sampler(sampler: Sampler, seed: int) -> optuna.samplers.BaseSampler:
         if importlib.util.find_spec("cmaes") is None:
             raise ValueError("--sampler cmaes needs the cmaes package (pip install cmaes)")
         return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=10, warn_independent_sampling=False)
+    if sampler is Sampler.GP:
+        # a noisy objective: the episode's noise seed changes with every trial
+        return optuna.samplers.GPSampler(seed=seed, n_startup_trials=10, deterministic_objective=False)
     return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=10)
 
 
