@@ -96,7 +96,7 @@ def _assert_same(scenes: list[Scene], params: TrackParams, kernels) -> int:
         assert gs.objects.ids == rs.objects.ids
         assert np.array_equal(gs.objects.state, rs.objects.state)
         for name in ("accel", "yaw_rate", "velocity_std"):
-            assert np.array_equal(getattr(ge, name), getattr(re, name)), name
+            assert np.array_equal(getattr(ge, name), getattr(re, name), equal_nan=True), name
         kept += len(rs.objects) - len(s.objects)
     return kept
 

@@ -106,6 +106,27 @@ def test_a_car_already_turning_keeps_the_turn_not_the_straight_line():
     assert HypothesisKind.LANE in plausible.kinds_of(0)
 
 
+def test_a_car_first_seen_in_a_turn_may_follow_its_lane_with_unknown_yaw_agrees():
+    # the same car, first seen: its track has no yaw rate yet (NaN); with unknown_yaw_agrees it
+    # agrees with every hypothesis: the lane (on its centreline: membership 1) and CV both 1
+    a = math.pi / 4
+    x, y = 20.0 * math.cos(a - math.pi / 2), 20.0 + 20.0 * math.sin(a - math.pi / 2)
+    o = {"x": x, "y": y, "vx": 10.0 * math.cos(a), "vy": 10.0 * math.sin(a), "heading": a}
+    on = ShieldParams(unknown_yaw_agrees=True)
+    h = predict(scene_of([o], junction()), np.array([math.nan]), on)
+    assert np.isfinite(h.plausibility).all()
+    lanes = h.kind == 2
+    assert lanes.any() and h.plausibility[lanes].max() == pytest.approx(1.0)
+    assert h.plausibility[h.kind == 0] == pytest.approx(1.0)
+    assert HypothesisKind.CTRV not in h.kinds_of(0)  # no turn rate to turn with
+    # a yaw rate of 0 is an observation (it drives straight): the lane's 0.5 rad/s is not; and
+    # so is an unknown one read as 0 (unknown_yaw_agrees off, the default)
+    h = predict(scene_of([o], junction()), np.array([0.0]), on)
+    assert h.plausibility[h.kind == 2].max() < 0.01  # exp(-0.5 (0.5 / 0.15)^2) ~ 0.004
+    off = predict(scene_of([o], junction()), np.array([math.nan]), P)
+    assert np.array_equal(off.plausibility, h.plausibility)
+
+
 def test_straight_line_through_an_island_ends_off_the_road():
     # a car on lane 'a' heading 20 degrees off its lane: its CV line leaves every lane
     o = {"x": -30.0, "y": 0.0, "vx": 10.0 * math.cos(0.35), "vy": 10.0 * math.sin(0.35), "heading": 0.35}

@@ -321,6 +321,16 @@ def test_yaw_rate_from_unwrapped_headings():
     assert m.yaw_rate["a"] == pytest.approx(0.8)
 
 
+def test_no_yaw_rate_until_the_window_fills():
+    # window 0.5 s: at 0 and 0.25 s the track has no yaw rate (NaN, not 0) and no acceleration
+    m = TrackMemory(TrackParams(horizon=1.0, window=0.5))
+    for t, h in ((0.0, 0.0), (0.25, 0.2)):
+        m.update(scene([obj("a", 30.0, vx=5.0, heading=h)], t))
+        assert math.isnan(m.yaw_rate["a"]) and m.accel["a"] == 0.0
+    m.update(scene([obj("a", 30.0, vx=5.0, heading=0.4)], 0.5))
+    assert m.yaw_rate["a"] == pytest.approx(0.8)
+
+
 def test_acceleration_uses_the_speed_not_a_component():
     # |v| = hypot(3, 4) = 5 at 0 s, hypot(6, 8) = 10 at 0.5 s: (10 - 5) / 0.5 = 10 m/s^2
     m = TrackMemory(TrackParams(horizon=1.0, window=0.5))

@@ -336,8 +336,9 @@ class Tick:
         lane_sides: The lateral sides whose lane changes are checked this tick (both at a
             decision; in a simulation frame only the side of a lane change under way, since
             nothing else reads them there); unchecked sides report allowed.
-        object_yaw_rate: Observed yaw rate of each object [rad/s] (the track's estimate), or
-            None; the prediction's constant-turn hypotheses use it.
+        object_yaw_rate: Observed yaw rate of each object [rad/s] (the track's estimate; NaN
+            where not yet estimated), or None; the prediction's constant-turn hypotheses and
+            plausibilities use it.
         object_velocity_std: Uncertainty of each object's velocity estimate [m/s] (the
             track's fit residuals, :mod:`shield.filter.tracks`), or None; it widens the
             crossing conflicts' occupancy windows (:func:`shield.filter.kinematics.arrival_window`).

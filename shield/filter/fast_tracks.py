@@ -259,7 +259,7 @@ def _fold(
         v_along[s] = 0.0 if 0.0 > low else low
         seen[s] = t
         lead[s] = -1
-        accel[i], yaw[i], std[i], coast[s], v_std[s] = 0.0, 0.0, 0.0, 0.0, 0.0
+        accel[i], yaw[i], std[i], coast[s], v_std[s] = 0.0, np.nan, 0.0, 0.0, 0.0
         deferred[i] = False
         if t - w[0, C_T] >= window * 0.999:
             fitted += 1

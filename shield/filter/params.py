@@ -195,6 +195,10 @@ class ShieldParams:
         lane_offset_sigma: Width of the lane membership in the plausibility [m].
         lane_merge_time: Time over which a lane hypothesis brings the object to the centreline [s].
         use_map: Whether lane hypotheses and the ego's route are used where the scene has a map.
+        unknown_yaw_agrees: Whether an object whose yaw rate is not yet estimated (a new track:
+            NaN) agrees with every hypothesis in the plausibility (True), or counts as driving
+            straight (False, the default: its yaw rate read as 0; on the calibration split True
+            collided in 13 of 648 scenarios against 11, ``docs/filter.md``).
 
     Caution without conflict, sight, passes:
         caps_need_conflict: Whether the modes' throttle and speed caps apply only while some
@@ -287,6 +291,7 @@ class ShieldParams:
     lane_offset_sigma: float = 1.5
     lane_merge_time: float = 2.0
     use_map: bool = True
+    unknown_yaw_agrees: bool = False
     caps_need_conflict: bool = True
     sight_decel: float = 0.7
     pass_time: float = 8.0
@@ -327,6 +332,7 @@ class ShieldParams:
         self._check_range("sight_decel", 0.0, 1.0, lo_open=True)
         for name in (
             "use_map",
+            "unknown_yaw_agrees",
             "caps_need_conflict",
             "stay_behind",
             "exit_beyond_horizon",

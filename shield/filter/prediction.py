@@ -26,7 +26,12 @@ explains the object's recent motion, then divided by the object's largest value:
 
 ``omega_hyp`` is the hypothesis' own yaw rate over its first second (CV: 0; CTRV: ``omega_obs``;
 LANE: the centreline's heading change over the distance the object covers in 1 s); ``m`` is 1
-for CV and CTRV and the lane membership ``exp(-d0^2 / (2 sigma_d^2))`` for LANE. A hypothesis is
+for CV and CTRV and the lane membership ``exp(-d0^2 / (2 sigma_d^2))`` for LANE. An object whose
+yaw rate is not yet estimated (NaN: a new track, its window not yet filled) is read as driving
+straight (``omega_obs`` = 0), or, with ``unknown_yaw_agrees``, agrees with every hypothesis (the
+first factor is 1): read as 0, a car first seen in a roundabout's ring is a straight-line mover
+and its lane hypotheses implausible for its first ``track_window`` (off: on the calibration
+split the option collided more). A hypothesis is
 *plausible* when its plausibility is at least ``plausibility_min``. The prediction reads only
 what a perception stack has: the objects' observed states, their history (the track's yaw rate)
 and the map; never another vehicle's route, target lane or controller.
@@ -497,7 +502,7 @@ def predict(
 
     Args:
         scene: The tick's scene (with the remembered objects).
-        yaw_rate: Observed yaw rate per object [rad/s] (0 where unknown), or None.
+        yaw_rate: Observed yaw rate per object [rad/s] (NaN where not yet estimated), or None.
         p: Parameters (``predict_*``, ``lane_*``, ``plausibility_min`` and the sigmas).
         accel: Observed acceleration per object along its velocity [m/s^2], or None.
     """
@@ -505,6 +510,10 @@ def predict(
     n = len(o)
     t = _times(p)
     w = np.zeros(n) if yaw_rate is None or len(yaw_rate) != n else np.asarray(yaw_rate, dtype=float)
+    known = np.isfinite(w)  # NaN: the track has no yaw rate yet (a new sighting)
+    w = np.where(known, w, 0.0)
+    if not p.unknown_yaw_agrees:
+        known = np.ones(n, bool)  # read as 0: a straight-line mover (the default)
     a_obs = np.zeros(n) if accel is None or len(accel) != n else np.asarray(accel, dtype=float)
     v = np.hypot(o.vx, o.vy)
     h = np.where(v > 0.1, np.arctan2(o.vy, o.vx), o.heading)
@@ -536,7 +545,7 @@ def predict(
                 parts.append(
                     (o_new, np.full(o_new.size, 2), lx[new], ly[new], lh[new], member[new], w_hyp, a_hyp)
                 )
-    hyp = _assemble(parts, w, a_obs, t, n, p)
+    hyp = _assemble(parts, w, known, a_obs, t, n, p)
     if scene.lane_map is not None and p.use_map and n:
         hyp = _off_road_ends(map_geometry(scene.lane_map), hyp, p)
     return hyp
@@ -599,7 +608,7 @@ def compiled_off_road(
 
 
 def _assemble(
-    parts: list, w: np.ndarray, a_obs: np.ndarray, t: np.ndarray, n: int, p: ShieldParams
+    parts: list, w: np.ndarray, known: np.ndarray, a_obs: np.ndarray, t: np.ndarray, n: int, p: ShieldParams
 ) -> Hypotheses:
     obj = np.concatenate([q[0] for q in parts]).astype(int)
     kind = np.concatenate([q[1] for q in parts]).astype(np.int8)
@@ -609,6 +618,8 @@ def _assemble(
     member = np.concatenate([q[5] for q in parts])
     w_hyp = np.concatenate([q[6] for q in parts])
     a_hyp = np.concatenate([q[7] for q in parts])
+    # a yaw rate not yet estimated agrees with every hypothesis (0 is not 'straight' there)
+    w_hyp = np.where(known[obj], w_hyp, w[obj])
     # in logs, so that an object whose every hypothesis explains it badly still has a best one
     log_m = np.log(np.maximum(member, 1e-300))
     if fast.active():

@@ -42,7 +42,9 @@ would hide it):
     a = sign(b_speed) * max(|b_speed| - noise_k * se, 0)   [m/s^2],   omega = b_heading   [rad/s]
 
 Noise-free samples of a constant acceleration have ``se = 0`` and give the exact value; with two
-samples this is the plain finite difference.
+samples this is the plain finite difference. Until an object's window spans ``window`` seconds
+its yaw rate is NaN (not yet estimated; the prediction then lets it agree with every
+hypothesis) and its acceleration 0.
 
 A sighted object's own state is smoothed over the same window (``smooth_seen``) once its
 sightings span it: per axis, the velocity is the least-squares line through the window's
@@ -282,7 +284,8 @@ class TrackEstimates:
     Attributes:
         accel: Acceleration along each object's velocity [m/s^2] (0 until its window fills;
             the one it coasts with while vanished).
-        yaw_rate: Yaw rate [rad/s] (0 while vanished: it coasts straight).
+        yaw_rate: Yaw rate [rad/s] (NaN until its window fills: not yet estimated; 0 while
+            vanished: it coasts straight).
         velocity_std: Uncertainty of its velocity [m/s] (0 until its window has 3 samples).
     """
 
@@ -336,7 +339,7 @@ class DequeStore:
                 fitted.append((oid, tr))
             else:
                 tr.coast = tr.v_std = 0.0
-                est.put(oid, 0.0, 0.0, 0.0)
+                est.put(oid, 0.0, math.nan, 0.0)  # no yaw rate yet: not 0 (straight), unknown
         smoothed = p.smooth_seen and bool(fitted)
         state = self._fit(fitted, o.ids, state, t, smoothed, est)
         kept_ids, kept = self._coast_vanished(scene, t, set(o.ids), est)
