@@ -7,10 +7,10 @@ params:
   initial_vehicle_count: 6.0
   spawn_probability: 0.8668013502297505
 seed: 6
-robustness: -3.2905143962590278
+robustness: -2.6792797274977156
 feasible: true
 oracle_plan: policy
-commit: 061332f137d8b3c35683190d0e9f80b9a2aaf6aa
+commit: 71e79810c25f938c14c1fd8d4283b1c554b05204
 found_by:
   search: results/falsify-highway/runs/intersection/cri/tpe-s0
   trial: 6

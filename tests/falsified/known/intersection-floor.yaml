@@ -7,10 +7,10 @@ params:
   initial_vehicle_count: 10.0
   spawn_probability: 0.5132046988581193
 seed: 12
-robustness: -4.33128135514541
+robustness: -2.672038794045444
 feasible: true
 oracle_plan: idm
-commit: 061332f137d8b3c35683190d0e9f80b9a2aaf6aa
+commit: 71e79810c25f938c14c1fd8d4283b1c554b05204
 found_by:
   search: results/falsify-highway/runs/intersection/floor/tpe-s0
   trial: 12
