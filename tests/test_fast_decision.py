@@ -301,7 +301,7 @@ def test_python_plausibility_equals_assemble(n, seed):
     ]
     t = np.arange(3.0)
     with cri_fast.use_backend("numpy"):
-        ref = pred._assemble(parts, w, np.ones(n, bool), a_obs, t, n, P)
+        ref = pred._assemble(parts, w, None, a_obs, t, n, P)
     log_m = np.log(np.maximum(member, 1e-300))
     sigmas = (P.yaw_rate_sigma, P.accel_sigma)
     got = np.exp(fast.relative_log_q(log_m, obj, w, a_obs, w_hyp, a_hyp, sigmas, n, kernels=PY))

@@ -510,10 +510,9 @@ def predict(
     n = len(o)
     t = _times(p)
     w = np.zeros(n) if yaw_rate is None or len(yaw_rate) != n else np.asarray(yaw_rate, dtype=float)
-    known = np.isfinite(w)  # NaN: the track has no yaw rate yet (a new sighting)
-    w = np.where(known, w, 0.0)
-    if not p.unknown_yaw_agrees:
-        known = np.ones(n, bool)  # read as 0: a straight-line mover (the default)
+    unknown = ~np.isfinite(w)  # NaN: the track has no yaw rate yet (a new sighting)
+    w = np.where(unknown, 0.0, w)  # read as 0: a straight-line mover
+    agree = unknown if p.unknown_yaw_agrees and unknown.any() else None
     a_obs = np.zeros(n) if accel is None or len(accel) != n else np.asarray(accel, dtype=float)
     v = np.hypot(o.vx, o.vy)
     h = np.where(v > 0.1, np.arctan2(o.vy, o.vx), o.heading)
@@ -545,7 +544,7 @@ def predict(
                 parts.append(
                     (o_new, np.full(o_new.size, 2), lx[new], ly[new], lh[new], member[new], w_hyp, a_hyp)
                 )
-    hyp = _assemble(parts, w, known, a_obs, t, n, p)
+    hyp = _assemble(parts, w, agree, a_obs, t, n, p)
     if scene.lane_map is not None and p.use_map and n:
         hyp = _off_road_ends(map_geometry(scene.lane_map), hyp, p)
     return hyp
@@ -608,8 +607,19 @@ def compiled_off_road(
 
 
 def _assemble(
-    parts: list, w: np.ndarray, known: np.ndarray, a_obs: np.ndarray, t: np.ndarray, n: int, p: ShieldParams
+    parts: list,
+    w: np.ndarray,
+    agree: np.ndarray | None,
+    a_obs: np.ndarray,
+    t: np.ndarray,
+    n: int,
+    p: ShieldParams,
 ) -> Hypotheses:
+    """Every hypothesis of ``parts`` with its plausibility.
+
+    ``agree``: the objects (a mask, or None) whose yaw rate agrees with every hypothesis
+    (``unknown_yaw_agrees``).
+    """
     obj = np.concatenate([q[0] for q in parts]).astype(int)
     kind = np.concatenate([q[1] for q in parts]).astype(np.int8)
     x = np.concatenate([q[2] for q in parts])
@@ -618,8 +628,8 @@ def _assemble(
     member = np.concatenate([q[5] for q in parts])
     w_hyp = np.concatenate([q[6] for q in parts])
     a_hyp = np.concatenate([q[7] for q in parts])
-    # a yaw rate not yet estimated agrees with every hypothesis (0 is not 'straight' there)
-    w_hyp = np.where(known[obj], w_hyp, w[obj])
+    if agree is not None:  # their hypotheses' own yaw rate is taken as the observed one
+        w_hyp = np.where(agree[obj], w[obj], w_hyp)
     # in logs, so that an object whose every hypothesis explains it badly still has a best one
     log_m = np.log(np.maximum(member, 1e-300))
     if fast.active():

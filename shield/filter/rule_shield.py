@@ -68,8 +68,7 @@ class RuleShield:
                 p.min_gap,
             )
             if ttc < p.ttc_brake:
-                b.cap(-tick.spec.max_brake, RuleCode.TTC_BRAKE, f"rule: lead TTC {ttc:.2f} s")
-                b.emergency = True
+                b.brake_fully(tick.spec.max_brake, RuleCode.TTC_BRAKE, f"rule: lead TTC {ttc:.2f} s")
             elif gap < p.rss_brake_fraction * need:
                 b.cap(-p.rss_brake, RuleCode.RSS_GAP, f"rule: RSS gap {gap:.1f} < {need:.1f} m")
             elif gap < need:

@@ -95,6 +95,11 @@ class EnvelopeBuilder:
             self.high_code = code
             self._mark(code, reason)
 
+    def brake_fully(self, max_brake: float, code: RuleCode, reason: str) -> None:
+        """Cap at full braking ``-max_brake``, an emergency: no jerk bound, no rate limit."""
+        self.cap(-max_brake, code, reason)
+        self.emergency = True
+
     def floor(self, a_low: float, code: RuleCode, reason: str) -> None:
         """Raise the lower bound to ``a_low`` (not above the current upper bound)."""
         new = min(max(self.lo, float(a_low)), self.hi)
@@ -207,8 +212,7 @@ class KinematicFloor:
         if worst_open >= p.floor_caution * p.floor_trigger * c.max_brake:
             b.cap(0.0, RuleCode.FOLLOW, f"no acceleration: {worst_open:.1f} m/s^2 if the car ahead braked")
         if worst >= p.emergency_fraction * c.max_brake:
-            b.cap(-c.max_brake, RuleCode.EMERGENCY, f"emergency: {worst:.1f} m/s^2 needed, {who}")
-            b.emergency = True
+            b.brake_fully(c.max_brake, RuleCode.EMERGENCY, f"emergency: {worst:.1f} m/s^2 needed, {who}")
         elif worst >= p.floor_trigger * c.max_brake:
             b.cap(-min(1.1 * worst, c.max_brake), RuleCode.FOLLOW, f"follow {who}: {worst:.1f} m/s^2 needed")
         elif worst >= p.floor_caution * p.floor_trigger * c.max_brake:
@@ -266,16 +270,14 @@ class CrossingRule:
             if too_late and cf.t_object[worst] < cf.t_ego[worst]:
                 # too close to yield, and the other car gets to the zone first: accelerating would
                 # drive into its side; braking fully keeps the ego out for longest
-                b.cap(-c.max_brake, RuleCode.YIELD, f"crossing conflict: {who} arrives first: brake")
-                b.emergency = True
+                b.brake_fully(c.max_brake, RuleCode.YIELD, f"crossing conflict: {who} arrives first: brake")
             elif too_late:
                 # stopping before the zone is no longer possible: braking would stop the ego in the
                 # other car's path; commit and clear it instead
                 b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
             elif p.yield_emergency and a_y >= p.emergency_fraction * c.max_brake:
                 # as the floor's emergency: a yield this hard cannot wait for the jerk bound's ramp
-                b.cap(-c.max_brake, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2, brake fully")
-                b.emergency = True
+                b.brake_fully(c.max_brake, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2, brake fully")
             elif a_y >= 0.3:
                 b.cap(-a_y, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2")
             return

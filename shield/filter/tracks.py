@@ -43,8 +43,8 @@ would hide it):
 
 Noise-free samples of a constant acceleration have ``se = 0`` and give the exact value; with two
 samples this is the plain finite difference. Until an object's window spans ``window`` seconds
-its yaw rate is NaN (not yet estimated; the prediction then lets it agree with every
-hypothesis) and its acceleration 0.
+its yaw rate is NaN (not yet estimated; the prediction reads it as 0, or, with
+``unknown_yaw_agrees``, lets it agree with every hypothesis) and its acceleration 0.
 
 A sighted object's own state is smoothed over the same window (``smooth_seen``) once its
 sightings span it: per axis, the velocity is the least-squares line through the window's
