@@ -261,7 +261,7 @@ def _required(in_path, entering, gap, half_lon, u, obj, acc, has_acc, v, q, out)
 
 
 def _stop_or_let_pass(v, dist, t_pass):
-    """kinematics._stop_or_let_pass of one zone."""
+    """kinematics.stop_or_let_pass of one zone."""
     stop = v**2 / (2.0 * max(dist, 0.05)) if dist > 0.05 else math.inf
     if not math.isfinite(t_pass):  # the zone's exit unknown: stop before it
         return 0.0 if v <= 0.0 else stop

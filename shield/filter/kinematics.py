@@ -59,10 +59,13 @@ import numpy as np
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
 from shield.filter import fast
+from shield.filter.junctions import route_entries
 from shield.filter.params import ShieldParams
 from shield.filter.prediction import HYPOTHESIS_KINDS, Hypotheses, MapGeometry, map_geometry, project
 
 _EPS = 1e-6
+_NO_ENTRIES = np.zeros(0)
+_NO_ENTRIES.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,9 @@ class EgoPath:
         on_route: Whether the path follows the ego's route on the map.
         segments: Its segments as the kernels take them (:func:`_segments`), where the route's
             cached ones give them; None: derived from the points when needed.
+        entries: Arc lengths from the ego's centre [m] where the route enters a junction
+            (:func:`shield.filter.junctions.route_entries`; ascending, behind the ego too), where
+            the path follows the route and ``entry_yield_decel`` is on; else empty.
     """
 
     points: np.ndarray
@@ -83,6 +89,7 @@ class EgoPath:
     offset: float
     on_route: bool
     segments: tuple | None = field(default=None, compare=False, repr=False)
+    entries: np.ndarray = field(default_factory=lambda: _NO_ENTRIES, compare=False, repr=False)
 
 
 def _arc(scene: Scene, curvature: float, length: float) -> EgoPath:
@@ -125,7 +132,8 @@ def _route(scene: Scene, length: float, p: ShieldParams) -> EgoPath | None:
     hi = min(int(idx[-1]) + 2, len(s)) if idx.size else min(k + 2, len(s))
     pts, s = pts[lo:hi], s[lo:hi] - s_e
     segments = _route_slice(g, m.ego_route, lo, hi, s) if fast.active() else None
-    return EgoPath(pts, s, float(side_k), True, segments)
+    entries = route_entries(m, m.ego_route) - s_e if p.entry_yield_decel > 0.0 else _NO_ENTRIES
+    return EgoPath(pts, s, float(side_k), True, segments, entries)
 
 
 def _route_slice(g: MapGeometry, route: tuple[str, ...], lo: int, hi: int, s: np.ndarray) -> tuple | None:
@@ -482,6 +490,8 @@ class Conflicts:
             at its current speed): the highest constant acceleration that keeps it so [m/s^2],
             ``2 (front - v T) / T^2`` with ``T = t_out + conflict_margin`` (inf: no such
             crossing). A yield that let the object pass stays a yield.
+        t_exit: Time the object leaves the ego's path, its window widened as ``t_object``'s
+            (:func:`arrival_window`) [s] (inf: unknown, or no crossing hypothesis).
     """
 
     conflict: np.ndarray
@@ -491,9 +501,10 @@ class Conflicts:
     t_object: np.ndarray
     t_ego: np.ndarray
     a_behind: np.ndarray
+    t_exit: np.ndarray
 
 
-def _stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndarray:
+def stop_or_let_pass(v: float, dist: np.ndarray, t_pass: np.ndarray) -> np.ndarray:
     """The least deceleration that keeps the ego out of a zone ``dist`` ahead until ``t_pass``.
 
     ``t_pass`` inf (the zone's exit unknown): stopping before it (0 for a stopped ego).
@@ -584,7 +595,7 @@ def crossing_conflicts(
     sel = k.crossing
     if not sel.any():
         inf = np.full(n, np.inf)
-        return Conflicts(none, none, none, np.zeros(n), inf, inf, inf)
+        return Conflicts(none, none, none, np.zeros(n), inf, inf, inf, inf)
     arrive, exits = arrival_window(k, p, spread)
     t_in, t_out = np.where(sel, arrive, 0.0), np.where(sel, exits, 0.0)
     front, back = k.zone[:, 0], k.zone[:, 1]
@@ -597,11 +608,12 @@ def crossing_conflicts(
     inside = conflict & (front <= 0.0)
     e_out_acc = leave_time(k.v, accel, back) if accel > 0 else e_out
     clear = conflict & ~inside & (e_out_acc + m <= t_in)
-    a_yield = _stop_or_let_pass(k.v, front - p.yield_gap, t_out + m)
-    a_yield = np.where(np.isfinite(a_yield), a_yield, _stop_or_let_pass(k.v, front, t_out + m))
+    a_yield = stop_or_let_pass(k.v, front - p.yield_gap, t_out + m)
+    a_yield = np.where(np.isfinite(a_yield), a_yield, stop_or_let_pass(k.v, front, t_out + m))
     a_yield = np.where(conflict & ~inside & ~clear, a_yield, 0.0)
     t_object, t_ego = np.where(sel, t_in, np.inf), np.where(sel, e_in, np.inf)
-    return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego, _a_behind(k, p, exits))
+    t_exit = np.where(sel, exits, np.inf)
+    return Conflicts(conflict, inside, clear, a_yield, t_object, t_ego, _a_behind(k, p, exits), t_exit)
 
 
 def _a_behind(k: Kinematics, p: ShieldParams, exits: np.ndarray) -> np.ndarray:
@@ -632,4 +644,5 @@ def compiled_crossing_conflicts(
     arrive = np.ascontiguousarray(arrive, dtype=float)
     exits = np.ascontiguousarray(exits, dtype=float)
     bo, fo = fast.crossing(k.crossing, arrive, exits, zone, k.v, accel, q, kernels)
-    return Conflicts(bo[0], bo[1], bo[2], fo[0], fo[1], fo[2], _a_behind(k, p, exits))
+    t_exit = np.where(k.crossing, exits, np.inf)
+    return Conflicts(bo[0], bo[1], bo[2], fo[0], fo[1], fo[2], _a_behind(k, p, exits), t_exit)

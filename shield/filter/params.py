@@ -68,6 +68,7 @@ _NON_NEGATIVE = (
     "yield_gap",
     "creep_speed",
     "clear_accel",
+    "entry_yield_decel",
     "lane_gap_time",
     "lane_ttc",
     "track_horizon",
@@ -174,6 +175,14 @@ class ShieldParams:
             braking capability brakes fully at once, as the floor's emergency (no jerk bound);
             False: it brakes with the deceleration it needs, ramped in at ``jerk_brake``
             (``docs/filter.md``).
+        entry_yield_decel: Where the ego's route on the map enters a junction (a lane that
+            crosses others: :mod:`shield.filter.junctions`) before the zone of a crossing it
+            yields to, the yield keeps the ego's front behind the junction's entry (the stop
+            line) until the other car has passed, instead of stopping ``yield_gap`` before the
+            zone, inside the junction and in the other approaches' paths; only while that
+            needs at most this deceleration [m/s^2] (and, within 1 m of the line below 2 m/s,
+            it holds there), else the zone's yield applies; 0 off (the default: no gain on
+            the calibration splits, ``docs/filter.md``).
 
     Lane changes (kinematic):
         lane_gap_time: Gap to keep in the target lane, in seconds of the ego's speed [s].
@@ -277,6 +286,7 @@ class ShieldParams:
     creep_speed: float = 5.0
     clear_accel: float = 1.0
     yield_emergency: bool = True
+    entry_yield_decel: float = 0.0
     lane_gap_time: float = 0.5
     lane_ttc: float = 3.0
     predict_horizon: float = 4.0

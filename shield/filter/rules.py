@@ -57,6 +57,7 @@ from shield.filter.kinematics import (
     describe,
     leave_time,
     required_decel,
+    stop_or_let_pass,
 )
 from shield.filter.modes import Directions
 from shield.filter.params import ShieldParams
@@ -278,11 +279,44 @@ class CrossingRule:
             elif p.yield_emergency and a_y >= p.emergency_fraction * c.max_brake:
                 # as the floor's emergency: a yield this hard cannot wait for the jerk bound's ramp
                 b.brake_fully(c.max_brake, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2, brake fully")
+            elif (a_e := self._entry_yield(c, worst, a_y)) is not None:
+                b.cap(-a_e, RuleCode.YIELD, f"yield to {who} at the junction's entry: {a_e:.1f} m/s^2")
             elif a_y >= 0.3:
                 b.cap(-a_y, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2")
             return
         if cf.clear.any():
             b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
+
+    @staticmethod
+    def _entry_yield(c: RuleContext, i: int, a_y: float) -> float | None:
+        """The deceleration of a yield to hypothesis ``i`` kept behind the junction's entry.
+
+        With ``entry_yield_decel`` on and the route entering a junction before the zone
+        (``EgoPath.entries``): the least deceleration that keeps the ego's front behind the
+        entry until the object has left the path (``kinematics.stop_or_let_pass``), when that
+        needs at most ``entry_yield_decel``; within 1 m of the entry (or up to 1 m past it)
+        below 2 m/s the ego stops there (0: no acceleration). At least ``a_y``. None where it
+        does not apply: no entry before the zone, the entry passed, too late for it, or a yield
+        below 0.3 m/s^2 (the zone's yield then applies, as before).
+        """
+        p, k = c.params, c.kin
+        lines = k.path.entries
+        if p.entry_yield_decel <= 0.0 or not lines.size:
+            return None
+        room = lines - 0.5 * c.tick.scene.ego.length  # the ego's front to each entry [m]
+        ok = (room > -1.0) & (lines < float(k.zone[i, 0]))
+        if not ok.any():
+            return None
+        r = float(room[ok][-1])  # the junction the zone is in: its entry, the last one before it
+        if r <= 1.0:  # at the entry (up to 1 m past it): hold there, or leave it to the zone
+            if k.v > 2.0:
+                return None
+            return max(a_y, min(k.v * k.v / (2.0 * max(r, 0.25)), c.max_brake))
+        t_pass = np.array([float(c.conflicts.t_exit[i]) + p.conflict_margin])
+        a_line = float(stop_or_let_pass(k.v, np.array([r]), t_pass)[0])
+        if a_line > p.entry_yield_decel or max(a_y, a_line) < 0.3:
+            return None
+        return max(a_y, a_line)
 
     @staticmethod
     def _gap_lost_brake(c: RuleContext, i: int, a_y: float, cap: float) -> bool:
