@@ -57,6 +57,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   creep_speed: 5.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
   clear_accel: 1.0         # [m/s^2] to clear a zone; the least kept inside another car's path
   yield_emergency: true    # a yield needing emergency_fraction of the braking brakes fully, without the jerk bound
+  commit_time: 1.0         # [s] a clear decided too late to yield holds while the ego can still leave first
   entry_yield_decel: 0.0   # [m/s^2] 0 off: yield at the junction entry (docs/filter.md; no gain on calibration)
   stay_behind: true        # a crossing reached only after the other car left caps the acceleration
   exit_beyond_horizon: true # a crossing car still in the path at the horizon's end: no known exit (yield = stop)

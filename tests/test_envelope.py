@@ -737,3 +737,53 @@ def test_envelope_is_always_finite_and_ordered(objs, speed, heading, spec, dt, l
             assert -spec.max_brake <= e.a_low <= e.a_high <= spec.max_accel, (type(d).__name__, e)
             assert 0.0 <= e.steer_limit <= 1.0 and e.risk_side in (-1, 0, 1)
             assert isinstance(e.code, RuleCode) and isinstance(e.mode, Mode)
+
+
+def test_a_commitment_to_clear_holds_while_the_ego_still_leaves_first():
+    # ego 10 m/s; a car 11 m ahead, 9.8 m to the right, crossing at 4 m/s: the zone 7.5 - 14.5 m
+    # ahead; the car in the path from (9.8 - 3.8) / 4 = 1.5 s. Stopping 2 m before the zone needs
+    # 100 / 11 = 9.09 m/s^2, more than full braking (9), and the ego gets there first (0.75 s):
+    # too late to yield, clear the zone (the floor: clear_accel 1 m/s^2)
+    assert SPEC.max_brake < 100.0 / 11.0 and SPEC.max_accel == 3.0
+    d = FloorDecider(ShieldParams())
+    car_ = crosser(11.0, -9.8, 4.0)
+    first = d.decide(tick(scene([car_], v=10.0, t=0.0)))
+    assert first.low_code == RuleCode.CLEAR and "too late to yield" in first.reason
+    # a tick later the ego reads 9 m/s: the zone's yield alone would stop it (81 / 11 = 7.36
+    # m/s^2); at full acceleration (3 m/s^2) it leaves the zone in (-9 + sqrt(81 + 87)) / 3 =
+    # 1.32 s, before the car arrives (1.5 s): the commitment holds, at least 1 m/s^2
+    # (2 (14.5 - 9 * 1.5) / 1.5^2 = 0.89 would do)
+    held = d.decide(tick(scene([car_], v=9.0, t=0.1)))
+    assert held.low_code == RuleCode.CLEAR and "committed" in held.reason and held.a_low == 1.0
+    fresh = FloorDecider(ShieldParams()).decide(tick(scene([car_], v=9.0, t=0.1)))
+    assert fresh.code == RuleCode.YIELD and fresh.a_high == pytest.approx(-81.0 / 11.0)
+    # the car read 0.2 m closer (arriving at 1.45 s): it takes 2 (14.5 - 13.05) / 1.45^2 = 1.379
+    d = FloorDecider(ShieldParams())
+    d.decide(tick(scene([car_], v=10.0, t=0.0)))
+    e = d.decide(tick(scene([crosser(11.0, -9.6, 4.0)], v=9.0, t=0.1)))
+    assert e.low_code == RuleCode.CLEAR and e.a_low == pytest.approx(2 * (14.5 - 13.05) / 1.45**2)
+    # switched off (commit_time 0): decided anew, the yield (ramped in by the jerk bound)
+    off = FloorDecider(ShieldParams(commit_time=0.0))
+    off.decide(tick(scene([car_], v=10.0, t=0.0)))
+    e = off.decide(tick(scene([car_], v=9.0, t=0.1)))
+    assert e.code == RuleCode.YIELD and RuleCode.CLEAR not in e.codes
+
+
+def test_a_commitment_to_clear_ends_when_the_other_car_would_arrive_first_or_it_expires():
+    car_ = crosser(11.0, -9.8, 4.0)
+    d = FloorDecider(ShieldParams())
+    d.decide(tick(scene([car_], v=10.0, t=0.0)))  # too late to yield: committed
+    # the car now read 1.2 m closer (in the path from 1.2 s, before the ego could leave it even
+    # at full acceleration, 1.32 s): the commitment does not hold, the yield
+    e = d.decide(tick(scene([crosser(11.0, -8.6, 4.0)], v=9.0, t=0.1)))
+    assert e.code == RuleCode.YIELD and RuleCode.CLEAR not in e.codes
+    # more than commit_time (1 s) after it was made: expired, decided anew
+    d = FloorDecider(ShieldParams())
+    d.decide(tick(scene([car_], v=10.0, t=0.0)))
+    late = d.decide(tick(scene([car_], v=9.0, t=1.2)))
+    assert late.code == RuleCode.YIELD and "committed" not in late.reason
+    # reset (a new episode) forgets it
+    d = FloorDecider(ShieldParams())
+    d.decide(tick(scene([car_], v=10.0, t=0.0)))
+    d.reset()
+    assert d.decide(tick(scene([car_], v=9.0, t=0.1))).code == RuleCode.YIELD

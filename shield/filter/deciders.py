@@ -34,6 +34,7 @@ from shield.filter.prediction import predict
 from shield.filter.rules import (
     ComfortRule,
     CRILaneRule,
+    CrossingMemory,
     CrossingRule,
     EnvelopeBuilder,
     HeadwayRule,
@@ -69,9 +70,11 @@ class _RuleDecider:
         self._mode = Mode.AGGRESSIVE
         self._speeds: deque[tuple[float, float]] = deque()
         self._clock = 0.0
+        self._crossing = CrossingMemory()
 
     def reset(self) -> None:
         """Start a new episode."""
+        self._crossing.reset()
         self.rate.reset()
         self._heading = None
         self._v_entry = None
@@ -126,7 +129,9 @@ class _RuleDecider:
         kin = kinematics(tick.scene, hyp, self.params, self._curvature(tick), tick.spec.max_brake)
         self._clock = float(tick.scene.time) if tick.scene.time is not None else self._clock + tick.dt
         ref = self._entry_speed(mode, v, self._clock)
-        ctx = RuleContext(tick, kin, self.params, self.dirs, mode, comfort, accel, ref)
+        ctx = RuleContext(
+            tick, kin, self.params, self.dirs, mode, comfort, accel, ref, self._clock, self._crossing
+        )
         b = EnvelopeBuilder(-tick.spec.max_brake, tick.spec.max_accel, mode)
         for rule in self.rules:
             rule.apply(ctx, b)

@@ -69,6 +69,7 @@ _NON_NEGATIVE = (
     "creep_speed",
     "clear_accel",
     "entry_yield_decel",
+    "commit_time",
     "lane_gap_time",
     "lane_ttc",
     "track_horizon",
@@ -175,6 +176,11 @@ class ShieldParams:
             braking capability brakes fully at once, as the floor's emergency (no jerk bound);
             False: it brakes with the deceleration it needs, ramped in at ``jerk_brake``
             (``docs/filter.md``).
+        commit_time: How long a decision to clear a zone because it was too late to yield
+            holds for the same object without being confirmed [s]; it is confirmed every tick
+            while the ego, accelerating with all it has, still leaves the zone before that
+            object arrives, and it then accelerates at least with what that takes
+            (``CrossingRule``; 0 off: the conflict test decides anew every tick).
         entry_yield_decel: Where the ego's route on the map enters a junction (a lane that
             crosses others: :mod:`shield.filter.junctions`) before the zone of a crossing it
             yields to, the yield keeps the ego's front behind the junction's entry (the stop
@@ -287,6 +293,7 @@ class ShieldParams:
     clear_accel: float = 1.0
     yield_emergency: bool = True
     entry_yield_decel: float = 0.0
+    commit_time: float = 1.0
     lane_gap_time: float = 0.5
     lane_ttc: float = 3.0
     predict_horizon: float = 4.0

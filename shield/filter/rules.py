@@ -18,7 +18,10 @@ above the upper one), so the order is the priority:
    the other car reaches the zone first, then brake fully; a yield needing
    ``emergency_fraction`` of the braking capability brakes fully at once, as the floor's
    emergency, with ``yield_emergency``); one that can be cleared by accelerating: accelerate
-   with ``clear_accel``.
+   with ``clear_accel``. A decision to clear because it was too late to yield holds (the
+   :class:`CrossingMemory`) while the ego, accelerating with all it has, can still leave the
+   zone before that car arrives (then at least with what that takes), for ``commit_time``
+   after it was last confirmed.
 3. :class:`HeadwayRule` (comfort, per mode): approach an object in the path so as to match its
    speed at the mode's headway, braking at most ``comfort_decel``; no acceleration while the
    gap is below ``standstill_gap + headway * v``.
@@ -39,6 +42,7 @@ above the upper one), so the order is the priority:
 from __future__ import annotations
 
 import math
+from collections.abc import Hashable
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
@@ -143,6 +147,35 @@ class EnvelopeBuilder:
 
 
 @dataclass
+class CrossingMemory:
+    """The crossing rule's memory across ticks: the object it committed to clear ahead of.
+
+    Attributes:
+        obj_id: The object's id (``Objects.ids``), or None: no commitment.
+        at: When the commitment was made or last confirmed [s] (the decider's clock).
+    """
+
+    obj_id: Hashable | None = None
+    at: float = -math.inf
+
+    def commit(self, obj_id: Hashable | None, now: float) -> None:
+        """Commit to (or confirm) clearing the zone ahead of ``obj_id`` at ``now`` [s]."""
+        self.obj_id, self.at = obj_id, float(now)
+
+    def holds(self, obj_id: Hashable | None, now: float, commit_time: float) -> bool:
+        """Whether a commitment to ``obj_id`` was made or confirmed within ``commit_time`` [s].
+
+        Never for an object without an id (a scene without ``Objects.ids``): it cannot be
+        followed from tick to tick.
+        """
+        return obj_id is not None and self.obj_id == obj_id and now - self.at <= commit_time
+
+    def reset(self) -> None:
+        """Forget (a new episode)."""
+        self.obj_id, self.at = None, -math.inf
+
+
+@dataclass
 class RuleContext:
     """What the rules of one tick read.
 
@@ -155,6 +188,8 @@ class RuleContext:
         comfort: The mode whose comfort values apply (FIXED deciders pick one).
         accel: Observed acceleration per object [m/s^2] (0 where unknown).
         v_entry: Ego speed when the current cautious mode began [m/s], or None.
+        now: The decider's clock [s] (the scene's time where it has one).
+        memory: The crossing rule's memory (the decider's, kept across ticks).
         conflicts: The crossing conflicts of the tick's hypotheses (computed once).
         conflicting: Whether some plausible hypothesis may come into the ego's path: entering it
             within ``predict_horizon`` of travel, or a crossing conflict (a lead already in the
@@ -169,6 +204,8 @@ class RuleContext:
     comfort: Mode
     accel: np.ndarray
     v_entry: float | None = None
+    now: float = 0.0
+    memory: CrossingMemory = field(default_factory=CrossingMemory)
     lane_width: float = field(init=False)
     conflicts: Conflicts = field(init=False)
     conflicting: bool = field(init=False)
@@ -264,6 +301,10 @@ class CrossingRule:
         if yielding.any():
             worst = int(np.argmax(np.where(yielding, cf.a_yield, -np.inf)))
             a_y, who = float(cf.a_yield[worst]), describe(k, c.tick.scene, worst)
+            a_c = self._committed(c, worst, cap)
+            if a_c is not None:
+                b.floor(a_c, RuleCode.CLEAR, f"committed: clear the zone ahead of {who}: {a_c:.1f} m/s^2")
+                return
             if self._gap_lost_brake(c, worst, a_y, cap):
                 b.cap(-c.max_brake, RuleCode.YIELD, f"yield to {who}: gap lost, brake")
                 return
@@ -276,6 +317,7 @@ class CrossingRule:
                 # stopping before the zone is no longer possible: braking would stop the ego in the
                 # other car's path; commit and clear it instead
                 b.floor(cap, RuleCode.CLEAR, "crossing conflict: too late to yield, clear the zone")
+                c.memory.commit(self._object_id(c, worst), c.now)
             elif p.yield_emergency and a_y >= p.emergency_fraction * c.max_brake:
                 # as the floor's emergency: a yield this hard cannot wait for the jerk bound's ramp
                 b.brake_fully(c.max_brake, RuleCode.YIELD, f"yield to {who}: {a_y:.1f} m/s^2, brake fully")
@@ -286,6 +328,45 @@ class CrossingRule:
             return
         if cf.clear.any():
             b.floor(cap, RuleCode.CLEAR, "clear the crossing ahead of the other car")
+
+    @staticmethod
+    def _object_id(c: RuleContext, i: int) -> Hashable | None:
+        """The id of hypothesis ``i``'s object (None where the scene's objects have none)."""
+        ids = c.tick.scene.objects.ids
+        j = int(c.kin.obj[i])
+        return ids[j] if j < len(ids) else None
+
+    @classmethod
+    def _committed(cls, c: RuleContext, i: int, cap: float) -> float | None:
+        """The least acceleration of a commitment to clear ahead of hypothesis ``i``'s object.
+
+        A decision to clear because it was too late to yield (:class:`CrossingMemory`) holds,
+        and is confirmed, while ``commit_time`` > 0, it was made or last confirmed within
+        ``commit_time`` for that object, and the ego, accelerating with all it has
+        (``max_accel``), still leaves the zone before the object arrives (its arrival widened,
+        ``Conflicts.t_object``); then the ego accelerates at least with what that takes:
+
+            a = max(cap, min(2 (back - v t) / t^2, max_accel))        [m/s^2]
+
+        (``back`` the zone's far end [m], ``t`` the object's arrival [s], ``cap`` =
+        ``clear_accel``). None: no commitment holds. Without it, the conflict test run anew
+        every tick under noisy estimates turns a clear into a yield and back (a yield that comes
+        too late, then a clear from a lower speed: the dithering the falsifier's threat
+        searches find).
+        """
+        p, k = c.params, c.kin
+        a_max = float(c.tick.spec.max_accel)
+        if p.commit_time <= 0.0 or a_max <= 0.0:
+            return None
+        oid = cls._object_id(c, i)
+        if not c.memory.holds(oid, c.now, p.commit_time):
+            return None
+        back, t = float(k.zone[i, 1]), float(c.conflicts.t_object[i])
+        if float(leave_time(k.v, a_max, back)) > t:
+            return None
+        c.memory.commit(oid, c.now)
+        t = max(t, 1e-3)
+        return max(cap, min(2.0 * (back - k.v * t) / (t * t), a_max))
 
     @staticmethod
     def _entry_yield(c: RuleContext, i: int, a_y: float) -> float | None:
