@@ -5,10 +5,10 @@ params:
   visibility: 3.0
   scenario: 72935.0
 seed: 16
-robustness: -4.677655213230312
+robustness: -4.692003560099973
 feasible: true
 oracle_plan: idm
-commit: 061332f137d8b3c35683190d0e9f80b9a2aaf6aa
+commit: ceba40e56219595c72226203b4750ad7baa9c9d0
 found_by:
   search: results/falsify-highway/runs/roundabout/cri/tpe-s0
   trial: 16
