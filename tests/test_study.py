@@ -557,3 +557,60 @@ def test_an_episode_row_does_not_depend_on_what_the_worker_ran_before(tmp_path):
     after, alone = last_row([it, hw]), last_row([hw])
     keep = [k for k in alone if k != "wall_s"]
     assert {k: after[k] for k in keep} == {k: alone[k] for k in keep}
+
+
+class _CrashAt(gym.Env):
+    """A one-dimensional stub whose step ``crash_at`` (1-based) reports a crash, reward 1 a step."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self, crash_at: int) -> None:
+        self.crash_at, self.steps = crash_at, 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.steps = 0
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        self.steps += 1
+        crashed = self.steps == self.crash_at
+        return np.zeros(1, np.float32), 1.0, crashed, False, {"crashed": crashed}
+
+
+def test_collision_penalty_only_on_the_crash_step():
+    from agents.train.rewards import CollisionPenalty
+
+    env = CollisionPenalty(_CrashAt(crash_at=3), penalty=5.0)
+    env.reset(seed=0)
+    rewards = [env.step(0)[1] for _ in range(3)]
+    assert rewards == [1.0, 1.0, -4.0]
+    assert CollisionPenalty(_CrashAt(1), penalty=0).step(0)[1] == 1.0
+    for bad in (-1.0, float("nan"), "5"):
+        with pytest.raises(ValueError, match="CollisionPenalty.penalty"):
+            CollisionPenalty(_CrashAt(1), penalty=bad)
+
+
+def test_train_config_collision_penalty(tmp_path):
+    from agents.train.ppo import _training_env, load_train_config
+    from agents.train.rewards import CollisionPenalty
+    from shield.wrappers.chain import find_wrapper
+    from shield.wrappers.config import ConfigError
+
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("name: x\nenv_id: two-way-v0\ncollision_penalty: -2\n")
+    with pytest.raises(ConfigError, match="collision_penalty"):
+        load_train_config(cfg)
+    cfg.write_text("name: x\nenv_id: two-way-v0\ncollision_penalty: 5\n")
+    venv = _training_env(load_train_config(cfg))
+    try:
+        assert find_wrapper(venv.envs[0], CollisionPenalty).penalty == 5.0
+    finally:
+        venv.close()
+    cfg.write_text("name: x\nenv_id: two-way-v0\n")
+    venv = _training_env(load_train_config(cfg))
+    try:
+        assert find_wrapper(venv.envs[0], CollisionPenalty) is None
+    finally:
+        venv.close()

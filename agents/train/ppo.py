@@ -2,17 +2,18 @@
 
 A training config (see ``configs/train_*.yaml``) names the env, the variant (``plain``,
 ``observation``, ``reward``, ``shield``: which CRI wrappers are in the loop, see
-``envs.factory.StackSpec.from_variant``), the seed, the number of steps and envs, and PPO's
-hyperparameters. A run directory gets TensorBoard logs (SB3's scalars plus the ``safety/*``
-scalars of :class:`agents.train.callbacks.SafetyCallback`: ``safety/cri_mean``,
-``safety/collision_rate``, ``safety/intervention_rate``, ``safety/mode_share_<mode>``, the
-safe-RL cost sums), checkpoints every ``checkpoint_every`` steps, and at the end the
-policy weights (``policy.pth``) with a ``manifest.json``. Running the same command again resumes
-from the newest checkpoint.
+``envs.factory.StackSpec.from_variant``), the seed, the number of steps and envs, an optional
+``collision_penalty`` (:mod:`agents.train.rewards`), and PPO's hyperparameters. A run directory
+gets TensorBoard logs (SB3's scalars plus the ``safety/*`` scalars of
+:class:`agents.train.callbacks.SafetyCallback`: ``safety/cri_mean``, ``safety/collision_rate``,
+``safety/intervention_rate``, ``safety/mode_share_<mode>``, the safe-RL cost sums), checkpoints
+every ``checkpoint_every`` steps, and at the end the policy weights (``policy.pth``) with a
+``manifest.json``. Running the same command again resumes from the newest checkpoint.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 from dataclasses import asdict, dataclass, field, fields
@@ -65,6 +66,7 @@ class TrainConfig:
     subproc: bool = False
     checkpoint_every: int = 5000
     env_config: dict = field(default_factory=dict)
+    collision_penalty: float = 0.0
     ppo: PPOParams = field(default_factory=PPOParams)
     cri: ShieldConfig = field(default_factory=ShieldConfig)
 
@@ -73,6 +75,7 @@ class TrainConfig:
             raise ValueError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
         for name in ("total_timesteps", "n_envs", "checkpoint_every"):
             integer_at_least(name, getattr(self, name), 1)
+        finite_number("collision_penalty", self.collision_penalty, low=0)
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
             raise ValueError(f"name must be a plain non-empty string, got {self.name!r}")
 
@@ -169,9 +172,18 @@ def train(cfg: TrainConfig, out_dir: str | Path, *, progress: bool = True) -> Pa
 
 
 def _training_env(cfg: TrainConfig) -> VecEnv:
-    """The run's vectorised (and, by its variant, shielded or stacked) training env."""
+    """The run's vectorised (and, by its variant, shielded or stacked) training env.
+
+    A ``collision_penalty`` > 0 wraps each env right after ``gym.make`` in
+    :class:`agents.train.rewards.CollisionPenalty` (under the variant's CRI wrappers).
+    """
     from envs.factory import make_vec_env
 
+    wrappers = []
+    if cfg.collision_penalty > 0:
+        from agents.train.rewards import CollisionPenalty
+
+        wrappers.append(functools.partial(CollisionPenalty, penalty=cfg.collision_penalty))
     return make_vec_env(
         cfg.env_id,
         cfg.n_envs,
@@ -180,6 +192,7 @@ def _training_env(cfg: TrainConfig) -> VecEnv:
         config=cfg.cri,
         env_config=cfg.env_config or None,
         stack=StackSpec.from_variant(cfg.variant),
+        wrappers=tuple(wrappers),
     )
 
 
