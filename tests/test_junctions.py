@@ -21,6 +21,7 @@ from shield.filter.deciders import FloorDecider
 from shield.filter.junctions import junction_lanes, route_entries
 from shield.filter.kinematics import ego_path
 from shield.filter.params import ShieldParams
+from shield.filter.prediction import map_geometry
 
 SPEC = ActionSpec(ActionKind.CONTINUOUS, accel_index=0, low=np.array([-1.0]), high=np.array([1.0]))
 #: the floor and the crossing rule alone (comfort never reached, no headway)
@@ -58,6 +59,10 @@ def test_route_entries_by_hand():
     assert route_entries(m, ROUTE).tolist() == [90.0]  # the start of n: the end of s, 90 m on
     assert route_entries(m, ("n", "north")).tolist() == []  # already inside: entered
     assert route_entries(m, ("w", "e", "east")).tolist() == [90.0]
+    # the decision reads them through the map's cached geometry: the same values, computed once
+    g = map_geometry(m)
+    assert g.route_entries(ROUTE).tolist() == [90.0]
+    assert g.route_entries(ROUTE) is g.route_entries(ROUTE)
 
 
 def scene(objs, v=10.0, y=-60.0):

@@ -602,15 +602,11 @@ def test_train_config_collision_penalty(tmp_path):
     cfg.write_text("name: x\nenv_id: two-way-v0\ncollision_penalty: -2\n")
     with pytest.raises(ConfigError, match="collision_penalty"):
         load_train_config(cfg)
-    cfg.write_text("name: x\nenv_id: two-way-v0\ncollision_penalty: 5\n")
-    venv = _training_env(load_train_config(cfg))
-    try:
-        assert find_wrapper(venv.envs[0], CollisionPenalty).penalty == 5.0
-    finally:
-        venv.close()
-    cfg.write_text("name: x\nenv_id: two-way-v0\n")
-    venv = _training_env(load_train_config(cfg))
-    try:
-        assert find_wrapper(venv.envs[0], CollisionPenalty) is None
-    finally:
-        venv.close()
+    for line, want in (("collision_penalty: 5\n", 5.0), ("", None)):  # set; the default: none
+        cfg.write_text("name: x\nenv_id: two-way-v0\n" + line)
+        venv = _training_env(load_train_config(cfg))
+        try:
+            found = find_wrapper(venv.envs[0], CollisionPenalty)
+            assert (None if found is None else found.penalty) == want
+        finally:
+            venv.close()

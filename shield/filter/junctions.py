@@ -9,7 +9,9 @@ junction lane whose predecessor on the route is not one: the stop line, where a 
 for crossing traffic instead of inside the junction, in the paths of the other approaches
 (``ShieldParams.entry_yield_decel``, :class:`shield.filter.rules.CrossingRule`).
 
-Only the map is read (centrelines and the ego's own route): nothing about other vehicles.
+Only the map is read (centrelines and the ego's own route): nothing about other vehicles. The
+functions compute afresh; the decision reads them through the map's cached geometry
+(:meth:`shield.filter.prediction.MapGeometry.route_entries`).
 """
 
 from __future__ import annotations
@@ -22,9 +24,6 @@ __all__ = ["junction_lanes", "route_entries"]
 
 #: Crossing points closer than this to either lane's ends are touches (merges, diverges) [m].
 END_TOL = 0.5
-
-_CACHE: dict[int, tuple[LaneMap, frozenset[str]]] = {}
-_ROUTES: dict[tuple[int, tuple[str, ...]], tuple[object, np.ndarray]] = {}
 
 
 def _crossings(c1: np.ndarray, s1: np.ndarray, c2: np.ndarray, s2: np.ndarray) -> np.ndarray:
@@ -45,11 +44,7 @@ def _crossings(c1: np.ndarray, s1: np.ndarray, c2: np.ndarray, s2: np.ndarray) -
 
 
 def junction_lanes(lane_map: LaneMap, end_tol: float = END_TOL) -> frozenset[str]:
-    """The ids of the map's junction lanes (module docstring; cached per map's lanes)."""
-    key = id(lane_map.lanes)
-    got = _CACHE.get(key)
-    if got is not None and got[0].lanes is lane_map.lanes:
-        return got[1]
+    """The ids of the map's junction lanes (module docstring)."""
     lanes = list(lane_map.lanes.values())
     lo = np.array([ln.centre.min(axis=0) for ln in lanes])
     hi = np.array([ln.centre.max(axis=0) for ln in lanes])
@@ -68,24 +63,23 @@ def junction_lanes(lane_map: LaneMap, end_tol: float = END_TOL) -> frozenset[str
             )
             if inner.any():
                 out.update((a.id, b.id))
-    found = frozenset(out)
-    _CACHE[key] = (lane_map, found)
-    if len(_CACHE) > 8:
-        _CACHE.pop(next(iter(_CACHE)))
-    return found
+    return frozenset(out)
 
 
-def route_entries(lane_map: LaneMap, route: tuple[str, ...]) -> np.ndarray:
+def route_entries(
+    lane_map: LaneMap, route: tuple[str, ...], junction: frozenset[str] | None = None
+) -> np.ndarray:
     """Arc lengths [m] along the joined route (``MapGeometry.route``) where it enters a junction.
 
     The start of each junction lane of ``route`` whose predecessor on the route is not one
-    (the first lane of the route counts as entered already). Ascending; cached.
+    (the first lane of the route counts as entered already). Ascending, read-only.
+
+    Args:
+        lane_map: The map.
+        route: Lane ids of the route, in order.
+        junction: The map's :func:`junction_lanes`, where already known (else computed).
     """
-    key = (id(lane_map.lanes), route)
-    hit = _ROUTES.get(key)
-    if hit is not None and hit[0] is lane_map.lanes:
-        return hit[1]
-    junction = junction_lanes(lane_map)
+    junction = junction_lanes(lane_map) if junction is None else junction
     lanes = lane_map.lanes
     starts, s = [], 0.0
     for k, lid in enumerate(route):
@@ -97,7 +91,4 @@ def route_entries(lane_map: LaneMap, route: tuple[str, ...]) -> np.ndarray:
                 starts.append(s)
     got = np.asarray(starts, dtype=float)
     got.setflags(write=False)
-    _ROUTES[key] = (lane_map.lanes, got)
-    if len(_ROUTES) > 256:
-        _ROUTES.pop(next(iter(_ROUTES)))
     return got

@@ -59,7 +59,6 @@ import numpy as np
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
 from shield.filter import fast
-from shield.filter.junctions import route_entries
 from shield.filter.params import ShieldParams
 from shield.filter.prediction import HYPOTHESIS_KINDS, Hypotheses, MapGeometry, map_geometry, project
 
@@ -80,7 +79,7 @@ class EgoPath:
         segments: Its segments as the kernels take them (:func:`_segments`), where the route's
             cached ones give them; None: derived from the points when needed.
         entries: Arc lengths from the ego's centre [m] where the route enters a junction
-            (:func:`shield.filter.junctions.route_entries`; ascending, behind the ego too), where
+            (:meth:`MapGeometry.route_entries`; ascending, behind the ego too), where
             the path follows the route and ``entry_yield_decel`` is on; else empty.
     """
 
@@ -132,7 +131,7 @@ def _route(scene: Scene, length: float, p: ShieldParams) -> EgoPath | None:
     hi = min(int(idx[-1]) + 2, len(s)) if idx.size else min(k + 2, len(s))
     pts, s = pts[lo:hi], s[lo:hi] - s_e
     segments = _route_slice(g, m.ego_route, lo, hi, s) if fast.active() else None
-    entries = route_entries(m, m.ego_route) - s_e if p.entry_yield_decel > 0.0 else _NO_ENTRIES
+    entries = g.route_entries(m.ego_route) - s_e if p.entry_yield_decel > 0.0 else _NO_ENTRIES
     return EgoPath(pts, s, float(side_k), True, segments, entries)
 
 

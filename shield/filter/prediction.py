@@ -50,6 +50,7 @@ from shield.cri.lanes import LaneMap
 from shield.cri.risk import wrap_angle
 from shield.cri.scene import Scene
 from shield.filter import fast
+from shield.filter.junctions import junction_lanes, route_entries
 from shield.filter.params import ShieldParams
 
 __all__ = [
@@ -163,6 +164,8 @@ class MapGeometry:
         self._index = {lid: i for i, lid in enumerate(self.ids)}
         self._routes: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._route_segs: dict[tuple[str, ...], tuple[np.ndarray, ...]] = {}
+        self._junctions: frozenset[str] | None = None
+        self._entries: dict[tuple[str, ...], np.ndarray] = {}
         self._seq_ids: dict[int, list[int]] = {}
         self._flat_parts: list[tuple[np.ndarray, np.ndarray]] = []
         self._flat: tuple[np.ndarray, ...] | None = None
@@ -232,6 +235,20 @@ class MapGeometry:
             got = self._routes[ids] = joined_polyline([self.lane_map.lanes[i].centre for i in ids])
             if len(self._routes) > 64:
                 self._routes.pop(next(iter(self._routes)))
+        return got
+
+    def route_entries(self, ids: tuple[str, ...]) -> np.ndarray:
+        """Where a route enters a junction, along :meth:`route` [m] (:mod:`shield.filter.junctions`).
+
+        Cached, as the route is; the map's junction lanes are found once.
+        """
+        got = self._entries.get(ids)
+        if got is None:
+            if self._junctions is None:
+                self._junctions = junction_lanes(self.lane_map)
+            got = self._entries[ids] = route_entries(self.lane_map, ids, self._junctions)
+            if len(self._entries) > 64:
+                self._entries.pop(next(iter(self._entries)))
         return got
 
     def route_segments(self, ids: tuple[str, ...]) -> tuple[np.ndarray, ...]:
