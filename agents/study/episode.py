@@ -37,7 +37,7 @@ _SUMMARY_KEYS = (
 )
 
 
-def _completion(
+def completion(
     env: Any, family: Family, start_x: float, dist: float, terminated: bool, crashed: bool
 ) -> float:
     """Route completion in [0, 1]: by x on straight roads, by arrival or distance elsewhere."""
@@ -178,7 +178,7 @@ def _metrics(
         dt=recorder.dt,
         vehicle_collisions=veh,
         static_collisions=static,
-        completion=_completion(env, fam, start_x, dist, d.terminated, bool(veh or static)),
+        completion=completion(env, fam, start_x, dist, d.terminated, bool(veh or static)),
         truncated=d.truncated,
     )
 
