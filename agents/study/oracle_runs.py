@@ -192,13 +192,11 @@ def against_table(results: Sequence[OracleResult], rows: Sequence[Any], conditio
                 by[r.family].append(r)
         for fam, rs in sorted(by.items()):
             n = len(rs)
-            orc = [oracle[r.scenario_id] for r in rs]
-            rt_ok = sum(r.rt >= 1 and o.completed for r, o in zip(rs, orc, strict=True))
-            rt_else = sum(r.rt >= 1 and not o.completed for r, o in zip(rs, orc, strict=True))
-            missed = sum(
-                r.completion >= 1 and r.collision == 0 and not o.completed
-                for r, o in zip(rs, orc, strict=True)
-            )
+            pairs = [(r, oracle[r.scenario_id]) for r in rs]
+            orc = [o for _, o in pairs]
+            rt_ok = sum(r.rt >= 1 and o.completed for r, o in pairs)
+            rt_else = sum(r.rt >= 1 and not o.completed for r, o in pairs)
+            missed = sum(r.completion >= 1 and r.collision == 0 and not o.completed for r, o in pairs)
             lines.append(
                 f"| {cond} | {fam} | {n} | {_fmt(sum(r.collision > 0 for r in rs) / n)} "
                 f"| {_fmt(sum(r.rt >= 1 for r in rs) / n)} | {_fmt(rt_ok / n)} | {_fmt(rt_else / n)} "

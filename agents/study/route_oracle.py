@@ -96,19 +96,20 @@ class OracleResult:
         return row
 
 
+def _distance(env: Any) -> float:
+    """The ego's distance driven so far [m] (the study's recorder of positions)."""
+    from agents.study.metrics import path_length
+
+    return path_length(env.road.step.positions)
+
+
 @dataclass
 class _Node:
-    """One candidate: the simulator after ``actions``."""
+    """One candidate: the simulator after ``actions``, and the distance driven then [m]."""
 
     env: Any  # highway-env's env (unwrapped), owned by this node
     actions: tuple[int, ...]
-    done: bool = False
-
-    @property
-    def distance(self) -> float:
-        from agents.study.metrics import path_length
-
-        return path_length(self.env.road.step.positions)
+    distance: float
 
     def key(self) -> tuple[float, float, str]:
         """What merges two nodes: rounded distance and speed, and the lane."""
@@ -181,19 +182,20 @@ def search(scn: Scenario, settings: OracleSettings = OracleSettings()) -> Oracle
     env, start_x = scenario_sim(scn)
     u = env.unwrapped
     n_actions = int(u.action_space.n)
-    beam = [_Node(copy.deepcopy(u), ())]
+    beam = [_Node(copy.deepcopy(u), (), _distance(u))]
     ends: list[tuple[float, float, float, tuple[int, ...]]] = []
     expanded = 0
     while beam:
         children: list[_Node] = []
         for node in beam:
             for a in range(n_actions):
-                child = _Node(copy.deepcopy(node.env), (*node.actions, a))
-                _, _, terminated, truncated, _ = child.env.step(a)
-                truncated = truncated or _out_of_steps(scn, len(child.actions))
+                sim = copy.deepcopy(node.env)
+                _, _, terminated, truncated, _ = sim.step(a)
                 expanded += 1
-                if child.env.vehicle.crashed:
+                if sim.vehicle.crashed:
                     continue
+                child = _Node(sim, (*node.actions, a), _distance(sim))
+                truncated = truncated or _out_of_steps(scn, len(child.actions))
                 if terminated or truncated:
                     c = _completion(child, scn, start_x, bool(terminated))
                     ends.append((c, child.distance, float(child.env.time), child.actions))
@@ -211,14 +213,12 @@ def search(scn: Scenario, settings: OracleSettings = OracleSettings()) -> Oracle
 
 def _replays(scn: Scenario, actions: tuple[int, ...], distance: float) -> bool:
     """Whether ``actions`` from a fresh reset end without a collision at the same distance."""
-    from agents.study.metrics import path_length
-
     env, _ = scenario_sim(scn)
     u = env.unwrapped
     done = False
     for i, a in enumerate(actions, start=1):
         _, _, terminated, truncated, _ = u.step(a)
         done = bool(terminated or truncated or _out_of_steps(scn, i))
-    same = done and not u.vehicle.crashed and abs(path_length(u.road.step.positions) - distance) < 1e-9
+    same = done and not u.vehicle.crashed and abs(_distance(u) - distance) < 1e-9
     env.close()
     return same
