@@ -54,7 +54,7 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   conflict_std_k: 2.0      # [-] standard errors of an object's velocity estimate that widen its occupancy window
   conflict_horizon: 6.0    # [s] conflicts further away in time are ignored
   yield_gap: 2.0           # [m] stop this far before the zone when yielding
-  creep_speed: 5.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
+  creep_speed: 8.0         # [m/s] below it a lost yield gap brakes fully (short of the zone)
   clear_accel: 1.0         # [m/s^2] to clear a zone; the least kept inside another car's path
   yield_emergency: true    # a yield needing emergency_fraction of the braking brakes fully, without the jerk bound
   commit_time: 1.0         # [s] a clear decided too late to yield holds while the ego can still leave first

@@ -457,7 +457,7 @@ def test_too_late_to_yield_to_a_car_that_arrives_first_brakes_fully():
 
 @pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
 def test_a_slow_ego_that_lost_its_yield_gap_brakes_fully(decider):
-    # ego 2 m/s (< creep_speed 5); crossing car 5 m ahead, 10 m to the left, at 5 m/s: the
+    # ego 2 m/s (< creep_speed 8); crossing car 5 m ahead, 10 m to the left, at 5 m/s: the
     # zone's front is 5 - 3.5 = 1.5 m ahead, inside yield_gap 2 m (the gap is lost); the car is
     # in the path from (10 - 3.8) / 5 = 1.24 s to (10 + 3.8) / 5 = 2.76 s. Accelerating with
     # clear_accel 1 m/s^2 leaves the zone (back 5 + 3.5 = 8.5 m) only at -2 + sqrt(4 + 17)
@@ -471,8 +471,8 @@ def test_a_slow_ego_that_lost_its_yield_gap_brakes_fully(decider):
     assert off.code == RuleCode.YIELD and off.a_high == pytest.approx(-4.0 / 3.0)
 
 
-def test_below_creep_speed_5_a_lost_gap_brakes_instead_of_clearing():
-    # ego 4.5 m/s (< creep_speed 5); the car 6 m ahead, 10 m to the left, at 5 m/s: the zone's
+def test_below_creep_speed_a_lost_gap_brakes_instead_of_clearing():
+    # ego 4.5 m/s (< creep_speed 8); the car 6 m ahead, 10 m to the left, at 5 m/s: the zone's
     # front 6 - 3.5 = 2.5 m; stopping 2 m before it needs 4.5^2 / 1 = 20.25 > 9 m/s^2 (lost);
     # the ego gets there first (2.5 / 4.5 = 0.56 s < 1.24 s), but accelerating with 1 m/s^2
     # leaves the zone (back 9.5 m) only at -4.5 + sqrt(20.25 + 19) = 1.765 s > 1.24 s, while full
@@ -482,6 +482,21 @@ def test_below_creep_speed_5_a_lost_gap_brakes_instead_of_clearing():
     e = decide(objs, v=4.5, decider=FloorDecider)
     assert e.code == RuleCode.YIELD and e.a_high == -9.0
     old = decide(objs, v=4.5, decider=FloorDecider, params=ShieldParams(creep_speed=3.0))
+    assert old.code == RuleCode.CLEAR and old.a_low == 1.0
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_creep_speed_8_brakes_for_a_gap_lost_at_6_5_m_s(decider):
+    # falsify v8's class (a gap lost at 6.1 m/s): ego 6.5 m/s; the car 7 m ahead, 10 m to the
+    # left, at 5 m/s (in the path from 1.24 s): the zone's front 7 - 3.5 = 3.5 m; stopping 2 m
+    # before it needs 6.5^2 / 3 = 14.1 > 9 m/s^2 (lost); full braking stops in 6.5^2 / 18 =
+    # 2.35 m < 3.5 m; accelerating with 1 m/s^2 leaves the zone (back 10.5 m) only at -6.5 +
+    # sqrt(42.25 + 21) = 1.45 s > 1.24 s: brake fully. With creep_speed 5 (before v8) the ego,
+    # first at the zone (3.5 / 6.5 = 0.54 s), was sent through it: "too late to yield, clear"
+    objs = [crosser(7.0, -10.0, 5.0)]
+    e = decide(objs, v=6.5, decider=decider)
+    assert e.code == RuleCode.YIELD and e.a_high == -9.0
+    old = decide(objs, v=6.5, decider=decider, params=ShieldParams(creep_speed=5.0))
     assert old.code == RuleCode.CLEAR and old.a_low == 1.0
 
 

@@ -289,7 +289,7 @@ class ShieldParams:
     opening_std_k: float = 2.0
     conflict_horizon: float = 6.0
     yield_gap: float = 2.0
-    creep_speed: float = 5.0
+    creep_speed: float = 8.0
     clear_accel: float = 1.0
     yield_emergency: bool = True
     entry_yield_decel: float = 0.0

@@ -23,4 +23,4 @@ note: 'feasible failure of the floor shield on crossing (falsify v8, the floor''
   to a 21 km/h car from the right under 0.89 m / 0.74 m/s of noise; at 1.9 s the zone''s front jumps 6.5 -> 3.7
   m in one tick, stopping yield_gap before it needs 10.8 m/s^2 > 9, so the rule clears (''too late to yield'') at
   6.1 m/s, above creep_speed 5, though full braking would still stop 1.6 m short of the zone; avoided by full braking
-  from the start'
+  from the start; fixed by creep_speed 5 -> 8 m/s (falsify v8, docs/falsify)'

@@ -22,4 +22,4 @@ found_by:
 note: 'feasible failure of the cri shield on crossing: the floor''s v8 point (found by the floor''s TPE seed 3,
   trial 75, results/falsify-v8-floor-rule), which the CRI shield fails with the same robustness; its own 7,500 v8
   evaluations found none. The zone''s front jumps toward the ego in one noisy tick and the yield turns into a clear
-  above creep_speed (see crossing-floor-v8)'
+  above creep_speed (see crossing-floor-v8); fixed by creep_speed 5 -> 8 m/s (falsify v8, docs/falsify)'
