@@ -31,6 +31,7 @@ can run any family.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from envs.perception import VISIBILITY
@@ -99,6 +100,19 @@ def scenario_seed(offset: int, family_index: int, level_index: int, i: int) -> i
     (the SUMO suite numbers its families and levels the same way).
     """
     return offset + family_index * 1000 + level_index * 100 + i
+
+
+def parse_names(text: str | None, known: Sequence[str], what: str) -> tuple[str, ...] | None:
+    """A comma-separated list of names, each one of ``known`` (None where ``text`` names none).
+
+    Raises:
+        ValueError: An unknown name, naming it (as a ``what``) and the known ones.
+    """
+    names = tuple(n for n in (text or "").split(",") if n)
+    for n in names:
+        if n not in known:
+            raise ValueError(f"unknown {what} {n!r}; known: {', '.join(known)}")
+    return names or None
 
 
 def build_suite(

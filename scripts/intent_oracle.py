@@ -28,12 +28,10 @@ warnings.filterwarnings("ignore")
 
 
 def _parser() -> argparse.ArgumentParser:
+    from agents.study.suite_args import add_suite_arguments
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--families", default="intersection,roundabout", help="comma-separated families")
-    ap.add_argument("--levels", default=None, help="comma-separated visibility levels (default all)")
-    ap.add_argument("--split", default="calibration", choices=("evaluation", "calibration"))
-    ap.add_argument("--seeds-per-cell", type=int, default=9)
-    ap.add_argument("--base-seed", type=int, default=0)
+    add_suite_arguments(ap, families="intersection,roundabout", split="calibration", seeds_per_cell=9)
     ap.add_argument("--condition", default="cri_paper", help="a shielded condition of the study")
     ap.add_argument("--config", type=Path, default=ROOT / "configs" / "shield.yaml", help="shield YAML")
     ap.add_argument("--jobs", type=int, default=1)
@@ -41,42 +39,31 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list[str], list[str] | None]:
+def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list:
+    """The scenarios (a bad option: one line, exit 2)."""
     from agents.study.conditions import CONDITIONS
-    from envs.suite import FAMILIES, LEVELS
+    from agents.study.suite_args import suite_from_args
 
-    families = [f for f in args.families.split(",") if f]
-    for f in families:
-        if f not in FAMILIES:
-            ap.error(f"--families: unknown family {f!r}; known: {', '.join(FAMILIES)}")
-    levels = [v for v in args.levels.split(",") if v] if args.levels else None
-    for v in levels or []:
-        if v not in LEVELS:
-            ap.error(f"--levels: unknown level {v!r}; known: {', '.join(LEVELS)}")
-    for name in ("seeds_per_cell", "jobs"):
-        if getattr(args, name) < 1:
-            ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    scenarios = suite_from_args(ap, args)
+    if args.jobs < 1:
+        ap.error(f"--jobs must be >= 1, got {args.jobs}")
     cond = CONDITIONS.get(args.condition)
     if cond is None or cond.policy != "plain" or args.condition == "baseline":
         ap.error(f"--condition: {args.condition!r} is not a shielded condition with the plain policy")
     if not args.config.is_file():
         ap.error(f"--config: no file {str(args.config)!r}")
-    return families, levels
+    return scenarios
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The CLI (module docstring)."""
     ap = _parser()
     args = ap.parse_args(argv)
-    families, levels = _check(ap, args)
+    scenarios = _check(ap, args)
 
     from agents.fsutil import atomic_write_text
     from agents.study.intent_oracle import evaluate, table
-    from envs.suite import build_suite
 
-    scenarios = build_suite(
-        args.base_seed, args.seeds_per_cell, tuple(families), tuple(levels) if levels else None, args.split
-    )
     t0 = time.time()
     pairs = evaluate(scenarios, args.condition, args.config, args.jobs)
     command = "python scripts/intent_oracle.py " + " ".join(sys.argv[1:] if argv is None else argv)

@@ -32,14 +32,10 @@ DEFAULT_CONDITIONS = "baseline,cri_paper,floor,rule"
 
 
 def _parser() -> argparse.ArgumentParser:
-    from envs.suite import SEEDS_PER_CELL
+    from agents.study.suite_args import add_suite_arguments
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--families", default="intersection,roundabout,two_way", help="comma-separated families")
-    ap.add_argument("--levels", default=None, help="comma-separated visibility levels (default all)")
-    ap.add_argument("--split", default="evaluation", choices=("evaluation", "calibration"))
-    ap.add_argument("--seeds-per-cell", type=int, default=SEEDS_PER_CELL)
-    ap.add_argument("--base-seed", type=int, default=0)
+    add_suite_arguments(ap, families="intersection,roundabout,two_way")
     ap.add_argument("--beam", type=int, default=10, help="nodes kept per decision")
     ap.add_argument("--run-dir", required=True, type=Path)
     ap.add_argument("--jobs", type=int, default=1)
@@ -49,23 +45,17 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list[str], list[str] | None]:
-    from envs.suite import FAMILIES, LEVELS
+def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list:
+    """The scenarios (a bad option: one line, exit 2)."""
+    from agents.study.suite_args import suite_from_args
 
-    families = [f for f in args.families.split(",") if f]
-    for f in families:
-        if f not in FAMILIES:
-            ap.error(f"--families: unknown family {f!r}; known: {', '.join(FAMILIES)}")
-    levels = [v for v in args.levels.split(",") if v] if args.levels else None
-    for v in levels or []:
-        if v not in LEVELS:
-            ap.error(f"--levels: unknown level {v!r}; known: {', '.join(LEVELS)}")
-    for name in ("seeds_per_cell", "beam", "jobs"):
+    scenarios = suite_from_args(ap, args)
+    for name in ("beam", "jobs"):
         if getattr(args, name) < 1:
-            ap.error(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+            ap.error(f"--{name} must be >= 1, got {getattr(args, name)}")
     if args.against is not None and not args.against.is_dir():
         ap.error(f"--against: no run folder {str(args.against)!r}")
-    return families, levels
+    return scenarios
 
 
 def report(run_dir: Path, against: Path | None, conditions: Sequence[str]) -> str:
@@ -85,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The CLI (module docstring)."""
     ap = _parser()
     args = ap.parse_args(argv)
-    families, levels = _check(ap, args)
+    scenarios = _check(ap, args)
 
     from tqdm import tqdm
 
@@ -93,11 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from agents.study.oracle_runs import check_folder, folder_settings, run
     from agents.study.route_oracle import OracleSettings
     from agents.study.runs import SettingsMismatch
-    from envs.suite import build_suite
 
-    scenarios = build_suite(
-        args.base_seed, args.seeds_per_cell, tuple(families), tuple(levels) if levels else None, args.split
-    )
     settings = OracleSettings(args.beam)
     try:
         check_folder(args.run_dir, folder_settings(scenarios, settings))

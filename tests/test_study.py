@@ -14,7 +14,7 @@ from agents.report.stats import bootstrap_ci, mcnemar_exact_p, relative_change, 
 from agents.study.metrics import episode_metrics, jerk_stats, path_length, score_penalty
 from envs.highway.provider import highway_scene
 from envs.perception import VISIBILITY, DegradedPerception, perceived_scene
-from envs.suite import FAMILIES, SEEDS_PER_CELL, build_suite
+from envs.suite import FAMILIES, SEEDS_PER_CELL, build_suite, parse_names
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -117,6 +117,25 @@ def test_suite_default_size_and_splits():
     assert build_suite(base_seed=7)[0].seed == suite[0].seed + 7
     with pytest.raises(ValueError, match="unknown family"):
         build_suite(families=("moon",))
+
+
+def test_parse_names_and_the_scripts_suite_options():
+    import argparse
+
+    from agents.study.suite_args import add_suite_arguments, suite_from_args
+
+    assert parse_names("merge,,poor", ("merge", "poor"), "name") == ("merge", "poor")
+    assert parse_names("", ("merge",), "family") is None and parse_names(None, ("merge",), "family") is None
+    with pytest.raises(ValueError, match="unknown family 'moon'; known: merge"):
+        parse_names("merge,moon", ("merge",), "family")
+    ap = argparse.ArgumentParser(prog="x")
+    add_suite_arguments(ap, families="merge", split="calibration", seeds_per_cell=2)
+    got = suite_from_args(ap, ap.parse_args(["--levels", "poor"]))
+    assert got == build_suite(0, 2, ("merge",), ("poor",), "calibration")
+    for bad in (["--families", "moon"], ["--levels", "fog"], ["--seeds-per-cell", "0"]):
+        with pytest.raises(SystemExit) as e:
+            suite_from_args(ap, ap.parse_args(bad))
+        assert e.value.code == 2
 
 
 def test_perception_degrades_policy_and_shield_alike():
