@@ -20,6 +20,10 @@ import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from envs.suite import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -39,7 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list:
+def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[Scenario]:
     """The scenarios (a bad option: one line, exit 2)."""
     from agents.study.conditions import CONDITIONS
     from agents.study.suite_args import suite_from_args

@@ -22,6 +22,10 @@ import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from envs.suite import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -45,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list:
+def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[Scenario]:
     """The scenarios (a bad option: one line, exit 2)."""
     from agents.study.suite_args import suite_from_args
 

@@ -168,8 +168,8 @@ class ShieldParams:
             that still stops the ego short of the zone and clearing it before the other car
             arrives is not possible, instead of planning the least deceleration to the zone's
             edge (which creeps into the other car's path under noisy perception) [m/s]; 0 off.
-            5 chosen with the falsifier's crossing searches and checked on the calibration
-            split (``docs/filter.md``).
+            8 (was 5 until falsify v8's lost gap at 6.1 m/s) chosen with the falsifier's
+            crossing searches and checked on the calibration splits (``docs/filter.md``).
         clear_accel: Acceleration used to clear a conflict zone (and the least the ego keeps
             while inside another car's path) [m/s^2].
         yield_emergency: Whether a yield that needs at least ``emergency_fraction`` of the
