@@ -236,7 +236,12 @@ def episode_row(
 
 
 def run_episode(
-    scn: Scenario, cond: Condition, policy: Any, shield_cfg: ShieldConfig, trace: bool = False
+    scn: Scenario,
+    cond: Condition,
+    policy: Any,
+    shield_cfg: ShieldConfig,
+    trace: bool = False,
+    on_env: Callable[[Any], None] | None = None,
 ) -> tuple[EpisodeRow, EpisodeTrace | None]:
     """Run one (scenario, condition) episode of a highway-env family.
 
@@ -247,6 +252,8 @@ def run_episode(
             :class:`~agents.study.ego_driver.EnvBound` is bound to the env after ``reset``.
         shield_cfg: The shield config of the run (or of the condition).
         trace: Whether to return the episode's trace too.
+        on_env: Called with the stack once it is built, before its reset (an analysis attaches
+            its observers there, :mod:`agents.study.stops`); None: nothing.
 
     Returns:
         The episode's row and, if asked, its trace (else None).
@@ -260,6 +267,8 @@ def run_episode(
     t0 = time.time()
     env = scenario_env(scn, cond, cfg)
     recorder = find_wrapper(env, SimRecorder)
+    if on_env is not None:
+        on_env(env)
     obs, _ = env.reset(seed=scn.seed)
     if isinstance(policy, EnvBound):  # a driver that decides on the env itself (IDM/MOBIL)
         policy.bind(env)

@@ -130,24 +130,17 @@ class Pair:
     distance_m: tuple[float, float]
 
 
-_POLICIES: dict[str, Any] = {}  # in a worker: family -> its plain policy, loaded once
-_CONFIGS: dict[str, Any] = {}  # in a worker: YAML path -> its ShieldConfig, read once
-
-
 def _episode(job: tuple[Scenario, str, str, bool]) -> tuple[bool, bool, float]:
     """(collided, timed out, distance) of one episode (in a worker)."""
-    from agents.study.conditions import CONDITIONS, DEFAULT_MODELS, plain_policy
+    from agents.study.conditions import CONDITIONS
     from agents.study.episode import run_episode
-    from agents.train.ppo import load_policy
-    from shield.wrappers.config import load_shield_config
+    from agents.study.local_runs import plain_policy_of, shield_config_of
 
     scn, condition, config, privileged = job
-    if scn.family not in _POLICIES:
-        _POLICIES[scn.family] = load_policy(DEFAULT_MODELS / plain_policy(scn.family))
-    if config not in _CONFIGS:
-        _CONFIGS[config] = load_shield_config(config)
     with true_routes() if privileged else nullcontext():
-        row, _ = run_episode(scn, CONDITIONS[condition], _POLICIES[scn.family], _CONFIGS[config])
+        row, _ = run_episode(
+            scn, CONDITIONS[condition], plain_policy_of(scn.family), shield_config_of(config)
+        )
     crashed = bool(row.vehicle_collisions or row.static_collisions)
     return crashed, bool(row.rt), float(row.distance_m or 0.0)
 

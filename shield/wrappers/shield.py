@@ -277,6 +277,11 @@ class CRIShield(_CRIWrapper):
             return InterventionKind.NONE
         return InterventionKind.SAFETY if safety else InterventionKind.COMFORT
 
+    @property
+    def frame_control(self) -> FrameControl | None:
+        """The per-frame control the action adapter attached at the last reset (None: none)."""
+        return self._control
+
     def _frames_bounded(self) -> tuple[int, int]:
         """Frames the per-frame control has bounded so far, and those for safety (0 without one)."""
         if self._control is None:
