@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING
 from agents.falsify.episode import ACTION_SET, DT, Evaluation, evaluate
 from agents.falsify.space import SPACES, Param, Target
 from agents.fsutil import atomic_write_text
-from agents.study.runs import config_hash, move_aside, write_run_info
+from agents.study.runs import check_settings_folder, config_hash, move_aside, write_run_info
 from shield.cri.checks import integer_at_least
 from shield.cri.enums import StrEnum
 from shield.filter.contracts import ShieldKind
@@ -124,23 +124,7 @@ def searches_in(folder: Path) -> list[Path]:
 
 def check_folder(run: Path, settings: FalsifySettings, new: bool) -> str:
     """``"fresh"``, ``"resume"`` or ``"replace"``; a folder of other settings: one-line ValueError."""
-    path = run / SETTINGS_FILE
-    if not run.exists() or not any(run.iterdir()):
-        return "fresh"
-    if new:
-        return "replace"
-    if not path.exists():
-        raise ValueError(
-            f"{run}: not a falsification folder (no {SETTINGS_FILE}); use another --run-dir or --new"
-        )
-    old = _settings_json(run)
-    for k, v in asdict(settings).items():
-        if old.get(k) != v:
-            raise ValueError(
-                f"{run}: made with other settings ({k}: the folder has {old.get(k)!r}, this command "
-                f"{v!r}); use another --run-dir or --new"
-            )
-    return "resume"
+    return check_settings_folder(run, SETTINGS_FILE, asdict(settings), new=new, what="falsification")
 
 
 def make_sampler(sampler: Sampler, seed: int) -> optuna.samplers.BaseSampler:

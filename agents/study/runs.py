@@ -30,7 +30,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypedDict
@@ -200,6 +200,44 @@ def check_folder(run: Path, settings: RunSettings, *, new: bool = False) -> str:
     diff = old.difference(settings)
     if diff is not None:
         raise SettingsMismatch(f"{run}: other settings: {diff}{hint}")
+    return "resume"
+
+
+def check_settings_folder(
+    run: Path,
+    settings_file: str,
+    wanted: Mapping[str, Any],
+    *,
+    new: bool,
+    what: str,
+    read: Callable[[Path], Mapping[str, Any]] | None = None,
+) -> str:
+    """How a command with settings ``wanted`` may use the folder ``run`` of another kind of run.
+
+    The check the falsifier's and the tuner's folders share (the study's own is
+    :func:`check_folder`): a missing or empty folder is ``"fresh"``; with ``new`` any other is
+    ``"replace"`` (to be moved aside); without ``new`` a folder without ``settings_file`` is not
+    one of ``what``, one whose settings (``read`` of the file; default: its JSON) differ from
+    ``wanted`` at some key is another run's (one line, naming the first such key), and one whose
+    settings agree is ``"resume"``.
+
+    Raises:
+        ValueError: Not such a folder, or made with other settings (one line each).
+    """
+    if not run.exists() or not any(run.iterdir()):
+        return "fresh"
+    if new:
+        return "replace"
+    path = run / settings_file
+    if not path.exists():
+        raise ValueError(f"{run}: not a {what} folder (no {settings_file}); use another --run-dir or --new")
+    old = read(path) if read is not None else json.loads(path.read_text(encoding="utf-8"))
+    for k, v in wanted.items():
+        if old.get(k) != v:
+            raise ValueError(
+                f"{run}: made with other settings ({k}: the folder has {old.get(k)!r}, this command "
+                f"{v!r}); use another --run-dir or --new"
+            )
     return "resume"
 
 

@@ -50,7 +50,7 @@ from typing import IO, TYPE_CHECKING, TypedDict
 
 from agents.fsutil import atomic_write_text
 from agents.study.metrics import Objective, objectives_text
-from agents.study.runs import config_hash, move_aside
+from agents.study.runs import check_settings_folder, config_hash, move_aside
 from shield.cri.checks import integer_at_least, is_finite_number
 
 if TYPE_CHECKING:
@@ -231,21 +231,11 @@ class TuneSettings:
 
 def check_tune_folder(run: Path, settings: TuneSettings, new: bool) -> str:
     """``"fresh"``, ``"resume"`` or ``"replace"``; another folder's settings: one-line ValueError."""
-    path = run / "tune.json"
-    if not run.exists() or not any(run.iterdir()):
-        return "fresh"
-    if new:
-        return "replace"
-    if not path.exists():
-        raise ValueError(f"{run}: not a tuning folder (no tune.json); use another --run-dir or --new")
-    old = json.loads(path.read_text(encoding="utf-8")).get("settings", {})
-    for k, v in settings.as_dict().items():
-        if old.get(k) != v:
-            raise ValueError(
-                f"{run}: made with other settings ({k}: the folder has {old.get(k)!r}, "
-                f"this command {v!r}); use another --run-dir or --new"
-            )
-    return "resume"
+
+    def read(path: Path) -> dict:
+        return json.loads(path.read_text(encoding="utf-8")).get("settings", {})
+
+    return check_settings_folder(run, "tune.json", settings.as_dict(), new=new, what="tuning", read=read)
 
 
 def _alive_here(trial: FrozenTrial) -> bool:
