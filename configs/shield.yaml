@@ -48,6 +48,8 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   opening_std_k: 2.0       # [-] a lead pulls away only when faster by 0.5 m/s + this many standard errors of its velocity
   jerk_brake: 10.0         # [m/s^3] how fast the upper bound may fall (not in an emergency)
   jerk_release: 5.0        # [m/s^3] how fast it may rise again
+  pull_away_speed: 2.0     # [m/s] below it the rise and the mode's jerk bound are at least pull_away_jerk
+  pull_away_jerk: 20.0     # [m/s^3] a start from a hold is not ramped into a crawl
   # --- crossing conflicts: yield or clear ---
   crossing_angle: 30.0     # [deg] headings between this and 180 minus this are crossing traffic
   conflict_margin: 1.0     # [s] time margin between the two occupancies of a conflict zone

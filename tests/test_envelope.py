@@ -500,6 +500,33 @@ def test_creep_speed_8_brakes_for_a_gap_lost_at_6_5_m_s(decider):
     assert old.code == RuleCode.CLEAR and old.a_low == 1.0
 
 
+
+def test_rate_limit_release_override():
+    # the upper bound rises from 0 by release * dt: 20 m/s^3 x 0.1 s = 2.0 (jerk_release 5: 0.5)
+    r = RateLimit(ShieldParams())
+    env = lambda hi: Envelope(a_low=-9.0, a_high=hi)  # noqa: E731
+    r.apply(env(0.0), 0.1, False)
+    assert r.apply(env(3.0), 0.1, False, release=20.0).a_high == pytest.approx(2.0)
+    assert r.apply(env(3.0), 0.1, False).a_high == pytest.approx(2.5)  # then 5 m/s^3 again
+
+
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_a_pull_away_below_pull_away_speed_is_not_ramped_into_a_crawl(decider):
+    # nothing around: the envelope is the ego's limits [-9, 5]. Below pull_away_speed (2 m/s)
+    # the mode's jerk bound (the CRI shield aggressive: 5 m/s^3; the floor's fixed neutral: 4)
+    # is raised to pull_away_jerk (20) and the upper bound rises by 20 m/s^3; at 3 m/s both
+    # are the mode's / jerk_release's
+    mode_jerk = 5.0 if decider is CRIDecider else 4.0
+    for v, jerk, rise in ((1.0, 20.0, 2.0), (3.0, mode_jerk, 0.5)):
+        d = decider(ShieldParams())
+        d.rate.apply(Envelope(a_low=-9.0, a_high=0.0), 0.1, False)  # the last tick held at 0
+        e = d.decide(tick(scene([], v)))
+        assert e.jerk_limit == pytest.approx(jerk) and e.a_high == pytest.approx(rise)
+    off = decider(ShieldParams(pull_away_speed=0.0))
+    off.rate.apply(Envelope(a_low=-9.0, a_high=0.0), 0.1, False)
+    e = off.decide(tick(scene([], 1.0)))
+    assert e.jerk_limit == pytest.approx(mode_jerk) and e.a_high == pytest.approx(0.5)
+
 @pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
 def test_a_car_still_in_the_path_at_the_horizon_is_yielded_to_by_stopping(decider):
     # a slow car 40 m ahead, 6 m to the left, crossing at 2 m/s: in the path from

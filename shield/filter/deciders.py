@@ -135,7 +135,19 @@ class _RuleDecider:
         b = EnvelopeBuilder(-tick.spec.max_brake, tick.spec.max_accel, mode)
         for rule in self.rules:
             rule.apply(ctx, b)
-        return self.rate.apply(b.build(self.params.jerk_limit.get(comfort)), tick.dt, b.emergency)
+        jerk, release = self._jerk_bounds(comfort, v)
+        return self.rate.apply(b.build(jerk), tick.dt, b.emergency, release)
+
+    def _jerk_bounds(self, comfort: Mode, v: float) -> tuple[float | None, float | None]:
+        """The mode's jerk bound [m/s^3] and the upper bound's rate of rise (None: ``jerk_release``).
+
+        Below ``pull_away_speed`` both are at least ``pull_away_jerk`` (a start from a hold).
+        """
+        p = self.params
+        jerk = p.jerk_limit.get(comfort)
+        if v >= p.pull_away_speed:
+            return jerk, None
+        return (None if jerk is None else max(jerk, p.pull_away_jerk)), max(p.jerk_release, p.pull_away_jerk)
 
 
 class CRIDecider(_RuleDecider):

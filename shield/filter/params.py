@@ -48,6 +48,7 @@ def _per_mode(name: str, value: Any, lo: float, hi: float) -> dict[str, float]:
 
 
 _NON_NEGATIVE = (
+    "pull_away_speed",
     "neutral_front",
     "conservative_front",
     "neutral_cri",
@@ -84,6 +85,7 @@ _POSITIVE = (
     "lead_brake",
     "jerk_brake",
     "jerk_release",
+    "pull_away_jerk",
     "track_window",
     "control_dt",
     "predict_horizon",
@@ -149,6 +151,12 @@ class ShieldParams:
         jerk_brake: Rate at which the upper acceleration bound may fall [m/s^3] (not in an
             emergency).
         jerk_release: Rate at which it may rise again [m/s^3].
+        pull_away_speed: Below this ego speed [m/s] a rising acceleration may change at
+            ``pull_away_jerk`` at least: the upper bound's rise (``jerk_release``) and the mode's
+            jerk bound on the applied acceleration (``jerk_limit``) are raised to it, so that a
+            hold ends in a decisive start instead of a crawl through the junction; 0 off. 2
+            chosen on the calibration splits (``docs/filter.md``).
+        pull_away_jerk: The jerk allowed below ``pull_away_speed`` [m/s^3]; 20 chosen with it.
 
     Crossing conflicts:
         crossing_angle: Objects whose heading differs from the ego's by more than this and
@@ -283,6 +291,8 @@ class ShieldParams:
     entering_speed: float = 0.3
     jerk_brake: float = 10.0
     jerk_release: float = 5.0
+    pull_away_speed: float = 2.0
+    pull_away_jerk: float = 20.0
     crossing_angle: float = 30.0
     conflict_margin: float = 1.0
     conflict_std_k: float = 2.0

@@ -36,7 +36,8 @@ above the upper one), so the order is the priority:
 7. :class:`SteerRule`: steering toward the dominant risk side limited by the mode's gain.
 
 :class:`RateLimit` then bounds how fast the upper bound may fall (``jerk_brake``) and rise
-(``jerk_release``), except in an emergency.
+(``jerk_release``), except in an emergency; below ``pull_away_speed`` the rise and the mode's
+jerk bound are at least ``pull_away_jerk`` (a start from a hold is not ramped into a crawl).
 """
 
 from __future__ import annotations
@@ -649,15 +650,23 @@ class RateLimit:
         """Forget the previous bound."""
         self.prev = None
 
-    def apply(self, env: Envelope, dt: float, emergency: bool) -> Envelope:
-        """The rate-limited envelope."""
+    def apply(self, env: Envelope, dt: float, emergency: bool, release: float | None = None) -> Envelope:
+        """The rate-limited envelope.
+
+        Args:
+            env: The tick's envelope.
+            dt: The tick's period [s].
+            emergency: An emergency: the bound takes effect at once.
+            release: The rate of rise [m/s^3] this tick (None: ``jerk_release``).
+        """
         p, hi = self.params, env.a_high
+        up = p.jerk_release if release is None else float(release)
         if self.prev is not None and not emergency and dt > 0:
             prev = self.prev
             if hi < prev:
                 hi = max(hi, min(prev, 0.5) - p.jerk_brake * dt)
             else:
-                hi = min(hi, max(prev, 0.0) + p.jerk_release * dt)
+                hi = min(hi, max(prev, 0.0) + up * dt)
             hi = max(hi, env.a_low)
         self.prev = hi
         if hi == env.a_high:

@@ -11,7 +11,7 @@ params:
   threat_speed: 10.455754296290532
   threat_arrival: 6.103926327947063
 seed: 19
-robustness: -1.342229952708899
+robustness: -2.907251945064437
 feasible: true
 oracle_plan: policy
 commit: faaed8a751d382c6a7eb1f7bb11b37346e2b6ce9
