@@ -500,7 +500,6 @@ def test_creep_speed_8_brakes_for_a_gap_lost_at_6_5_m_s(decider):
     assert old.code == RuleCode.CLEAR and old.a_low == 1.0
 
 
-
 def test_rate_limit_release_override():
     # the upper bound rises from 0 by release * dt: 20 m/s^3 x 0.1 s = 2.0 (jerk_release 5: 0.5)
     r = RateLimit(ShieldParams())
@@ -526,6 +525,7 @@ def test_a_pull_away_below_pull_away_speed_is_not_ramped_into_a_crawl(decider):
     off.rate.apply(Envelope(a_low=-9.0, a_high=0.0), 0.1, False)
     e = off.decide(tick(scene([], 1.0)))
     assert e.jerk_limit == pytest.approx(mode_jerk) and e.a_high == pytest.approx(0.5)
+
 
 @pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
 def test_a_car_still_in_the_path_at_the_horizon_is_yielded_to_by_stopping(decider):
