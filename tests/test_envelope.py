@@ -471,6 +471,18 @@ def test_a_slow_ego_that_lost_its_yield_gap_brakes_fully(decider):
     assert off.code == RuleCode.YIELD and off.a_high == pytest.approx(-4.0 / 3.0)
 
 
+@pytest.mark.parametrize("decider", [CRIDecider, FloorDecider])
+def test_a_lost_gap_brakes_fully_at_once_not_ramped(decider):
+    # the case above (ego 2 m/s, the zone 1.5 m ahead, full braking stops it in 0.22 m), after a
+    # tick that allowed 2 m/s^2: the brake is full at once, no jerk bound. Ramped at jerk_brake
+    # (10 m/s^3 from 0.5 m/s^2) it reached only 0.5 - 1.0 = -0.5 m/s^2 this tick, and a tick
+    # later stopping short was no longer possible: "too late to yield, clear" into the car
+    d = decider(ShieldParams())
+    d.rate.apply(Envelope(a_low=-9.0, a_high=2.0), 0.1, False)
+    e = d.decide(tick(scene([crosser(5.0, -10.0, 5.0)], 2.0)))
+    assert e.code == RuleCode.YIELD and e.a_high == -9.0 and e.jerk_limit is None
+
+
 def test_below_creep_speed_a_lost_gap_brakes_instead_of_clearing():
     # ego 4.5 m/s (< creep_speed 8); the car 6 m ahead, 10 m to the left, at 5 m/s: the zone's
     # front 6 - 3.5 = 2.5 m; stopping 2 m before it needs 4.5^2 / 1 = 20.25 > 9 m/s^2 (lost);

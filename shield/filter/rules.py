@@ -307,7 +307,7 @@ class CrossingRule:
                 b.floor(a_c, RuleCode.CLEAR, f"committed: clear the zone ahead of {who}: {a_c:.1f} m/s^2")
                 return
             if self._gap_lost_brake(c, worst, a_y, cap):
-                b.cap(-c.max_brake, RuleCode.YIELD, f"yield to {who}: gap lost, brake")
+                b.brake_fully(c.max_brake, RuleCode.YIELD, f"yield to {who}: gap lost, brake")
                 return
             too_late = not math.isfinite(a_y) or a_y > c.max_brake
             if too_late and cf.t_object[worst] < cf.t_ego[worst]:

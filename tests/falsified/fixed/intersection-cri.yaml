@@ -15,4 +15,4 @@ found_by:
   search: results/falsify-highway/runs/intersection/cri/tpe-s0
   trial: 6
 note: feasible failure of the cri shield on intersection; avoided by the oracle's
-  policy
+  policy; passes since the lost gap's full braking is no longer ramped in (robustness +2.75 m)
