@@ -32,30 +32,22 @@ warnings.filterwarnings("ignore")
 
 
 def _parser() -> argparse.ArgumentParser:
-    from agents.study.suite_args import add_suite_arguments
+    from agents.study.suite_args import add_analysis_arguments, add_suite_arguments
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_suite_arguments(ap, families="intersection,roundabout", split="calibration", seeds_per_cell=9)
     ap.add_argument("--condition", default="cri_paper", help="a shielded condition of the study")
-    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "shield.yaml", help="shield YAML")
-    ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=None, help="write the table (Markdown) here")
+    add_analysis_arguments(ap, ROOT / "configs" / "shield.yaml", "write the table (Markdown) here")
     return ap
 
 
 def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[Scenario]:
     """The scenarios (a bad option: one line, exit 2)."""
-    from agents.study.conditions import CONDITIONS
-    from agents.study.suite_args import suite_from_args
+    from agents.study.suite_args import analysis_suite_from_args, shielded_conditions
 
-    scenarios = suite_from_args(ap, args)
-    if args.jobs < 1:
-        ap.error(f"--jobs must be >= 1, got {args.jobs}")
-    cond = CONDITIONS.get(args.condition)
-    if cond is None or cond.policy != "plain" or args.condition == "baseline":
+    scenarios = analysis_suite_from_args(ap, args)
+    if args.condition not in shielded_conditions():
         ap.error(f"--condition: {args.condition!r} is not a shielded condition with the plain policy")
-    if not args.config.is_file():
-        ap.error(f"--config: no file {str(args.config)!r}")
     return scenarios
 
 

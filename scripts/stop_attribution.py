@@ -34,37 +34,29 @@ warnings.filterwarnings("ignore")
 
 
 def _parser() -> argparse.ArgumentParser:
-    from agents.study.suite_args import add_suite_arguments
+    from agents.study.suite_args import add_analysis_arguments, add_suite_arguments
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_suite_arguments(ap, families="intersection,roundabout", split="calibration", seeds_per_cell=9)
     ap.add_argument(
         "--conditions", default="cri_paper", help="comma-separated shielded conditions (plain policy)"
     )
-    ap.add_argument("--config", type=Path, default=ROOT / "configs" / "shield.yaml", help="shield YAML")
-    ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=None, help="write the tables (Markdown) here")
+    add_analysis_arguments(ap, ROOT / "configs" / "shield.yaml", "write the tables (Markdown) here")
     return ap
 
 
 def _check(ap: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
     """The scenarios and the shielded conditions (a bad option: one line, exit 2)."""
-    from agents.study.conditions import CONDITIONS
-    from agents.study.suite_args import suite_from_args
+    from agents.study.suite_args import analysis_suite_from_args, shielded_conditions
     from envs.suite import parse_names
 
-    scenarios = suite_from_args(ap, args)
-    if args.jobs < 1:
-        ap.error(f"--jobs must be >= 1, got {args.jobs}")
-    shielded = tuple(n for n, c in CONDITIONS.items() if c.policy == "plain" and n != "baseline")
+    scenarios = analysis_suite_from_args(ap, args)
     try:
-        conditions = parse_names(args.conditions, shielded, "shielded condition")
+        conditions = parse_names(args.conditions, shielded_conditions(), "shielded condition")
     except ValueError as exc:
         ap.error(f"--conditions: {exc}")
     if not conditions:
         ap.error("--conditions: name at least one shielded condition")
-    if not args.config.is_file():
-        ap.error(f"--config: no file {str(args.config)!r}")
     return scenarios, list(conditions)
 
 
