@@ -47,9 +47,7 @@ def test_a_new_control_starts_from_zero_and_no_shield_counts_slow_only():
 
 def _c(sid, cond, slow, safety, comfort, timeout=False, collided=False):
     fam = sid.split("/")[0]
-    return StopCount(
-        sid, fam, cond, 150, slow, safety, comfort, slow - safety - comfort, 0.1, collided, timeout
-    )
+    return StopCount(sid, fam, cond, 150, slow, safety, comfort, 0.1, collided, timeout)
 
 
 def test_table_by_hand():

@@ -50,7 +50,6 @@ class StopCount:
         slow: Slow frames.
         safety: Slow frames a safety rule's bound changed the policy's acceleration in.
         comfort: Slow frames a comfort bound changed it in.
-        own: Slow frames under the policy's own command (``slow - safety - comfort``).
         frame_dt: The simulation frame's period [s].
         collided: Whether the episode had a collision.
         timeout: Whether its route timed out.
@@ -63,10 +62,14 @@ class StopCount:
     slow: int
     safety: int
     comfort: int
-    own: int
     frame_dt: float
     collided: bool
     timeout: bool
+
+    @property
+    def own(self) -> int:
+        """Slow frames under the policy's own command (``slow - safety - comfort``)."""
+        return self.slow - self.safety - self.comfort
 
 
 class FrameLog:
@@ -127,7 +130,6 @@ def count_episode(scn: Scenario, condition: str, config: str) -> StopCount:
         slow=log.slow,
         safety=log.safety,
         comfort=log.comfort,
-        own=log.slow - log.safety - log.comfort,
         frame_dt=float(log.recorder.dt),
         collided=bool(row.vehicle_collisions or row.static_collisions),
         timeout=bool(row.rt),
