@@ -43,6 +43,8 @@ shield:                    # shield.filter.params.ShieldParams (the control-rate
   emergency_fraction: 0.85 # full braking, no jerk bound, from this fraction
   floor_caution: 0.7       # no acceleration from this fraction of the trigger
   path_margin: 0.3         # [m] lateral gap to the ego's path that counts as in it
+  squeeze_margin: 0.15     # [m] a stopped object clear of the ego's corridor by this much (but within path_margin) is passed...
+  squeeze_speed: 2.0       # [m/s] ...at this speed instead of held behind; 0 off
   entering_horizon: 1.5    # [s] an object reaching the path within this time is entering it
   entering_speed: 0.3      # [m/s] lateral closing speed below which nothing is entering
   opening_std_k: 2.0       # [-] a lead pulls away only when faster by 0.5 m/s + this many standard errors of its velocity

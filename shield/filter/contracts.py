@@ -89,6 +89,7 @@ class RuleCode(StrEnum):
     ``STEER_BOUND``: steering toward the risk side limited. ``RSS_GAP`` / ``TTC_BRAKE``: the rule
     shield's RSS gap and TTC rules. ``RATE``: the jerk bound held the envelope back.
     ``SIGHT``: the stopping distance kept within the sight distance (assured clear distance).
+    ``SQUEEZE``: passing a stopped object beside the path at ``squeeze_speed``.
 
     :data:`SAFETY_CODES` are the safety interventions (floor, yield or clear, lane refusal,
     sight, the rule shield's rules); the others shape comfort.
@@ -109,6 +110,7 @@ class RuleCode(StrEnum):
     TTC_BRAKE = "ttc_brake"
     RATE = "rate"
     SIGHT = "sight"
+    SQUEEZE = "squeeze"
 
 
 #: The rule codes of safety interventions; every other code shapes comfort.
@@ -123,6 +125,7 @@ SAFETY_CODES = frozenset(
         RuleCode.RSS_GAP,
         RuleCode.TTC_BRAKE,
         RuleCode.SIGHT,
+        RuleCode.SQUEEZE,
     }
 )
 

@@ -27,7 +27,7 @@ from dataclasses import replace
 import numpy as np
 
 from shield.filter.contracts import CRI_MODES, Decider, Envelope, Mode, ShieldKind, Tick
-from shield.filter.kinematics import kinematics
+from shield.filter.kinematics import kinematics, squeeze_past
 from shield.filter.modes import Directions, ModeSelector
 from shield.filter.params import ShieldParams
 from shield.filter.prediction import predict
@@ -45,6 +45,7 @@ from shield.filter.rules import (
     RuleContext,
     SightRule,
     SpeedCapRule,
+    SqueezeRule,
     SteerRule,
 )
 
@@ -57,6 +58,8 @@ class _RuleDecider:
     """Shared pipeline: mode -> kinematics -> rules in order -> jerk bound."""
 
     rules: tuple[Rule, ...] = ()
+    #: Whether stopped objects beside the path are passed (``squeeze_past``, :class:`SqueezeRule`).
+    squeezes: bool = True
 
     def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8) -> None:
         if params is not None and not isinstance(params, ShieldParams):
@@ -127,6 +130,8 @@ class _RuleDecider:
         hyp = predict(tick.scene, tick.object_yaw_rate, self.params, accel)
         hyp = hyp.select(hyp.plausibility >= self.params.plausibility_min)
         kin = kinematics(tick.scene, hyp, self.params, self._curvature(tick), tick.spec.max_brake)
+        if self.squeezes:
+            kin = squeeze_past(kin, tick.scene, self.params)
         self._clock = float(tick.scene.time) if tick.scene.time is not None else self._clock + tick.dt
         ref = self._entry_speed(mode, v, self._clock)
         ctx = RuleContext(
@@ -160,6 +165,7 @@ class CRIDecider(_RuleDecider):
 
     rules: tuple[Rule, ...] = (
         KinematicFloor(),
+        SqueezeRule(),
         CrossingRule(),
         SightRule(),
         HeadwayRule(),
@@ -195,6 +201,7 @@ class FloorDecider(_RuleDecider):
 
     rules: tuple[Rule, ...] = (
         KinematicFloor(),
+        SqueezeRule(),
         CrossingRule(),
         SightRule(),
         HeadwayRule(),
@@ -223,6 +230,7 @@ class PaperModesDecider(CRIDecider):
     """
 
     rules: tuple[Rule, ...] = (HeadwayRule(), SpeedCapRule(), ComfortRule(), CRILaneRule(), SteerRule())
+    squeezes = False  # no floor: every object in the path stays the headway rule's
 
     def __init__(self, params: ShieldParams | None = None, n_sectors: int = 8) -> None:
         super().__init__(replace(params or ShieldParams(), caps_need_conflict=False), n_sectors)

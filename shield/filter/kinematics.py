@@ -52,7 +52,7 @@ the conflict return, each time closer (the half-hearted yield).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -204,6 +204,8 @@ class Kinematics:
         s: Arc length along the path per sample time [m], (K, J + 1).
         t: The sample times [s].
         path: The ego's path.
+        squeeze: In the path only within ``path_margin`` and stopped, so passed at
+            ``squeeze_speed`` instead (:func:`squeeze_past`; None: not applied).
     """
 
     v: float
@@ -228,6 +230,7 @@ class Kinematics:
     s: np.ndarray
     t: np.ndarray
     path: EgoPath
+    squeeze: np.ndarray | None = None
 
 
 def _frenet(path: EgoPath, hyp: Hypotheses) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -369,6 +372,34 @@ def kinematics(
         t=t,
         path=path,
     )
+
+
+def squeeze_past(kin: Kinematics, scene: Scene, p: ShieldParams) -> Kinematics:
+    """``kin`` with the stopped objects the ego can pass beside taken out of its path.
+
+    A hypothesis is *squeezed past* when it is in the path now only through the margin, its
+    body at least ``squeeze_margin`` from the ego's corridor at every sample time::
+
+        min_j |d_j| - b >= squeeze_margin,    |d_0| - b <= path_margin        [m]
+
+    and its object is stopped (speed below 0.5 m/s, the floor's stopped lead). A stopped object
+    keeps its heading, so ``b`` (the half widths across the path, now) holds at every sample; a
+    creeping one that moves toward the path fails the test within the horizon. Such a
+    hypothesis is neither in the path nor crossing it: the floor, the headway and the crossing
+    rules leave it alone, and :class:`~shield.filter.rules.SqueezeRule` caps the ego's speed at
+    ``squeeze_speed`` until it has passed. Without it the ego holds behind a car that waits for
+    the ego (a junction's left turner at its waiting point, its corner a few centimetres inside
+    the margin), and neither moves again. ``squeeze_speed`` 0: ``kin`` unchanged.
+    """
+    if p.squeeze_speed <= 0.0 or not kin.in_path.any():
+        return kin
+    o = scene.objects
+    stopped = np.hypot(o.vx, o.vy)[kin.obj] < 0.5
+    clear = np.abs(kin.d).min(axis=1) - kin.half_lat >= p.squeeze_margin
+    sq = kin.in_path & stopped & clear
+    if not sq.any():
+        return kin
+    return replace(kin, in_path=kin.in_path & ~sq, crossing=kin.crossing & ~sq, squeeze=sq)
 
 
 def _segments(path: EgoPath) -> tuple:

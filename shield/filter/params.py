@@ -57,6 +57,8 @@ _NON_NEGATIVE = (
     "lane_change_speed",
     "standstill_gap",
     "path_margin",
+    "squeeze_margin",
+    "squeeze_speed",
     "entering_horizon",
     "entering_speed",
     "comfort_onset",
@@ -145,6 +147,12 @@ class ShieldParams:
         floor_caution: Fraction of the trigger from which the floor allows no acceleration,
             in [0, 1].
         path_margin: Lateral gap [m] below which an object is in the ego's path.
+        squeeze_margin: A stopped object whose body stays at least this far [m] from the ego's
+            corridor over the prediction, but within ``path_margin``, is passed at
+            ``squeeze_speed`` instead of held behind (it waits for the ego as the ego would wait
+            for it: a junction's left turner at its waiting point); in [0, path_margin].
+        squeeze_speed: Speed [m/s] at which such an object is passed; 0 off (every object
+            within ``path_margin`` blocks).
         entering_horizon: An object closing laterally that reaches the path within this time is
             entering it [s].
         entering_speed: Lateral closing speed below which an object is not entering [m/s].
@@ -287,6 +295,8 @@ class ShieldParams:
     emergency_fraction: float = 0.85
     floor_caution: float = 0.7
     path_margin: float = 0.3
+    squeeze_margin: float = 0.15
+    squeeze_speed: float = 2.0
     entering_horizon: float = 1.5
     entering_speed: float = 0.3
     jerk_brake: float = 10.0
@@ -353,6 +363,7 @@ class ShieldParams:
         self._check_range("floor_trigger", 0.0, 1.0, lo_open=True)
         self._check_range("emergency_fraction", self.floor_trigger, 1.0)
         self._check_range("floor_caution", 0.0, 1.0)
+        self._check_range("squeeze_margin", 0.0, self.path_margin)
         self._check_range("crossing_angle", 0.0, 90.0, lo_open=True, hi_open=True)
         self._check_range("plausibility_min", 0.0, 1.0, lo_open=True)
         self._check_range("lane_heading", 0.0, 90.0, lo_open=True)

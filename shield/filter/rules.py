@@ -11,6 +11,9 @@ above the upper one), so the order is the priority:
    ``emergency_fraction``; no acceleration from ``floor_caution`` of the trigger (so that a
    driver who always asks for speed does not oscillate against the floor). A stopped ego behind
    a stopped object holds (no creeping). An object pulling away only stops acceleration.
+   :class:`SqueezeRule` (safety): a stopped object the ego can pass beside, its body outside the
+   ego's corridor by ``squeeze_margin`` though within ``path_margin``
+   (:func:`shield.filter.kinematics.squeeze_past`), is passed at ``squeeze_speed`` at most.
 2. :class:`CrossingRule` (safety): inside another car's path never brake below 0 (and pull
    away from standstill); a conflict that cannot be cleared: yield, the least deceleration
    that lets the other car pass first or stops ``yield_gap`` before the zone (when even full
@@ -260,6 +263,36 @@ class KinematicFloor:
         stopped_close &= k.gap_lon <= p.standstill_gap + 1.0
         if stopped_close.any():
             b.cap(0.0, RuleCode.FOLLOW, "hold behind a stopped object")
+
+
+class SqueezeRule:
+    """Rule 1b: pass a stopped object beside the path at ``squeeze_speed`` at most.
+
+    Reads the hypotheses :func:`~shield.filter.kinematics.squeeze_past` took out of the path.
+    At the nearest one's bumper gap ``g`` [m] the ego may go as fast as it can still brake from,
+    at the mode's ``comfort_decel`` ``b_c``, to ``v_s`` on reaching it::
+
+        v_allow = sqrt(v_s^2 + 2 b_c g)                   [m/s]
+        a = -(v^2 - v_s^2) / (2 max(g, 0.5))              [m/s^2]   above v_allow
+
+    and no faster: no acceleration from ``v_allow - 0.2`` m/s (alongside, ``g <= 0``: ``v_s``).
+    """
+
+    def apply(self, c: RuleContext, b: EnvelopeBuilder) -> None:
+        """Narrow ``b``."""
+        k, p = c.kin, c.params
+        if k.squeeze is None or not k.squeeze.any():
+            return
+        rows = np.flatnonzero(k.squeeze)
+        i = int(rows[np.argmin(k.gap_lon[rows])])
+        g, v_s = max(float(k.gap_lon[i]), 0.0), p.squeeze_speed
+        v_allow = math.sqrt(v_s**2 + 2.0 * p.comfort_decel[c.comfort] * g)
+        if k.v > v_allow:
+            need = (k.v**2 - v_s**2) / (2.0 * max(g, 0.5))
+            why = f"squeeze past {describe(k, c.tick.scene, i)} at {v_s:g} m/s: {need:.1f} m/s^2"
+            b.cap(-min(need, c.max_brake), RuleCode.SQUEEZE, why)
+        elif k.v > v_allow - 0.2:
+            b.cap(0.0, RuleCode.SQUEEZE, f"squeeze past {describe(k, c.tick.scene, i)} at {v_s:g} m/s")
 
 
 def _opening_margin(c: RuleContext) -> float | np.ndarray:
