@@ -494,3 +494,32 @@ def test_shielded_box_lane_action_stays_in_the_space(make):
         assert applied.dtype == np.float32 and base.action_space.contains(applied)
         if terminated or truncated:
             break
+
+
+@pytest.mark.slow
+def test_the_shield_passes_a_left_turner_that_waits_for_the_ego_at_the_junction():
+    """SUMO's junction, evaluation scenario 2005 (``docs/filter.md``, squeezing past).
+
+    A left turner from the other direction waits at SUMO's waiting point for the ego, which has
+    the right of way; its corner is 0.22 m from the ego's corridor. Held behind it (squeeze off)
+    the ego stands inside the junction until the episode ends, 201 m along its 408 m route;
+    passing it at ``squeeze_speed`` it leaves the junction, with no collision.
+    """
+    from dataclasses import replace
+
+    from agents.study.conditions import CONDITIONS, DEFAULT_MODELS
+    from agents.study.sumo import run_sumo_episode, sumo_policy
+    from agents.train.ppo import load_policy
+    from envs.suite import Scenario
+    from shield.wrappers.config import load_shield_config
+
+    scn = Scenario("sumo_junction", "good", 2005)
+    policy = load_policy(DEFAULT_MODELS / sumo_policy(scn.family))
+    cfg = load_shield_config("configs/shield.yaml")
+    held = replace(cfg, shield=replace(cfg.shield, squeeze_speed=0.0))
+    rows = {
+        name: run_sumo_episode(scn, CONDITIONS["cri_paper"], policy, c)[0]
+        for name, c in (("squeeze", cfg), ("held", held))
+    }
+    assert rows["held"].distance_m < 210.0 and rows["held"].rt == 1.0
+    assert rows["squeeze"].distance_m > 300.0 and rows["squeeze"].collisions == 0
