@@ -51,7 +51,7 @@ def test_the_battery_gives_the_committed_rows(tmp_path):
     new = json.loads(out.read_text())
     ref = json.loads((ROOT / "results" / "battery" / "battery.json").read_text())
     assert new["settings"] == ref["settings"]
-    assert len(new["rows"]) == len(ref["rows"]) == 896
+    assert len(new["rows"]) == len(ref["rows"]) == 928  # 58 scenarios x 4 shields x 2 action sets x 2 rates
 
     def key(row: dict) -> tuple:
         return (row["scenario"], row["action_set"], row["dt"], row["shield"])

@@ -116,3 +116,54 @@ def test_squeeze_parameters_are_checked():
         ShieldParams(squeeze_margin=0.5)  # above path_margin 0.3
     with pytest.raises(ValueError, match="squeeze_speed"):
         ShieldParams(squeeze_speed=-1.0)
+
+
+# ---- the battery's squeeze cases (envs.testbed.catalogue.squeeze) --------------------------------
+
+BATTERY_CONFIGS = [(a, dt) for a in ("continuous", "discrete") for dt in (0.1, 0.5)]
+BATTERY_IDS = [f"{a}-{dt:g}s" for a, dt in BATTERY_CONFIGS]
+
+
+def _passed(name: str, x_final: float) -> bool:
+    from envs.testbed.catalogue import CASES
+    from envs.testbed.geometry import EGO_LENGTH
+
+    (car,) = CASES[name].actors
+    return x_final - EGO_LENGTH / 2 > car.x + car.length / 2
+
+
+@pytest.mark.parametrize("shield", ["cri", "floor"])
+@pytest.mark.parametrize(("action_set", "dt"), BATTERY_CONFIGS, ids=BATTERY_IDS)
+@pytest.mark.parametrize("name", ["squeeze-30", "squeeze-50"])
+def test_the_battery_ego_squeezes_past_the_stopped_car_and_never_stands(name, action_set, dt, shield):
+    from envs.testbed.runner import run_case
+
+    r = run_case(name, action_set, dt, shield)
+    assert not r.crashed and r.min_gap == pytest.approx(0.22)
+    assert _passed(name, r.x_final), f"ends at x = {r.x_final:.1f} m"
+    assert r.stopped_clear_time == 0.0
+    assert 0.3 <= r.v_min <= 2.2, f"passes at {r.v_min:.2f} m/s"  # slowly, about squeeze_speed
+
+
+@pytest.mark.parametrize("action_set", ["continuous", "discrete"])
+def test_without_the_squeeze_the_battery_ego_stands_behind_the_stopped_car(action_set):
+    from envs.testbed.catalogue import CASES
+    from envs.testbed.env import TestbedEnv
+    from envs.testbed.policies import make_policy
+    from envs.testbed.provider import testbed_actions, testbed_scene
+    from shield.wrappers import CRIShield
+
+    base = TestbedEnv(CASES["squeeze-50"], dt=0.1, action_set=action_set)
+    env = CRIShield(
+        base,
+        scene_provider=testbed_scene,
+        action_adapter=testbed_actions(base),
+        config={"shield": {"squeeze_speed": 0.0}},
+    )
+    policy = make_policy(base.scenario.policy, base)
+    obs, _ = env.reset(seed=0)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        done = terminated or truncated
+    assert not _passed("squeeze-50", base.x) and base.v < 0.1  # it stands there for good

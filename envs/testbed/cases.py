@@ -37,6 +37,7 @@ class Group(StrEnum):
     ROUNDABOUT_ENTER = "roundabout-enter"  # the car ahead slows at a roundabout's yield line, enters
     ROUNDABOUT_EXIT = "roundabout-exit"  # a car leaves the roundabout into the ego's oncoming lane
     ONCOMING = "oncoming"  # an oncoming car in its own lane of a two-way road
+    SQUEEZE = "squeeze"  # a stopped car beside the ego's path, a hand's width outside its corridor
 
 
 REAR_END_GROUPS = (Group.CCRS, Group.CCRM, Group.CCRB, Group.STOP_AND_GO)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from envs.testbed.cases import KMH, Actor, BatteryCase, Group
-from envs.testbed.geometry import EGO_LENGTH
+from envs.testbed.geometry import EGO_LENGTH, EGO_WIDTH
 from envs.testbed.policies import PolicyKind
 from envs.testbed.profiles import brake_to_stop, constant, parked, stop_and_go
 from envs.testbed.roads import straight_road, with_crossing
@@ -99,6 +99,22 @@ def follow_faster(v_kmh: float, faster_kmh: float = 20.0, headway: float = 2.0) 
     return BatteryCase(f"follow-faster-{v_kmh:g}", Group.NO_THREAT, v, (car,), 8.0, policy=PolicyKind.CRUISE)
 
 
+def squeeze(v_kmh: float, clear: float = 0.22, ahead: float = 40.0) -> BatteryCase:
+    """A stopped car beside the ego's lane, its box ``clear`` [m] outside the ego's corridor.
+
+    Two lanes of 3.5 m; the car stands ``ahead`` m ahead in the lane to the ego's right, poking
+    0.47 m over the lane line, so that its box is 0.22 m (SUMO's junction, ``docs/filter.md``)
+    from the ego's: inside the shield's ``path_margin`` (0.3 m), outside its ``squeeze_margin``
+    (0.15 m). The driver cruises and cannot steer round it: a shield that holds behind it stands
+    there for good; one that passes it slowly gets by.
+    """
+    v = v_kmh * KMH
+    car = Actor("stopped", EGO_LENGTH / 2 + ahead, (EGO_WIDTH + 2.0) / 2 + clear, parked())
+    return BatteryCase(
+        f"squeeze-{v_kmh:g}", Group.SQUEEZE, v, (car,), ahead / v + 15.0, policy=PolicyKind.CRUISE
+    )
+
+
 def crossing(
     v_kmh: float, offset: float = 0.0, cross_kmh: float = 30.0, t_ego: float = 4.0, from_right: bool = False
 ) -> BatteryCase:
@@ -141,6 +157,7 @@ def battery_cases() -> tuple[BatteryCase, ...]:
     out += [follow_faster(v) for v in (50, 80)]
     out += [crossing(v) for v in (30, 50)] + [crossing(50, from_right=True)]
     out += [crossing(v, off) for v in (30, 50) for off in (-3.0, 3.0)]
+    out += [squeeze(v) for v in (30, 50)]
     return tuple(out) + map_cases()
 
 
