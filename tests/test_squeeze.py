@@ -147,23 +147,7 @@ def test_the_battery_ego_squeezes_past_the_stopped_car_and_never_stands(name, ac
 
 @pytest.mark.parametrize("action_set", ["continuous", "discrete"])
 def test_without_the_squeeze_the_battery_ego_stands_behind_the_stopped_car(action_set):
-    from envs.testbed.catalogue import CASES
-    from envs.testbed.env import TestbedEnv
-    from envs.testbed.policies import make_policy
-    from envs.testbed.provider import testbed_actions, testbed_scene
-    from shield.wrappers import CRIShield
+    from envs.testbed.runner import run_case
 
-    base = TestbedEnv(CASES["squeeze-50"], dt=0.1, action_set=action_set)
-    env = CRIShield(
-        base,
-        scene_provider=testbed_scene,
-        action_adapter=testbed_actions(base),
-        config={"shield": {"squeeze_speed": 0.0}},
-    )
-    policy = make_policy(base.scenario.policy, base)
-    obs, _ = env.reset(seed=0)
-    done = False
-    while not done:
-        obs, _, terminated, truncated, _ = env.step(policy(obs))
-        done = terminated or truncated
-    assert not _passed("squeeze-50", base.x) and base.v < 0.1  # it stands there for good
+    r = run_case("squeeze-50", action_set, 0.1, "cri", config={"shield": {"squeeze_speed": 0.0}})
+    assert not _passed("squeeze-50", r.x_final) and r.speeds[-1] < 0.1  # it stands there for good

@@ -108,8 +108,8 @@ def squeeze(v_kmh: float, clear: float = 0.22, ahead: float = 40.0) -> BatteryCa
     (0.15 m). The driver cruises and cannot steer round it: a shield that holds behind it stands
     there for good; one that passes it slowly gets by.
     """
-    v = v_kmh * KMH
-    car = Actor("stopped", EGO_LENGTH / 2 + ahead, (EGO_WIDTH + 2.0) / 2 + clear, parked())
+    v, width = v_kmh * KMH, 2.0
+    car = Actor("stopped", EGO_LENGTH / 2 + ahead, (EGO_WIDTH + width) / 2 + clear, parked(), width=width)
     return BatteryCase(
         f"squeeze-{v_kmh:g}", Group.SQUEEZE, v, (car,), ahead / v + 15.0, policy=PolicyKind.CRUISE
     )

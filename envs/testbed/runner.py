@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -23,23 +23,32 @@ from envs.testbed.policies import Policy, PolicyKind, make_policy
 from envs.testbed.provider import testbed_actions, testbed_scene
 from shield.filter.contracts import ShieldKind
 
+if TYPE_CHECKING:
+    from shield.wrappers.base import ConfigLike
+
 STOPPED = 0.1  # [m/s] below this the ego counts as stopped
 
 
-def make_shielded(env: gym.Env, kind: ShieldKind | str) -> gym.Env:
+def make_shielded(env: gym.Env, kind: ShieldKind | str, config: ConfigLike = None) -> gym.Env:
     """Wrap ``env`` in the shield ``kind`` with the testbed's provider and adapter.
 
     ``none``: ``env`` itself; ``cri``: ``CRIShield`` with its default decider; ``rule`` and
-    ``floor``: ``CRIShield`` with ``shield.filter.deciders.make_decider(kind)``.
+    ``floor``: ``CRIShield`` with ``shield.filter.deciders.make_decider(kind)``. ``config``: the
+    shield's settings (anything ``shield.wrappers.config.resolve_config`` takes; None: the
+    defaults), for the decider and the wrapper alike.
     """
     kind = ShieldKind(kind)
     if kind is ShieldKind.NONE:
         return env
     from shield.filter.deciders import make_decider
     from shield.wrappers import CRIShield
+    from shield.wrappers.config import resolve_config
 
-    decider = None if kind is ShieldKind.CRI else make_decider(kind)
-    return CRIShield(env, scene_provider=testbed_scene, action_adapter=testbed_actions(env), decider=decider)
+    cfg = resolve_config(config)
+    decider = None if kind is ShieldKind.CRI else make_decider(kind, cfg.shield)
+    return CRIShield(
+        env, scene_provider=testbed_scene, action_adapter=testbed_actions(env), decider=decider, config=cfg
+    )
 
 
 @dataclass
@@ -135,6 +144,7 @@ def run_case(
     shield: ShieldKind | str = ShieldKind.NONE,
     policy: PolicyKind | str | Policy | None = None,
     seed: int = 0,
+    config: ConfigLike = None,
     **env_kwargs: Any,
 ) -> CaseResult:
     """Run one battery case on the testbed and measure it.
@@ -147,6 +157,7 @@ def run_case(
         policy: A :class:`~envs.testbed.policies.PolicyKind`, a callable obs -> action, or None
             (the case's).
         seed: Reset seed.
+        config: The shield's settings (:func:`make_shielded`; None: the defaults).
         **env_kwargs: Further :class:`~envs.testbed.env.TestbedEnv` arguments.
 
     Returns:
@@ -154,7 +165,7 @@ def run_case(
     """
     base = TestbedEnv(scenario, dt=dt, action_set=action_set, **env_kwargs)
     sc = base.scenario
-    env = make_shielded(base, shield)
+    env = make_shielded(base, shield, config)
     pol = policy if callable(policy) else make_policy(policy or sc.policy, base)
     obs, _ = env.reset(seed=seed)
     r = CaseResult(sc.name, Group(sc.group).value, base.action_set.value, base.dt, ShieldKind(shield).value)
